@@ -1,0 +1,60 @@
+#!/usr/bin/env bash
+# Installs everything AERIS-rs needs, into project-local paths where it can: Debian packages the tests use,
+# and .venv with the PyPI libtorch that tch links (slim: no CUDA libraries beyond the runtime) plus the
+# Python test peers (rosbags, cyclonedds). Idempotent: a second run only checks and returns.
+set -euo pipefail
+root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+cd "$root"
+
+TORCH_PINS=(torch==2.13.0 nvidia-cuda-runtime==13.0.96 nvidia-cuda-cupti==13.0.85)
+PEER_PINS=(rosbags==0.11.9 cyclonedds==11.0.1)
+STAMP_TEXT="${TORCH_PINS[*]} ${PEER_PINS[*]}"
+venv="$root/.venv"
+stamp="$venv/.aeris-setup"
+
+log() { printf '[setup] %s\n' "$*" >&2; }
+
+# Debian packages: iproute2 (network namespaces, tc netem for the multi-host tests), zstd (bag tools).
+need_apt=()
+command -v ip >/dev/null 2>&1 || need_apt+=(iproute2)
+command -v zstd >/dev/null 2>&1 || need_apt+=(zstd)
+if ((${#need_apt[@]})); then
+    if [ "$(id -u)" = 0 ]; then
+        log "installing Debian packages: ${need_apt[*]}"
+        apt-get update -qq >/dev/null
+        DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need_apt[@]}" >/dev/null
+    else
+        log "warning: not root, cannot install ${need_apt[*]}; tests that need them will say so"
+    fi
+fi
+
+command -v cargo >/dev/null 2>&1 || { log "cargo not found: install a Rust toolchain (rustup) first"; exit 1; }
+
+if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$STAMP_TEXT" ] && [ -e "$venv/libtorch/lib/libtorch_cpu.so" ]; then
+    log "already set up ($(cat "$stamp"))"
+    exit 0
+fi
+
+python=${PYTHON:-python3}
+if [ ! -x "$venv/bin/python" ]; then
+    log "creating $venv with $($python --version 2>&1)"
+    "$python" -m venv "$venv"
+fi
+pip=("$venv/bin/python" -m pip install --disable-pip-version-check -q)
+log "installing test peers ${PEER_PINS[*]}"
+"${pip[@]}" "${PEER_PINS[@]}"
+# After the peers, so pip's resolver does not report the CUDA packages the slim install leaves out.
+log "installing ${TORCH_PINS[*]} (slim, --no-deps: about 1.2 GB unpacked)"
+"${pip[@]}" --no-deps "${TORCH_PINS[@]}"
+
+torch_dir=$("$venv/bin/python" - <<'PY'
+import importlib.util, pathlib
+spec = importlib.util.find_spec("torch")
+print(pathlib.Path(spec.origin).parent)
+PY
+)
+ln -sfn "$torch_dir" "$venv/libtorch"
+[ -e "$venv/libtorch/lib/libtorch_cpu.so" ] || { log "libtorch_cpu.so missing under $torch_dir"; exit 1; }
+"$venv/bin/python" -c "import rosbags, cyclonedds; print('[setup] python peers ok: rosbags', rosbags.__version__ if hasattr(rosbags, '__version__') else '', file=__import__('sys').stderr)"
+printf '%s' "$STAMP_TEXT" > "$stamp"
+log "done: LIBTORCH=$venv/libtorch"

@@ -1,0 +1,77 @@
+//! The multi-UAV ISAC world model of AERIS (SPEC §1) as a pure library: no ROS, no torch.
+//!
+//! `World` is one episode; `BatchedWorld` steps many at once for training; `Policy` is what drives a UAV
+//! from its local observation; `rollout` runs a fleet of policies for one episode in-process, the reference
+//! that the ROS 2 graph must reproduce exactly.
+
+pub mod action;
+pub mod batch;
+pub mod channel;
+pub mod config;
+pub mod metrics;
+pub mod mobility;
+pub mod policy;
+pub mod world;
+
+pub use action::{resolve_action, Action, ActionStatus, FALLBACK_ACTION};
+pub use batch::BatchedWorld;
+pub use config::{ConfigError, Mobility, RewardWeights, WorldConfig};
+pub use metrics::{format_table, EpisodeAccumulator, EpisodeReport};
+pub use policy::{HeuristicPolicy, Policy, PolicyError};
+pub use world::{StepOutcome, World, WorldError};
+
+/// The seed of episode `episode` of a run seeded with `run_seed` (SplitMix64 of both), so runs with
+/// different seeds draw unrelated episodes and every runner numbers them the same way.
+pub fn episode_seed(run_seed: u64, episode: u64) -> u64 {
+    fn splitmix64(mut z: u64) -> u64 {
+        z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    splitmix64(run_seed ^ splitmix64(episode))
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum RolloutError {
+    #[error("{expected} UAVs need {expected} policies, got {got}")]
+    PolicyCount { got: usize, expected: usize },
+    #[error("UAV {uav}: {source}")]
+    Policy {
+        uav: usize,
+        #[source]
+        source: PolicyError,
+    },
+    #[error(transparent)]
+    World(#[from] WorldError),
+}
+
+/// Runs one whole episode from `seed`, one policy per UAV, and reports its metrics.
+pub fn rollout(
+    world: &mut World,
+    policies: &mut [Box<dyn Policy>],
+    episode: u64,
+    seed: u64,
+) -> Result<EpisodeReport, RolloutError> {
+    let m = world.num_uavs();
+    if policies.len() != m {
+        return Err(RolloutError::PolicyCount { got: policies.len(), expected: m });
+    }
+    world.reset(seed);
+    for p in policies.iter_mut() {
+        p.reset();
+    }
+    let mut observation = vec![0.0; world.observation_len()];
+    let mut actions = vec![FALLBACK_ACTION; m];
+    let mut outcome = StepOutcome::default();
+    let mut acc = EpisodeAccumulator::default();
+    while !world.is_done() {
+        for (uav, p) in policies.iter_mut().enumerate() {
+            world.observe_into(uav, &mut observation);
+            actions[uav] = p.act(&observation).map_err(|source| RolloutError::Policy { uav, source })?;
+        }
+        world.step_into(&actions, &mut outcome)?;
+        acc.add(world.config(), &outcome, &outcome.status);
+    }
+    Ok(acc.finish(episode, seed, m, 0))
+}

@@ -1,0 +1,132 @@
+//! The paper's five per-episode metrics, accumulated slot by slot.
+
+use crate::action::ActionStatus;
+use crate::config::WorldConfig;
+use crate::world::StepOutcome;
+use serde::{Deserialize, Serialize};
+
+/// One finished episode, as every runner (in-process, over DDS) reports it: one JSON line per episode.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeReport {
+    pub episode: u64,
+    pub seed: u64,
+    pub num_uavs: usize,
+    pub slots: usize,
+    /// J = Σ_t r_t.
+    pub episode_return: f64,
+    /// Comm: mean over slots of U_comm.
+    pub comm_sum_rate: f64,
+    /// Pass: passing / all target links.
+    pub sensing_pass_rate: f64,
+    /// Margin: mean normalized margin over target links.
+    pub sensing_margin: f64,
+    /// Coll. risk: mean over slots of N_col (lower is better).
+    pub collision_risk: f64,
+    /// Mean over slots of ζ N_vio + c_col N_col.
+    pub isac_violation_cost: f64,
+    pub fallback_timeout: u64,
+    pub fallback_malformed: u64,
+    pub fallback_non_finite: u64,
+    pub stale_actions: u64,
+}
+
+/// Sums of one episode so far.
+#[derive(Debug, Clone, Default)]
+pub struct EpisodeAccumulator {
+    slots: usize,
+    return_sum: f64,
+    rate_sum: f64,
+    passes: usize,
+    links: usize,
+    margin_sum: f64,
+    collisions: usize,
+    violation_cost: f64,
+    timeouts: u64,
+    malformed: u64,
+    non_finite: u64,
+}
+
+impl EpisodeAccumulator {
+    /// Adds one slot; `status` may differ from `outcome.status` where the caller fell back before stepping.
+    pub fn add(&mut self, cfg: &WorldConfig, outcome: &StepOutcome, status: &[ActionStatus]) {
+        self.slots += 1;
+        self.return_sum += outcome.reward;
+        self.rate_sum += outcome.sum_rate;
+        self.passes += outcome.sensing_passes;
+        self.links += outcome.sensing_passes + outcome.sensing_violations;
+        self.margin_sum += outcome.margin_sum;
+        self.collisions += outcome.collision_pairs;
+        self.violation_cost += outcome.violation_cost(cfg);
+        for s in status {
+            match s {
+                ActionStatus::Accepted => {}
+                ActionStatus::Timeout => self.timeouts += 1,
+                ActionStatus::Malformed => self.malformed += 1,
+                ActionStatus::NonFinite => self.non_finite += 1,
+            }
+        }
+    }
+
+    pub fn finish(&self, episode: u64, seed: u64, num_uavs: usize, stale_actions: u64) -> EpisodeReport {
+        let per_slot = |x: f64| if self.slots == 0 { 0.0 } else { x / self.slots as f64 };
+        let per_link = |x: f64| if self.links == 0 { 0.0 } else { x / self.links as f64 };
+        EpisodeReport {
+            episode,
+            seed,
+            num_uavs,
+            slots: self.slots,
+            episode_return: self.return_sum,
+            comm_sum_rate: per_slot(self.rate_sum),
+            sensing_pass_rate: per_link(self.passes as f64),
+            sensing_margin: per_link(self.margin_sum),
+            collision_risk: per_slot(self.collisions as f64),
+            isac_violation_cost: per_slot(self.violation_cost),
+            fallback_timeout: self.timeouts,
+            fallback_malformed: self.malformed,
+            fallback_non_finite: self.non_finite,
+            stale_actions,
+        }
+    }
+}
+
+/// Mean of each metric over episodes.
+pub fn mean_report(reports: &[EpisodeReport]) -> Option<[f64; 6]> {
+    if reports.is_empty() {
+        return None;
+    }
+    let n = reports.len() as f64;
+    let mut m = [0.0; 6];
+    for r in reports {
+        for (acc, v) in m.iter_mut().zip(metric_values(r)) {
+            *acc += v / n;
+        }
+    }
+    Some(m)
+}
+
+fn metric_values(r: &EpisodeReport) -> [f64; 6] {
+    [r.episode_return, r.comm_sum_rate, r.sensing_pass_rate, r.sensing_margin, r.collision_risk, r.isac_violation_cost]
+}
+
+/// A fixed-width table of episodes with a mean row, as the command-line runners print it.
+pub fn format_table(reports: &[EpisodeReport]) -> String {
+    let mut s = String::new();
+    s.push_str(&format!(
+        "{:>7} {:>4} {:>10} {:>8} {:>7} {:>8} {:>10} {:>9} {:>9}\n",
+        "episode", "M", "return", "comm", "pass", "margin", "coll.risk", "viol.cost", "fallbacks"
+    ));
+    let row = |label: String, m: usize, v: [f64; 6], fallbacks: String| {
+        format!(
+            "{:>7} {:>4} {:>10.2} {:>8.3} {:>7.3} {:>8.3} {:>10.3} {:>9.3} {:>9}\n",
+            label, m, v[0], v[1], v[2], v[3], v[4], v[5], fallbacks
+        )
+    };
+    for r in reports {
+        let fallbacks = r.fallback_timeout + r.fallback_malformed + r.fallback_non_finite;
+        s.push_str(&row(r.episode.to_string(), r.num_uavs, metric_values(r), fallbacks.to_string()));
+    }
+    if let Some(mean) = mean_report(reports) {
+        s.push_str(&row("mean".into(), reports[0].num_uavs, mean, String::new()));
+    }
+    s
+}

@@ -1,0 +1,78 @@
+//! The policy interface every controller implements (heuristic here, learned ones in `learn`), and the
+//! heuristic controller.
+
+use crate::action::Action;
+use crate::config::WorldConfig;
+use aeris_msgs::layout::ObservationLayout;
+
+#[derive(Debug, thiserror::Error)]
+pub enum PolicyError {
+    #[error("observation has {got} features, the policy expects {expected}")]
+    ObservationSize { got: usize, expected: usize },
+    #[error("policy failed: {0}")]
+    Failed(String),
+}
+
+/// A controller of one UAV that sees only that UAV's local observations. It keeps whatever history it
+/// needs itself, so the same object drives a UAV in-process and inside an actor node.
+pub trait Policy: Send {
+    fn name(&self) -> &str;
+    /// A new episode starts: forget the history.
+    fn reset(&mut self);
+    /// The action for the current slot, from this slot's local observation.
+    fn act(&mut self, observation: &[f32]) -> Result<Action, PolicyError>;
+}
+
+/// Flies toward the centroid of its users and targets at altitude, steers the beams straight at the users
+/// and splits power evenly. Calibrates the world model (SPEC §1) and is the baseline a learned policy
+/// should beat.
+#[derive(Debug, Clone)]
+pub struct HeuristicPolicy {
+    layout: ObservationLayout,
+    /// Metres per unit of the observation's relative coordinates (Lx).
+    scale: f64,
+    max_displacement: f64,
+}
+
+impl HeuristicPolicy {
+    pub fn new(cfg: &WorldConfig) -> Self {
+        HeuristicPolicy { layout: cfg.observation_layout(), scale: cfg.area_x, max_displacement: cfg.uav_max_displacement }
+    }
+}
+
+impl Policy for HeuristicPolicy {
+    fn name(&self) -> &str {
+        "heuristic"
+    }
+
+    fn reset(&mut self) {}
+
+    fn act(&mut self, observation: &[f32]) -> Result<Action, PolicyError> {
+        let l = self.layout;
+        if observation.len() != l.len() {
+            return Err(PolicyError::ObservationSize { got: observation.len(), expected: l.len() });
+        }
+        let (mut sx, mut sy, mut n) = (0.0f64, 0.0f64, 0.0f64);
+        let users = (0..l.user_slots).map(|s| (l.user(s), 5));
+        let targets = (0..l.target_slots).map(|s| (l.target(s), 4));
+        for (start, present) in users.chain(targets) {
+            if observation[start + present] > 0.5 {
+                sx += observation[start] as f64;
+                sy += observation[start + 1] as f64;
+                n += 1.0;
+            }
+        }
+        let mut action = [0.0; 6];
+        if n > 0.0 {
+            let (dx, dy) = (sx / n * self.scale, sy / n * self.scale);
+            let distance = (dx * dx + dy * dy).sqrt();
+            // Full speed while far, then exactly onto the centroid.
+            let reach = (distance / self.max_displacement).min(1.0);
+            if distance > 0.0 {
+                action[0] = (dx / distance * reach) as f32;
+                action[1] = (dy / distance * reach) as f32;
+            }
+        }
+        Ok(action)
+    }
+}

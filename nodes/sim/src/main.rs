@@ -1,0 +1,80 @@
+//! `aeris-sim`: runs a fleet in-process on the world model (no DDS) and prints the per-episode metrics.
+//! This is the reference the ROS 2 graph must reproduce bit for bit for the same seed and policy.
+
+use anyhow::{Context, Result};
+use clap::Parser;
+use isac::{episode_seed, format_table, rollout, EpisodeReport, HeuristicPolicy, Policy, World, WorldConfig};
+use std::io::Write;
+use std::path::PathBuf;
+
+#[derive(Parser, Debug)]
+#[command(version, about = "In-process AERIS fleet runs on the ISAC world model")]
+struct Args {
+    /// Fleet size M (overrides the config file).
+    #[arg(long)]
+    uavs: Option<usize>,
+    /// Episodes to run.
+    #[arg(long, default_value_t = 3)]
+    episodes: u64,
+    /// Run seed; episode e uses isac::episode_seed(seed, e).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Slots per episode (overrides the config file).
+    #[arg(long)]
+    horizon: Option<usize>,
+    /// World config YAML (SPEC §1 defaults for every key it leaves out).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Policy for every UAV.
+    #[arg(long, default_value = "heuristic")]
+    policy: String,
+    /// Write one JSON line per episode here.
+    #[arg(long)]
+    metrics: Option<PathBuf>,
+}
+
+fn main() -> Result<()> {
+    run(Args::parse())
+}
+
+fn run(args: Args) -> Result<()> {
+    let mut cfg = match &args.config {
+        Some(path) => WorldConfig::from_yaml_file(path)?,
+        None => WorldConfig::default(),
+    };
+    if let Some(m) = args.uavs {
+        cfg.num_uavs = m;
+    }
+    if let Some(t) = args.horizon {
+        cfg.horizon = t;
+    }
+    cfg.validate()?;
+    let mut world = World::new(cfg.clone())?;
+    let mut policies: Vec<Box<dyn Policy>> = (0..cfg.num_uavs)
+        .map(|_| match args.policy.as_str() {
+            "heuristic" => Ok(Box::new(HeuristicPolicy::new(&cfg)) as Box<dyn Policy>),
+            other => anyhow::bail!("unknown policy `{other}` (available: heuristic)"),
+        })
+        .collect::<Result<_>>()?;
+    let mut reports: Vec<EpisodeReport> = Vec::new();
+    for e in 0..args.episodes {
+        reports.push(rollout(&mut world, &mut policies, e, episode_seed(args.seed, e))?);
+    }
+    if let Some(path) = &args.metrics {
+        let mut file = std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
+        for r in &reports {
+            writeln!(file, "{}", serde_json::to_string(r)?)?;
+        }
+    }
+    println!(
+        "in-process fleet: M = {}, K = {}, L = {}, T = {}, policy {}, seed {}",
+        cfg.num_uavs,
+        cfg.num_users(),
+        cfg.num_targets(),
+        cfg.horizon,
+        args.policy,
+        args.seed
+    );
+    print!("{}", format_table(&reports));
+    Ok(())
+}

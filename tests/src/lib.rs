@@ -1,0 +1,127 @@
+//! Harness for tests that run the real binaries: they are built once per test process (release, as the
+//! test command builds everything), every child has a deadline and is killed when its guard drops.
+
+use anyhow::{bail, Context, Result};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
+pub fn workspace_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("tests/ sits in the workspace").to_path_buf()
+}
+
+/// Path of a workspace binary, building all of them once (release profile) on first use.
+pub fn binary(name: &str) -> PathBuf {
+    static BUILT: OnceLock<Result<(), String>> = OnceLock::new();
+    let built = BUILT.get_or_init(|| {
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let status = Command::new(cargo)
+            .args(["build", "--release", "--bins", "--workspace"])
+            .current_dir(workspace_root())
+            .status()
+            .map_err(|e| format!("cannot run cargo: {e}"))?;
+        if status.success() { Ok(()) } else { Err(format!("cargo build failed: {status}")) }
+    });
+    if let Err(e) = built {
+        panic!("{e}");
+    }
+    workspace_root().join("target/release").join(name)
+}
+
+/// A child process that is killed (and reaped) when dropped, so a failing test leaves nothing behind.
+pub struct ChildGuard {
+    pub name: String,
+    child: Option<Child>,
+}
+
+impl ChildGuard {
+    pub fn spawn(name: &str, command: &mut Command) -> Result<Self> {
+        let child = command.spawn().with_context(|| format!("spawning {name}"))?;
+        Ok(ChildGuard { name: name.to_string(), child: Some(child) })
+    }
+
+    pub fn id(&self) -> u32 {
+        self.child.as_ref().map_or(0, Child::id)
+    }
+
+    /// Waits for the child to exit, failing (and killing it) after `deadline`.
+    pub fn wait_for(&mut self, deadline: Duration) -> Result<ExitStatus> {
+        let start = Instant::now();
+        let child = self.child.as_mut().context("child already reaped")?;
+        loop {
+            if let Some(status) = child.try_wait()? {
+                self.child = None;
+                return Ok(status);
+            }
+            if start.elapsed() > deadline {
+                let _ = child.kill();
+                let _ = child.wait();
+                self.child = None;
+                bail!("{} did not finish within {:?}", self.name, deadline);
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    pub fn kill(&mut self) {
+        if let Some(mut child) = self.child.take() {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
+
+    pub fn child_mut(&mut self) -> Option<&mut Child> {
+        self.child.as_mut()
+    }
+}
+
+impl Drop for ChildGuard {
+    fn drop(&mut self) {
+        self.kill();
+    }
+}
+
+/// Runs a binary to completion with a deadline, returning its stdout; fails on a non-zero exit.
+pub fn run_to_end(name: &str, args: &[&str], deadline: Duration) -> Result<String> {
+    let out_path = std::env::temp_dir().join(format!("aeris-{}-{}.out", name, std::process::id()));
+    let out_file = std::fs::File::create(&out_path)?;
+    let mut guard = ChildGuard::spawn(name, Command::new(binary(name)).args(args).stdout(out_file).stderr(Stdio::inherit()))?;
+    let status = guard.wait_for(deadline)?;
+    let stdout = std::fs::read_to_string(&out_path)?;
+    let _ = std::fs::remove_file(&out_path);
+    if !status.success() {
+        bail!("{name} {args:?} exited with {status}\n{stdout}");
+    }
+    Ok(stdout)
+}
+
+/// A fresh scratch directory under the system temp dir, removed when dropped.
+pub struct TempDir(pub PathBuf);
+
+impl TempDir {
+    pub fn new(label: &str) -> Result<Self> {
+        static COUNTER: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+        let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let dir = std::env::temp_dir().join(format!("aeris-{label}-{}-{n}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir)?;
+        Ok(TempDir(dir))
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// Reads a JSON-lines metrics file as episode reports.
+pub fn read_reports(path: &Path) -> Result<Vec<isac::EpisodeReport>> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    text.lines().map(|l| serde_json::from_str(l).with_context(|| format!("bad line in {}: {l}", path.display()))).collect()
+}
