@@ -17,3 +17,5 @@ uint32 fallback_timeout       # actions missing or late at the slot deadline
 uint32 fallback_malformed     # wrong length or wrong uav_id
 uint32 fallback_non_finite    # NaN or infinite values
 uint32 stale_actions          # actions for an earlier (episode, slot), dropped
+uint32 rejected_malformed     # action messages rejected: wrong length, wrong uav_id, undecodable
+uint32 rejected_non_finite    # action messages rejected for NaN or infinite values

@@ -125,3 +125,49 @@ pub fn read_reports(path: &Path) -> Result<Vec<isac::EpisodeReport>> {
     let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     text.lines().map(|l| serde_json::from_str(l).with_context(|| format!("bad line in {}: {l}", path.display()))).collect()
 }
+
+/// A ROS domain id of its own for each fleet a test process starts, so parallel runs never cross.
+pub fn unique_domain() -> u16 {
+    static NEXT: std::sync::atomic::AtomicU16 = std::sync::atomic::AtomicU16::new(0);
+    let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    // Domains 100..=229, spread by process id so concurrent test binaries rarely meet.
+    100 + ((std::process::id() as u16).wrapping_mul(7).wrapping_add(n * 13)) % 130
+}
+
+/// Fleet tests share two cores: run them one at a time within a test binary.
+pub fn fleet_lock() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    LOCK.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
+/// Starts `/uavN/actor` on `domain`, logging to `log`.
+pub fn spawn_actor(domain: u16, uav: usize, extra: &[&str], log: &Path) -> Result<ChildGuard> {
+    let log = std::fs::File::create(log)?;
+    let mut cmd = Command::new(binary("actor"));
+    cmd.args(extra)
+        .args(["--ros-args", "-r", &format!("__ns:=/uav{uav}")])
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .stdout(log.try_clone()?)
+        .stderr(log);
+    ChildGuard::spawn(&format!("actor{uav}"), &mut cmd)
+}
+
+/// Starts the world node on `domain` with `args`, logging to `log`.
+pub fn spawn_world(domain: u16, args: &[String], log: &Path) -> Result<ChildGuard> {
+    let log = std::fs::File::create(log)?;
+    let mut cmd = Command::new(binary("world"));
+    cmd.args(args).env("ROS_DOMAIN_ID", domain.to_string()).stdout(log.try_clone()?).stderr(log);
+    ChildGuard::spawn("world", &mut cmd)
+}
+
+/// The project's Python (with the test peers) from launch_scripts/setup.sh.
+pub fn venv_python() -> PathBuf {
+    workspace_root().join(".venv/bin/python")
+}
+
+/// The in-process reference: the same world, seed and policies, no DDS.
+pub fn in_process(cfg: &isac::WorldConfig, seed: u64, episodes: u64, make: &dyn Fn(usize) -> Box<dyn isac::Policy>) -> Vec<isac::EpisodeReport> {
+    let mut world = isac::World::new(cfg.clone()).expect("valid config");
+    let mut policies: Vec<Box<dyn isac::Policy>> = (0..cfg.num_uavs).map(make).collect();
+    (0..episodes).map(|e| isac::rollout(&mut world, &mut policies, e, isac::episode_seed(seed, e)).expect("rollout")).collect()
+}

@@ -73,5 +73,5 @@ pub fn rollout(
         world.step_into(&actions, &mut outcome)?;
         acc.add(world.config(), &outcome, &outcome.status);
     }
-    Ok(acc.finish(episode, seed, m, 0))
+    Ok(acc.finish(episode, seed, m))
 }

@@ -28,6 +28,8 @@ pub struct EpisodeReport {
     pub fallback_malformed: u64,
     pub fallback_non_finite: u64,
     pub stale_actions: u64,
+    pub rejected_malformed: u64,
+    pub rejected_non_finite: u64,
 }
 
 /// Sums of one episode so far.
@@ -44,6 +46,9 @@ pub struct EpisodeAccumulator {
     timeouts: u64,
     malformed: u64,
     non_finite: u64,
+    stale: u64,
+    rejected_malformed: u64,
+    rejected_non_finite: u64,
 }
 
 impl EpisodeAccumulator {
@@ -67,7 +72,20 @@ impl EpisodeAccumulator {
         }
     }
 
-    pub fn finish(&self, episode: u64, seed: u64, num_uavs: usize, stale_actions: u64) -> EpisodeReport {
+    /// An action message for an earlier slot arrived and was dropped.
+    pub fn count_stale(&mut self) {
+        self.stale += 1;
+    }
+
+    /// An action message was rejected (the UAV may still send a valid one before the deadline).
+    pub fn count_rejected(&mut self, why: ActionStatus) {
+        match why {
+            ActionStatus::NonFinite => self.rejected_non_finite += 1,
+            _ => self.rejected_malformed += 1,
+        }
+    }
+
+    pub fn finish(&self, episode: u64, seed: u64, num_uavs: usize) -> EpisodeReport {
         let per_slot = |x: f64| if self.slots == 0 { 0.0 } else { x / self.slots as f64 };
         let per_link = |x: f64| if self.links == 0 { 0.0 } else { x / self.links as f64 };
         EpisodeReport {
@@ -84,7 +102,9 @@ impl EpisodeAccumulator {
             fallback_timeout: self.timeouts,
             fallback_malformed: self.malformed,
             fallback_non_finite: self.non_finite,
-            stale_actions,
+            stale_actions: self.stale,
+            rejected_malformed: self.rejected_malformed,
+            rejected_non_finite: self.rejected_non_finite,
         }
     }
 }
@@ -129,4 +149,30 @@ pub fn format_table(reports: &[EpisodeReport]) -> String {
         s.push_str(&row("mean".into(), reports[0].num_uavs, mean, String::new()));
     }
     s
+}
+
+impl EpisodeReport {
+    /// The `/world/episode` message of this report.
+    pub fn to_msg(&self, header: aeris_msgs::Header) -> aeris_msgs::EpisodeSummary {
+        let n = |v: u64| v.min(u32::MAX as u64) as u32;
+        aeris_msgs::EpisodeSummary {
+            header,
+            episode: n(self.episode),
+            seed: self.seed,
+            num_uavs: self.num_uavs as u32,
+            slots: self.slots as u32,
+            episode_return: self.episode_return,
+            comm_sum_rate: self.comm_sum_rate,
+            sensing_pass_rate: self.sensing_pass_rate,
+            sensing_margin: self.sensing_margin,
+            collision_risk: self.collision_risk,
+            isac_violation_cost: self.isac_violation_cost,
+            fallback_timeout: n(self.fallback_timeout),
+            fallback_malformed: n(self.fallback_malformed),
+            fallback_non_finite: n(self.fallback_non_finite),
+            stale_actions: n(self.stale_actions),
+            rejected_malformed: n(self.rejected_malformed),
+            rejected_non_finite: n(self.rejected_non_finite),
+        }
+    }
 }

@@ -33,8 +33,11 @@ struct Args {
     metrics: Option<PathBuf>,
 }
 
-fn main() -> Result<()> {
-    run(Args::parse())
+fn main() {
+    if let Err(e) = run(Args::parse()) {
+        eprintln!("aeris-sim: error: {e:#}");
+        std::process::exit(1);
+    }
 }
 
 fn run(args: Args) -> Result<()> {

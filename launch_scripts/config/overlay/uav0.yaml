@@ -1,0 +1,4 @@
+# UAV 0's own parameters, read after the shared fleet.yaml (fleet.sh --overlay-dir launch_scripts/config/overlay).
+/uav0/actor:
+  ros__parameters:
+    uav_id: 0

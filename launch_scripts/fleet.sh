@@ -1,0 +1,117 @@
+#!/usr/bin/env bash
+# Starts a fleet as separate processes over ROS 2 (DDS): one world node and one actor node per UAV,
+# waits for the world to finish its episodes, prints the per-episode metrics table and stops every child
+# it started (also on Ctrl-C or when a node dies). Exits non-zero if a node failed.
+#
+#   fleet.sh --uavs 3 --episodes 3 --seed 1 [--policy heuristic] [--out DIR] [--domain ID]
+#            [--config world.yaml] [--params-file fleet.yaml] [--horizon T] [--timeout-ms MS]
+#            [--real-time-factor F] [--overlay-dir DIR] [--no-build]
+#
+# DIR gets metrics.jsonl (one line per episode: the five paper metrics and fallback counts) and one log
+# per node. With --params-file every node reads the same ROS 2 params YAML (a `/**` base plus one section
+# per node, e.g. `/uav1/actor`). With --overlay-dir, node X also reads DIR/X.yaml (world.yaml, uav0.yaml, ...)
+# after the shared file: one base plus one file per UAV, as on real UAV computers.
+set -uo pipefail
+root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+
+uavs=3 episodes=3 seed=1 policy=heuristic out="" domain="${ROS_DOMAIN_ID:-0}" config="" params_file=""
+horizon="" timeout_ms="" rtf="" build=1 overlay_dir=""
+usage() { sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'; exit "${1:-0}"; }
+while (($#)); do
+    case "$1" in
+        --uavs) uavs=$2; shift 2 ;;
+        --episodes) episodes=$2; shift 2 ;;
+        --seed) seed=$2; shift 2 ;;
+        --policy) policy=$2; shift 2 ;;
+        --checkpoint) policy=$2; shift 2 ;;
+        --out) out=$2; shift 2 ;;
+        --domain) domain=$2; shift 2 ;;
+        --config) config=$2; shift 2 ;;
+        --params-file) params_file=$2; shift 2 ;;
+        --horizon) horizon=$2; shift 2 ;;
+        --timeout-ms) timeout_ms=$2; shift 2 ;;
+        --real-time-factor) rtf=$2; shift 2 ;;
+        --overlay-dir) overlay_dir=$2; shift 2 ;;
+        --no-build) build=0; shift ;;
+        -h|--help) usage 0 ;;
+        *) echo "fleet.sh: unknown option $1" >&2; usage 2 ;;
+    esac
+done
+[[ "$uavs" =~ ^[1-9][0-9]*$ ]] || { echo "fleet.sh: --uavs must be a positive integer, got '$uavs'" >&2; exit 2; }
+
+if ((build)); then
+    (cd "$root" && cargo build --release --locked -q -p aeris-world -p aeris-actor) || exit 1
+fi
+bin="$root/target/release"
+[ -n "$out" ] || out=$(mktemp -d "${TMPDIR:-/tmp}/aeris-fleet.XXXXXX")
+mkdir -p "$out"
+export ROS_DOMAIN_ID=$domain
+
+common=()
+[ -n "$config" ] && common+=(--config "$config")
+ros_common=()
+[ -n "$params_file" ] && ros_common+=(--params-file "$params_file")
+
+# The ROS params files of node $1: the shared one, then its own overlay if there is one.
+params_of() {
+    local files=("${ros_common[@]}")
+    [ -n "$overlay_dir" ] && [ -f "$overlay_dir/$1.yaml" ] && files+=(--params-file "$overlay_dir/$1.yaml")
+    local f
+    for f in "${files[@]}"; do printf '%s\n' "$f"; done
+}
+
+pids=()
+names=()
+cleanup() {
+    for pid in "${pids[@]}"; do kill -INT "$pid" 2>/dev/null; done
+    sleep 0.3
+    for pid in "${pids[@]}"; do kill -KILL "$pid" 2>/dev/null; done
+    wait 2>/dev/null
+}
+trap 'cleanup; exit 130' INT TERM
+trap cleanup EXIT
+
+for ((u = 0; u < uavs; u++)); do
+    mapfile -t own_params < <(params_of "uav$u")
+    "$bin/actor" "${common[@]}" --policy "$policy" --ros-args -r "__ns:=/uav$u" "${own_params[@]}" \
+        >"$out/actor$u.log" 2>&1 &
+    pids+=($!)
+    names+=("actor /uav$u")
+done
+world_args=(--uavs "$uavs" --episodes "$episodes" --seed "$seed" --metrics "$out/metrics.jsonl")
+[ -n "$horizon" ] && world_args+=(--horizon "$horizon")
+[ -n "$timeout_ms" ] && world_args+=(--timeout-ms "$timeout_ms")
+[ -n "$rtf" ] && world_args+=(--real-time-factor "$rtf")
+mapfile -t own_params < <(params_of world)
+"$bin/world" "${common[@]}" "${world_args[@]}" --ros-args "${own_params[@]}" >"$out/world.out" 2>"$out/world.log" &
+world_pid=$!
+pids+=("$world_pid")
+names+=("world")
+
+echo "fleet: $uavs UAVs, $episodes episodes, seed $seed, policy $policy, domain $ROS_DOMAIN_ID, logs in $out" >&2
+status=0
+while kill -0 "$world_pid" 2>/dev/null; do
+    for i in "${!pids[@]}"; do
+        pid=${pids[$i]}
+        [ "$pid" = "$world_pid" ] && continue
+        if ! kill -0 "$pid" 2>/dev/null; then
+            wait "$pid"; rc=$?
+            echo "fleet: ${names[$i]} exited early (status $rc); see $out/actor${i}.log" >&2
+            tail -n 5 "$out/actor${i}.log" >&2
+            status=1
+            break 2
+        fi
+    done
+    sleep 0.2
+done
+if ((status == 0)); then
+    wait "$world_pid"; rc=$?
+    if ((rc != 0)); then
+        echo "fleet: world failed (status $rc):" >&2
+        tail -n 20 "$out/world.log" >&2
+        status=1
+    fi
+fi
+cat "$out/world.out"
+echo "metrics: $out/metrics.jsonl" >&2
+exit "$status"

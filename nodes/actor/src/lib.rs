@@ -1,0 +1,144 @@
+//! The actor node: one per UAV, in namespace `/uavN`. It sees only its own `observation` topic, keeps its
+//! policy's history, and answers each (episode, slot) with one action on its own `action` topic.
+
+use aeris_msgs::{Header, UavAction, UavObservation};
+use aeris_ros::{qos, RateLimitedLog, RosArgs, RosNode, Shutdown};
+use anyhow::{bail, Result};
+use futures::StreamExt;
+use isac::{Action, HeuristicPolicy, Policy, WorldConfig};
+use serde::{Deserialize, Serialize};
+use std::time::Duration;
+
+/// Every setting of the actor node; each is a ROS parameter.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ActorNodeParams {
+    /// Which UAV this is; `null` takes it from the namespace (`/uav2` → 2).
+    pub uav_id: Option<u32>,
+    /// `heuristic`, or the path of a checkpoint once learned policies exist.
+    pub policy: String,
+    /// The world constants the policy was made for (the heuristic needs Lx and V_max).
+    pub world: WorldConfig,
+}
+
+impl Default for ActorNodeParams {
+    fn default() -> Self {
+        ActorNodeParams { uav_id: None, policy: "heuristic".into(), world: WorldConfig::default() }
+    }
+}
+
+/// Builds the policy a `policy` parameter names.
+pub fn make_policy(name: &str, world: &WorldConfig) -> Result<Box<dyn Policy>> {
+    match name {
+        "heuristic" => Ok(Box::new(HeuristicPolicy::new(world))),
+        other => bail!("unknown policy `{other}` (available: heuristic)"),
+    }
+}
+
+/// Per-episode memory of what this UAV answered, so a repeated observation gets the same action and the
+/// policy steps exactly once per slot.
+#[derive(Debug, Default)]
+pub struct SlotMemory {
+    last: Option<((u32, u32), Action)>,
+    episode: Option<u32>,
+}
+
+pub enum Decision {
+    /// Answer with this cached action (a repeat of the slot already answered).
+    Repeat(Action),
+    /// Older than what was answered: drop it.
+    Stale,
+    /// A new slot: ask the policy; `reset` when it starts a new episode.
+    Act { reset: bool },
+}
+
+impl SlotMemory {
+    pub fn decide(&self, episode: u32, slot: u32) -> Decision {
+        match self.last {
+            Some((key, action)) if key == (episode, slot) => Decision::Repeat(action),
+            Some((key, _)) if (episode, slot) < key => Decision::Stale,
+            _ => Decision::Act { reset: self.episode != Some(episode) },
+        }
+    }
+
+    pub fn remember(&mut self, episode: u32, slot: u32, action: Action) {
+        self.last = Some(((episode, slot), action));
+        self.episode = Some(episode);
+    }
+}
+
+pub fn run(params: ActorNodeParams, ros: &RosArgs) -> Result<()> {
+    let mut node = RosNode::new("/uav0", "actor", ros)?;
+    let uav_id = match params.uav_id {
+        Some(id) => id,
+        None => match aeris_ros::topics::uav_of_namespace(&node.namespace) {
+            Some(id) => id as u32,
+            None => bail!("namespace `{}` does not name a UAV (`/uavN`): set parameter `uav_id`", node.namespace),
+        },
+    };
+    let mut policy = make_policy(&params.policy, &params.world)?;
+    let observations = node.subscription::<UavObservation>("observation", qos::OBSERVATION)?;
+    let actions = node.publisher::<UavAction>("action", qos::ACTION)?;
+    tracing::info!("{} acting for UAV {uav_id} with policy {}", node.fully_qualified_name(), policy.name());
+    let spinner = node.spinner()?;
+    let executor = smol::Executor::new();
+    executor.spawn(spinner).detach();
+    let mut log = RateLimitedLog::new(Duration::from_secs(2));
+    let mut memory = SlotMemory::default();
+    smol::block_on(executor.run(async {
+        let mut stream = std::pin::pin!(observations.async_stream());
+        loop {
+            let next = smol::future::or(async { stream.next().await }, async {
+                Shutdown::wait().await;
+                None
+            });
+            let Some(received) = next.await else { break };
+            let mut obs = match received {
+                Ok((obs, _)) => obs,
+                Err(e) => {
+                    log.warn(|| format!("undecodable observation: {e:?}"));
+                    continue;
+                }
+            };
+            // Act on the newest observation only: after a restart or a stall the backlog is stale.
+            while let Ok(Some((newer, _))) = observations.take() {
+                obs = newer;
+            }
+            if obs.uav_id != uav_id {
+                log.warn(|| format!("observation for UAV {} on UAV {uav_id}'s topic: ignored", obs.uav_id));
+                continue;
+            }
+            if obs.layout_version != UavObservation::LAYOUT_VERSION {
+                log.warn(|| format!("observation layout {} but this actor reads layout {}: ignored", obs.layout_version, UavObservation::LAYOUT_VERSION));
+                continue;
+            }
+            let action = match memory.decide(obs.episode, obs.slot) {
+                Decision::Stale => continue,
+                Decision::Repeat(action) => action,
+                Decision::Act { reset } => {
+                    if reset {
+                        policy.reset();
+                    }
+                    match policy.act(&obs.features) {
+                        Ok(action) => {
+                            memory.remember(obs.episode, obs.slot, action);
+                            action
+                        }
+                        Err(e) => {
+                            log.warn(|| format!("policy failed on episode {} slot {}: {e}", obs.episode, obs.slot));
+                            continue;
+                        }
+                    }
+                }
+            };
+            let msg = UavAction { header: Header { ..obs.header.clone() }, episode: obs.episode, slot: obs.slot, uav_id, action: action.to_vec() };
+            if let Err(e) = actions.publish(msg) {
+                log.warn(|| format!("publishing action failed: {e:?}"));
+            }
+        }
+    }));
+    drop(actions);
+    drop(observations);
+    drop(node);
+    Ok(())
+}

@@ -1,0 +1,48 @@
+//! `actor`: one per UAV (`--ros-args -r __ns:=/uavN`). Flags are shorthands for its ROS parameters.
+
+use aeris_ros::params::{resolve, set_param};
+use aeris_ros::{split_ros_args, Shutdown};
+use anyhow::Result;
+use clap::Parser;
+use serde_yaml::Value;
+use std::path::PathBuf;
+
+#[derive(Parser, Debug)]
+#[command(name = "actor", version, about = "AERIS actor node: one UAV's controller over ROS 2")]
+struct Flags {
+    /// World config YAML the policy was made for (the `world` parameters).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// `heuristic` (parameter `policy`).
+    #[arg(long)]
+    policy: Option<String>,
+    /// Which UAV (default: from the namespace).
+    #[arg(long)]
+    uav_id: Option<u32>,
+}
+
+fn main() {
+    aeris_ros::init_logging();
+    aeris_ros::exit_on_error("actor", run().map_err(|e| format!("{e:#}")));
+}
+
+fn run() -> Result<()> {
+    let (own, ros) = split_ros_args(std::env::args().skip(1))?;
+    let flags = Flags::parse_from(std::iter::once("actor".to_string()).chain(own));
+    let mut base = Value::Null;
+    if let Some(path) = &flags.config {
+        let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
+        set_param(&mut base, "world", serde_yaml::from_str(&text)?);
+    }
+    let mut overrides: Vec<(String, Value)> = Vec::new();
+    if let Some(p) = flags.policy {
+        overrides.push(("policy".into(), Value::from(p)));
+    }
+    if let Some(id) = flags.uav_id {
+        overrides.push(("uav_id".into(), Value::from(id)));
+    }
+    let fqn = format!("{}/{}", ros.namespace.as_deref().unwrap_or("/uav0").trim_end_matches('/'), ros.node_name.as_deref().unwrap_or("actor"));
+    let params: aeris_actor::ActorNodeParams = resolve(base, &ros, &fqn, &overrides)?;
+    Shutdown::install()?;
+    aeris_actor::run(params, &ros)
+}

@@ -1,0 +1,117 @@
+//! ROS 2 command-line conventions, which ros2-client leaves to the application: everything after
+//! `--ros-args` (up to a lone `--`) is `-r __ns:=`, `-r __node:=`, `-r from:=to`, `-p name:=value`
+//! and `--params-file FILE`; the rest is the program's own arguments.
+
+use std::path::PathBuf;
+
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum ArgsError {
+    #[error("--ros-args: `{flag}` needs an argument")]
+    MissingValue { flag: String },
+    #[error("--ros-args: `{0}` is not of the form name:=value")]
+    NotAssignment(String),
+    #[error("--ros-args: unknown flag `{0}` (known: -r/--remap, -p/--param, --params-file)")]
+    UnknownFlag(String),
+    #[error("--ros-args: parameter `{name}` has a value that is not YAML: {reason}")]
+    BadValue { name: String, reason: String },
+}
+
+/// What the `--ros-args` section of a command line says.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RosArgs {
+    /// `-r __ns:=/uav0`
+    pub namespace: Option<String>,
+    /// `-r __node:=actor`
+    pub node_name: Option<String>,
+    /// Other `-r from:=to` topic remaps.
+    pub remaps: Vec<(String, String)>,
+    /// `-p name:=value`, values parsed as YAML the way ROS 2 does.
+    pub params: Vec<(String, serde_yaml::Value)>,
+    /// `--params-file FILE`, in order.
+    pub params_files: Vec<PathBuf>,
+}
+
+impl RosArgs {
+    /// Applies the topic remaps to a fully qualified topic name.
+    pub fn remap(&self, topic: &str) -> String {
+        self.remaps.iter().find(|(from, _)| from == topic).map_or_else(|| topic.to_string(), |(_, to)| to.clone())
+    }
+}
+
+/// Splits `argv` (without the program name) into the program's own arguments and the ROS arguments.
+/// Several `--ros-args` sections are allowed, each ending at `--` or at the end.
+pub fn split_ros_args<I: IntoIterator<Item = String>>(argv: I) -> Result<(Vec<String>, RosArgs), ArgsError> {
+    let mut own = Vec::new();
+    let mut ros = RosArgs::default();
+    let mut it = argv.into_iter();
+    while let Some(arg) = it.next() {
+        if arg != "--ros-args" {
+            own.push(arg);
+            continue;
+        }
+        while let Some(flag) = it.next() {
+            let mut value = |flag: &str| it.next().ok_or_else(|| ArgsError::MissingValue { flag: flag.to_string() });
+            match flag.as_str() {
+                "--" => break,
+                "-r" | "--remap" => {
+                    let (from, to) = assignment(&value(&flag)?)?;
+                    match from.as_str() {
+                        "__ns" => ros.namespace = Some(to),
+                        "__node" | "__name" => ros.node_name = Some(to),
+                        _ => ros.remaps.push((from, to)),
+                    }
+                }
+                "-p" | "--param" => {
+                    let (name, text) = assignment(&value(&flag)?)?;
+                    let parsed = serde_yaml::from_str(&text)
+                        .map_err(|e| ArgsError::BadValue { name: name.clone(), reason: e.to_string() })?;
+                    ros.params.push((name, parsed));
+                }
+                "--params-file" => ros.params_files.push(PathBuf::from(value(&flag)?)),
+                other => return Err(ArgsError::UnknownFlag(other.to_string())),
+            }
+        }
+    }
+    Ok((own, ros))
+}
+
+fn assignment(text: &str) -> Result<(String, String), ArgsError> {
+    text.split_once(":=")
+        .filter(|(name, _)| !name.is_empty())
+        .map(|(a, b)| (a.to_string(), b.to_string()))
+        .ok_or_else(|| ArgsError::NotAssignment(text.to_string()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn split(args: &[&str]) -> Result<(Vec<String>, RosArgs), ArgsError> {
+        split_ros_args(args.iter().map(|s| s.to_string()))
+    }
+
+    #[test]
+    fn splits_own_and_ros_arguments() {
+        let (own, ros) = split(&[
+            "--policy", "heuristic", "--ros-args", "-r", "__ns:=/uav2", "-r", "__node:=pilot", "-p", "uav_id:=2",
+            "-p", "world.reward.collision:=5.5", "--params-file", "fleet.yaml", "-r", "/a:=/b", "--", "--verbose",
+        ])
+        .unwrap();
+        assert_eq!(own, ["--policy", "heuristic", "--verbose"]);
+        assert_eq!(ros.namespace.as_deref(), Some("/uav2"));
+        assert_eq!(ros.node_name.as_deref(), Some("pilot"));
+        assert_eq!(ros.params[0], ("uav_id".to_string(), serde_yaml::Value::from(2)));
+        assert_eq!(ros.params[1].1, serde_yaml::Value::from(5.5));
+        assert_eq!(ros.params_files, [PathBuf::from("fleet.yaml")]);
+        assert_eq!(ros.remap("/a"), "/b");
+        assert_eq!(ros.remap("/c"), "/c");
+    }
+
+    #[test]
+    fn bad_ros_arguments_are_clear_errors() {
+        assert_eq!(split(&["--ros-args", "-p"]), Err(ArgsError::MissingValue { flag: "-p".into() }));
+        assert_eq!(split(&["--ros-args", "-p", "x=3"]), Err(ArgsError::NotAssignment("x=3".into())));
+        assert_eq!(split(&["--ros-args", "--log-level", "x"]), Err(ArgsError::UnknownFlag("--log-level".into())));
+        assert!(matches!(split(&["--ros-args", "-p", "x:=[1,"]), Err(ArgsError::BadValue { .. })));
+    }
+}

@@ -1,0 +1,248 @@
+//! ROS 2 plumbing shared by the AERIS nodes, on ros2-client (real DDS, no ROS install): the command-line
+//! and parameter conventions, the topic and QoS contract of SPEC §2, node start-up with the domain id from
+//! `ROS_DOMAIN_ID`, and clean shutdown on SIGINT/SIGTERM.
+
+pub mod args;
+pub mod params;
+
+pub use args::{split_ros_args, RosArgs};
+pub use ros2_client;
+
+use aeris_msgs::RosMessage;
+use ros2_client::qos::{Durability, History, WhenFull};
+use ros2_client::{Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, Subscription};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::OnceLock;
+use std::time::Duration;
+
+#[derive(Debug, thiserror::Error)]
+pub enum RosError {
+    #[error("ROS_DOMAIN_ID `{0}` is not a domain id (0 to 232)")]
+    DomainId(String),
+    #[error("bad ROS name `{name}`: {reason}")]
+    Name { name: String, reason: String },
+    #[error("DDS: {0}")]
+    Dds(String),
+    #[error("cannot install the SIGINT/SIGTERM handler: {0}")]
+    Signal(String),
+}
+
+/// The domain from `ROS_DOMAIN_ID` (0 when unset), as every ROS 2 node reads it.
+pub fn domain_id_from_env() -> Result<u16, RosError> {
+    match std::env::var("ROS_DOMAIN_ID") {
+        Err(_) => Ok(0),
+        Ok(s) if s.trim().is_empty() => Ok(0),
+        Ok(s) => s.trim().parse::<u16>().ok().filter(|d| *d <= 232).ok_or(RosError::DomainId(s)),
+    }
+}
+
+/// QoS of the AERIS topics (SPEC §2): reliable, keep-last 10; TransientLocal where a late joiner must see the
+/// last value (a restarted actor gets the current observation at once), volatile elsewhere.
+pub mod qos {
+    use super::*;
+
+    pub const DEPTH: usize = 10;
+
+    pub const fn reliable_volatile() -> QosProfile {
+        QosProfile::publisher_default()
+            .reliability_reliable(WhenFull::Wait(Duration::from_millis(100)))
+            .durability(Durability::Volatile)
+            .history(History::KeepLast { depth: DEPTH })
+    }
+
+    pub const fn reliable_latched() -> QosProfile {
+        reliable_volatile().durability(Durability::TransientLocal)
+    }
+
+    /// `/uavN/observation`
+    pub const OBSERVATION: QosProfile = reliable_latched();
+    /// `/uavN/action`
+    pub const ACTION: QosProfile = reliable_volatile();
+    /// `/world/state`
+    pub const STATE: QosProfile = reliable_volatile();
+    /// `/world/episode`: a monitor started late still sees the last summary.
+    pub const EPISODE: QosProfile = reliable_latched();
+    /// `/clock`: ROS 2 publishes it best-effort-compatible; reliable readers and writers both match this.
+    pub const CLOCK: QosProfile = reliable_volatile();
+}
+
+/// The topic names of SPEC §2.
+pub mod topics {
+    pub fn observation(uav: usize) -> String {
+        format!("/uav{uav}/observation")
+    }
+    pub fn action(uav: usize) -> String {
+        format!("/uav{uav}/action")
+    }
+    pub const STATE: &str = "/world/state";
+    pub const EPISODE: &str = "/world/episode";
+    pub const CLOCK: &str = "/clock";
+
+    /// The UAV index of a namespace like `/uav3`.
+    pub fn uav_of_namespace(ns: &str) -> Option<usize> {
+        ns.trim_end_matches('/').rsplit('/').next()?.strip_prefix("uav")?.parse().ok()
+    }
+}
+
+/// A ROS 2 node on its own DDS participant in the domain of `ROS_DOMAIN_ID`.
+pub struct RosNode {
+    pub context: Context,
+    pub node: Node,
+    pub namespace: String,
+    pub name: String,
+    remaps: RosArgs,
+}
+
+impl RosNode {
+    /// `namespace`/`name` unless the `--ros-args` remap them (`__ns`, `__node`).
+    pub fn new(default_namespace: &str, default_name: &str, ros: &RosArgs) -> Result<RosNode, RosError> {
+        let namespace = ros.namespace.clone().unwrap_or_else(|| default_namespace.to_string());
+        let name = ros.node_name.clone().unwrap_or_else(|| default_name.to_string());
+        let domain = domain_id_from_env()?;
+        let context = Context::with_options(ContextOptions::new().domain_id(domain)).map_err(|e| RosError::Dds(format!("{e:?}")))?;
+        let node_name = NodeName::new(&namespace, &name)
+            .map_err(|e| RosError::Name { name: format!("{namespace}/{name}"), reason: format!("{e:?}") })?;
+        let node = context.new_node(node_name, NodeOptions::new()).map_err(|e| RosError::Dds(format!("{e:?}")))?;
+        Ok(RosNode { context, node, namespace, name, remaps: ros.clone() })
+    }
+
+    /// `/ns/name`, the key of this node's section in a params file.
+    pub fn fully_qualified_name(&self) -> String {
+        if self.namespace == "/" { format!("/{}", self.name) } else { format!("{}/{}", self.namespace.trim_end_matches('/'), self.name) }
+    }
+
+    /// Resolves a topic (relative names live in the node's namespace), then applies `-r` remaps.
+    pub fn resolve_topic(&self, topic: &str) -> String {
+        let absolute = if topic.starts_with('/') {
+            topic.to_string()
+        } else {
+            format!("{}/{}", self.namespace.trim_end_matches('/'), topic)
+        };
+        self.remaps.remap(&absolute)
+    }
+
+    fn topic<M: RosMessage>(&mut self, topic: &str, qos: &QosProfile) -> Result<ros2_client::dds::rustdds::Topic, RosError> {
+        let resolved = self.resolve_topic(topic);
+        let name = Name::parse(&resolved).map_err(|e| RosError::Name { name: resolved.clone(), reason: format!("{e:?}") })?;
+        self.node
+            .create_topic(&name, MessageTypeName::new(M::PACKAGE, M::NAME), qos)
+            .map_err(|e| RosError::Dds(format!("topic {resolved}: {e:?}")))
+    }
+
+    pub fn publisher<M: RosMessage>(&mut self, topic: &str, qos: QosProfile) -> Result<Publisher<M>, RosError> {
+        let t = self.topic::<M>(topic, &qos)?;
+        self.node.create_publisher(&t, Some(qos)).map_err(|e| RosError::Dds(format!("publisher {topic}: {e:?}")))
+    }
+
+    pub fn subscription<M: RosMessage + 'static>(&mut self, topic: &str, qos: QosProfile) -> Result<Subscription<M>, RosError> {
+        let t = self.topic::<M>(topic, &qos)?;
+        self.node.create_subscription(&t, Some(qos)).map_err(|e| RosError::Dds(format!("subscription {topic}: {e:?}")))
+    }
+
+    /// The spinner future; it must run (for discovery) while the node is used.
+    pub fn spinner(&mut self) -> Result<impl std::future::Future<Output = ()> + Send + use<>, RosError> {
+        let spinner = self.node.spinner().map_err(|e| RosError::Dds(format!("spinner: {e:?}")))?;
+        Ok(async move {
+            if let Err(e) = spinner.spin().await {
+                tracing::warn!("spinner stopped: {e:?}");
+            }
+        })
+    }
+}
+
+/// Set by SIGINT/SIGTERM; nodes finish the slot in hand, drop their participant (so peers see them
+/// leave) and exit.
+pub struct Shutdown;
+
+static SHUTDOWN: AtomicBool = AtomicBool::new(false);
+static SHUTDOWN_SIGNAL: OnceLock<(smol::channel::Sender<()>, smol::channel::Receiver<()>)> = OnceLock::new();
+
+impl Shutdown {
+    pub fn install() -> Result<(), RosError> {
+        let (tx, _) = SHUTDOWN_SIGNAL.get_or_init(|| smol::channel::bounded(1));
+        let tx = tx.clone();
+        ctrlc::set_handler(move || {
+            SHUTDOWN.store(true, Ordering::SeqCst);
+            let _ = tx.try_send(());
+        })
+        .map_err(|e| RosError::Signal(e.to_string()))
+    }
+
+    pub fn requested() -> bool {
+        SHUTDOWN.load(Ordering::SeqCst)
+    }
+
+    /// Resolves when a shutdown signal arrives (never, if no handler was installed).
+    pub async fn wait() {
+        if Self::requested() {
+            return;
+        }
+        let (_, rx) = SHUTDOWN_SIGNAL.get_or_init(|| smol::channel::bounded(1));
+        let _ = rx.recv().await;
+    }
+}
+
+/// Ends the process the way a command-line tool should: on error, one line naming the problem (with its
+/// causes) on stderr and exit status 1; no backtrace, no panic.
+pub fn exit_on_error<E: std::fmt::Display>(program: &str, result: Result<(), E>) {
+    if let Err(e) = result {
+        eprintln!("{program}: error: {e}");
+        std::process::exit(1);
+    }
+}
+
+/// Logging to stderr, filtered by `RUST_LOG`. The default keeps RustDDS and ros2-client to warnings and
+/// hides the two modules whose only errors in normal runs are the harmless teardown lines ("Cannot remove
+/// Reader/Writer", "Cannot notify spin task to stop") and the discovery database's "Inconsistent topic
+/// update" for `/clock`: ros2-client's spinner always reads `/clock` as `builtin_interfaces/Time`, while ROS 2
+/// (and the world node) publish `rosgraph_msgs/Clock` there, so the two never match and RustDDS complains.
+pub fn init_logging() {
+    let _ = tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_ansi(false)
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info,rustdds=warn,ros2_client=warn,ros2_client::distributions=error,rustdds::dds::pubsub=off,rustdds::discovery::discovery_db=off,ros2_client::node=off".into()),
+        )
+        .try_init();
+}
+
+/// Logs at most once per `every` for one kind of event, counting what it skipped (bad input must not flood
+/// the log).
+pub struct RateLimitedLog {
+    every: Duration,
+    last: Option<std::time::Instant>,
+    suppressed: u64,
+}
+
+impl RateLimitedLog {
+    pub fn new(every: Duration) -> Self {
+        RateLimitedLog { every, last: None, suppressed: 0 }
+    }
+
+    pub fn warn(&mut self, message: impl FnOnce() -> String) {
+        let now = std::time::Instant::now();
+        if self.last.is_some_and(|t| now.duration_since(t) < self.every) {
+            self.suppressed += 1;
+            return;
+        }
+        let skipped = std::mem::take(&mut self.suppressed);
+        if skipped > 0 {
+            tracing::warn!("{} ({skipped} similar messages suppressed)", message());
+        } else {
+            tracing::warn!("{}", message());
+        }
+        self.last = Some(now);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn uav_index_from_namespace() {
+        assert_eq!(topics::uav_of_namespace("/uav3"), Some(3));
+        assert_eq!(topics::uav_of_namespace("/fleet/uav12/"), Some(12));
+        assert_eq!(topics::uav_of_namespace("/world"), None);
+    }
+}

@@ -1,0 +1,301 @@
+//! The world node: owns the ISAC world model, publishes each UAV's observation, waits for each UAV's action
+//! for the same (episode, slot) up to a deadline, steps, and publishes the outcome (SPEC §2).
+//!
+//! Lockstep protocol: the observation of a slot is re-published every `retry_ms` to the UAVs that have not
+//! answered yet (an actor answers a repeated observation with the action it already chose), so a message
+//! lost in discovery or on a lossy link costs latency, not a fallback. At the deadline a UAV without a
+//! valid action gets the fallback, and the episode summary counts it.
+
+use aeris_msgs::{Clock, EpisodeSummary, Header, Point, Time, UavAction, UavObservation, WorldState};
+use aeris_ros::ros2_client::{Publisher, Subscription};
+use aeris_ros::{qos, topics, RateLimitedLog, RosArgs, RosNode, Shutdown};
+use anyhow::{Context as _, Result};
+use futures::{FutureExt, StreamExt};
+use isac::{episode_seed, resolve_action, Action, ActionStatus, EpisodeAccumulator, EpisodeReport, World, WorldConfig, FALLBACK_ACTION};
+use serde::{Deserialize, Serialize};
+use std::io::Write as _;
+use std::time::{Duration, Instant};
+
+/// Every setting of the world node; each is a ROS parameter (`-p episodes:=5`, `-p world.num_uavs:=6`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct WorldNodeParams {
+    /// The world model's constants.
+    pub world: WorldConfig,
+    pub episodes: u64,
+    /// Index of the first episode (episode e uses `isac::episode_seed(seed, e)`).
+    pub first_episode: u64,
+    pub seed: u64,
+    /// How long a slot waits for the actions before falling back.
+    pub action_timeout_ms: u64,
+    /// How often a slot's observation is re-sent to UAVs that have not answered.
+    pub retry_ms: u64,
+    /// How long to wait for every actor to be discovered before the first slot.
+    pub startup_timeout_s: f64,
+    /// 0: as fast as the actors answer; 1: one slot per `slot_seconds` of wall time.
+    pub real_time_factor: f64,
+    /// JSON lines, one per episode.
+    pub metrics_out: Option<String>,
+    /// Control-slot latency of every slot in microseconds (observations out → all actions in → state
+    /// out), one per line, for the latency benchmark.
+    pub latency_out: Option<String>,
+}
+
+impl Default for WorldNodeParams {
+    fn default() -> Self {
+        WorldNodeParams {
+            world: WorldConfig::default(),
+            episodes: 3,
+            first_episode: 0,
+            seed: 1,
+            action_timeout_ms: 1000,
+            retry_ms: 50,
+            startup_timeout_s: 30.0,
+            real_time_factor: 0.0,
+            metrics_out: None,
+            latency_out: None,
+        }
+    }
+}
+
+impl WorldNodeParams {
+    pub fn validate(&self) -> Result<()> {
+        self.world.validate()?;
+        anyhow::ensure!(self.action_timeout_ms > 0, "parameter `action_timeout_ms` must be positive");
+        anyhow::ensure!(self.retry_ms > 0, "parameter `retry_ms` must be positive");
+        anyhow::ensure!(
+            self.real_time_factor.is_finite() && self.real_time_factor >= 0.0,
+            "parameter `real_time_factor` must be 0 (as fast as possible) or positive"
+        );
+        anyhow::ensure!(self.startup_timeout_s.is_finite() && self.startup_timeout_s >= 0.0, "parameter `startup_timeout_s` must be >= 0");
+        Ok(())
+    }
+}
+
+struct Io {
+    observations: Vec<Publisher<UavObservation>>,
+    actions: Vec<Subscription<UavAction>>,
+    state: Publisher<WorldState>,
+    episode: Publisher<EpisodeSummary>,
+    clock: Publisher<Clock>,
+}
+
+/// Runs the world node until its episodes are done or a shutdown signal arrives; returns the reports of
+/// the finished episodes.
+pub fn run(params: WorldNodeParams, ros: &RosArgs) -> Result<Vec<EpisodeReport>> {
+    params.validate()?;
+    let m = params.world.num_uavs;
+    let mut node = RosNode::new("/", "world", ros)?;
+    let io = Io {
+        observations: (0..m).map(|u| node.publisher(&topics::observation(u), qos::OBSERVATION)).collect::<Result<_, _>>()?,
+        actions: (0..m).map(|u| node.subscription(&topics::action(u), qos::ACTION)).collect::<Result<_, _>>()?,
+        state: node.publisher(topics::STATE, qos::STATE)?,
+        episode: node.publisher(topics::EPISODE, qos::EPISODE)?,
+        clock: node.publisher(topics::CLOCK, qos::CLOCK)?,
+    };
+    let spinner = node.spinner()?;
+    let executor = smol::Executor::new();
+    executor.spawn(spinner).detach();
+    let reports = smol::block_on(executor.run(lockstep(&node, &io, &params)));
+    // Dropping the node and its context here tells the peers the participant left.
+    drop(io);
+    drop(node);
+    reports
+}
+
+fn stamp(cfg: &WorldConfig, episode: u64, slot: usize) -> Header {
+    let slots = episode as f64 * cfg.horizon as f64 + slot as f64;
+    Header::at(Time::from_seconds(slots * cfg.slot_seconds))
+}
+
+/// Waits until every actor's observation reader and action writer matched ours, or the startup timeout.
+async fn wait_for_actors(node: &RosNode, io: &Io, timeout: Duration) -> bool {
+    let start = Instant::now();
+    loop {
+        let matched = io.observations.iter().all(|p| p.get_subscription_count(&node.node) > 0)
+            && io.actions.iter().all(|s| s.get_publisher_count(&node.node) > 0);
+        if matched {
+            return true;
+        }
+        if start.elapsed() >= timeout || Shutdown::requested() {
+            return false;
+        }
+        smol::Timer::after(Duration::from_millis(10)).await;
+    }
+}
+
+async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<Vec<EpisodeReport>> {
+    let cfg = &params.world;
+    let m = cfg.num_uavs;
+    let mut world = World::new(cfg.clone())?;
+    let mut metrics_file = match &params.metrics_out {
+        Some(path) => Some(std::fs::File::create(path).with_context(|| format!("creating {path}"))?),
+        None => None,
+    };
+    if !wait_for_actors(node, io, Duration::from_secs_f64(params.startup_timeout_s)).await {
+        tracing::warn!("not every actor was discovered within {} s: starting anyway, missing UAVs get the fallback", params.startup_timeout_s);
+    }
+    let mut incoming = futures::stream::select_all(
+        io.actions.iter().enumerate().map(|(uav, s)| s.async_stream().map(move |r| (uav, r)).boxed()),
+    );
+    let mut bad_input_log = RateLimitedLog::new(Duration::from_secs(2));
+    let mut observation = vec![0.0f32; world.observation_len()];
+    let mut reports = Vec::new();
+    let started = Instant::now();
+    let mut slots_done: u64 = 0;
+    let mut latencies_us: Vec<u64> = Vec::new();
+
+    for episode in params.first_episode..params.first_episode + params.episodes {
+        let seed = episode_seed(params.seed, episode);
+        world.reset(seed);
+        let mut acc = EpisodeAccumulator::default();
+        while !world.is_done() {
+            if Shutdown::requested() {
+                tracing::info!("shutdown requested: stopping in episode {episode} at slot {}", world.slot());
+                return Ok(reports);
+            }
+            let slot = world.slot();
+            let slot_started = Instant::now();
+            let header = stamp(cfg, episode, slot);
+            let messages: Vec<UavObservation> = (0..m)
+                .map(|uav| {
+                    world.observe_into(uav, &mut observation);
+                    let q = world.uav_positions()[uav];
+                    UavObservation {
+                        header: header.clone(),
+                        episode: episode as u32,
+                        slot: slot as u32,
+                        uav_id: uav as u32,
+                        position: Point { x: q.x, y: q.y, z: q.z },
+                        user_ids: world.served_users(uav).iter().map(|&u| u as u32).collect(),
+                        target_ids: world.sensed_targets(uav).iter().map(|&t| t as u32).collect(),
+                        features: observation.clone(),
+                        layout_version: UavObservation::LAYOUT_VERSION,
+                    }
+                })
+                .collect();
+            for (uav, msg) in messages.iter().enumerate() {
+                publish(&io.observations[uav], msg.clone(), "observation");
+            }
+
+            let mut chosen: Vec<Option<Action>> = vec![None; m];
+            let mut reason = vec![ActionStatus::Timeout; m];
+            let deadline = Instant::now() + Duration::from_millis(params.action_timeout_ms);
+            let retry = Duration::from_millis(params.retry_ms);
+            let mut next_retry = Instant::now() + retry;
+            while chosen.iter().any(Option::is_none) {
+                let now = Instant::now();
+                if now >= deadline {
+                    break;
+                }
+                if now >= next_retry {
+                    for uav in (0..m).filter(|&u| chosen[u].is_none()) {
+                        publish(&io.observations[uav], messages[uav].clone(), "observation");
+                    }
+                    next_retry = now + retry;
+                }
+                let wake = FutureExt::map(smol::Timer::at(deadline.min(next_retry)), |_| None);
+                let Some((uav, received)) = smol::future::or(incoming.next(), wake).await else { continue };
+                let msg = match received {
+                    Ok((msg, _info)) => msg,
+                    Err(e) => {
+                        acc.count_rejected(ActionStatus::Malformed);
+                        reason[uav] = ActionStatus::Malformed;
+                        bad_input_log.warn(|| format!("undecodable action on {}: {e:?}", topics::action(uav)));
+                        continue;
+                    }
+                };
+                if (msg.episode as u64, msg.slot as usize) != (episode, slot) {
+                    if (msg.episode as u64, msg.slot as usize) < (episode, slot) {
+                        acc.count_stale();
+                    } else {
+                        acc.count_rejected(ActionStatus::Malformed);
+                        bad_input_log.warn(|| format!("action from the future on {}: episode {} slot {} (now {episode}/{slot})", topics::action(uav), msg.episode, msg.slot));
+                    }
+                    continue;
+                }
+                if chosen[uav].is_some() {
+                    continue; // a repeat of an action already taken for this slot
+                }
+                if msg.uav_id as usize != uav {
+                    acc.count_rejected(ActionStatus::Malformed);
+                    reason[uav] = ActionStatus::Malformed;
+                    bad_input_log.warn(|| format!("action on {} claims uav_id {}", topics::action(uav), msg.uav_id));
+                    continue;
+                }
+                match resolve_action(&msg.action) {
+                    (action, ActionStatus::Accepted) => chosen[uav] = Some(action),
+                    (_, why) => {
+                        acc.count_rejected(why);
+                        reason[uav] = why;
+                        bad_input_log.warn(|| format!("rejected action on {} ({why:?}): {:?}", topics::action(uav), msg.action));
+                    }
+                }
+            }
+            let status: Vec<ActionStatus> =
+                chosen.iter().zip(&reason).map(|(c, r)| if c.is_some() { ActionStatus::Accepted } else { *r }).collect();
+            for (uav, s) in status.iter().enumerate().filter(|(_, s)| s.is_fallback()) {
+                bad_input_log.warn(|| format!("UAV {uav} falls back in episode {episode} slot {slot}: {s:?}"));
+            }
+            let joint: Vec<Action> = chosen.iter().map(|c| c.unwrap_or(FALLBACK_ACTION)).collect();
+            let global_state = world.global_state();
+            let outcome = world.step(&joint)?;
+            acc.add(cfg, &outcome, &status);
+            publish(
+                &io.state,
+                WorldState {
+                    header: header.clone(),
+                    episode: episode as u32,
+                    slot: slot as u32,
+                    num_uavs: m as u32,
+                    global_state,
+                    joint_action: outcome.applied.iter().flatten().copied().collect(),
+                    action_status: status.iter().map(|s| s.code()).collect(),
+                    reward: outcome.reward,
+                    local_rewards: outcome.local_rewards.clone(),
+                    sum_rate: outcome.sum_rate,
+                    sensing_passes: outcome.sensing_passes as u32,
+                    sensing_margin_sum: outcome.margin_sum,
+                    sensing_violations: outcome.sensing_violations as u32,
+                    collision_risk_pairs: outcome.collision_pairs as u32,
+                    done: outcome.done,
+                },
+                "state",
+            );
+            publish(&io.clock, Clock { clock: stamp(cfg, episode, slot + 1).stamp }, "clock");
+            latencies_us.push(slot_started.elapsed().as_micros() as u64);
+            slots_done += 1;
+            if params.real_time_factor > 0.0 {
+                let due = started + Duration::from_secs_f64(slots_done as f64 * cfg.slot_seconds / params.real_time_factor);
+                smol::Timer::at(due).await;
+            }
+        }
+        let report = acc.finish(episode, seed, m);
+        publish(&io.episode, report.to_msg(stamp(cfg, episode + 1, 0)), "episode");
+        if let Some(file) = metrics_file.as_mut() {
+            writeln!(file, "{}", serde_json::to_string(&report)?)?;
+            file.flush()?;
+        }
+        tracing::info!(
+            "episode {episode}: return {:.2}, comm {:.3}, pass {:.3}, fallbacks {}",
+            report.episode_return,
+            report.comm_sum_rate,
+            report.sensing_pass_rate,
+            report.fallback_timeout + report.fallback_malformed + report.fallback_non_finite
+        );
+        reports.push(report);
+    }
+    if let Some(path) = &params.latency_out {
+        let text: String = latencies_us.iter().map(|us| format!("{us}\n")).collect();
+        std::fs::write(path, text).with_context(|| format!("writing {path}"))?;
+    }
+    // Give reliable readers (recorder, monitors) a moment to take the last samples before we leave.
+    smol::Timer::after(Duration::from_millis(200)).await;
+    Ok(reports)
+}
+
+fn publish<M: serde::Serialize + std::fmt::Debug>(publisher: &Publisher<M>, msg: M, what: &str) {
+    if let Err(e) = publisher.publish(msg) {
+        tracing::warn!("publishing {what} failed: {e:?}");
+    }
+}

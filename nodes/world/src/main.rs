@@ -1,0 +1,76 @@
+//! `world`: the world node. Flags are shorthands for its ROS parameters; `--ros-args` works as in ROS 2.
+
+use aeris_ros::params::{resolve, set_param};
+use aeris_ros::{split_ros_args, Shutdown};
+use anyhow::Result;
+use clap::Parser;
+use serde_yaml::Value;
+use std::path::PathBuf;
+
+#[derive(Parser, Debug)]
+#[command(name = "world", version, about = "AERIS world node: the ISAC world in lockstep with one actor node per UAV over ROS 2")]
+struct Flags {
+    /// World config YAML (the `world` parameters; SPEC defaults for what it leaves out).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Fleet size M (`world.num_uavs`).
+    #[arg(long)]
+    uavs: Option<usize>,
+    /// Slots per episode (`world.horizon`).
+    #[arg(long)]
+    horizon: Option<usize>,
+    #[arg(long)]
+    episodes: Option<u64>,
+    #[arg(long)]
+    first_episode: Option<u64>,
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Per-slot action deadline (`action_timeout_ms`).
+    #[arg(long)]
+    timeout_ms: Option<u64>,
+    /// 0 = as fast as possible, 1 = one slot per second of wall time.
+    #[arg(long)]
+    real_time_factor: Option<f64>,
+    /// Write one JSON line per episode here (`metrics_out`).
+    #[arg(long)]
+    metrics: Option<PathBuf>,
+    /// Seconds to wait for the actors before the first slot.
+    #[arg(long)]
+    startup_timeout_s: Option<f64>,
+}
+
+fn main() {
+    aeris_ros::init_logging();
+    aeris_ros::exit_on_error("world", run().map_err(|e| format!("{e:#}")));
+}
+
+fn run() -> Result<()> {
+    let (own, ros) = split_ros_args(std::env::args().skip(1))?;
+    let flags = Flags::parse_from(std::iter::once("world".to_string()).chain(own));
+    let mut base = Value::Null;
+    if let Some(path) = &flags.config {
+        let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
+        set_param(&mut base, "world", serde_yaml::from_str(&text)?);
+    }
+    let mut overrides: Vec<(String, Value)> = Vec::new();
+    let mut flag = |name: &str, v: Option<Value>| {
+        if let Some(v) = v {
+            overrides.push((name.to_string(), v));
+        }
+    };
+    flag("world.num_uavs", flags.uavs.map(Value::from));
+    flag("world.horizon", flags.horizon.map(Value::from));
+    flag("episodes", flags.episodes.map(Value::from));
+    flag("first_episode", flags.first_episode.map(Value::from));
+    flag("seed", flags.seed.map(Value::from));
+    flag("action_timeout_ms", flags.timeout_ms.map(Value::from));
+    flag("real_time_factor", flags.real_time_factor.map(Value::from));
+    flag("startup_timeout_s", flags.startup_timeout_s.map(Value::from));
+    flag("metrics_out", flags.metrics.map(|p| Value::from(p.display().to_string())));
+    let fqn = format!("{}/{}", ros.namespace.as_deref().unwrap_or("").trim_end_matches('/'), ros.node_name.as_deref().unwrap_or("world"));
+    let params: aeris_world::WorldNodeParams = resolve(base, &ros, &fqn, &overrides)?;
+    Shutdown::install()?;
+    let reports = aeris_world::run(params, &ros)?;
+    print!("{}", isac::format_table(&reports));
+    Ok(())
+}

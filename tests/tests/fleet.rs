@@ -1,0 +1,292 @@
+//! Software-in-the-loop tests: the world node and one actor node per UAV as separate processes over real
+//! DDS, each test on its own ROS_DOMAIN_ID, children killed when a test ends.
+
+use aeris_sitl::*;
+use isac::{HeuristicPolicy, Policy, WorldConfig};
+use std::time::{Duration, Instant};
+
+fn heuristic(cfg: &WorldConfig) -> impl Fn(usize) -> Box<dyn Policy> + '_ {
+    move |_| Box::new(HeuristicPolicy::new(cfg))
+}
+
+fn world_args(uavs: usize, episodes: u64, seed: u64, horizon: usize, timeout_ms: u64, metrics: &std::path::Path) -> Vec<String> {
+    [
+        "--uavs", &uavs.to_string(), "--episodes", &episodes.to_string(), "--seed", &seed.to_string(),
+        "--horizon", &horizon.to_string(), "--timeout-ms", &timeout_ms.to_string(),
+        "--metrics", metrics.to_str().unwrap(),
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect()
+}
+
+/// Runs a whole fleet of heuristic actors and checks it against the in-process run, bit for bit.
+fn fleet_matches_in_process(uavs: usize, episodes: u64, seed: u64, horizon: usize) {
+    let _lock = fleet_lock();
+    let dir = TempDir::new(&format!("fleet{uavs}")).unwrap();
+    let domain = unique_domain();
+    let _actors: Vec<ChildGuard> =
+        (0..uavs).map(|u| spawn_actor(domain, u, &[], &dir.path().join(format!("actor{u}.log"))).unwrap()).collect();
+    let metrics = dir.path().join("metrics.jsonl");
+    // A generous deadline: on a loaded 2-core machine a fallback would break the bit-for-bit comparison.
+    let mut world = spawn_world(domain, &world_args(uavs, episodes, seed, horizon, 10_000, &metrics), &dir.path().join("world.log")).unwrap();
+    let status = world.wait_for(Duration::from_secs(180)).unwrap();
+    let log = std::fs::read_to_string(dir.path().join("world.log")).unwrap_or_default();
+    assert!(status.success(), "world failed: {log}");
+    let over_dds = read_reports(&metrics).unwrap();
+    let cfg = WorldConfig { num_uavs: uavs, horizon, ..Default::default() };
+    let reference = in_process(&cfg, seed, episodes, &heuristic(&cfg));
+    println!("{}", isac::format_table(&over_dds));
+    assert_eq!(over_dds, reference, "fleet over DDS differs from the in-process run\n{log}");
+}
+
+#[test]
+fn three_uavs_over_dds_equal_the_in_process_run() {
+    fleet_matches_in_process(3, 2, 11, 200);
+}
+
+#[test]
+fn six_uavs_over_dds_equal_the_in_process_run() {
+    fleet_matches_in_process(6, 1, 12, 120);
+}
+
+#[test]
+fn a_killed_actor_falls_back_and_rejoins_when_restarted() {
+    let _lock = fleet_lock();
+    let dir = TempDir::new("kill").unwrap();
+    let domain = unique_domain();
+    let mut actors: Vec<ChildGuard> =
+        (0..3).map(|u| spawn_actor(domain, u, &[], &dir.path().join(format!("actor{u}.log"))).unwrap()).collect();
+    let metrics = dir.path().join("metrics.jsonl");
+    let mut args = world_args(3, 4, 5, 100, 150, &metrics);
+    // 100 slots per second, so the kill lands mid-episode.
+    args.extend(["--real-time-factor".to_string(), "100".to_string()]);
+    let mut world = spawn_world(domain, &args, &dir.path().join("world.log")).unwrap();
+    // Wait until the fleet runs (the first state is out) before killing UAV 1's actor.
+    let started = Instant::now();
+    while !std::fs::read_to_string(dir.path().join("world.log")).unwrap_or_default().contains("episode 0:")
+        && started.elapsed() < Duration::from_millis(600)
+    {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(100));
+    actors[1].kill();
+    std::thread::sleep(Duration::from_millis(900));
+    actors[1] = spawn_actor(domain, 1, &[], &dir.path().join("actor1-restarted.log")).unwrap();
+    let status = world.wait_for(Duration::from_secs(120)).unwrap();
+    let log = std::fs::read_to_string(dir.path().join("world.log")).unwrap_or_default();
+    assert!(status.success(), "world failed: {log}");
+    let reports = read_reports(&metrics).unwrap();
+    println!("{}", isac::format_table(&reports));
+    assert_eq!(reports.len(), 4, "every episode completes");
+    let timeouts: u64 = reports.iter().map(|r| r.fallback_timeout).sum();
+    assert!(timeouts >= 3, "the dead actor's slots are counted as fallbacks ({timeouts})\n{log}");
+    assert!(reports.iter().all(|r| r.slots == 100));
+    let last = reports.last().unwrap();
+    assert_eq!(last.fallback_timeout, 0, "the restarted actor acts again in the last episode\n{log}");
+    println!("fallbacks while the actor was down: {timeouts}");
+}
+
+mod rogue {
+    use super::*;
+    use aeris_msgs::{Header, UavAction, UavObservation};
+    use aeris_ros::{qos, RosArgs, RosNode};
+    use futures::StreamExt;
+
+    /// A payload that is not a UavAction, sent under UavAction's type name: what a broken or hostile peer
+    /// can put on the wire.
+    #[derive(serde::Serialize, Debug)]
+    struct Garbage {
+        junk: Vec<u8>,
+    }
+
+    /// Answers `/uav0/observation` with bad actions (NaN, wrong length, wrong uav_id, undecodable bytes)
+    /// until `stop` is set; returns how many it sent.
+    pub fn run(domain: u16, stop: std::sync::Arc<std::sync::atomic::AtomicBool>) -> usize {
+        std::env::set_var("ROS_DOMAIN_ID", domain.to_string());
+        let mut node = RosNode::new("/", "rogue", &RosArgs::default()).unwrap();
+        let obs = node.subscription::<UavObservation>("/uav0/observation", qos::OBSERVATION).unwrap();
+        let actions = node.publisher::<UavAction>("/uav0/action", qos::ACTION).unwrap();
+        let topic = node
+            .node
+            .create_topic(
+                &aeris_ros::ros2_client::Name::parse("/uav0/action").unwrap(),
+                aeris_ros::ros2_client::MessageTypeName::new("aeris_msgs", "UavAction"),
+                &qos::ACTION,
+            )
+            .unwrap();
+        let garbage = node.node.create_publisher::<Garbage>(&topic, Some(qos::ACTION)).unwrap();
+        let spinner = node.spinner().unwrap();
+        let ex = smol::Executor::new();
+        ex.spawn(spinner).detach();
+        let mut sent = 0;
+        smol::block_on(ex.run(async {
+            let mut stream = std::pin::pin!(obs.async_stream());
+            let mut last = None;
+            while !stop.load(std::sync::atomic::Ordering::SeqCst) {
+                let next = smol::future::or(async { stream.next().await }, async {
+                    smol::Timer::after(Duration::from_millis(100)).await;
+                    None
+                });
+                let Some(Ok((o, _))) = next.await else { continue };
+                if last == Some((o.episode, o.slot)) {
+                    continue;
+                }
+                last = Some((o.episode, o.slot));
+                let base = UavAction { header: Header::default(), episode: o.episode, slot: o.slot, uav_id: 0, action: vec![0.0; 6] };
+                let bad = match o.slot % 4 {
+                    0 => UavAction { action: vec![f32::NAN, 0.0, 0.0, 0.0, 0.0, 0.0], ..base },
+                    1 => UavAction { action: vec![0.0; 3], ..base },
+                    2 => UavAction { uav_id: 7, ..base },
+                    _ => {
+                        let _ = garbage.publish(Garbage { junk: vec![0xff; 3] });
+                        sent += 1;
+                        continue;
+                    }
+                };
+                let _ = actions.publish(bad);
+                sent += 1;
+            }
+        }));
+        sent
+    }
+}
+
+fn run_with_rogue(real_actor0: bool) -> (Vec<isac::EpisodeReport>, usize, String) {
+    let _lock = fleet_lock();
+    let dir = TempDir::new("rogue").unwrap();
+    let domain = unique_domain();
+    let first = if real_actor0 { 0 } else { 1 };
+    let _actors: Vec<ChildGuard> =
+        (first..3).map(|u| spawn_actor(domain, u, &[], &dir.path().join(format!("actor{u}.log"))).unwrap()).collect();
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let rogue = {
+        let stop = stop.clone();
+        std::thread::spawn(move || rogue::run(domain, stop))
+    };
+    let metrics = dir.path().join("metrics.jsonl");
+    let timeout = if real_actor0 { 10_000 } else { 100 };
+    let mut world = spawn_world(domain, &world_args(3, 1, 21, 80, timeout, &metrics), &dir.path().join("world.log")).unwrap();
+    let status = world.wait_for(Duration::from_secs(120)).unwrap();
+    stop.store(true, std::sync::atomic::Ordering::SeqCst);
+    let sent = rogue.join().unwrap();
+    let log = std::fs::read_to_string(dir.path().join("world.log")).unwrap_or_default();
+    assert!(status.success(), "world failed: {log}");
+    (read_reports(&metrics).unwrap(), sent, log)
+}
+
+#[test]
+fn garbage_and_nan_actions_from_a_rogue_are_rejected_and_counted() {
+    // The rogue is UAV 0's only voice: every slot falls back, each for the reason of what it sent.
+    let (reports, sent, log) = run_with_rogue(false);
+    let r = &reports[0];
+    println!("{}", isac::format_table(&reports));
+    println!("rogue sent {sent}; fallbacks: non-finite {}, malformed {}, timeout {}; rejected: non-finite {}, malformed {}",
+        r.fallback_non_finite, r.fallback_malformed, r.fallback_timeout, r.rejected_non_finite, r.rejected_malformed);
+    assert_eq!(r.slots, 80);
+    assert_eq!(r.fallback_non_finite + r.fallback_malformed + r.fallback_timeout, 80, "UAV 0 fell back every slot\n{log}");
+    assert!(r.fallback_non_finite >= 10 && r.fallback_malformed >= 20, "{r:?}\n{log}");
+    assert!(r.rejected_non_finite >= 10 && r.rejected_malformed >= 20, "{r:?}");
+    assert!(log.contains("rejected action") || log.contains("undecodable"), "the world logs what it rejected\n{log}");
+}
+
+#[test]
+fn a_rogue_beside_the_real_actor_changes_nothing() {
+    // With UAV 0's real actor present, the rogue's bad messages are rejected and its valid action is used:
+    // the episode is exactly the in-process one.
+    let (reports, sent, log) = run_with_rogue(true);
+    let cfg = WorldConfig { num_uavs: 3, horizon: 80, ..Default::default() };
+    let reference = in_process(&cfg, 21, 1, &heuristic(&cfg));
+    let r = &reports[0];
+    println!("rogue sent {sent}; rejected non-finite {}, malformed {}", r.rejected_non_finite, r.rejected_malformed);
+    assert!(sent >= 40, "the rogue took part ({sent} messages)");
+    assert!(r.rejected_non_finite + r.rejected_malformed > 0, "{r:?}");
+    let strip = |mut r: isac::EpisodeReport| {
+        r.rejected_malformed = 0;
+        r.rejected_non_finite = 0;
+        r.stale_actions = 0;
+        r
+    };
+    assert_eq!(strip(r.clone()), strip(reference[0].clone()), "{log}");
+}
+
+#[test]
+fn cyclone_dds_peer_reads_observations_acts_for_a_uav_and_sees_the_nodes() {
+    let python = venv_python();
+    assert!(python.exists(), "run launch_scripts/setup.sh first: {} is missing", python.display());
+    let _lock = fleet_lock();
+    let dir = TempDir::new("cyclone").unwrap();
+    let domain = unique_domain();
+    let horizon = 60;
+    let _actors: Vec<ChildGuard> =
+        (1..3).map(|u| spawn_actor(domain, u, &[], &dir.path().join(format!("actor{u}.log"))).unwrap()).collect();
+    let peer_out = dir.path().join("peer.json");
+    let mut peer = ChildGuard::spawn(
+        "cyclone_peer",
+        std::process::Command::new(&python)
+            .arg(workspace_root().join("tests/python/cyclone_peer.py"))
+            .args(["--domain", &domain.to_string(), "--uav", "0", "--slots", &horizon.to_string(), "--timeout", "90"])
+            .stdout(std::fs::File::create(&peer_out).unwrap())
+            .stderr(std::fs::File::create(dir.path().join("peer.log")).unwrap()),
+    )
+    .unwrap();
+    let metrics = dir.path().join("metrics.jsonl");
+    let mut world = spawn_world(domain, &world_args(3, 1, 31, horizon, 10_000, &metrics), &dir.path().join("world.log")).unwrap();
+    let status = world.wait_for(Duration::from_secs(120)).unwrap();
+    let log = std::fs::read_to_string(dir.path().join("world.log")).unwrap_or_default();
+    assert!(status.success(), "world failed: {log}");
+    let peer_status = peer.wait_for(Duration::from_secs(60)).unwrap();
+    let peer_text = std::fs::read_to_string(&peer_out).unwrap();
+    let peer_log = std::fs::read_to_string(dir.path().join("peer.log")).unwrap_or_default();
+    assert!(peer_status.success(), "cyclone peer failed: {peer_text}\n{peer_log}");
+    let peer: serde_json::Value = serde_json::from_str(peer_text.trim()).unwrap();
+    println!("cyclone peer: {peer}");
+    assert_eq!(peer["answered"], horizon);
+    assert_eq!(peer["features"], 35);
+    assert_eq!(peer["first"]["uav_id"], 0);
+    let nodes: Vec<String> = serde_json::from_value(peer["nodes"].clone()).unwrap();
+    for expected in ["/world", "/uav1/actor", "/uav2/actor"] {
+        assert!(nodes.iter().any(|n| n == expected), "{expected} not in ros_discovery_info: {nodes:?}");
+    }
+    // The Cyclone peer's hover actions were accepted in place of an actor: no fallback for UAV 0, and the
+    // episode equals the in-process run with a hovering UAV 0.
+    let reports = read_reports(&metrics).unwrap();
+    assert_eq!(reports[0].fallback_timeout + reports[0].fallback_malformed + reports[0].fallback_non_finite, 0, "{log}");
+    struct Hover;
+    impl Policy for Hover {
+        fn name(&self) -> &str { "hover" }
+        fn reset(&mut self) {}
+        fn act(&mut self, _: &[f32]) -> Result<isac::Action, isac::PolicyError> { Ok([0.0; 6]) }
+    }
+    let cfg = WorldConfig { num_uavs: 3, horizon, ..Default::default() };
+    let reference = in_process(&cfg, 31, 1, &|u| if u == 0 { Box::new(Hover) } else { Box::new(HeuristicPolicy::new(&cfg)) });
+    assert_eq!(reports, reference);
+}
+
+#[test]
+fn sigint_stops_every_node_cleanly() {
+    let _lock = fleet_lock();
+    let dir = TempDir::new("sigint").unwrap();
+    let domain = unique_domain();
+    let mut actors: Vec<ChildGuard> =
+        (0..2).map(|u| spawn_actor(domain, u, &[], &dir.path().join(format!("actor{u}.log"))).unwrap()).collect();
+    let metrics = dir.path().join("metrics.jsonl");
+    let mut args = world_args(2, 50, 1, 100, 1000, &metrics);
+    args.extend(["--real-time-factor".to_string(), "100".to_string()]);
+    let mut world = spawn_world(domain, &args, &dir.path().join("world.log")).unwrap();
+    std::thread::sleep(Duration::from_millis(2500));
+    for child in std::iter::once(&world).chain(actors.iter()) {
+        let ok = std::process::Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+        assert!(ok.success());
+    }
+    let status = world.wait_for(Duration::from_secs(5)).unwrap();
+    assert!(status.success(), "world exits 0 on SIGINT: {status}");
+    for a in actors.iter_mut() {
+        assert!(a.wait_for(Duration::from_secs(5)).unwrap().success(), "{} exits 0 on SIGINT", a.name);
+    }
+    let log = std::fs::read_to_string(dir.path().join("world.log")).unwrap();
+    assert!(log.contains("shutdown requested"), "{log}");
+    // The finished episodes were written; the one cut short was not.
+    let reports = read_reports(&metrics).unwrap();
+    assert!(!reports.is_empty() && reports.len() < 50, "{} episodes", reports.len());
+}
