@@ -5,17 +5,18 @@
 #
 #   fleet.sh --uavs 3 --episodes 3 --seed 1 [--policy heuristic] [--out DIR] [--domain ID]
 #            [--config world.yaml] [--params-file fleet.yaml] [--horizon T] [--timeout-ms MS]
-#            [--real-time-factor F] [--overlay-dir DIR] [--no-build]
+#            [--real-time-factor F] [--overlay-dir DIR] [--record BAG_DIR [--compress]] [--no-build]
 #
 # DIR gets metrics.jsonl (one line per episode: the five paper metrics and fallback counts) and one log
 # per node. With --params-file every node reads the same ROS 2 params YAML (a `/**` base plus one section
 # per node, e.g. `/uav1/actor`). With --overlay-dir, node X also reads DIR/X.yaml (world.yaml, uav0.yaml, ...)
-# after the shared file: one base plus one file per UAV, as on real UAV computers.
+# after the shared file: one base plus one file per UAV, as on real UAV computers. With --record the
+# recorder node writes every fleet topic into the rosbag2 bag BAG_DIR, complete before the script exits.
 set -uo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 
 uavs=3 episodes=3 seed=1 policy=heuristic out="" domain="${ROS_DOMAIN_ID:-0}" config="" params_file=""
-horizon="" timeout_ms="" rtf="" build=1 overlay_dir=""
+horizon="" timeout_ms="" rtf="" build=1 overlay_dir="" record="" compress=""
 usage() { sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'; exit "${1:-0}"; }
 while (($#)); do
     case "$1" in
@@ -32,6 +33,8 @@ while (($#)); do
         --timeout-ms) timeout_ms=$2; shift 2 ;;
         --real-time-factor) rtf=$2; shift 2 ;;
         --overlay-dir) overlay_dir=$2; shift 2 ;;
+        --record) record=$2; shift 2 ;;
+        --compress) compress=--compress; shift ;;
         --no-build) build=0; shift ;;
         -h|--help) usage 0 ;;
         *) echo "fleet.sh: unknown option $1" >&2; usage 2 ;;
@@ -40,7 +43,7 @@ done
 [[ "$uavs" =~ ^[1-9][0-9]*$ ]] || { echo "fleet.sh: --uavs must be a positive integer, got '$uavs'" >&2; exit 2; }
 
 if ((build)); then
-    (cd "$root" && cargo build --release --locked -q -p aeris-world -p aeris-actor) || exit 1
+    (cd "$root" && cargo build --release --locked -q -p aeris-world -p aeris-actor -p aeris-recorder) || exit 1
 fi
 bin="$root/target/release"
 [ -n "$out" ] || out=$(mktemp -d "${TMPDIR:-/tmp}/aeris-fleet.XXXXXX")
@@ -71,6 +74,11 @@ cleanup() {
 trap 'cleanup; exit 130' INT TERM
 trap cleanup EXIT
 
+recorder_pid=""
+if [ -n "$record" ]; then
+    "$bin/recorder" --out "$record" --uavs "$uavs" $compress >"$out/recorder.log" 2>&1 &
+    recorder_pid=$!
+fi
 for ((u = 0; u < uavs; u++)); do
     mapfile -t own_params < <(params_of "uav$u")
     "$bin/actor" "${common[@]}" --policy "$policy" --ros-args -r "__ns:=/uav$u" "${own_params[@]}" \
@@ -82,8 +90,10 @@ world_args=(--uavs "$uavs" --episodes "$episodes" --seed "$seed" --metrics "$out
 [ -n "$horizon" ] && world_args+=(--horizon "$horizon")
 [ -n "$timeout_ms" ] && world_args+=(--timeout-ms "$timeout_ms")
 [ -n "$rtf" ] && world_args+=(--real-time-factor "$rtf")
+recorder_params=()
+[ -n "$record" ] && recorder_params=(-p wait_for_recorder:=true)
 mapfile -t own_params < <(params_of world)
-"$bin/world" "${common[@]}" "${world_args[@]}" --ros-args "${own_params[@]}" >"$out/world.out" 2>"$out/world.log" &
+"$bin/world" "${common[@]}" "${world_args[@]}" --ros-args "${own_params[@]}" "${recorder_params[@]}" >"$out/world.out" 2>"$out/world.log" &
 world_pid=$!
 pids+=("$world_pid")
 names+=("world")
@@ -109,6 +119,18 @@ if ((status == 0)); then
     if ((rc != 0)); then
         echo "fleet: world failed (status $rc):" >&2
         tail -n 20 "$out/world.log" >&2
+        status=1
+    fi
+fi
+if [ -n "$recorder_pid" ]; then
+    # SIGINT makes the recorder take what is still queued and finish the bag (summary, metadata.yaml).
+    kill -INT "$recorder_pid" 2>/dev/null
+    for _ in $(seq 100); do kill -0 "$recorder_pid" 2>/dev/null || break; sleep 0.1; done
+    if wait "$recorder_pid"; then
+        echo "bag: $record" >&2
+    else
+        echo "fleet: recorder failed; see $out/recorder.log" >&2
+        tail -n 5 "$out/recorder.log" >&2
         status=1
     fi
 fi

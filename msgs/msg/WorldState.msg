@@ -11,6 +11,7 @@ uint32 episode
 uint32 slot                   # the slot whose actions were applied
 uint32 num_uavs
 float32[] global_state        # the state the actions were taken in
+uint32 observation_len        # its last num_uavs * observation_len values are the UAVs' local observations
 float32[] joint_action        # num_uavs x 6, as applied (after clamping and fallback)
 uint8[] action_status         # one per UAV: ACTION_ACCEPTED or a FALLBACK_* code
 

@@ -8,6 +8,7 @@ pub mod action;
 pub mod batch;
 pub mod channel;
 pub mod config;
+pub mod messages;
 pub mod metrics;
 pub mod mobility;
 pub mod policy;

@@ -6,11 +6,12 @@
 //! lost in discovery or on a lossy link costs latency, not a fallback. At the deadline a UAV without a
 //! valid action gets the fallback, and the episode summary counts it.
 
-use aeris_msgs::{Clock, EpisodeSummary, Header, Point, Time, UavAction, UavObservation, WorldState};
+use aeris_msgs::{Clock, EpisodeSummary, UavAction, UavObservation, WorldState};
 use aeris_ros::ros2_client::{Publisher, Subscription};
 use aeris_ros::{qos, topics, RateLimitedLog, RosArgs, RosNode, Shutdown};
 use anyhow::{Context as _, Result};
 use futures::{FutureExt, StreamExt};
+use isac::messages::{observation_message, stamp, state_message};
 use isac::{episode_seed, resolve_action, Action, ActionStatus, EpisodeAccumulator, EpisodeReport, World, WorldConfig, FALLBACK_ACTION};
 use serde::{Deserialize, Serialize};
 use std::io::Write as _;
@@ -36,6 +37,9 @@ pub struct WorldNodeParams {
     pub real_time_factor: f64,
     /// JSON lines, one per episode.
     pub metrics_out: Option<String>,
+    /// Also wait for a recorder (a second reader of every observation and a reader of the state) before
+    /// the first slot, so the bag starts with slot 0.
+    pub wait_for_recorder: bool,
     /// Control-slot latency of every slot in microseconds (observations out → all actions in → state
     /// out), one per line, for the latency benchmark.
     pub latency_out: Option<String>,
@@ -54,6 +58,7 @@ impl Default for WorldNodeParams {
             real_time_factor: 0.0,
             metrics_out: None,
             latency_out: None,
+            wait_for_recorder: false,
         }
     }
 }
@@ -103,17 +108,14 @@ pub fn run(params: WorldNodeParams, ros: &RosArgs) -> Result<Vec<EpisodeReport>>
     reports
 }
 
-fn stamp(cfg: &WorldConfig, episode: u64, slot: usize) -> Header {
-    let slots = episode as f64 * cfg.horizon as f64 + slot as f64;
-    Header::at(Time::from_seconds(slots * cfg.slot_seconds))
-}
-
 /// Waits until every actor's observation reader and action writer matched ours, or the startup timeout.
-async fn wait_for_actors(node: &RosNode, io: &Io, timeout: Duration) -> bool {
+async fn wait_for_actors(node: &RosNode, io: &Io, timeout: Duration, recorder: bool) -> bool {
     let start = Instant::now();
+    let readers = if recorder { 2 } else { 1 };
     loop {
-        let matched = io.observations.iter().all(|p| p.get_subscription_count(&node.node) > 0)
-            && io.actions.iter().all(|s| s.get_publisher_count(&node.node) > 0);
+        let matched = io.observations.iter().all(|p| p.get_subscription_count(&node.node) >= readers)
+            && io.actions.iter().all(|s| s.get_publisher_count(&node.node) > 0)
+            && (!recorder || (io.state.get_subscription_count(&node.node) > 0 && io.episode.get_subscription_count(&node.node) > 0));
         if matched {
             return true;
         }
@@ -132,14 +134,13 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
         Some(path) => Some(std::fs::File::create(path).with_context(|| format!("creating {path}"))?),
         None => None,
     };
-    if !wait_for_actors(node, io, Duration::from_secs_f64(params.startup_timeout_s)).await {
+    if !wait_for_actors(node, io, Duration::from_secs_f64(params.startup_timeout_s), params.wait_for_recorder).await {
         tracing::warn!("not every actor was discovered within {} s: starting anyway, missing UAVs get the fallback", params.startup_timeout_s);
     }
     let mut incoming = futures::stream::select_all(
         io.actions.iter().enumerate().map(|(uav, s)| s.async_stream().map(move |r| (uav, r)).boxed()),
     );
     let mut bad_input_log = RateLimitedLog::new(Duration::from_secs(2));
-    let mut observation = vec![0.0f32; world.observation_len()];
     let mut reports = Vec::new();
     let started = Instant::now();
     let mut slots_done: u64 = 0;
@@ -156,24 +157,7 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
             }
             let slot = world.slot();
             let slot_started = Instant::now();
-            let header = stamp(cfg, episode, slot);
-            let messages: Vec<UavObservation> = (0..m)
-                .map(|uav| {
-                    world.observe_into(uav, &mut observation);
-                    let q = world.uav_positions()[uav];
-                    UavObservation {
-                        header: header.clone(),
-                        episode: episode as u32,
-                        slot: slot as u32,
-                        uav_id: uav as u32,
-                        position: Point { x: q.x, y: q.y, z: q.z },
-                        user_ids: world.served_users(uav).iter().map(|&u| u as u32).collect(),
-                        target_ids: world.sensed_targets(uav).iter().map(|&t| t as u32).collect(),
-                        features: observation.clone(),
-                        layout_version: UavObservation::LAYOUT_VERSION,
-                    }
-                })
-                .collect();
+            let messages: Vec<UavObservation> = (0..m).map(|uav| observation_message(&world, uav, episode)).collect();
             for (uav, msg) in messages.iter().enumerate() {
                 publish(&io.observations[uav], msg.clone(), "observation");
             }
@@ -241,27 +225,7 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
             let global_state = world.global_state();
             let outcome = world.step(&joint)?;
             acc.add(cfg, &outcome, &status);
-            publish(
-                &io.state,
-                WorldState {
-                    header: header.clone(),
-                    episode: episode as u32,
-                    slot: slot as u32,
-                    num_uavs: m as u32,
-                    global_state,
-                    joint_action: outcome.applied.iter().flatten().copied().collect(),
-                    action_status: status.iter().map(|s| s.code()).collect(),
-                    reward: outcome.reward,
-                    local_rewards: outcome.local_rewards.clone(),
-                    sum_rate: outcome.sum_rate,
-                    sensing_passes: outcome.sensing_passes as u32,
-                    sensing_margin_sum: outcome.margin_sum,
-                    sensing_violations: outcome.sensing_violations as u32,
-                    collision_risk_pairs: outcome.collision_pairs as u32,
-                    done: outcome.done,
-                },
-                "state",
-            );
+            publish(&io.state, state_message(&world, episode, global_state, &outcome, &status), "state");
             publish(&io.clock, Clock { clock: stamp(cfg, episode, slot + 1).stamp }, "clock");
             latencies_us.push(slot_started.elapsed().as_micros() as u64);
             slots_done += 1;

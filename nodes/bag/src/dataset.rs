@@ -1,0 +1,178 @@
+//! A bag becomes an offline dataset: episodes rebuilt from `/world/state` (global state, joint action as
+//! applied, reward, done), with each UAV's local observation sequence from `/uavN/observation` matched by
+//! (episode, slot). Incomplete episodes (a cut bag) are reported and dropped unless asked for.
+
+use crate::reader::{Bag, RawMessage, ReadMode, ReadReport};
+use crate::BagError;
+use aeris_msgs::{from_cdr, EpisodeSummary, UavObservation, WorldState};
+use std::collections::BTreeMap;
+
+/// One episode of the log.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Episode {
+    pub episode: u32,
+    pub num_uavs: usize,
+    /// s_t for every slot.
+    pub global_states: Vec<Vec<f32>>,
+    /// a_t (M × 6, as applied) for every slot.
+    pub joint_actions: Vec<Vec<f32>>,
+    pub rewards: Vec<f64>,
+    pub local_rewards: Vec<Vec<f64>>,
+    /// `observations[uav][slot]`: the local observation the actor acted on.
+    pub observations: Vec<Vec<Vec<f32>>>,
+    /// Per slot and UAV, `WorldState.action_status` (0 = accepted, else a fallback code).
+    pub action_status: Vec<Vec<u8>>,
+    /// The last slot carries `done`.
+    pub complete: bool,
+}
+
+impl Episode {
+    pub fn len(&self) -> usize {
+        self.rewards.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.rewards.is_empty()
+    }
+
+    pub fn episode_return(&self) -> f64 {
+        self.rewards.iter().sum()
+    }
+
+    /// s_{t+1}; the last slot's next state is its own (a terminal transition, masked by `done`).
+    pub fn next_state(&self, t: usize) -> &[f32] {
+        &self.global_states[(t + 1).min(self.len() - 1)]
+    }
+
+    pub fn done(&self, t: usize) -> bool {
+        t + 1 == self.len() && self.complete
+    }
+}
+
+/// What was found while rebuilding.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct DatasetReport {
+    pub read: ReadReport,
+    /// Messages per topic.
+    pub topic_counts: BTreeMap<String, usize>,
+    /// (episode, slots present, why incomplete)
+    pub incomplete: Vec<(u32, usize, String)>,
+    /// Repeated /world/state (episode, slot) pairs, dropped.
+    pub duplicate_states: usize,
+    /// Observations missing from their topic, taken from the global state instead.
+    pub observations_from_state: usize,
+    /// Messages that did not decode as their topic's type.
+    pub undecodable: usize,
+    /// Episode summaries the world published.
+    pub summaries: Vec<EpisodeSummary>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Dataset {
+    pub episodes: Vec<Episode>,
+    pub num_uavs: usize,
+    pub observation_len: usize,
+    pub state_len: usize,
+    pub report: DatasetReport,
+}
+
+impl Dataset {
+    pub fn transitions(&self) -> usize {
+        self.episodes.iter().map(Episode::len).sum()
+    }
+}
+
+fn uav_of_topic(topic: &str) -> Option<usize> {
+    topic.strip_suffix("/observation")?.rsplit('/').next()?.strip_prefix("uav")?.parse().ok()
+}
+
+/// Rebuilds the dataset of a bag. `keep_incomplete` keeps cut episodes (marked `complete: false`).
+pub fn load_dataset(bag: &Bag, mode: ReadMode, keep_incomplete: bool) -> Result<Dataset, BagError> {
+    let mut report = DatasetReport::default();
+    let mut states: BTreeMap<(u32, u32), WorldState> = BTreeMap::new();
+    let mut observations: BTreeMap<(u32, u32, usize), Vec<f32>> = BTreeMap::new();
+    report.read = bag.for_each(mode, |m: RawMessage| {
+        *report.topic_counts.entry(m.topic.clone()).or_default() += 1;
+        match m.topic.as_str() {
+            "/world/state" => match from_cdr::<WorldState>(&m.data) {
+                Ok(s) => {
+                    if states.contains_key(&(s.episode, s.slot)) {
+                        report.duplicate_states += 1;
+                    } else {
+                        states.insert((s.episode, s.slot), s);
+                    }
+                }
+                Err(_) => report.undecodable += 1,
+            },
+            "/world/episode" => match from_cdr::<EpisodeSummary>(&m.data) {
+                Ok(s) => report.summaries.push(s),
+                Err(_) => report.undecodable += 1,
+            },
+            t => {
+                if let Some(uav) = uav_of_topic(t) {
+                    match from_cdr::<UavObservation>(&m.data) {
+                        // The first observation of a slot is what the actor acted on; repeats are re-sends.
+                        Ok(o) => {
+                            observations.entry((o.episode, o.slot, uav)).or_insert(o.features);
+                        }
+                        Err(_) => report.undecodable += 1,
+                    }
+                }
+            }
+        }
+    })?;
+
+    let mut by_episode: BTreeMap<u32, Vec<WorldState>> = BTreeMap::new();
+    for ((e, _), s) in states {
+        by_episode.entry(e).or_default().push(s);
+    }
+    let mut dataset = Dataset::default();
+    for (e, slots) in by_episode {
+        let m = slots[0].num_uavs as usize;
+        let contiguous = slots.iter().enumerate().all(|(i, s)| s.slot as usize == i && s.num_uavs as usize == m);
+        let ends = slots.last().is_some_and(|s| s.done);
+        let mut ep = Episode { episode: e, num_uavs: m, complete: contiguous && ends, ..Default::default() };
+        if !ep.complete {
+            let why = if !contiguous { "slots missing".to_string() } else { "no final slot (cut before done)".to_string() };
+            report.incomplete.push((e, slots.len(), why));
+            if !keep_incomplete {
+                continue;
+            }
+        }
+        let state_len = slots[0].global_state.len();
+        let obs_len = slots[0].observation_len as usize;
+        if m * obs_len > state_len {
+            return Err(BagError::Unsupported(format!(
+                "episode {e}: global state of {state_len} values cannot hold {m} observations of {obs_len}"
+            )));
+        }
+        ep.observations = vec![Vec::with_capacity(slots.len()); m];
+        for s in &slots {
+            let start = state_len - m * obs_len;
+            if s.global_state.len() != state_len {
+                return Err(BagError::Unsupported(format!("episode {e} slot {}: global state changes length", s.slot)));
+            }
+            for uav in 0..m {
+                let obs = match observations.remove(&(e, s.slot, uav)) {
+                    Some(o) => o,
+                    None => {
+                        report.observations_from_state += 1;
+                        s.global_state[start + uav * obs_len..start + (uav + 1) * obs_len].to_vec()
+                    }
+                };
+                ep.observations[uav].push(obs);
+            }
+            ep.global_states.push(s.global_state.clone());
+            ep.joint_actions.push(s.joint_action.clone());
+            ep.rewards.push(s.reward);
+            ep.local_rewards.push(s.local_rewards.clone());
+            ep.action_status.push(s.action_status.clone());
+        }
+        dataset.num_uavs = m;
+        dataset.state_len = state_len;
+        dataset.observation_len = obs_len;
+        dataset.episodes.push(ep);
+    }
+    dataset.report = report;
+    Ok(dataset)
+}

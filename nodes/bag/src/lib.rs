@@ -1,0 +1,98 @@
+//! rosbag2 bags with MCAP storage, as ROS 2 Jazzy writes them (SPEC §3), and the offline dataset they hold.
+
+pub mod dataset;
+pub mod metadata;
+pub mod reader;
+pub mod rihs;
+pub mod writer;
+
+pub use dataset::{load_dataset, Dataset, DatasetReport, Episode};
+pub use aeris_msgs::EpisodeSummary;
+pub use reader::{Bag, RawMessage, ReadMode, ReadReport};
+pub use writer::{BagWriter, TopicId, TopicSpec, WriterOptions};
+
+#[derive(Debug, thiserror::Error)]
+pub enum BagError {
+    #[error("{path}: {source}")]
+    Io {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{path}: damaged after {messages} messages, at byte {offset}: {reason}")]
+    Corrupt { path: String, offset: u64, messages: usize, reason: String },
+    #[error("cannot write {path}: {reason}")]
+    Write { path: String, reason: String },
+    #[error("unsupported bag: {0}")]
+    Unsupported(String),
+}
+
+/// The AERIS topic contract (SPEC §2) as bag topics: name, type and the QoS their publishers offer.
+pub fn aeris_topic_spec(topic: &str) -> Option<TopicSpec> {
+    use aeris_msgs::{Clock, EpisodeSummary, UavAction, UavObservation, WorldState};
+    use metadata::QosProfile;
+    let depth = 10;
+    Some(match topic {
+        "/world/state" => TopicSpec::of::<WorldState>(topic, QosProfile::reliable(depth, false)),
+        "/world/episode" => TopicSpec::of::<EpisodeSummary>(topic, QosProfile::reliable(depth, true)),
+        "/clock" => TopicSpec::of::<Clock>(topic, QosProfile::reliable(depth, false)),
+        t if t.starts_with("/uav") && t.ends_with("/observation") => TopicSpec::of::<UavObservation>(topic, QosProfile::reliable(depth, true)),
+        t if t.starts_with("/uav") && t.ends_with("/action") => TopicSpec::of::<UavAction>(topic, QosProfile::reliable(depth, false)),
+        _ => return None,
+    })
+}
+
+/// Runs `episodes` in-process episodes (seeded like the world node) and logs them into `writer` with the
+/// very messages the world node would publish: for tests, benchmarks and sample bags without DDS.
+/// Times are the simulation stamps (ns).
+pub fn record_in_process(
+    writer: &mut BagWriter,
+    world: &mut isac::World,
+    policies: &mut [Box<dyn isac::Policy>],
+    run_seed: u64,
+    episodes: std::ops::Range<u64>,
+) -> Result<Vec<isac::EpisodeReport>, Box<dyn std::error::Error>> {
+    use aeris_msgs::{to_cdr, UavAction};
+    let m = world.num_uavs();
+    let obs_topics: Vec<TopicId> = (0..m)
+        .map(|u| writer.add_topic(aeris_topic_spec(&format!("/uav{u}/observation")).expect("known topic")))
+        .collect::<Result<_, _>>()?;
+    let act_topics: Vec<TopicId> = (0..m)
+        .map(|u| writer.add_topic(aeris_topic_spec(&format!("/uav{u}/action")).expect("known topic")))
+        .collect::<Result<_, _>>()?;
+    let state_topic = writer.add_topic(aeris_topic_spec("/world/state").expect("known topic"))?;
+    let episode_topic = writer.add_topic(aeris_topic_spec("/world/episode").expect("known topic"))?;
+    let mut reports = Vec::new();
+    for episode in episodes {
+        let seed = isac::episode_seed(run_seed, episode);
+        world.reset(seed);
+        for p in policies.iter_mut() {
+            p.reset();
+        }
+        let mut acc = isac::EpisodeAccumulator::default();
+        while !world.is_done() {
+            let mut joint = Vec::with_capacity(m);
+            for (uav, p) in policies.iter_mut().enumerate() {
+                let obs = isac::messages::observation_message(world, uav, episode);
+                let t = obs.header.stamp.as_nanos() as u64;
+                writer.write(obs_topics[uav], t, t, &to_cdr(&obs)?)?;
+                let action = p.act(&obs.features)?;
+                let msg = UavAction { header: obs.header.clone(), episode: obs.episode, slot: obs.slot, uav_id: uav as u32, action: action.to_vec() };
+                writer.write(act_topics[uav], t, t, &to_cdr(&msg)?)?;
+                joint.push(action);
+            }
+            let global_state = world.global_state();
+            let outcome = world.step(&joint)?;
+            acc.add(world.config(), &outcome, &outcome.status);
+            let state = isac::messages::state_message(world, episode, global_state, &outcome, &outcome.status);
+            let t = state.header.stamp.as_nanos() as u64;
+            writer.write(state_topic, t, t, &to_cdr(&state)?)?;
+        }
+        let report = acc.finish(episode, seed, m);
+        let header = isac::messages::stamp(world.config(), episode + 1, 0);
+        let t = header.stamp.as_nanos() as u64;
+        writer.write(episode_topic, t, t, &to_cdr(&report.to_msg(header))?)?;
+        reports.push(report);
+    }
+    Ok(reports)
+}

@@ -1,0 +1,61 @@
+//! `trainer inspect BAG`: what a bag holds as an offline dataset.
+
+use aeris_bag::{load_dataset, Bag, ReadMode};
+use anyhow::Result;
+use std::fmt::Write as _;
+use std::path::Path;
+
+fn stats(values: &[f64]) -> (f64, f64, f64) {
+    if values.is_empty() {
+        return (0.0, 0.0, 0.0);
+    }
+    let mean = values.iter().sum::<f64>() / values.len() as f64;
+    let min = values.iter().copied().fold(f64::INFINITY, f64::min);
+    let max = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    (mean, min, max)
+}
+
+/// The summary `trainer inspect` prints.
+pub fn inspect(path: &Path, keep_incomplete: bool) -> Result<String> {
+    let bag = Bag::open(path)?;
+    let ds = load_dataset(&bag, ReadMode::Salvage, keep_incomplete)?;
+    let r = &ds.report;
+    let mut s = String::new();
+    writeln!(s, "bag: {}", path.display())?;
+    writeln!(s, "read: {}", r.read.describe())?;
+    writeln!(s, "topics:")?;
+    for (topic, count) in &r.topic_counts {
+        writeln!(s, "  {topic:<24} {count:>8}")?;
+    }
+    writeln!(s, "episodes: {} complete, {} incomplete ({})", ds.episodes.iter().filter(|e| e.complete).count(), r.incomplete.len(),
+        if keep_incomplete { "kept" } else { "dropped" })?;
+    for (e, slots, why) in &r.incomplete {
+        writeln!(s, "  episode {e}: {slots} slots, {why}")?;
+    }
+    writeln!(s, "transitions: {} (M = {}, observation {} values, global state {} values)", ds.transitions(), ds.num_uavs, ds.observation_len, ds.state_len)?;
+    let returns: Vec<f64> = ds.episodes.iter().map(|e| e.episode_return()).collect();
+    let (mean, min, max) = stats(&returns);
+    writeln!(s, "return: mean {mean:.2}, min {min:.2}, max {max:.2}")?;
+    if !r.summaries.is_empty() {
+        let pick = |f: fn(&aeris_bag::EpisodeSummary) -> f64| -> (f64, f64, f64) {
+            stats(&r.summaries.iter().map(|x| f(x)).collect::<Vec<_>>())
+        };
+        writeln!(s, "per-episode metrics ({} summaries): mean / min / max", r.summaries.len())?;
+        for (name, (mean, min, max)) in [
+            ("comm sum rate", pick(|x| x.comm_sum_rate)),
+            ("sensing pass rate", pick(|x| x.sensing_pass_rate)),
+            ("sensing margin", pick(|x| x.sensing_margin)),
+            ("collision risk", pick(|x| x.collision_risk)),
+            ("ISAC violation cost", pick(|x| x.isac_violation_cost)),
+        ] {
+            writeln!(s, "  {name:<20} {mean:>9.3} {min:>9.3} {max:>9.3}")?;
+        }
+        let fallbacks: u64 = r.summaries.iter().map(|x| (x.fallback_timeout + x.fallback_malformed + x.fallback_non_finite) as u64).sum();
+        writeln!(s, "fallback actions: {fallbacks}")?;
+    }
+    let fallback_slots: usize = ds.episodes.iter().flat_map(|e| e.action_status.iter()).flatten().filter(|c| **c != 0).count();
+    writeln!(s, "logged fallback actions in states: {fallback_slots}")?;
+    writeln!(s, "gaps and duplicates: {} duplicate states, {} observations missing (taken from the state), {} undecodable messages",
+        r.duplicate_states, r.observations_from_state, r.undecodable)?;
+    Ok(s)
+}
