@@ -1,0 +1,245 @@
+//! Self-describing actor checkpoints: weights as safetensors (`NAME.safetensors`) and a JSON sidecar
+//! (`NAME.json`) with the architecture, the observation layout version, the normalization statistics and
+//! the training config, so the actor node can rebuild the policy from the file alone.
+
+use crate::nets::{MlpActor, MlpConfig, TransformerActor, TransformerConfig};
+use crate::LearnError;
+use aeris_msgs::layout::{ACTION_SIZE, LAYOUT_VERSION};
+use isac::{Action, Policy, PolicyError};
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+use tch::{nn, Device, Kind, Tensor};
+
+pub const FORMAT: &str = "aeris-checkpoint/1";
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Architecture {
+    MlpActor(MlpConfig),
+    TransformerActor {
+        #[serde(flatten)]
+        config: TransformerConfig,
+        /// Returns-to-go are divided by this before they enter the network.
+        return_scale: f64,
+        /// R̂ of the first slot of an episode (unscaled); each slot subtracts the reward it observed.
+        target_return: f64,
+    },
+}
+
+/// Observation normalization (o − mean) / (std + 1e-3), as TD3+BC and most reference codes do it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Normalization {
+    pub mean: Vec<f32>,
+    pub std: Vec<f32>,
+}
+
+impl Normalization {
+    pub fn identity(n: usize) -> Self {
+        Normalization { mean: vec![0.0; n], std: vec![1.0 - 1e-3; n] }
+    }
+
+    /// From rows of observations.
+    pub fn fit<'a>(rows: impl Iterator<Item = &'a [f32]>, n: usize) -> Self {
+        let (mut sum, mut sq, mut count) = (vec![0.0f64; n], vec![0.0f64; n], 0usize);
+        for r in rows {
+            for i in 0..n {
+                sum[i] += r[i] as f64;
+                sq[i] += (r[i] as f64).powi(2);
+            }
+            count += 1;
+        }
+        let c = count.max(1) as f64;
+        let mean: Vec<f32> = sum.iter().map(|s| (s / c) as f32).collect();
+        let std = sq.iter().zip(&mean).map(|(q, m)| ((q / c - (*m as f64).powi(2)).max(0.0).sqrt()) as f32).collect();
+        Normalization { mean, std }
+    }
+
+    pub fn apply(&self, x: &Tensor) -> Tensor {
+        let device = x.device();
+        let mean = Tensor::from_slice(&self.mean).to_device(device);
+        let std = Tensor::from_slice(&self.std).to_device(device);
+        (x - mean) / (std + 1e-3)
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Sidecar {
+    pub format: String,
+    pub layout_version: u32,
+    pub observation_len: usize,
+    pub action_size: usize,
+    pub architecture: Architecture,
+    pub normalization: Normalization,
+    /// Which algorithm made it (td3, bc, star_crdt, ...).
+    pub algorithm: String,
+    /// The training config, for provenance.
+    pub training: serde_json::Value,
+}
+
+/// `x.safetensors` / `x.json` / `x` → the pair of paths.
+pub fn checkpoint_paths(path: &Path) -> (PathBuf, PathBuf) {
+    let base = match path.extension().and_then(|e| e.to_str()) {
+        Some("safetensors") | Some("json") => path.with_extension(""),
+        _ => path.to_path_buf(),
+    };
+    (base.with_extension("safetensors"), base.with_extension("json"))
+}
+
+/// Writes the weights of `vs` and the sidecar.
+pub fn save(vs: &nn::VarStore, sidecar: &Sidecar, path: &Path) -> Result<PathBuf, LearnError> {
+    let (weights, meta) = checkpoint_paths(path);
+    if let Some(dir) = weights.parent() {
+        std::fs::create_dir_all(dir).map_err(|e| LearnError::Checkpoint { path: dir.display().to_string(), reason: e.to_string() })?;
+    }
+    vs.save(&weights).map_err(|e| LearnError::Checkpoint { path: weights.display().to_string(), reason: e.to_string() })?;
+    let text = serde_json::to_string_pretty(sidecar).expect("sidecar serializes");
+    std::fs::write(&meta, text).map_err(|e| LearnError::Checkpoint { path: meta.display().to_string(), reason: e.to_string() })?;
+    Ok(weights)
+}
+
+pub fn read_sidecar(path: &Path) -> Result<Sidecar, LearnError> {
+    let (_, meta) = checkpoint_paths(path);
+    let text = std::fs::read_to_string(&meta).map_err(|e| LearnError::Checkpoint { path: meta.display().to_string(), reason: format!("no sidecar: {e}") })?;
+    let sidecar: Sidecar = serde_json::from_str(&text).map_err(|e| LearnError::Checkpoint { path: meta.display().to_string(), reason: e.to_string() })?;
+    if sidecar.format != FORMAT {
+        return Err(LearnError::Checkpoint { path: meta.display().to_string(), reason: format!("format `{}`, expected `{FORMAT}`", sidecar.format) });
+    }
+    Ok(sidecar)
+}
+
+enum Net {
+    Mlp(MlpActor),
+    Transformer { net: TransformerActor, return_scale: f64, target_return: f64, history: VecDeque<Step>, slot: usize, rtg: f64 },
+}
+
+struct Step {
+    rtg: f32,
+    obs: Vec<f32>,
+    act: Action,
+    t: i64,
+}
+
+/// A learned actor behind the `isac::Policy` interface: what the actor node and in-process evaluation run.
+pub struct LearnedPolicy {
+    name: String,
+    sidecar: Sidecar,
+    _vs: nn::VarStore,
+    net: Net,
+    reward_index: usize,
+}
+
+impl LearnedPolicy {
+    /// Loads a checkpoint for a world whose observations have `observation_len` features of layout
+    /// `layout_version`; refuses one made for another layout or action size.
+    pub fn load(path: &Path, observation_len: usize) -> Result<LearnedPolicy, LearnError> {
+        let sidecar = read_sidecar(path)?;
+        let (weights, _) = checkpoint_paths(path);
+        let here = weights.display().to_string();
+        if sidecar.layout_version != LAYOUT_VERSION {
+            return Err(LearnError::Mismatch { path: here, reason: format!("observation layout {} but this build reads layout {LAYOUT_VERSION}", sidecar.layout_version) });
+        }
+        if sidecar.observation_len != observation_len {
+            return Err(LearnError::Mismatch { path: here, reason: format!("made for {} observation features, this world has {observation_len}", sidecar.observation_len) });
+        }
+        if sidecar.action_size != ACTION_SIZE {
+            return Err(LearnError::Mismatch { path: here, reason: format!("action size {}, the world takes {ACTION_SIZE}", sidecar.action_size) });
+        }
+        let mut vs = nn::VarStore::new(Device::Cpu);
+        let net = match &sidecar.architecture {
+            Architecture::MlpActor(c) => Net::Mlp(MlpActor::new(&vs.root(), c.clone())),
+            Architecture::TransformerActor { config, return_scale, target_return } => Net::Transformer {
+                net: TransformerActor::new(&vs.root(), config.clone()),
+                return_scale: *return_scale,
+                target_return: *target_return,
+                history: VecDeque::new(),
+                slot: 0,
+                rtg: *target_return,
+            },
+        };
+        vs.load(&weights).map_err(|e| LearnError::Checkpoint { path: here.clone(), reason: format!("weights do not fit the sidecar's architecture: {e}") })?;
+        vs.freeze();
+        Ok(LearnedPolicy {
+            name: format!("{} ({})", sidecar.algorithm, weights.file_name().map_or_else(String::new, |n| n.to_string_lossy().into_owned())),
+            // The previous local reward is the last feature of every layout (aeris_msgs::layout).
+            reward_index: observation_len - 1,
+            sidecar,
+            _vs: vs,
+            net,
+        })
+    }
+
+    pub fn sidecar(&self) -> &Sidecar {
+        &self.sidecar
+    }
+}
+
+impl Policy for LearnedPolicy {
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn reset(&mut self) {
+        if let Net::Transformer { history, slot, rtg, target_return, .. } = &mut self.net {
+            history.clear();
+            *slot = 0;
+            *rtg = *target_return;
+        }
+    }
+
+    fn act(&mut self, observation: &[f32]) -> Result<Action, PolicyError> {
+        let n = self.sidecar.observation_len;
+        if observation.len() != n {
+            return Err(PolicyError::ObservationSize { got: observation.len(), expected: n });
+        }
+        let obs = self.sidecar.normalization.apply(&Tensor::from_slice(observation).view([1, n as i64]));
+        let out: Tensor = tch::no_grad(|| match &mut self.net {
+            Net::Mlp(actor) => actor.forward(&obs).view([-1]),
+            Net::Transformer { net, return_scale, history, slot, rtg, .. } => {
+                // The observation carries the local reward of the previous slot: spend it from the return-to-go.
+                if *slot > 0 {
+                    *rtg -= observation[self.reward_index] as f64;
+                }
+                let k = net.config.context;
+                history.push_back(Step { rtg: (*rtg / *return_scale) as f32, obs: Vec::<f32>::try_from(obs.view([-1])).unwrap_or_default(), act: [0.0; 6], t: *slot as i64 });
+                while history.len() > k {
+                    history.pop_front();
+                }
+                let pad = k - history.len();
+                let mut rtgs = vec![0.0f32; k];
+                let mut obss = vec![0.0f32; k * n];
+                let mut acts = vec![0.0f32; k * ACTION_SIZE];
+                let mut ts = vec![0i64; k];
+                let mut valid = vec![false; k];
+                for (i, s) in history.iter().enumerate() {
+                    let j = pad + i;
+                    rtgs[j] = s.rtg;
+                    obss[j * n..(j + 1) * n].copy_from_slice(&s.obs);
+                    acts[j * ACTION_SIZE..(j + 1) * ACTION_SIZE].copy_from_slice(&s.act);
+                    ts[j] = s.t;
+                    valid[j] = true;
+                }
+                let k = k as i64;
+                let pred = net.forward(
+                    &Tensor::from_slice(&rtgs).view([1, k, 1]),
+                    &Tensor::from_slice(&obss).view([1, k, n as i64]),
+                    &Tensor::from_slice(&acts).view([1, k, ACTION_SIZE as i64]),
+                    &Tensor::from_slice(&ts).view([1, k]),
+                    &Tensor::from_slice(&valid).view([1, k]),
+                    false,
+                );
+                pred.select(1, k - 1).view([-1])
+            }
+        });
+        let values = Vec::<f32>::try_from(out.to_kind(Kind::Float)).map_err(|e| PolicyError::Failed(e.to_string()))?;
+        let mut action = [0.0f32; ACTION_SIZE];
+        action.copy_from_slice(&values[..ACTION_SIZE]);
+        if let Net::Transformer { history, slot, .. } = &mut self.net {
+            if let Some(last) = history.back_mut() {
+                last.act = action;
+            }
+            *slot += 1;
+        }
+        Ok(action)
+    }
+}

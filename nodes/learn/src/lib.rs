@@ -1,0 +1,52 @@
+//! Learning on libtorch through `tch` (SPEC §4): networks, self-describing checkpoints, the learned-policy
+//! adapter behind `isac::Policy`, and the online TD3 behavior controller. No ROS in here.
+
+pub mod checkpoint;
+pub mod nets;
+pub mod replay;
+pub mod td3;
+
+pub use checkpoint::{LearnedPolicy, Sidecar};
+
+#[derive(Debug, thiserror::Error)]
+pub enum LearnError {
+    #[error("checkpoint {path}: {reason}")]
+    Checkpoint { path: String, reason: String },
+    #[error("checkpoint {path} does not fit: {reason}")]
+    Mismatch { path: String, reason: String },
+    #[error(transparent)]
+    World(#[from] isac::WorldError),
+    #[error(transparent)]
+    Config(#[from] isac::ConfigError),
+    #[error(transparent)]
+    Torch(#[from] tch::TchError),
+    #[error("{0}")]
+    Other(String),
+}
+
+/// CPU unless `cuda` is asked for and present.
+pub fn device(cuda: bool) -> tch::Device {
+    if cuda && tch::Cuda::is_available() { tch::Device::Cuda(0) } else { tch::Device::Cpu }
+}
+
+/// Intra-op threads of libtorch for this process (one per actor node: they share the cores).
+pub fn set_threads(n: usize) {
+    tch::set_num_threads(n.max(1) as i32);
+}
+
+/// Seeds libtorch's generator (weights init, noise) for a reproducible run.
+pub fn seed_torch(seed: u64) {
+    tch::manual_seed(seed as i64);
+}
+
+/// Polyak averaging θ' ← (1 − τ) θ' + τ θ, matching variables by name.
+pub fn soft_update(target: &mut tch::nn::VarStore, source: &tch::nn::VarStore, tau: f64) {
+    let src = source.variables();
+    tch::no_grad(|| {
+        for (name, mut t) in target.variables() {
+            if let Some(s) = src.get(&name) {
+                t.copy_(&(&t * (1.0 - tau) + s * tau));
+            }
+        }
+    });
+}

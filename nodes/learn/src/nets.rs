@@ -1,0 +1,208 @@
+//! The networks: MLP actor and critics, and the return-conditioned causal Transformer actor over one UAV's
+//! local history (return-to-go, observation and action tokens; learned timestep embedding; tanh head).
+
+use serde::{Deserialize, Serialize};
+use tch::{nn, nn::Module, Kind, Tensor};
+
+/// Fully connected layers with ReLU between them.
+#[derive(Debug)]
+pub struct Mlp {
+    layers: Vec<nn::Linear>,
+}
+
+impl Mlp {
+    pub fn new(p: &nn::Path, input: usize, hidden: &[usize], output: usize) -> Mlp {
+        let mut sizes = vec![input as i64];
+        sizes.extend(hidden.iter().map(|&h| h as i64));
+        sizes.push(output as i64);
+        let layers = sizes.windows(2).enumerate().map(|(i, w)| nn::linear(p / format!("l{i}"), w[0], w[1], Default::default())).collect();
+        Mlp { layers }
+    }
+
+    pub fn forward(&self, x: &Tensor) -> Tensor {
+        let mut h = x.shallow_clone();
+        for (i, layer) in self.layers.iter().enumerate() {
+            h = layer.forward(&h);
+            if i + 1 < self.layers.len() {
+                h = h.relu();
+            }
+        }
+        h
+    }
+}
+
+/// Architecture of an MLP actor, as the checkpoint sidecar records it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MlpConfig {
+    pub observation_len: usize,
+    pub action_size: usize,
+    pub hidden: Vec<usize>,
+}
+
+/// Deterministic tanh actor on one UAV's (normalized) observation.
+#[derive(Debug)]
+pub struct MlpActor {
+    pub config: MlpConfig,
+    mlp: Mlp,
+}
+
+impl MlpActor {
+    pub fn new(p: &nn::Path, config: MlpConfig) -> Self {
+        let mlp = Mlp::new(&(p / "actor"), config.observation_len, &config.hidden, config.action_size);
+        MlpActor { config, mlp }
+    }
+
+    /// `[B, obs]` → `[B, act]` in (−1, 1).
+    pub fn forward(&self, obs: &Tensor) -> Tensor {
+        self.mlp.forward(obs).tanh()
+    }
+}
+
+/// Twin Q networks Q_j(s, a) on a state and an action vector (the centralized critics of SPEC §4 take the
+/// global state and the joint action).
+#[derive(Debug)]
+pub struct TwinCritic {
+    q1: Mlp,
+    q2: Mlp,
+}
+
+impl TwinCritic {
+    pub fn new(p: &nn::Path, state_len: usize, action_len: usize, hidden: &[usize]) -> Self {
+        TwinCritic { q1: Mlp::new(&(p / "q1"), state_len + action_len, hidden, 1), q2: Mlp::new(&(p / "q2"), state_len + action_len, hidden, 1) }
+    }
+
+    /// (Q1, Q2), each `[B]`.
+    pub fn forward(&self, state: &Tensor, action: &Tensor) -> (Tensor, Tensor) {
+        let x = Tensor::cat(&[state, action], 1);
+        (self.q1.forward(&x).squeeze_dim(1), self.q2.forward(&x).squeeze_dim(1))
+    }
+
+    pub fn min_q(&self, state: &Tensor, action: &Tensor) -> Tensor {
+        let (a, b) = self.forward(state, action);
+        a.minimum(&b)
+    }
+}
+
+/// V(s).
+#[derive(Debug)]
+pub struct ValueNet {
+    v: Mlp,
+}
+
+impl ValueNet {
+    pub fn new(p: &nn::Path, state_len: usize, hidden: &[usize]) -> Self {
+        ValueNet { v: Mlp::new(&(p / "v"), state_len, hidden, 1) }
+    }
+
+    pub fn forward(&self, state: &Tensor) -> Tensor {
+        self.v.forward(state).squeeze_dim(1)
+    }
+}
+
+/// Architecture of the Transformer actor (paper Table I: context 50, hidden 256, 6 layers, 8 heads).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TransformerConfig {
+    pub observation_len: usize,
+    pub action_size: usize,
+    /// K: slots of history the actor sees.
+    pub context: usize,
+    pub d_model: usize,
+    pub layers: usize,
+    pub heads: usize,
+    /// Largest timestep the embedding knows (the episode horizon).
+    pub max_timestep: usize,
+    pub dropout: f64,
+}
+
+#[derive(Debug)]
+struct Block {
+    ln1: nn::LayerNorm,
+    qkv: nn::Linear,
+    proj: nn::Linear,
+    ln2: nn::LayerNorm,
+    fc: nn::Linear,
+    out: nn::Linear,
+}
+
+/// Return-conditioned causal Transformer: tokens (R̂_t, o_t, a_t) per slot, 3K tokens, action read from
+/// the observation token so that a_t depends on o_t and everything before it, never on what follows.
+#[derive(Debug)]
+pub struct TransformerActor {
+    pub config: TransformerConfig,
+    embed_rtg: nn::Linear,
+    embed_obs: nn::Linear,
+    embed_act: nn::Linear,
+    embed_time: nn::Embedding,
+    ln_embed: nn::LayerNorm,
+    blocks: Vec<Block>,
+    ln_out: nn::LayerNorm,
+    head: nn::Linear,
+}
+
+impl TransformerActor {
+    pub fn new(p: &nn::Path, config: TransformerConfig) -> Self {
+        let d = config.d_model as i64;
+        let p = p / "dt";
+        let blocks = (0..config.layers)
+            .map(|i| {
+                let b = &p / format!("block{i}");
+                Block {
+                    ln1: nn::layer_norm(&b / "ln1", vec![d], Default::default()),
+                    qkv: nn::linear(&b / "qkv", d, 3 * d, Default::default()),
+                    proj: nn::linear(&b / "proj", d, d, Default::default()),
+                    ln2: nn::layer_norm(&b / "ln2", vec![d], Default::default()),
+                    fc: nn::linear(&b / "fc", d, 4 * d, Default::default()),
+                    out: nn::linear(&b / "out", 4 * d, d, Default::default()),
+                }
+            })
+            .collect();
+        TransformerActor {
+            embed_rtg: nn::linear(&p / "embed_rtg", 1, d, Default::default()),
+            embed_obs: nn::linear(&p / "embed_obs", config.observation_len as i64, d, Default::default()),
+            embed_act: nn::linear(&p / "embed_act", config.action_size as i64, d, Default::default()),
+            embed_time: nn::embedding(&p / "embed_time", config.max_timestep as i64 + 1, d, Default::default()),
+            ln_embed: nn::layer_norm(&p / "ln_embed", vec![d], Default::default()),
+            blocks,
+            ln_out: nn::layer_norm(&p / "ln_out", vec![d], Default::default()),
+            head: nn::linear(&p / "head", d, config.action_size as i64, Default::default()),
+            config,
+        }
+    }
+
+    /// `rtg [B,K,1]`, `obs [B,K,n]`, `act [B,K,6]`, `timesteps [B,K]` (int64), `valid [B,K]` (bool, false for
+    /// left padding) → predicted actions `[B,K,6]` in (−1, 1).
+    pub fn forward(&self, rtg: &Tensor, obs: &Tensor, act: &Tensor, timesteps: &Tensor, valid: &Tensor, train: bool) -> Tensor {
+        let (b, k, _) = obs.size3().expect("obs is [B, K, n]");
+        let d = self.config.d_model as i64;
+        let time = self.embed_time.forward(&timesteps.clamp(0, self.config.max_timestep as i64));
+        let tokens = Tensor::stack(
+            &[
+                self.embed_rtg.forward(rtg) + &time,
+                self.embed_obs.forward(obs) + &time,
+                self.embed_act.forward(act) + &time,
+            ],
+            2,
+        )
+        .reshape([b, 3 * k, d]);
+        let mut x = self.ln_embed.forward(&tokens).dropout(self.config.dropout, train);
+        // Attention may look at earlier tokens only, and never at padding.
+        let causal = Tensor::ones([3 * k, 3 * k], (Kind::Bool, x.device())).triu(1);
+        let pad = valid.logical_not().repeat_interleave_self_int(3, Some(1), None).view([b, 1, 1, 3 * k]);
+        let blocked = causal.view([1, 1, 3 * k, 3 * k]).logical_or(&pad);
+        let h = self.config.heads as i64;
+        for blk in &self.blocks {
+            let qkv = blk.qkv.forward(&blk.ln1.forward(&x)).view([b, 3 * k, 3, h, d / h]).permute([2, 0, 3, 1, 4]);
+            let (q, kk, v) = (qkv.get(0), qkv.get(1), qkv.get(2));
+            let scores = q.matmul(&kk.transpose(-2, -1)) / ((d / h) as f64).sqrt();
+            // A fully padded row (a padding query) would be all −inf; it is masked to 0 instead of NaN.
+            let weights = scores.masked_fill(&blocked, f64::NEG_INFINITY).softmax(-1, Kind::Float).nan_to_num(0.0, None, None);
+            let attended = weights.dropout(self.config.dropout, train).matmul(&v).permute([0, 2, 1, 3]).reshape([b, 3 * k, d]);
+            x = &x + blk.proj.forward(&attended).dropout(self.config.dropout, train);
+            let mlp = blk.out.forward(&blk.fc.forward(&blk.ln2.forward(&x)).gelu("none"));
+            x = &x + mlp.dropout(self.config.dropout, train);
+        }
+        let x = self.ln_out.forward(&x).view([b, k, 3, d]);
+        // The observation token of each slot (index 1 of the triple) predicts that slot's action.
+        self.head.forward(&x.select(2, 1)).tanh()
+    }
+}

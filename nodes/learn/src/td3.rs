@@ -1,0 +1,317 @@
+//! TD3, online and in-process on the batched world: the behavior controller that builds the flight log
+//! (SPEC §4: γ 0.99, τ 0.005, policy delay 2, target noise 0.2 clipped 0.5, Adam 3e-4, batch 256,
+//! 256-256 ReLU). One actor is shared by every UAV and sees only its local observation; the twin critics
+//! are centralized, Q(s, a_joint) on the global state.
+
+use crate::checkpoint::{self, Architecture, Normalization, Sidecar};
+use crate::nets::{MlpActor, MlpConfig, TwinCritic};
+use crate::replay::Replay;
+use crate::{soft_update, LearnError, LearnedPolicy};
+use aeris_msgs::layout::{ACTION_SIZE, LAYOUT_VERSION};
+use isac::{episode_seed, Action, BatchedWorld, HeuristicPolicy, Policy, World, WorldConfig};
+use rand::SeedableRng;
+use rand_distr::{Distribution, Normal};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use tch::{nn, nn::OptimizerConfig, Device, Kind, Tensor};
+
+/// Episodes of the evaluation protocol are drawn from this run seed (disjoint from training and logging).
+pub const EVAL_RUN_SEED: u64 = 0xE7A1;
+
+/// Every TD3 hyperparameter, with SPEC §4's names and values.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Td3Config {
+    /// γ
+    pub gamma: f64,
+    /// τ, Polyak rate of the target networks.
+    pub tau: f64,
+    /// The actor and targets update every `policy_delay` critic updates.
+    pub policy_delay: usize,
+    /// σ of the target policy smoothing noise.
+    pub target_noise: f64,
+    /// Clip of the target policy smoothing noise.
+    pub noise_clip: f64,
+    /// σ of the Gaussian exploration noise on actions.
+    pub exploration_noise: f64,
+    pub learning_rate: f64,
+    pub batch_size: usize,
+    pub hidden: Vec<usize>,
+    /// Episodes stepped together.
+    pub parallel_episodes: usize,
+    /// Environment slots to run in all (summed over parallel episodes).
+    pub total_slots: usize,
+    /// Slots acted by the heuristic controller plus exploration noise before learning starts, to seed the
+    /// replay buffer with sensible flight.
+    pub warmup_slots: usize,
+    /// Gradient updates per batched step (of `parallel_episodes` slots).
+    pub updates_per_step: usize,
+    pub replay_capacity: usize,
+    /// Save a checkpoint (and evaluate it) every this many slots.
+    pub checkpoint_every: usize,
+    /// Episodes of each evaluation.
+    pub eval_episodes: usize,
+    pub seed: u64,
+}
+
+impl Default for Td3Config {
+    fn default() -> Self {
+        Td3Config {
+            gamma: 0.99,
+            tau: 0.005,
+            policy_delay: 2,
+            target_noise: 0.2,
+            noise_clip: 0.5,
+            exploration_noise: 0.1,
+            learning_rate: 3e-4,
+            batch_size: 256,
+            hidden: vec![256, 256],
+            parallel_episodes: 8,
+            total_slots: 200_000,
+            warmup_slots: 10_000,
+            updates_per_step: 4,
+            replay_capacity: 200_000,
+            checkpoint_every: 20_000,
+            eval_episodes: 5,
+            seed: 1,
+        }
+    }
+}
+
+impl Td3Config {
+    /// `smoke` (seconds, for tests), `cpu` (this 2-core machine, tens of minutes), `paper` (a long run).
+    pub fn preset(name: &str) -> Result<Self, LearnError> {
+        let base = Td3Config::default();
+        Ok(match name {
+            "smoke" => Td3Config { total_slots: 8_000, warmup_slots: 2_000, checkpoint_every: 2_000, eval_episodes: 2, batch_size: 128, ..base },
+            "cpu" => base,
+            "paper" => Td3Config { total_slots: 1_000_000, warmup_slots: 25_000, checkpoint_every: 50_000, eval_episodes: 10, ..base },
+            other => return Err(LearnError::Other(format!("unknown preset `{other}` (smoke, cpu, paper)"))),
+        })
+    }
+}
+
+/// One row of the training curve.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CurvePoint {
+    pub slots: usize,
+    pub gradient_steps: usize,
+    /// Mean return of the last 20 finished training episodes (with exploration noise).
+    pub train_return: f64,
+    /// Mean return of the deterministic actor on the evaluation episodes, at checkpoints.
+    pub eval_return: Option<f64>,
+    pub critic_loss: f64,
+    pub actor_loss: f64,
+    pub q_mean: f64,
+    pub seconds: f64,
+}
+
+pub struct Td3Outcome {
+    pub curve: Vec<CurvePoint>,
+    pub checkpoints: Vec<(usize, PathBuf)>,
+    pub best: PathBuf,
+    pub last: PathBuf,
+}
+
+struct Agent {
+    actor_vs: nn::VarStore,
+    actor: MlpActor,
+    actor_target_vs: nn::VarStore,
+    actor_target: MlpActor,
+    critic_vs: nn::VarStore,
+    critic: TwinCritic,
+    critic_target_vs: nn::VarStore,
+    critic_target: TwinCritic,
+    actor_opt: nn::Optimizer,
+    critic_opt: nn::Optimizer,
+}
+
+/// The local observations inside a batch of global states: `[B, S]` → `[B·M, n]` (the last M·n values).
+fn local_observations(state: &Tensor, m: i64, n: i64) -> Tensor {
+    let s = state.size()[1];
+    state.narrow(1, s - m * n, m * n).reshape([-1, n])
+}
+
+impl Agent {
+    fn new(cfg: &Td3Config, obs_len: usize, state_len: usize, m: usize, device: Device) -> Result<Self, LearnError> {
+        let ac = MlpConfig { observation_len: obs_len, action_size: ACTION_SIZE, hidden: cfg.hidden.clone() };
+        let actor_vs = nn::VarStore::new(device);
+        let actor = MlpActor::new(&actor_vs.root(), ac.clone());
+        let mut actor_target_vs = nn::VarStore::new(device);
+        let actor_target = MlpActor::new(&actor_target_vs.root(), ac);
+        actor_target_vs.copy(&actor_vs)?;
+        let critic_vs = nn::VarStore::new(device);
+        let critic = TwinCritic::new(&critic_vs.root(), state_len, m * ACTION_SIZE, &cfg.hidden);
+        let mut critic_target_vs = nn::VarStore::new(device);
+        let critic_target = TwinCritic::new(&critic_target_vs.root(), state_len, m * ACTION_SIZE, &cfg.hidden);
+        critic_target_vs.copy(&critic_vs)?;
+        let actor_opt = nn::Adam::default().build(&actor_vs, cfg.learning_rate)?;
+        let critic_opt = nn::Adam::default().build(&critic_vs, cfg.learning_rate)?;
+        Ok(Agent { actor_vs, actor, actor_target_vs, actor_target, critic_vs, critic, critic_target_vs, critic_target, actor_opt, critic_opt })
+    }
+}
+
+/// Sidecar of a TD3 actor checkpoint.
+fn sidecar(cfg: &Td3Config, obs_len: usize) -> Sidecar {
+    Sidecar {
+        format: checkpoint::FORMAT.into(),
+        layout_version: LAYOUT_VERSION,
+        observation_len: obs_len,
+        action_size: ACTION_SIZE,
+        architecture: Architecture::MlpActor(MlpConfig { observation_len: obs_len, action_size: ACTION_SIZE, hidden: cfg.hidden.clone() }),
+        // TD3 acts on raw observations (they are already scaled to about unit range).
+        normalization: Normalization::identity(obs_len),
+        algorithm: "td3".into(),
+        training: serde_json::to_value(cfg).unwrap_or_default(),
+    }
+}
+
+/// Mean return of `policy` on `episodes` evaluation episodes of `world` (seeds from `EVAL_RUN_SEED`).
+pub fn evaluate(world_cfg: &WorldConfig, make: &dyn Fn() -> Box<dyn Policy>, episodes: usize) -> Result<Vec<isac::EpisodeReport>, LearnError> {
+    let mut world = World::new(world_cfg.clone())?;
+    let mut policies: Vec<Box<dyn Policy>> = (0..world_cfg.num_uavs).map(|_| make()).collect();
+    (0..episodes as u64)
+        .map(|e| isac::rollout(&mut world, &mut policies, e, episode_seed(EVAL_RUN_SEED, e)).map_err(|err| LearnError::Other(err.to_string())))
+        .collect()
+}
+
+/// Trains TD3; `progress` is called after every batched step with the latest curve point.
+pub fn train(
+    world_cfg: &WorldConfig,
+    cfg: &Td3Config,
+    out_dir: &Path,
+    device: Device,
+    progress: &mut dyn FnMut(&CurvePoint),
+) -> Result<Td3Outcome, LearnError> {
+    crate::seed_torch(cfg.seed);
+    let m = world_cfg.num_uavs;
+    let e = cfg.parallel_episodes.max(1);
+    let mut batch = BatchedWorld::new(world_cfg.clone(), e)?;
+    let obs_len = batch.worlds()[0].observation_len();
+    let state_len = batch.worlds()[0].global_state_len();
+    let mut agent = Agent::new(cfg, obs_len, state_len, m, device)?;
+    let mut replay = Replay::new(cfg.replay_capacity, state_len, m * ACTION_SIZE);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(cfg.seed);
+    let explore = Normal::new(0.0, cfg.exploration_noise.max(1e-9)).expect("σ > 0");
+    let warm_noise = Normal::new(0.0, 0.3).expect("σ > 0");
+    let mut heuristic = HeuristicPolicy::new(world_cfg);
+
+    let mut next_episode: u64 = 0;
+    let seeds: Vec<u64> = (0..e as u64).map(|i| episode_seed(cfg.seed, i)).collect();
+    next_episode += e as u64;
+    batch.reset(&seeds);
+    let mut running = vec![0.0f64; e];
+    let mut finished: std::collections::VecDeque<f64> = std::collections::VecDeque::new();
+    let mut obs = vec![0.0f32; e * m * obs_len];
+    let mut states: Vec<Vec<f32>> = batch.worlds().iter().map(World::global_state).collect();
+    let mut joint: Vec<Action> = vec![[0.0; ACTION_SIZE]; e * m];
+    let (mut critic_loss, mut actor_loss, mut q_mean) = (0.0, 0.0, 0.0);
+    let mut gradient_steps = 0usize;
+    let mut slots = 0usize;
+    let started = std::time::Instant::now();
+    let mut curve = Vec::new();
+    let mut checkpoints = Vec::new();
+    let mut best: Option<(f64, PathBuf)> = None;
+    let ckpt_dir = out_dir.join("checkpoints");
+
+    while slots < cfg.total_slots {
+        batch.observations_into(&mut obs);
+        if slots < cfg.warmup_slots {
+            for (i, a) in joint.iter_mut().enumerate() {
+                *a = heuristic.act(&obs[i * obs_len..(i + 1) * obs_len]).map_err(|err| LearnError::Other(err.to_string()))?;
+                for v in a.iter_mut() {
+                    *v = (*v + warm_noise.sample(&mut rng) as f32).clamp(-1.0, 1.0);
+                }
+            }
+        } else {
+            let o = Tensor::from_slice(&obs).view([(e * m) as i64, obs_len as i64]).to_device(device);
+            let a = tch::no_grad(|| agent.actor.forward(&o)).to_device(Device::Cpu).to_kind(Kind::Float);
+            let values = Vec::<f32>::try_from(a.view([-1]))?;
+            for (i, act) in joint.iter_mut().enumerate() {
+                for (j, v) in act.iter_mut().enumerate() {
+                    *v = (values[i * ACTION_SIZE + j] + explore.sample(&mut rng) as f32).clamp(-1.0, 1.0);
+                }
+            }
+        }
+        let outcomes = batch.step(&joint)?.to_vec();
+        for (i, out) in outcomes.iter().enumerate() {
+            let next_state = batch.worlds()[i].global_state();
+            let flat: Vec<f32> = out.applied.iter().flatten().copied().collect();
+            // The horizon is a time limit, not a terminal state: bootstrap through it.
+            replay.push(&states[i], &flat, out.reward as f32, &next_state, false);
+            running[i] += out.reward;
+            states[i] = next_state;
+            if out.done {
+                finished.push_back(running[i]);
+                if finished.len() > 20 {
+                    finished.pop_front();
+                }
+                running[i] = 0.0;
+                batch.reset_one(i, episode_seed(cfg.seed, next_episode));
+                next_episode += 1;
+                states[i] = batch.worlds()[i].global_state();
+            }
+        }
+        slots += e;
+
+        if slots >= cfg.warmup_slots && replay.len() >= cfg.batch_size {
+            for _ in 0..cfg.updates_per_step {
+                let b = replay.sample(&mut rng, cfg.batch_size);
+                let (s, a, r, s2) = (b.state.to_device(device), b.action.to_device(device), b.reward.to_device(device), b.next_state.to_device(device));
+                let d = b.done.to_device(device);
+                let bsz = cfg.batch_size as i64;
+                let target = tch::no_grad(|| {
+                    let o2 = local_observations(&s2, m as i64, obs_len as i64);
+                    let noise = (agent.actor_target.forward(&o2).randn_like() * cfg.target_noise).clamp(-cfg.noise_clip, cfg.noise_clip);
+                    let a2 = (agent.actor_target.forward(&o2) + noise).clamp(-1.0, 1.0).reshape([bsz, -1]);
+                    let q2 = agent.critic_target.min_q(&s2, &a2);
+                    &r + (1.0 - &d) * cfg.gamma * q2
+                });
+                let (q1, q2) = agent.critic.forward(&s, &a);
+                let loss = (&q1 - &target).square().mean(Kind::Float) + (&q2 - &target).square().mean(Kind::Float);
+                agent.critic_opt.backward_step(&loss);
+                critic_loss = loss.double_value(&[]);
+                q_mean = q1.mean(Kind::Float).double_value(&[]);
+                gradient_steps += 1;
+                if gradient_steps % cfg.policy_delay == 0 {
+                    let o = local_observations(&s, m as i64, obs_len as i64);
+                    let pi = agent.actor.forward(&o).reshape([bsz, -1]);
+                    let (qa, _) = agent.critic.forward(&s, &pi);
+                    let loss = -qa.mean(Kind::Float);
+                    agent.actor_opt.backward_step(&loss);
+                    actor_loss = loss.double_value(&[]);
+                    soft_update(&mut agent.actor_target_vs, &agent.actor_vs, cfg.tau);
+                    soft_update(&mut agent.critic_target_vs, &agent.critic_vs, cfg.tau);
+                }
+            }
+        }
+
+        let at_checkpoint = slots % cfg.checkpoint_every < e || slots >= cfg.total_slots;
+        let mut point = CurvePoint {
+            slots,
+            gradient_steps,
+            train_return: if finished.is_empty() { f64::NAN } else { finished.iter().sum::<f64>() / finished.len() as f64 },
+            eval_return: None,
+            critic_loss,
+            actor_loss,
+            q_mean,
+            seconds: started.elapsed().as_secs_f64(),
+        };
+        if at_checkpoint && slots >= cfg.warmup_slots {
+            let path = ckpt_dir.join(format!("td3_slot{slots:08}"));
+            let weights = checkpoint::save(&agent.actor_vs, &sidecar(cfg, obs_len), &path)?;
+            let reports = evaluate(world_cfg, &|| Box::new(LearnedPolicy::load(&weights, obs_len).expect("just saved")), cfg.eval_episodes)?;
+            let eval = reports.iter().map(|r| r.episode_return).sum::<f64>() / reports.len().max(1) as f64;
+            point.eval_return = Some(eval);
+            if best.as_ref().is_none_or(|(b, _)| eval > *b) {
+                best = Some((eval, weights.clone()));
+            }
+            checkpoints.push((slots, weights));
+            curve.push(point.clone());
+        }
+        progress(&point);
+    }
+    let last = checkpoints.last().map(|(_, p)| p.clone()).ok_or_else(|| LearnError::Other("training ended before the first checkpoint (total_slots <= warmup_slots?)".into()))?;
+    let best = best.map(|(_, p)| p).unwrap_or_else(|| last.clone());
+    Ok(Td3Outcome { curve, checkpoints, best, last })
+}

@@ -1,0 +1,33 @@
+//! TD3 runs end to end on a tiny budget: checkpoints along training, a curve, and an actor that loads.
+
+use aeris_learn::td3::{train, Td3Config};
+use aeris_learn::LearnedPolicy;
+use isac::{Policy, WorldConfig};
+
+#[test]
+fn td3_smoke_run_writes_checkpoints_that_act() {
+    let dir = std::env::temp_dir().join(format!("aeris-td3-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let world = WorldConfig { horizon: 50, ..Default::default() };
+    let cfg = Td3Config {
+        total_slots: 1_600,
+        warmup_slots: 400,
+        checkpoint_every: 400,
+        parallel_episodes: 4,
+        batch_size: 64,
+        hidden: vec![64, 64],
+        eval_episodes: 1,
+        updates_per_step: 2,
+        ..Default::default()
+    };
+    let mut points = 0;
+    let out = train(&world, &cfg, &dir, tch::Device::Cpu, &mut |_| points += 1).unwrap();
+    assert_eq!(points, 400, "one progress call per batched step");
+    assert_eq!(out.checkpoints.len(), 4);
+    assert!(out.curve.iter().all(|p| p.eval_return.is_some_and(f64::is_finite) && p.critic_loss.is_finite()));
+    assert!(out.curve.last().unwrap().gradient_steps > 500);
+    let mut policy = LearnedPolicy::load(&out.best, 35).unwrap();
+    let a = policy.act(&[0.1; 35]).unwrap();
+    assert!(a.iter().all(|v| v.is_finite() && v.abs() <= 1.0));
+    std::fs::remove_dir_all(dir).unwrap();
+}
