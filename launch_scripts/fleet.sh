@@ -5,7 +5,8 @@
 #
 #   fleet.sh --uavs 3 --episodes 3 --seed 1 [--policy heuristic] [--out DIR] [--domain ID]
 #            [--config world.yaml] [--params-file fleet.yaml] [--horizon T] [--timeout-ms MS]
-#            [--real-time-factor F] [--overlay-dir DIR] [--record BAG_DIR [--compress]] [--no-build]
+#            [--real-time-factor F] [--overlay-dir DIR] [--record BAG_DIR [--compress]]
+#            [--noise SIGMA [--noise-seed N]] [--no-build]
 #
 # DIR gets metrics.jsonl (one line per episode: the five paper metrics and fallback counts) and one log
 # per node. With --params-file every node reads the same ROS 2 params YAML (a `/**` base plus one section
@@ -16,7 +17,7 @@ set -uo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 
 uavs=3 episodes=3 seed=1 policy=heuristic out="" domain="${ROS_DOMAIN_ID:-0}" config="" params_file=""
-horizon="" timeout_ms="" rtf="" build=1 overlay_dir="" record="" compress=""
+horizon="" timeout_ms="" rtf="" build=1 overlay_dir="" record="" compress="" noise="" noise_seed=0
 usage() { sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'; exit "${1:-0}"; }
 while (($#)); do
     case "$1" in
@@ -35,6 +36,8 @@ while (($#)); do
         --overlay-dir) overlay_dir=$2; shift 2 ;;
         --record) record=$2; shift 2 ;;
         --compress) compress=--compress; shift ;;
+        --noise) noise=$2; shift 2 ;;
+        --noise-seed) noise_seed=$2; shift 2 ;;
         --no-build) build=0; shift ;;
         -h|--help) usage 0 ;;
         *) echo "fleet.sh: unknown option $1" >&2; usage 2 ;;
@@ -79,9 +82,11 @@ if [ -n "$record" ]; then
     "$bin/recorder" --out "$record" --uavs "$uavs" $compress >"$out/recorder.log" 2>&1 &
     recorder_pid=$!
 fi
+noise_params=()
+[ -n "$noise" ] && noise_params=(-p "action_noise_std:=$noise" -p "noise_seed:=$noise_seed")
 for ((u = 0; u < uavs; u++)); do
     mapfile -t own_params < <(params_of "uav$u")
-    "$bin/actor" "${common[@]}" --policy "$policy" --ros-args -r "__ns:=/uav$u" "${own_params[@]}" \
+    "$bin/actor" "${common[@]}" --policy "$policy" --ros-args -r "__ns:=/uav$u" "${own_params[@]}" "${noise_params[@]}" \
         >"$out/actor$u.log" 2>&1 &
     pids+=($!)
     names+=("actor /uav$u")

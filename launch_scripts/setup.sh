@@ -14,10 +14,14 @@ stamp="$venv/.aeris-setup"
 
 log() { printf '[setup] %s\n' "$*" >&2; }
 
-# Debian packages: iproute2 (network namespaces, tc netem for the multi-host tests), zstd (bag tools).
+# Debian packages: iproute2 (network namespaces, tc netem for the multi-host tests), zstd (bag tools),
+# and what the PNG plots build and draw with (pkg-config, fontconfig and freetype headers, a font).
 need_apt=()
 command -v ip >/dev/null 2>&1 || need_apt+=(iproute2)
 command -v zstd >/dev/null 2>&1 || need_apt+=(zstd)
+for pkg in pkg-config libfontconfig1-dev libfreetype-dev fonts-dejavu-core; do
+    dpkg -s "$pkg" >/dev/null 2>&1 || need_apt+=("$pkg")
+done
 if ((${#need_apt[@]})); then
     if [ "$(id -u)" = 0 ]; then
         log "installing Debian packages: ${need_apt[*]}"

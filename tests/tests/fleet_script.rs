@@ -41,5 +41,5 @@ fn fleet_script_fails_when_a_node_fails() {
     assert_eq!(out.status.code(), Some(1), "{stderr}");
     assert!(stderr.contains("exited early"), "{stderr}");
     let log = std::fs::read_to_string(dir.path().join("actor0.log")).unwrap();
-    assert!(log.contains("unknown policy `no-such-policy`"), "{log}");
+    assert!(log.contains("unknown policy `no-such-policy`: not `heuristic` and no checkpoint"), "{log}");
 }

@@ -5,7 +5,7 @@ use aeris_msgs::{Header, UavAction, UavObservation};
 use aeris_ros::{qos, RateLimitedLog, RosArgs, RosNode, Shutdown};
 use anyhow::{bail, Result};
 use futures::StreamExt;
-use isac::{Action, HeuristicPolicy, Policy, WorldConfig};
+use isac::{Action, WorldConfig};
 use serde::{Deserialize, Serialize};
 use std::time::Duration;
 
@@ -15,25 +15,22 @@ use std::time::Duration;
 pub struct ActorNodeParams {
     /// Which UAV this is; `null` takes it from the namespace (`/uav2` → 2).
     pub uav_id: Option<u32>,
-    /// `heuristic`, or the path of a checkpoint once learned policies exist.
+    /// `heuristic`, or the path of a checkpoint (`.safetensors` with its `.json` sidecar).
     pub policy: String,
     /// The world constants the policy was made for (the heuristic needs Lx and V_max).
     pub world: WorldConfig,
+    /// σ of Gaussian noise added to every action (log collection); 0 = none.
+    pub action_noise_std: f64,
+    /// Seed of that noise; each UAV draws from `noise_seed + uav_id`.
+    pub noise_seed: u64,
 }
 
 impl Default for ActorNodeParams {
     fn default() -> Self {
-        ActorNodeParams { uav_id: None, policy: "heuristic".into(), world: WorldConfig::default() }
+        ActorNodeParams { uav_id: None, policy: "heuristic".into(), world: WorldConfig::default(), action_noise_std: 0.0, noise_seed: 0 }
     }
 }
 
-/// Builds the policy a `policy` parameter names.
-pub fn make_policy(name: &str, world: &WorldConfig) -> Result<Box<dyn Policy>> {
-    match name {
-        "heuristic" => Ok(Box::new(HeuristicPolicy::new(world))),
-        other => bail!("unknown policy `{other}` (available: heuristic)"),
-    }
-}
 
 /// Per-episode memory of what this UAV answered, so a repeated observation gets the same action and the
 /// policy steps exactly once per slot.
@@ -76,7 +73,12 @@ pub fn run(params: ActorNodeParams, ros: &RosArgs) -> Result<()> {
             None => bail!("namespace `{}` does not name a UAV (`/uavN`): set parameter `uav_id`", node.namespace),
         },
     };
-    let mut policy = make_policy(&params.policy, &params.world)?;
+    // One libtorch thread: every actor node of a fleet shares the machine's cores.
+    aeris_learn::set_threads(1);
+    let mut policy = aeris_learn::policy_from_spec(&params.policy, &params.world)?;
+    if params.action_noise_std > 0.0 {
+        policy = Box::new(isac::NoisyPolicy::new(policy, params.action_noise_std, params.noise_seed.wrapping_add(uav_id as u64)));
+    }
     let observations = node.subscription::<UavObservation>("observation", qos::OBSERVATION)?;
     let actions = node.publisher::<UavAction>("action", qos::ACTION)?;
     tracing::info!("{} acting for UAV {uav_id} with policy {}", node.fully_qualified_name(), policy.name());

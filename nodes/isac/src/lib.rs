@@ -18,7 +18,7 @@ pub use action::{resolve_action, Action, ActionStatus, FALLBACK_ACTION};
 pub use batch::BatchedWorld;
 pub use config::{ConfigError, Mobility, RewardWeights, WorldConfig};
 pub use metrics::{format_table, EpisodeAccumulator, EpisodeReport};
-pub use policy::{HeuristicPolicy, Policy, PolicyError};
+pub use policy::{HeuristicPolicy, NoisyPolicy, Policy, PolicyError};
 pub use world::{StepOutcome, World, WorldError};
 
 /// The seed of episode `episode` of a run seeded with `run_seed` (SplitMix64 of both), so runs with

@@ -76,3 +76,43 @@ impl Policy for HeuristicPolicy {
         Ok(action)
     }
 }
+
+/// Another policy plus Gaussian action noise N(0, σ²), clipped to the action box: the exploration of the
+/// behavior controller when it builds the flight log. Seeded, so the same observations give the same
+/// noisy actions in-process and in an actor node.
+pub struct NoisyPolicy {
+    inner: Box<dyn Policy>,
+    sigma: f64,
+    rng: rand_chacha::ChaCha8Rng,
+    name: String,
+}
+
+impl NoisyPolicy {
+    pub fn new(inner: Box<dyn Policy>, sigma: f64, seed: u64) -> Self {
+        use rand::SeedableRng;
+        let name = format!("{} + N(0, {sigma}²)", inner.name());
+        NoisyPolicy { inner, sigma, rng: rand_chacha::ChaCha8Rng::seed_from_u64(seed), name }
+    }
+}
+
+impl Policy for NoisyPolicy {
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn reset(&mut self) {
+        self.inner.reset();
+    }
+
+    fn act(&mut self, observation: &[f32]) -> Result<Action, PolicyError> {
+        use rand_distr::Distribution;
+        let mut a = self.inner.act(observation)?;
+        if self.sigma > 0.0 {
+            let normal = rand_distr::Normal::new(0.0, self.sigma).map_err(|e| PolicyError::Failed(e.to_string()))?;
+            for v in a.iter_mut() {
+                *v = (*v as f64 + normal.sample(&mut self.rng)).clamp(-1.0, 1.0) as f32;
+            }
+        }
+        Ok(a)
+    }
+}

@@ -50,3 +50,19 @@ pub fn soft_update(target: &mut tch::nn::VarStore, source: &tch::nn::VarStore, t
         }
     });
 }
+
+/// The policy a `policy` setting names: `heuristic`, or the path of a checkpoint (`.safetensors` with its
+/// `.json` sidecar). One object per UAV; learned ones run libtorch on the calling thread.
+pub fn policy_from_spec(spec: &str, world: &isac::WorldConfig) -> Result<Box<dyn isac::Policy>, LearnError> {
+    match spec {
+        "heuristic" => Ok(Box::new(isac::HeuristicPolicy::new(world))),
+        path => {
+            let p = std::path::Path::new(path);
+            let (weights, _) = checkpoint::checkpoint_paths(p);
+            if !weights.exists() {
+                return Err(LearnError::Other(format!("unknown policy `{spec}`: not `heuristic` and no checkpoint {} exists", weights.display())));
+            }
+            Ok(Box::new(LearnedPolicy::load(p, world.observation_layout().len())?))
+        }
+    }
+}

@@ -185,18 +185,21 @@ impl TransformerActor {
         )
         .reshape([b, 3 * k, d]);
         let mut x = self.ln_embed.forward(&tokens).dropout(self.config.dropout, train);
-        // Attention may look at earlier tokens only, and never at padding.
-        let causal = Tensor::ones([3 * k, 3 * k], (Kind::Bool, x.device())).triu(1);
-        let pad = valid.logical_not().repeat_interleave_self_int(3, Some(1), None).view([b, 1, 1, 3 * k]);
-        let blocked = causal.view([1, 1, 3 * k, 3 * k]).logical_or(&pad);
+        // Attention may look at earlier tokens only, and never at padding. Every token may always see
+        // itself, so a padding query still has one key and stays finite (it never reaches a real token).
+        let t = 3 * k;
+        let device = x.device();
+        let causal = Tensor::ones([t, t], (Kind::Bool, device)).tril(0).view([1, 1, t, t]);
+        let real_keys = valid.repeat_interleave_self_int(3, Some(1), None).view([b, 1, 1, t]);
+        let itself = Tensor::eye(t, (Kind::Bool, device)).view([1, 1, t, t]);
+        let allowed = causal.logical_and(&real_keys).logical_or(&itself);
         let h = self.config.heads as i64;
+        let p = if train { self.config.dropout } else { 0.0 };
         for blk in &self.blocks {
-            let qkv = blk.qkv.forward(&blk.ln1.forward(&x)).view([b, 3 * k, 3, h, d / h]).permute([2, 0, 3, 1, 4]);
-            let (q, kk, v) = (qkv.get(0), qkv.get(1), qkv.get(2));
-            let scores = q.matmul(&kk.transpose(-2, -1)) / ((d / h) as f64).sqrt();
-            // A fully padded row (a padding query) would be all −inf; it is masked to 0 instead of NaN.
-            let weights = scores.masked_fill(&blocked, f64::NEG_INFINITY).softmax(-1, Kind::Float).nan_to_num(0.0, None, None);
-            let attended = weights.dropout(self.config.dropout, train).matmul(&v).permute([0, 2, 1, 3]).reshape([b, 3 * k, d]);
+            let qkv = blk.qkv.forward(&blk.ln1.forward(&x)).view([b, t, 3, h, d / h]).permute([2, 0, 3, 1, 4]);
+            let attended = Tensor::scaled_dot_product_attention(&qkv.get(0), &qkv.get(1), &qkv.get(2), Some(&allowed), p, false, None, false)
+                .permute([0, 2, 1, 3])
+                .reshape([b, t, d]);
             x = &x + blk.proj.forward(&attended).dropout(self.config.dropout, train);
             let mlp = blk.out.forward(&blk.fc.forward(&blk.ln2.forward(&x)).gelu("none"));
             x = &x + mlp.dropout(self.config.dropout, train);

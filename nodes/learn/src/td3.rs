@@ -79,12 +79,13 @@ impl Default for Td3Config {
 }
 
 impl Td3Config {
-    /// `smoke` (seconds, for tests), `cpu` (this 2-core machine, tens of minutes), `paper` (a long run).
+    /// `smoke` (about 30 s), `cpu` (about 10 minutes on this 2-core machine), `paper` (1M slots, hours).
     pub fn preset(name: &str) -> Result<Self, LearnError> {
         let base = Td3Config::default();
         Ok(match name {
             "smoke" => Td3Config { total_slots: 8_000, warmup_slots: 2_000, checkpoint_every: 2_000, eval_episodes: 2, batch_size: 128, ..base },
-            "cpu" => base,
+            // Sized for about ten minutes on this 2-core machine; the paper preset is the long run.
+            "cpu" => Td3Config { total_slots: 60_000, updates_per_step: 2, checkpoint_every: 10_000, ..base },
             "paper" => Td3Config { total_slots: 1_000_000, warmup_slots: 25_000, checkpoint_every: 50_000, eval_episodes: 10, ..base },
             other => return Err(LearnError::Other(format!("unknown preset `{other}` (smoke, cpu, paper)"))),
         })

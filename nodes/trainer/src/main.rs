@@ -1,9 +1,14 @@
-//! `trainer`: the offline side of AERIS. `trainer inspect BAG` summarizes a recorded bag as a dataset.
+//! `trainer`: the offline side of AERIS. `inspect` summarizes a recorded bag; `td3` trains the behavior
+//! controller online in-process; `eval` runs any policy on held-out episodes in-process.
 
 mod inspect;
+mod plot;
+mod risk_cmd;
+mod td3_cmd;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
+use isac::WorldConfig;
 use std::path::PathBuf;
 
 #[derive(Parser, Debug)]
@@ -11,6 +16,30 @@ use std::path::PathBuf;
 struct Cli {
     #[command(subcommand)]
     command: Command,
+}
+
+#[derive(clap::Args, Debug)]
+struct WorldArgs {
+    /// World config YAML (SPEC defaults for what it leaves out).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Fleet size M.
+    #[arg(long)]
+    uavs: Option<usize>,
+}
+
+impl WorldArgs {
+    fn load(&self) -> Result<WorldConfig> {
+        let mut cfg = match &self.config {
+            Some(p) => WorldConfig::from_yaml_file(p)?,
+            None => WorldConfig::default(),
+        };
+        if let Some(m) = self.uavs {
+            cfg.num_uavs = m;
+        }
+        cfg.validate()?;
+        Ok(cfg)
+    }
 }
 
 #[derive(Subcommand, Debug)]
@@ -22,6 +51,57 @@ enum Command {
         /// Keep (and count) episodes cut short instead of dropping them.
         #[arg(long)]
         keep_incomplete: bool,
+    },
+    /// Train the TD3 behavior controller online, in-process (checkpoints, curve.csv, curve.png).
+    Td3 {
+        #[command(flatten)]
+        world: WorldArgs,
+        /// smoke | cpu | paper
+        #[arg(long, default_value = "smoke")]
+        preset: String,
+        /// JSON file with TD3 hyperparameters overriding the preset's (SPEC §4 names).
+        #[arg(long)]
+        td3_config: Option<PathBuf>,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(long)]
+        out: PathBuf,
+        /// libtorch threads.
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+        /// Use CUDA when available.
+        #[arg(long)]
+        cuda: bool,
+    },
+    /// Online-risk diagnostic (paper Fig. 1a) of a `trainer td3` run: risk.csv, risk_*.png in the run.
+    Risk {
+        #[command(flatten)]
+        world: WorldArgs,
+        /// The `trainer td3 --out` folder.
+        #[arg(long)]
+        run: PathBuf,
+        #[arg(long, value_delimiter = ',', default_value = "0,0.1,0.2,0.3,0.5")]
+        sigmas: Vec<f64>,
+        #[arg(long, default_value_t = 5)]
+        episodes: u64,
+    },
+    /// Run a policy (heuristic or a checkpoint) on held-out evaluation episodes, in-process.
+    Eval {
+        #[command(flatten)]
+        world: WorldArgs,
+        /// `heuristic` or a checkpoint path.
+        #[arg(long, default_value = "heuristic")]
+        policy: String,
+        #[arg(long, default_value_t = 10)]
+        episodes: u64,
+        /// Run seed of the episodes (default: the evaluation seed, disjoint from training and logs).
+        #[arg(long, default_value_t = aeris_learn::td3::EVAL_RUN_SEED)]
+        seed: u64,
+        #[arg(long)]
+        horizon: Option<usize>,
+        /// Write one JSON line per episode here.
+        #[arg(long)]
+        metrics: Option<PathBuf>,
     },
 }
 
@@ -35,6 +115,43 @@ fn main() {
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Inspect { bag, keep_incomplete } => print!("{}", inspect::inspect(&bag, keep_incomplete)?),
+        Command::Td3 { world, preset, td3_config, seed, out, threads, cuda } => {
+            let world = world.load()?;
+            let mut cfg = aeris_learn::td3::Td3Config::preset(&preset)?;
+            if let Some(path) = td3_config {
+                let mut value = serde_json::to_value(&cfg)?;
+                let overlay: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path)?)?;
+                if let (Some(base), Some(over)) = (value.as_object_mut(), overlay.as_object()) {
+                    for (k, v) in over {
+                        base.insert(k.clone(), v.clone());
+                    }
+                }
+                cfg = serde_json::from_value(value).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+            }
+            cfg.seed = seed;
+            aeris_learn::set_threads(threads);
+            println!("{}", td3_cmd::run(&world, &cfg, &out, cuda)?);
+        }
+        Command::Risk { world, run, sigmas, episodes } => {
+            aeris_learn::set_threads(1);
+            println!("{}", risk_cmd::run(&world.load()?, &run, &sigmas, episodes)?);
+        }
+        Command::Eval { world, policy, episodes, seed, horizon, metrics } => {
+            let mut cfg = world.load()?;
+            if let Some(t) = horizon {
+                cfg.horizon = t;
+            }
+            aeris_learn::set_threads(1);
+            let mut w = isac::World::new(cfg.clone())?;
+            let mut policies = (0..cfg.num_uavs).map(|_| aeris_learn::policy_from_spec(&policy, &cfg)).collect::<Result<Vec<_>, _>>()?;
+            let reports = (0..episodes).map(|e| isac::rollout(&mut w, &mut policies, e, isac::episode_seed(seed, e))).collect::<Result<Vec<_>, _>>()?;
+            if let Some(path) = metrics {
+                let text: String = reports.iter().map(|r| serde_json::to_string(r).map(|s| s + "\n")).collect::<Result<_, _>>()?;
+                std::fs::write(path, text)?;
+            }
+            println!("policy {policy}, M = {}, seed {seed}", cfg.num_uavs);
+            print!("{}", isac::format_table(&reports));
+        }
     }
     Ok(())
 }

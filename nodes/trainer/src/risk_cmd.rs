@@ -1,0 +1,62 @@
+//! `trainer risk`: the online-risk diagnostic of paper Fig. 1a. Collision-risk events and sensing
+//! violations of every intermediate TD3 checkpoint, and of the final controller as Gaussian action noise
+//! grows, each on the evaluation episodes, in-process. CSV + PNG.
+
+use crate::plot::{line_plot, Series};
+use aeris_learn::td3::EVAL_RUN_SEED;
+use aeris_learn::LearnedPolicy;
+use anyhow::{Context, Result};
+use isac::{episode_seed, NoisyPolicy, Policy, World, WorldConfig};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// (mean collision-risk pairs per slot, sensing violation rate) over `episodes`.
+fn risk(world_cfg: &WorldConfig, ckpt: &Path, sigma: f64, episodes: u64) -> Result<(f64, f64)> {
+    let n = world_cfg.observation_layout().len();
+    let mut world = World::new(world_cfg.clone())?;
+    let mut policies: Vec<Box<dyn Policy>> = (0..world_cfg.num_uavs)
+        .map(|u| Ok(Box::new(NoisyPolicy::new(Box::new(LearnedPolicy::load(ckpt, n)?), sigma, 7 + u as u64)) as Box<dyn Policy>))
+        .collect::<Result<_>>()?;
+    let (mut coll, mut viol) = (0.0, 0.0);
+    for e in 0..episodes {
+        let r = isac::rollout(&mut world, &mut policies, e, episode_seed(EVAL_RUN_SEED, e))?;
+        coll += r.collision_risk;
+        viol += 1.0 - r.sensing_pass_rate;
+    }
+    Ok((coll / episodes as f64, viol / episodes as f64))
+}
+
+pub fn run(world: &WorldConfig, run_dir: &Path, sigmas: &[f64], episodes: u64) -> Result<String> {
+    let mut ckpts: Vec<PathBuf> = std::fs::read_dir(run_dir.join("checkpoints"))
+        .with_context(|| format!("no checkpoints in {}", run_dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "safetensors"))
+        .collect();
+    ckpts.sort();
+    anyhow::ensure!(!ckpts.is_empty(), "no checkpoints in {}", run_dir.join("checkpoints").display());
+    let slots_of = |p: &Path| -> f64 {
+        p.file_stem().and_then(|s| s.to_str()).and_then(|s| s.trim_start_matches("td3_slot").parse().ok()).unwrap_or(f64::NAN)
+    };
+    let mut csv = std::fs::File::create(run_dir.join("risk.csv"))?;
+    writeln!(csv, "kind,checkpoint_slots,sigma,collision_risk,sensing_violation_rate")?;
+    let (mut ck_coll, mut ck_viol) = (Vec::new(), Vec::new());
+    for c in &ckpts {
+        let (coll, viol) = risk(world, c, 0.0, episodes)?;
+        writeln!(csv, "checkpoint,{},0,{coll},{viol}", slots_of(c))?;
+        ck_coll.push((slots_of(c), coll));
+        ck_viol.push((slots_of(c), viol));
+    }
+    let last = ckpts.last().expect("checked non-empty");
+    let (mut n_coll, mut n_viol) = (Vec::new(), Vec::new());
+    for &s in sigmas {
+        let (coll, viol) = risk(world, last, s, episodes)?;
+        writeln!(csv, "noise,{},{s},{coll},{viol}", slots_of(last))?;
+        n_coll.push((s, coll));
+        n_viol.push((s, viol));
+    }
+    line_plot(&run_dir.join("risk_checkpoints.png"), "Online risk of intermediate TD3 controllers", "training slots", "per episode",
+        &[Series { name: "collision-risk pairs per slot", points: ck_coll }, Series { name: "sensing violation rate", points: ck_viol }])?;
+    line_plot(&run_dir.join("risk_noise.png"), "Final TD3 controller under Gaussian action noise", "noise sigma", "per episode",
+        &[Series { name: "collision-risk pairs per slot", points: n_coll }, Series { name: "sensing violation rate", points: n_viol }])?;
+    Ok(format!("risk: {} checkpoints and {} noise levels on {episodes} eval episodes each -> {}", ckpts.len(), sigmas.len(), run_dir.join("risk.csv").display()))
+}

@@ -1,0 +1,70 @@
+//! `trainer td3`: the online TD3 behavior controller, with a progress bar, checkpoints, the training curve
+//! (CSV + PNG) and a comparison with the heuristic on the evaluation episodes.
+
+use crate::plot::{line_plot, Series};
+use aeris_learn::td3::{evaluate, train, Td3Config};
+use anyhow::{Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use isac::WorldConfig;
+use std::io::Write;
+use std::path::Path;
+
+pub fn run(world: &WorldConfig, cfg: &Td3Config, out: &Path, cuda: bool) -> Result<String> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    std::fs::write(out.join("td3_config.json"), serde_json::to_string_pretty(cfg)?)?;
+    let bar = ProgressBar::new(cfg.total_slots as u64);
+    bar.set_style(ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} slots {msg}").unwrap_or_else(|_| ProgressStyle::default_bar()));
+    let device = aeris_learn::device(cuda);
+    let outcome = train(world, cfg, out, device, &mut |p| {
+        if let (true, Some(eval)) = (bar.is_hidden(), p.eval_return) {
+            // Not a terminal: one line per checkpoint instead of the bar.
+            eprintln!("slots {} | eval return {eval:.2} | train return {:.2} | critic {:.3} | {:.0} s", p.slots, p.train_return, p.critic_loss, p.seconds);
+        }
+        bar.set_position(p.slots as u64);
+        bar.set_message(format!(
+            "return {:.1} | critic {:.3} | Q {:.1} | {:.0} grad steps/s",
+            p.train_return,
+            p.critic_loss,
+            p.q_mean,
+            p.gradient_steps as f64 / p.seconds.max(1e-9)
+        ));
+    })?;
+    bar.finish();
+    let mut csv = std::fs::File::create(out.join("curve.csv"))?;
+    writeln!(csv, "slots,gradient_steps,train_return,eval_return,critic_loss,actor_loss,q_mean,seconds")?;
+    for p in &outcome.curve {
+        writeln!(
+            csv,
+            "{},{},{},{},{},{},{},{}",
+            p.slots,
+            p.gradient_steps,
+            p.train_return,
+            p.eval_return.map_or(String::new(), |v| v.to_string()),
+            p.critic_loss,
+            p.actor_loss,
+            p.q_mean,
+            p.seconds
+        )?;
+    }
+    let heuristic = evaluate(world, &|| Box::new(isac::HeuristicPolicy::new(world)), cfg.eval_episodes)?;
+    let heuristic_return = heuristic.iter().map(|r| r.episode_return).sum::<f64>() / heuristic.len().max(1) as f64;
+    let series = [
+        Series { name: "TD3 (deterministic, eval episodes)", points: outcome.curve.iter().filter_map(|p| Some((p.slots as f64, p.eval_return?))).collect() },
+        Series { name: "TD3 training episodes (with noise)", points: outcome.curve.iter().map(|p| (p.slots as f64, p.train_return)).collect() },
+        Series { name: "heuristic (eval episodes)", points: outcome.curve.iter().map(|p| (p.slots as f64, heuristic_return)).collect() },
+    ];
+    line_plot(&out.join("curve.png"), "TD3 behavior controller", "environment slots", "episode return", &series)?;
+    let best_return = outcome.curve.iter().filter_map(|p| p.eval_return).fold(f64::NEG_INFINITY, f64::max);
+    std::fs::copy(&outcome.best, out.join("td3_best.safetensors"))?;
+    std::fs::copy(outcome.best.with_extension("json"), out.join("td3_best.json"))?;
+    Ok(format!(
+        "TD3: {} slots, {} checkpoints; best eval return {best_return:.2} ({}), heuristic {heuristic_return:.2} on the same {} eval episodes ({:+.1}%)\ncurve: {}\nbest: {}",
+        cfg.total_slots,
+        outcome.checkpoints.len(),
+        outcome.best.display(),
+        cfg.eval_episodes,
+        100.0 * (best_return - heuristic_return) / heuristic_return.abs().max(1e-9),
+        out.join("curve.png").display(),
+        out.join("td3_best.safetensors").display()
+    ))
+}

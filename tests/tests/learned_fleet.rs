@@ -1,0 +1,52 @@
+//! A learned actor deployed as real actor nodes over DDS acts exactly as the same checkpoint in-process.
+
+use aeris_learn::checkpoint::{self, Architecture, Normalization, Sidecar};
+use aeris_learn::nets::{MlpActor, MlpConfig};
+use aeris_learn::LearnedPolicy;
+use aeris_sitl::*;
+use std::time::Duration;
+
+#[test]
+fn actor_nodes_with_a_checkpoint_equal_its_in_process_evaluation() {
+    let _lock = fleet_lock();
+    let dir = TempDir::new("learned").unwrap();
+    // A seeded (untrained) MLP actor is as good a checkpoint as any for this test: what matters is that
+    // the same weights give the same flight in both places.
+    tch::manual_seed(17);
+    let vs = tch::nn::VarStore::new(tch::Device::Cpu);
+    let config = MlpConfig { observation_len: 35, action_size: 6, hidden: vec![64, 64] };
+    let _actor = MlpActor::new(&vs.root(), config.clone());
+    let sidecar = Sidecar {
+        format: checkpoint::FORMAT.into(),
+        layout_version: 1,
+        observation_len: 35,
+        action_size: 6,
+        architecture: Architecture::MlpActor(config),
+        normalization: Normalization::identity(35),
+        algorithm: "test".into(),
+        training: serde_json::json!({"note": "seeded initialization, untrained"}),
+    };
+    let ckpt = checkpoint::save(&vs, &sidecar, &dir.path().join("actor")).unwrap();
+
+    let domain = unique_domain();
+    let policy_arg = ckpt.to_str().unwrap().to_string();
+    let _actors: Vec<ChildGuard> = (0..3)
+        .map(|u| spawn_actor(domain, u, &["--policy", &policy_arg], &dir.path().join(format!("actor{u}.log"))).unwrap())
+        .collect();
+    let metrics = dir.path().join("metrics.jsonl");
+    let args: Vec<String> = ["--uavs", "3", "--episodes", "2", "--seed", "9", "--horizon", "100", "--timeout-ms", "10000", "--metrics", metrics.to_str().unwrap()]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let mut world = spawn_world(domain, &args, &dir.path().join("world.log")).unwrap();
+    let status = world.wait_for(Duration::from_secs(180)).unwrap();
+    let log = std::fs::read_to_string(dir.path().join("world.log")).unwrap_or_default();
+    assert!(status.success(), "{log}");
+    let over_dds = read_reports(&metrics).unwrap();
+
+    aeris_learn::set_threads(1);
+    let cfg = isac::WorldConfig { horizon: 100, ..Default::default() };
+    let reference = in_process(&cfg, 9, 2, &|_| Box::new(LearnedPolicy::load(&ckpt, 35).unwrap()));
+    println!("{}", isac::format_table(&over_dds));
+    assert_eq!(over_dds, reference, "{log}");
+}
