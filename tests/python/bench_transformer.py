@@ -22,13 +22,12 @@ class Block(nn.Module):
         self.qkv, self.proj = nn.Linear(d, 3 * d), nn.Linear(d, d)
         self.fc, self.out = nn.Linear(d, 4 * d), nn.Linear(4 * d, d)
 
-    def forward(self, x, blocked):
+    def forward(self, x, allowed):
         b, t, d = x.shape
         qkv = self.qkv(self.ln1(x)).view(b, t, 3, self.h, d // self.h).permute(2, 0, 3, 1, 4)
-        q, k, v = qkv[0], qkv[1], qkv[2]
-        scores = q @ k.transpose(-2, -1) / (d // self.h) ** 0.5
-        w = torch.nan_to_num(scores.masked_fill(blocked, float("-inf")).softmax(-1), 0.0)
-        a = (nn.functional.dropout(w, self.p, self.training) @ v).permute(0, 2, 1, 3).reshape(b, t, d)
+        p = self.p if self.training else 0.0
+        a = nn.functional.scaled_dot_product_attention(qkv[0], qkv[1], qkv[2], attn_mask=allowed, dropout_p=p)
+        a = a.permute(0, 2, 1, 3).reshape(b, t, d)
         x = x + nn.functional.dropout(self.proj(a), self.p, self.training)
         return x + nn.functional.dropout(self.out(nn.functional.gelu(self.fc(self.ln2(x)))), self.p, self.training)
 
@@ -47,11 +46,12 @@ class DT(nn.Module):
         t = self.e_t(ts)
         x = torch.stack([self.e_r(r) + t, self.e_o(o) + t, self.e_a(a) + t], 2).reshape(b, 3 * k, -1)
         x = nn.functional.dropout(self.ln(x), self.p, self.training)
-        causal = torch.ones(3 * k, 3 * k, dtype=torch.bool).triu(1)
-        pad = (~valid).repeat_interleave(3, 1).view(b, 1, 1, 3 * k)
-        blocked = causal.view(1, 1, 3 * k, 3 * k) | pad
+        t = 3 * k
+        causal = torch.ones(t, t, dtype=torch.bool).tril().view(1, 1, t, t)
+        real_keys = valid.repeat_interleave(3, 1).view(b, 1, 1, t)
+        allowed = (causal & real_keys) | torch.eye(t, dtype=torch.bool).view(1, 1, t, t)
         for blk in self.blocks:
-            x = blk(x, blocked)
+            x = blk(x, allowed)
         return torch.tanh(self.head(self.ln_out(x).view(b, k, 3, -1)[:, :, 1]))
 
 
