@@ -16,16 +16,7 @@ fn actor_nodes_with_a_checkpoint_equal_its_in_process_evaluation() {
     let vs = tch::nn::VarStore::new(tch::Device::Cpu);
     let config = MlpConfig { observation_len: 35, action_size: 6, hidden: vec![64, 64] };
     let _actor = MlpActor::new(&vs.root(), config.clone());
-    let sidecar = Sidecar {
-        format: checkpoint::FORMAT.into(),
-        layout_version: 1,
-        observation_len: 35,
-        action_size: 6,
-        architecture: Architecture::MlpActor(config),
-        normalization: Normalization::identity(35),
-        algorithm: "test".into(),
-        training: serde_json::json!({"note": "seeded initialization, untrained"}),
-    };
+    let sidecar = Sidecar::new(Architecture::MlpActor(config), Normalization::identity(35), "test", serde_json::json!({"note": "seeded initialization, untrained"}));
     let ckpt = checkpoint::save(&vs, &sidecar, &dir.path().join("actor")).unwrap();
 
     let domain = unique_domain();

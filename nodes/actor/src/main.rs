@@ -1,6 +1,6 @@
 //! `actor`: one per UAV (`--ros-args -r __ns:=/uavN`). Flags are shorthands for its ROS parameters.
 
-use aeris_ros::params::{resolve, set_param};
+use aeris_ros::params::{base_with_world_file, resolve};
 use aeris_ros::{split_ros_args, Shutdown};
 use anyhow::Result;
 use clap::Parser;
@@ -29,11 +29,7 @@ fn main() {
 fn run() -> Result<()> {
     let (own, ros) = split_ros_args(std::env::args().skip(1))?;
     let flags = Flags::parse_from(std::iter::once("actor".to_string()).chain(own));
-    let mut base = Value::Null;
-    if let Some(path) = &flags.config {
-        let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
-        set_param(&mut base, "world", serde_yaml::from_str(&text)?);
-    }
+    let base = base_with_world_file(flags.config.as_deref())?;
     let mut overrides: Vec<(String, Value)> = Vec::new();
     if let Some(p) = flags.policy {
         overrides.push(("policy".into(), Value::from(p)));
@@ -41,7 +37,7 @@ fn run() -> Result<()> {
     if let Some(id) = flags.uav_id {
         overrides.push(("uav_id".into(), Value::from(id)));
     }
-    let fqn = format!("{}/{}", ros.namespace.as_deref().unwrap_or("/uav0").trim_end_matches('/'), ros.node_name.as_deref().unwrap_or("actor"));
+    let fqn = ros.fully_qualified_name("/uav0", "actor");
     let params: aeris_actor::ActorNodeParams = resolve(base, &ros, &fqn, &overrides)?;
     Shutdown::install()?;
     aeris_actor::run(params, &ros)

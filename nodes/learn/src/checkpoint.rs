@@ -77,6 +77,26 @@ pub struct Sidecar {
     pub training: serde_json::Value,
 }
 
+impl Sidecar {
+    /// The sidecar of an actor with this architecture, for the current observation layout.
+    pub fn new(architecture: Architecture, normalization: Normalization, algorithm: &str, training: serde_json::Value) -> Self {
+        let (observation_len, action_size) = match &architecture {
+            Architecture::MlpActor(c) => (c.observation_len, c.action_size),
+            Architecture::TransformerActor { config, .. } => (config.observation_len, config.action_size),
+        };
+        Sidecar {
+            format: FORMAT.into(),
+            layout_version: LAYOUT_VERSION,
+            observation_len,
+            action_size,
+            architecture,
+            normalization,
+            algorithm: algorithm.into(),
+            training,
+        }
+    }
+}
+
 /// `x.safetensors` / `x.json` / `x` → the pair of paths.
 pub fn checkpoint_paths(path: &Path) -> (PathBuf, PathBuf) {
     let base = match path.extension().and_then(|e| e.to_str()) {

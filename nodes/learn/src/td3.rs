@@ -7,7 +7,7 @@ use crate::checkpoint::{self, Architecture, Normalization, Sidecar};
 use crate::nets::{MlpActor, MlpConfig, TwinCritic};
 use crate::replay::Replay;
 use crate::{soft_update, LearnError, LearnedPolicy};
-use aeris_msgs::layout::{ACTION_SIZE, LAYOUT_VERSION};
+use aeris_msgs::layout::ACTION_SIZE;
 use isac::{episode_seed, Action, BatchedWorld, HeuristicPolicy, Policy, World, WorldConfig};
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
@@ -154,17 +154,13 @@ impl Agent {
 
 /// Sidecar of a TD3 actor checkpoint.
 fn sidecar(cfg: &Td3Config, obs_len: usize) -> Sidecar {
-    Sidecar {
-        format: checkpoint::FORMAT.into(),
-        layout_version: LAYOUT_VERSION,
-        observation_len: obs_len,
-        action_size: ACTION_SIZE,
-        architecture: Architecture::MlpActor(MlpConfig { observation_len: obs_len, action_size: ACTION_SIZE, hidden: cfg.hidden.clone() }),
+    Sidecar::new(
+        Architecture::MlpActor(MlpConfig { observation_len: obs_len, action_size: ACTION_SIZE, hidden: cfg.hidden.clone() }),
         // TD3 acts on raw observations (they are already scaled to about unit range).
-        normalization: Normalization::identity(obs_len),
-        algorithm: "td3".into(),
-        training: serde_json::to_value(cfg).unwrap_or_default(),
-    }
+        Normalization::identity(obs_len),
+        "td3",
+        serde_json::to_value(cfg).unwrap_or_default(),
+    )
 }
 
 /// Mean return of `policy` on `episodes` evaluation episodes of `world` (seeds from `EVAL_RUN_SEED`).

@@ -92,16 +92,7 @@ fn save_mlp(dir: &std::path::Path, hidden: Vec<usize>) -> std::path::PathBuf {
     let vs = nn::VarStore::new(Device::Cpu);
     let config = MlpConfig { observation_len: 35, action_size: 6, hidden };
     let _actor = MlpActor::new(&vs.root(), config.clone());
-    let sidecar = Sidecar {
-        format: checkpoint::FORMAT.into(),
-        layout_version: 1,
-        observation_len: 35,
-        action_size: 6,
-        architecture: Architecture::MlpActor(config),
-        normalization: Normalization { mean: vec![0.1; 35], std: vec![2.0; 35] },
-        algorithm: "test".into(),
-        training: serde_json::json!({}),
-    };
+    let sidecar = Sidecar::new(Architecture::MlpActor(config), Normalization { mean: vec![0.1; 35], std: vec![2.0; 35] }, "test", serde_json::json!({}));
     checkpoint::save(&vs, &sidecar, &dir.join("actor")).unwrap()
 }
 
@@ -117,16 +108,7 @@ fn save_then_load_gives_identical_actions() {
     // The Transformer too, through its history.
     let vs = nn::VarStore::new(Device::Cpu);
     let _dt = TransformerActor::new(&vs.root(), tiny_transformer());
-    let sidecar = Sidecar {
-        format: checkpoint::FORMAT.into(),
-        layout_version: 1,
-        observation_len: 35,
-        action_size: 6,
-        architecture: Architecture::TransformerActor { config: tiny_transformer(), return_scale: 100.0, target_return: 500.0 },
-        normalization: Normalization::identity(35),
-        algorithm: "test".into(),
-        training: serde_json::json!({}),
-    };
+    let sidecar = Sidecar::new(Architecture::TransformerActor { config: tiny_transformer(), return_scale: 100.0, target_return: 500.0 }, Normalization::identity(35), "test", serde_json::json!({}));
     let path = checkpoint::save(&vs, &sidecar, &dir.join("dt.safetensors")).unwrap();
     let mut a = LearnedPolicy::load(&path, 35).unwrap();
     let mut b = LearnedPolicy::load(&path, 35).unwrap();

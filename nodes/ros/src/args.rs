@@ -32,6 +32,13 @@ pub struct RosArgs {
 }
 
 impl RosArgs {
+    /// `/ns/name` of a node whose defaults are `default_namespace` and `default_name`, after the
+    /// `__ns` and `__node` remaps: the key of its section in a params file.
+    pub fn fully_qualified_name(&self, default_namespace: &str, default_name: &str) -> String {
+        let ns = self.namespace.as_deref().unwrap_or(default_namespace).trim_end_matches('/');
+        format!("{ns}/{}", self.node_name.as_deref().unwrap_or(default_name))
+    }
+
     /// Applies the topic remaps to a fully qualified topic name.
     pub fn remap(&self, topic: &str) -> String {
         self.remaps.iter().find(|(from, _)| from == topic).map_or_else(|| topic.to_string(), |(_, to)| to.clone())
@@ -105,6 +112,13 @@ mod tests {
         assert_eq!(ros.params_files, [PathBuf::from("fleet.yaml")]);
         assert_eq!(ros.remap("/a"), "/b");
         assert_eq!(ros.remap("/c"), "/c");
+    }
+
+    #[test]
+    fn fully_qualified_names_follow_the_remaps() {
+        let (_, ros) = split(&["--ros-args", "-r", "__ns:=/uav4/"]).unwrap();
+        assert_eq!(ros.fully_qualified_name("/uav0", "actor"), "/uav4/actor");
+        assert_eq!(RosArgs::default().fully_qualified_name("/", "world"), "/world");
     }
 
     #[test]

@@ -108,7 +108,7 @@ impl RosNode {
 
     /// `/ns/name`, the key of this node's section in a params file.
     pub fn fully_qualified_name(&self) -> String {
-        if self.namespace == "/" { format!("/{}", self.name) } else { format!("{}/{}", self.namespace.trim_end_matches('/'), self.name) }
+        self.remaps.fully_qualified_name(&self.namespace, &self.name)
     }
 
     /// Resolves a topic (relative names live in the node's namespace), then applies `-r` remaps.

@@ -105,6 +105,19 @@ pub fn params_from_file(path: &Path, fqn: &str) -> Result<Value, ParamsError> {
     Ok(tree)
 }
 
+/// The parameter tree a node starts from: `world` filled from a world config YAML file when one is given
+/// (the nodes' `--config` flag).
+pub fn base_with_world_file(path: Option<&Path>) -> Result<Value, ParamsError> {
+    let mut base = Value::Null;
+    if let Some(path) = path {
+        let text = std::fs::read_to_string(path).map_err(|source| ParamsError::Read { path: path.display().to_string(), source })?;
+        let world: Value = serde_yaml::from_str(&text)
+            .map_err(|e| ParamsError::Format { path: path.display().to_string(), reason: e.to_string() })?;
+        set_param(&mut base, "world", world);
+    }
+    Ok(base)
+}
+
 /// Resolves the parameters of node `fqn` into `T`, starting from `base` and applying the params files,
 /// `-p` values and `overrides` (the program's own flags) in that order.
 pub fn resolve<T: DeserializeOwned>(

@@ -1,6 +1,6 @@
 //! `world`: the world node. Flags are shorthands for its ROS parameters; `--ros-args` works as in ROS 2.
 
-use aeris_ros::params::{resolve, set_param};
+use aeris_ros::params::{base_with_world_file, resolve};
 use aeris_ros::{split_ros_args, Shutdown};
 use anyhow::Result;
 use clap::Parser;
@@ -47,11 +47,7 @@ fn main() {
 fn run() -> Result<()> {
     let (own, ros) = split_ros_args(std::env::args().skip(1))?;
     let flags = Flags::parse_from(std::iter::once("world".to_string()).chain(own));
-    let mut base = Value::Null;
-    if let Some(path) = &flags.config {
-        let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
-        set_param(&mut base, "world", serde_yaml::from_str(&text)?);
-    }
+    let base = base_with_world_file(flags.config.as_deref())?;
     let mut overrides: Vec<(String, Value)> = Vec::new();
     let mut flag = |name: &str, v: Option<Value>| {
         if let Some(v) = v {
@@ -67,7 +63,7 @@ fn run() -> Result<()> {
     flag("real_time_factor", flags.real_time_factor.map(Value::from));
     flag("startup_timeout_s", flags.startup_timeout_s.map(Value::from));
     flag("metrics_out", flags.metrics.map(|p| Value::from(p.display().to_string())));
-    let fqn = format!("{}/{}", ros.namespace.as_deref().unwrap_or("").trim_end_matches('/'), ros.node_name.as_deref().unwrap_or("world"));
+    let fqn = ros.fully_qualified_name("/", "world");
     let params: aeris_world::WorldNodeParams = resolve(base, &ros, &fqn, &overrides)?;
     Shutdown::install()?;
     let reports = aeris_world::run(params, &ros)?;
