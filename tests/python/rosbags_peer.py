@@ -5,8 +5,8 @@
                counts per topic, the first WorldState's reward and the RIHS01 hashes rosbags computes.
   time BAG     read and deserialize every message with rosbags' Reader (types registered from the .msg
                files); print the count and the seconds it took (for the reader benchmark).
-  write OUT MODE   write a bag with rosbags' Writer (mcap, version 9) in compression MODE (none, file,
-               message): 50 UavAction messages on /uav0/action with action [i, -i, 0.5, 0, 0, 0] / 100 and
+  write OUT MODE [VERSION]   write a bag with rosbags' Writer (mcap, metadata VERSION 9 or 8) in
+               compression MODE (none, file, message): 50 UavAction messages on /uav0/action with action [i, -i, 0.5, 0, 0, 0] / 100 and
                slot i; print what was written.
 """
 import json
@@ -53,13 +53,13 @@ def read(bag):
     print(json.dumps({"counts": counts, "anyreader_counts": any_counts, "first_reward": first_reward, "rihs01": rihs}))
 
 
-def write(out, mode):
+def write(out, mode, version=9):
     ts = project_typestore()
     UavAction = ts.types["aeris_msgs/msg/UavAction"]
     Header = ts.types["std_msgs/msg/Header"]
     Time = ts.types["builtin_interfaces/msg/Time"]
     import numpy as np
-    writer = Writer(out, version=9, storage_plugin=StoragePlugin.MCAP)
+    writer = Writer(out, version=version, storage_plugin=StoragePlugin.MCAP)
     if mode != "none":
         writer.set_compression(CompressionMode[mode.upper()], CompressionFormat.ZSTD)
     written = []
@@ -90,4 +90,4 @@ if __name__ == "__main__":
     elif sys.argv[1] == "time":
         time_read(sys.argv[2])
     else:
-        write(sys.argv[2], sys.argv[3])
+        write(sys.argv[2], sys.argv[3], int(sys.argv[4]) if len(sys.argv) > 4 else 9)

@@ -63,13 +63,16 @@ fn rosbags_decodes_every_message_of_a_bag_recorded_from_a_live_fleet() {
 }
 
 #[test]
-fn our_reader_decodes_bags_that_rosbags_wrote_in_every_compression_mode() {
-    for mode in ["none", "file", "message"] {
-        let dir = TempDir::new(&format!("rosbags-{mode}")).unwrap();
+fn our_reader_decodes_bags_that_rosbags_wrote_in_every_compression_mode_and_metadata_version() {
+    // Metadata version 9 in every mode, and the older version 8 (QoS as a YAML string).
+    for (mode, version) in [("none", "9"), ("file", "9"), ("message", "9"), ("none", "8")] {
+        let dir = TempDir::new(&format!("rosbags-{mode}-{version}")).unwrap();
         let bag_dir = dir.path().join("bag");
-        let written = python(&["write", bag_dir.to_str().unwrap(), mode]);
+        let written = python(&["write", bag_dir.to_str().unwrap(), mode, version]);
         let expected: Vec<Vec<f32>> = serde_json::from_value(written["written"].clone()).unwrap();
         let bag = Bag::open(&bag_dir).unwrap();
+        let meta_version = bag.metadata.as_ref().map(|m| m.rosbag2_bagfile_information.version);
+        assert_eq!(meta_version.map(|v| v.to_string()).as_deref(), Some(version), "metadata.yaml was read, not skipped");
         let (msgs, report) = bag.read_all(ReadMode::Strict).unwrap();
         assert!(report.is_complete(), "{mode}: {}", report.describe());
         let actions: Vec<aeris_msgs::UavAction> = msgs.iter().map(|m| aeris_msgs::from_cdr(&m.data).unwrap()).collect();
