@@ -95,13 +95,12 @@ pub fn load_dataset(bag: &Bag, mode: ReadMode, keep_incomplete: bool) -> Result<
         *report.topic_counts.entry(m.topic.clone()).or_default() += 1;
         match m.topic.as_str() {
             "/world/state" => match from_cdr::<WorldState>(&m.data) {
-                Ok(s) => {
-                    if states.contains_key(&(s.episode, s.slot)) {
-                        report.duplicate_states += 1;
-                    } else {
-                        states.insert((s.episode, s.slot), s);
+                Ok(s) => match states.entry((s.episode, s.slot)) {
+                    std::collections::btree_map::Entry::Occupied(_) => report.duplicate_states += 1,
+                    std::collections::btree_map::Entry::Vacant(v) => {
+                        v.insert(s);
                     }
-                }
+                },
                 Err(_) => report.undecodable += 1,
             },
             "/world/episode" => match from_cdr::<EpisodeSummary>(&m.data) {

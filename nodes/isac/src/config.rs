@@ -247,7 +247,7 @@ impl WorldConfig {
         if self.antennas == 0 {
             return invalid("antennas", "must be at least 1");
         }
-        if self.num_users() % self.num_uavs != 0 {
+        if !self.num_users().is_multiple_of(self.num_uavs) {
             return invalid(
                 "num_users",
                 format!(
@@ -257,7 +257,7 @@ impl WorldConfig {
                 ),
             );
         }
-        if self.num_targets() % self.num_uavs != 0 || self.num_targets() == 0 {
+        if !self.num_targets().is_multiple_of(self.num_uavs) || self.num_targets() == 0 {
             return invalid(
                 "num_targets",
                 format!(

@@ -130,7 +130,7 @@ pub fn read_sidecar(path: &Path) -> Result<Sidecar, LearnError> {
 
 enum Net {
     Mlp(MlpActor),
-    Transformer { net: TransformerActor, return_scale: f64, target_return: f64, history: VecDeque<Step>, slot: usize, rtg: f64 },
+    Transformer { net: Box<TransformerActor>, return_scale: f64, target_return: f64, history: VecDeque<Step>, slot: usize, rtg: f64 },
 }
 
 struct Step {
@@ -169,7 +169,7 @@ impl LearnedPolicy {
         let net = match &sidecar.architecture {
             Architecture::MlpActor(c) => Net::Mlp(MlpActor::new(&vs.root(), c.clone())),
             Architecture::TransformerActor { config, return_scale, target_return } => Net::Transformer {
-                net: TransformerActor::new(&vs.root(), config.clone()),
+                net: Box::new(TransformerActor::new(&vs.root(), config.clone())),
                 return_scale: *return_scale,
                 target_return: *target_return,
                 history: VecDeque::new(),

@@ -79,6 +79,38 @@ impl Default for Td3Config {
 }
 
 impl Td3Config {
+    /// Checks the settings a run divides or samples by; the error names the key.
+    pub fn validate(&self) -> Result<(), LearnError> {
+        let positive = [
+            ("policy_delay", self.policy_delay),
+            ("batch_size", self.batch_size),
+            ("parallel_episodes", self.parallel_episodes),
+            ("checkpoint_every", self.checkpoint_every),
+            ("replay_capacity", self.replay_capacity),
+            ("eval_episodes", self.eval_episodes),
+        ];
+        for (key, v) in positive {
+            if v == 0 {
+                return Err(LearnError::Other(format!("TD3 config: `{key}` must be at least 1")));
+            }
+        }
+        if self.total_slots <= self.warmup_slots {
+            return Err(LearnError::Other(format!(
+                "TD3 config: `total_slots` ({}) must exceed `warmup_slots` ({}) or no checkpoint is ever made",
+                self.total_slots, self.warmup_slots
+            )));
+        }
+        for (key, v) in [("gamma", self.gamma), ("tau", self.tau), ("learning_rate", self.learning_rate)] {
+            if !(v.is_finite() && v > 0.0 && v <= 1.0) {
+                return Err(LearnError::Other(format!("TD3 config: `{key}` must be in (0, 1], got {v}")));
+            }
+        }
+        if !(self.exploration_noise.is_finite() && self.exploration_noise >= 0.0 && self.target_noise.is_finite() && self.target_noise >= 0.0) {
+            return Err(LearnError::Other("TD3 config: noise levels must be finite and non-negative".into()));
+        }
+        Ok(())
+    }
+
     /// `smoke` (about 30 s), `cpu` (about 10 minutes on this 2-core machine), `paper` (1M slots, hours).
     pub fn preset(name: &str) -> Result<Self, LearnError> {
         let base = Td3Config::default();
@@ -180,6 +212,7 @@ pub fn train(
     device: Device,
     progress: &mut dyn FnMut(&CurvePoint),
 ) -> Result<Td3Outcome, LearnError> {
+    cfg.validate()?;
     crate::seed_torch(cfg.seed);
     let m = world_cfg.num_uavs;
     let e = cfg.parallel_episodes.max(1);
@@ -270,7 +303,7 @@ pub fn train(
                 critic_loss = loss.double_value(&[]);
                 q_mean = q1.mean(Kind::Float).double_value(&[]);
                 gradient_steps += 1;
-                if gradient_steps % cfg.policy_delay == 0 {
+                if gradient_steps.is_multiple_of(cfg.policy_delay) {
                     let o = local_observations(&s, m as i64, obs_len as i64);
                     let pi = agent.actor.forward(&o).reshape([bsz, -1]);
                     let (qa, _) = agent.critic.forward(&s, &pi);

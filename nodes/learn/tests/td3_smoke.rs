@@ -31,3 +31,19 @@ fn td3_smoke_run_writes_checkpoints_that_act() {
     assert!(a.iter().all(|v| v.is_finite() && v.abs() <= 1.0));
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn bad_td3_configs_are_clear_errors() {
+    let world = WorldConfig::default();
+    let dir = std::env::temp_dir().join(format!("aeris-td3-bad-{}", std::process::id()));
+    for (cfg, key) in [
+        (Td3Config { policy_delay: 0, ..Td3Config::preset("smoke").unwrap() }, "policy_delay"),
+        (Td3Config { checkpoint_every: 0, ..Td3Config::preset("smoke").unwrap() }, "checkpoint_every"),
+        (Td3Config { total_slots: 100, warmup_slots: 200, ..Td3Config::preset("smoke").unwrap() }, "total_slots"),
+        (Td3Config { gamma: f64::NAN, ..Td3Config::preset("smoke").unwrap() }, "gamma"),
+    ] {
+        let err = train(&world, &cfg, &dir, tch::Device::Cpu, &mut |_| {}).err().expect("refused");
+        assert!(err.to_string().contains(&format!("`{key}`")), "{err}");
+    }
+    assert!(Td3Config::preset("huge").is_err());
+}

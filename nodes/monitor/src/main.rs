@@ -111,7 +111,7 @@ fn echo<M: RosMessage + 'static>(node: &mut RosNode, topic: &str, count: Option<
                 None => continue,
                 Some(None) => return Ok(()),
                 Some(Some(Ok((msg, _)))) => {
-                    print!("{}---\n", serde_yaml::to_string(&msg)?);
+                    println!("{}---", serde_yaml::to_string(&msg)?);
                     seen += 1;
                 }
                 Some(Some(Err(e))) => eprintln!("undecodable {}: {e:?}", M::type_name()),

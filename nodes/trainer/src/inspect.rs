@@ -38,7 +38,7 @@ pub fn inspect(path: &Path, keep_incomplete: bool) -> Result<String> {
     writeln!(s, "return: mean {mean:.2}, min {min:.2}, max {max:.2}")?;
     if !r.summaries.is_empty() {
         let pick = |f: fn(&aeris_bag::EpisodeSummary) -> f64| -> (f64, f64, f64) {
-            stats(&r.summaries.iter().map(|x| f(x)).collect::<Vec<_>>())
+            stats(&r.summaries.iter().map(f).collect::<Vec<_>>())
         };
         writeln!(s, "per-episode metrics ({} summaries): mean / min / max", r.summaries.len())?;
         for (name, (mean, min, max)) in [
