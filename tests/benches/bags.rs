@@ -71,13 +71,8 @@ fn main() {
     // Recorder at a 6-UAV fleet's full rate.
     let domain = unique_domain();
     let bag_dir = dir.path().join("fleet6");
-    let rec_log = std::fs::File::create(dir.path().join("rec.log")).unwrap();
-    let mut recorder = ChildGuard::spawn(
-        "recorder",
-        Command::new(binary("recorder")).arg("--out").arg(&bag_dir).args(["--uavs", "6"]).env("ROS_DOMAIN_ID", domain.to_string()).stderr(rec_log),
-    )
-    .unwrap();
-    let _actors: Vec<ChildGuard> = (0..6).map(|u| spawn_actor(domain, u, &[], &dir.path().join(format!("a{u}.log"))).unwrap()).collect();
+    let mut recorder = spawn_recorder(domain, &bag_dir, &["--uavs", "6"], &dir.path().join("rec.log")).unwrap();
+    let _actors = spawn_actors(domain, 0..6, &[], dir.path());
     let (eps, horizon) = if quick { (2, 200) } else { (10, 200) };
     let args: Vec<String> = ["--uavs", "6", "--episodes", &eps.to_string(), "--horizon", &horizon.to_string(), "--timeout-ms", "5000"]
         .iter()
@@ -102,12 +97,7 @@ fn main() {
     let flood_n: usize = if quick { 20_000 } else { 100_000 };
     let domain = unique_domain();
     let flood_dir = dir.path().join("flood");
-    let rec_log = std::fs::File::create(dir.path().join("flood.log")).unwrap();
-    let mut recorder = ChildGuard::spawn(
-        "recorder",
-        Command::new(binary("recorder")).arg("--out").arg(&flood_dir).args(["--topics", "/uav0/action"]).env("ROS_DOMAIN_ID", domain.to_string()).stderr(rec_log),
-    )
-    .unwrap();
+    let mut recorder = spawn_recorder(domain, &flood_dir, &["--topics", "/uav0/action"], &dir.path().join("flood.log")).unwrap();
     std::env::set_var("ROS_DOMAIN_ID", domain.to_string());
     let mut node = aeris_ros::RosNode::new("/", "flood", &aeris_ros::RosArgs::default()).unwrap();
     let publisher = node.publisher::<UavAction>("/uav0/action", aeris_ros::qos::ACTION).unwrap();

@@ -18,8 +18,7 @@ fn main() {
     for m in [3usize, 6, 12] {
         let dir = TempDir::new(&format!("bench{m}")).unwrap();
         let domain = unique_domain();
-        let _actors: Vec<ChildGuard> =
-            (0..m).map(|u| spawn_actor(domain, u, &[], &dir.path().join(format!("actor{u}.log"))).unwrap()).collect();
+        let _actors = spawn_actors(domain, 0..m, &[], dir.path());
         let latency = dir.path().join("latency.txt");
         let args: Vec<String> = [
             "--uavs", &m.to_string(), "--episodes", &episodes.to_string(), "--horizon", &horizon.to_string(),

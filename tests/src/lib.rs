@@ -140,24 +140,35 @@ pub fn fleet_lock() -> std::sync::MutexGuard<'static, ()> {
     LOCK.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
+/// Starts workspace binary `bin` on ROS domain `domain` with `args`, stdout and stderr into `log`.
+pub fn spawn_node<S: AsRef<std::ffi::OsStr>>(name: &str, bin: &str, domain: u16, args: &[S], log: &Path) -> Result<ChildGuard> {
+    let log = std::fs::File::create(log)?;
+    let mut cmd = Command::new(binary(bin));
+    cmd.args(args).env("ROS_DOMAIN_ID", domain.to_string()).stdout(log.try_clone()?).stderr(log);
+    ChildGuard::spawn(name, &mut cmd)
+}
+
 /// Starts `/uavN/actor` on `domain`, logging to `log`.
 pub fn spawn_actor(domain: u16, uav: usize, extra: &[&str], log: &Path) -> Result<ChildGuard> {
-    let log = std::fs::File::create(log)?;
-    let mut cmd = Command::new(binary("actor"));
-    cmd.args(extra)
-        .args(["--ros-args", "-r", &format!("__ns:=/uav{uav}")])
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .stdout(log.try_clone()?)
-        .stderr(log);
-    ChildGuard::spawn(&format!("actor{uav}"), &mut cmd)
+    let ns = format!("__ns:=/uav{uav}");
+    let args: Vec<&str> = extra.iter().copied().chain(["--ros-args", "-r", &ns]).collect();
+    spawn_node(&format!("actor{uav}"), "actor", domain, &args, log)
+}
+
+/// Starts the actors of `uavs`, each logging to `dir/actorN.log`.
+pub fn spawn_actors(domain: u16, uavs: std::ops::Range<usize>, extra: &[&str], dir: &Path) -> Vec<ChildGuard> {
+    uavs.map(|u| spawn_actor(domain, u, extra, &dir.join(format!("actor{u}.log"))).expect("actor starts")).collect()
 }
 
 /// Starts the world node on `domain` with `args`, logging to `log`.
 pub fn spawn_world(domain: u16, args: &[String], log: &Path) -> Result<ChildGuard> {
-    let log = std::fs::File::create(log)?;
-    let mut cmd = Command::new(binary("world"));
-    cmd.args(args).env("ROS_DOMAIN_ID", domain.to_string()).stdout(log.try_clone()?).stderr(log);
-    ChildGuard::spawn("world", &mut cmd)
+    spawn_node("world", "world", domain, args, log)
+}
+
+/// Starts a recorder writing the bag `out`, with `extra` flags, logging to `log`.
+pub fn spawn_recorder(domain: u16, out: &Path, extra: &[&str], log: &Path) -> Result<ChildGuard> {
+    let args: Vec<&std::ffi::OsStr> = [std::ffi::OsStr::new("--out"), out.as_os_str()].into_iter().chain(extra.iter().map(std::ffi::OsStr::new)).collect();
+    spawn_node("recorder", "recorder", domain, &args, log)
 }
 
 /// The project's Python (with the test peers) from launch_scripts/setup.sh.
@@ -169,5 +180,5 @@ pub fn venv_python() -> PathBuf {
 pub fn in_process(cfg: &isac::WorldConfig, seed: u64, episodes: u64, make: &dyn Fn(usize) -> Box<dyn isac::Policy>) -> Vec<isac::EpisodeReport> {
     let mut world = isac::World::new(cfg.clone()).expect("valid config");
     let mut policies: Vec<Box<dyn isac::Policy>> = (0..cfg.num_uavs).map(make).collect();
-    (0..episodes).map(|e| isac::rollout(&mut world, &mut policies, e, isac::episode_seed(seed, e)).expect("rollout")).collect()
+    isac::rollouts(&mut world, &mut policies, seed, 0..episodes).expect("rollout")
 }

@@ -16,13 +16,6 @@ fn python(args: &[&str]) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
-fn spawn_recorder(domain: u16, out: &std::path::Path, extra: &[&str], log: &std::path::Path) -> ChildGuard {
-    let log = std::fs::File::create(log).unwrap();
-    let mut cmd = Command::new(binary("recorder"));
-    cmd.arg("--out").arg(out).args(extra).env("ROS_DOMAIN_ID", domain.to_string()).stdout(log.try_clone().unwrap()).stderr(log);
-    ChildGuard::spawn("recorder", &mut cmd).unwrap()
-}
-
 #[test]
 fn rosbags_decodes_every_message_of_a_bag_recorded_from_a_live_fleet() {
     let _lock = fleet_lock();
@@ -96,10 +89,9 @@ fn a_recorder_killed_with_sigkill_loses_almost_nothing() {
     let domain = unique_domain();
     let killed_dir = dir.path().join("killed");
     let reference_dir = dir.path().join("reference");
-    let mut killed = spawn_recorder(domain, &killed_dir, &["--uavs", "3"], &dir.path().join("killed.log"));
-    let mut reference = spawn_recorder(domain, &reference_dir, &["--uavs", "3"], &dir.path().join("reference.log"));
-    let _actors: Vec<ChildGuard> =
-        (0..3).map(|u| spawn_actor(domain, u, &[], &dir.path().join(format!("actor{u}.log"))).unwrap()).collect();
+    let mut killed = spawn_recorder(domain, &killed_dir, &["--uavs", "3"], &dir.path().join("killed.log")).unwrap();
+    let mut reference = spawn_recorder(domain, &reference_dir, &["--uavs", "3"], &dir.path().join("reference.log")).unwrap();
+    let _actors = spawn_actors(domain, 0..3, &[], dir.path());
     let metrics = dir.path().join("metrics.jsonl");
     let args: Vec<String> = ["--uavs", "3", "--episodes", "200", "--seed", "2", "--timeout-ms", "5000", "--metrics", metrics.to_str().unwrap()]
         .iter()

@@ -25,8 +25,7 @@ fn fleet_matches_in_process(uavs: usize, episodes: u64, seed: u64, horizon: usiz
     let _lock = fleet_lock();
     let dir = TempDir::new(&format!("fleet{uavs}")).unwrap();
     let domain = unique_domain();
-    let _actors: Vec<ChildGuard> =
-        (0..uavs).map(|u| spawn_actor(domain, u, &[], &dir.path().join(format!("actor{u}.log"))).unwrap()).collect();
+    let _actors = spawn_actors(domain, 0..uavs, &[], dir.path());
     let metrics = dir.path().join("metrics.jsonl");
     // A generous deadline: on a loaded 2-core machine a fallback would break the bit-for-bit comparison.
     let mut world = spawn_world(domain, &world_args(uavs, episodes, seed, horizon, 10_000, &metrics), &dir.path().join("world.log")).unwrap();
@@ -55,8 +54,7 @@ fn a_killed_actor_falls_back_and_rejoins_when_restarted() {
     let _lock = fleet_lock();
     let dir = TempDir::new("kill").unwrap();
     let domain = unique_domain();
-    let mut actors: Vec<ChildGuard> =
-        (0..3).map(|u| spawn_actor(domain, u, &[], &dir.path().join(format!("actor{u}.log"))).unwrap()).collect();
+    let mut actors = spawn_actors(domain, 0..3, &[], dir.path());
     let metrics = dir.path().join("metrics.jsonl");
     let mut args = world_args(3, 4, 5, 100, 150, &metrics);
     // 100 slots per second, so the kill lands mid-episode.
@@ -157,8 +155,7 @@ fn run_with_rogue(real_actor0: bool) -> (Vec<isac::EpisodeReport>, usize, String
     let dir = TempDir::new("rogue").unwrap();
     let domain = unique_domain();
     let first = if real_actor0 { 0 } else { 1 };
-    let _actors: Vec<ChildGuard> =
-        (first..3).map(|u| spawn_actor(domain, u, &[], &dir.path().join(format!("actor{u}.log"))).unwrap()).collect();
+    let _actors = spawn_actors(domain, first..3, &[], dir.path());
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let rogue = {
         let stop = stop.clone();
@@ -218,8 +215,7 @@ fn cyclone_dds_peer_reads_observations_acts_for_a_uav_and_sees_the_nodes() {
     let dir = TempDir::new("cyclone").unwrap();
     let domain = unique_domain();
     let horizon = 60;
-    let _actors: Vec<ChildGuard> =
-        (1..3).map(|u| spawn_actor(domain, u, &[], &dir.path().join(format!("actor{u}.log"))).unwrap()).collect();
+    let _actors = spawn_actors(domain, 1..3, &[], dir.path());
     let peer_out = dir.path().join("peer.json");
     let mut peer = ChildGuard::spawn(
         "cyclone_peer",
@@ -268,8 +264,7 @@ fn sigint_stops_every_node_cleanly() {
     let _lock = fleet_lock();
     let dir = TempDir::new("sigint").unwrap();
     let domain = unique_domain();
-    let mut actors: Vec<ChildGuard> =
-        (0..2).map(|u| spawn_actor(domain, u, &[], &dir.path().join(format!("actor{u}.log"))).unwrap()).collect();
+    let mut actors = spawn_actors(domain, 0..2, &[], dir.path());
     let metrics = dir.path().join("metrics.jsonl");
     let mut args = world_args(2, 50, 1, 100, 1000, &metrics);
     args.extend(["--real-time-factor".to_string(), "100".to_string()]);

@@ -21,9 +21,7 @@ fn actor_nodes_with_a_checkpoint_equal_its_in_process_evaluation() {
 
     let domain = unique_domain();
     let policy_arg = ckpt.to_str().unwrap().to_string();
-    let _actors: Vec<ChildGuard> = (0..3)
-        .map(|u| spawn_actor(domain, u, &["--policy", &policy_arg], &dir.path().join(format!("actor{u}.log"))).unwrap())
-        .collect();
+    let _actors = spawn_actors(domain, 0..3, &["--policy", &policy_arg], dir.path());
     let metrics = dir.path().join("metrics.jsonl");
     let args: Vec<String> = ["--uavs", "3", "--episodes", "2", "--seed", "9", "--horizon", "100", "--timeout-ms", "10000", "--metrics", metrics.to_str().unwrap()]
         .iter()

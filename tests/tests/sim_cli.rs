@@ -2,7 +2,7 @@
 //! bad config fails with a message that names the key.
 
 use aeris_sitl::{read_reports, run_to_end, TempDir, binary};
-use isac::{episode_seed, rollout, HeuristicPolicy, Policy, World, WorldConfig};
+use isac::{rollouts, HeuristicPolicy, Policy, World, WorldConfig};
 use std::time::Duration;
 
 #[test]
@@ -21,7 +21,7 @@ fn sim_binary_reports_what_the_library_computes() {
     let cfg = WorldConfig { num_uavs: 4, horizon: 50, ..Default::default() };
     let mut world = World::new(cfg.clone()).unwrap();
     let mut policies: Vec<Box<dyn Policy>> = (0..4).map(|_| Box::new(HeuristicPolicy::new(&cfg)) as Box<dyn Policy>).collect();
-    let expected: Vec<_> = (0..2).map(|e| rollout(&mut world, &mut policies, e, episode_seed(77, e)).unwrap()).collect();
+    let expected = rollouts(&mut world, &mut policies, 77, 0..2).unwrap();
     assert_eq!(from_binary, expected);
 }
 

@@ -1,7 +1,7 @@
 //! `actor`: one per UAV (`--ros-args -r __ns:=/uavN`). Flags are shorthands for its ROS parameters.
 
 use aeris_ros::params::{base_with_world_file, resolve};
-use aeris_ros::{split_ros_args, Shutdown};
+use aeris_ros::{parse_command_line, Shutdown};
 use anyhow::Result;
 use clap::Parser;
 use serde_yaml::Value;
@@ -27,8 +27,7 @@ fn main() {
 }
 
 fn run() -> Result<()> {
-    let (own, ros) = split_ros_args(std::env::args().skip(1))?;
-    let flags = Flags::parse_from(std::iter::once("actor".to_string()).chain(own));
+    let (flags, ros) = parse_command_line::<Flags>()?;
     let base = base_with_world_file(flags.config.as_deref())?;
     let mut overrides: Vec<(String, Value)> = Vec::new();
     if let Some(p) = flags.policy {

@@ -47,6 +47,17 @@ pub enum RolloutError {
     World(#[from] WorldError),
 }
 
+/// Runs episodes `episodes` of the run seeded `run_seed` (episode e from `episode_seed(run_seed, e)`), the
+/// way every runner numbers and seeds them.
+pub fn rollouts(
+    world: &mut World,
+    policies: &mut [Box<dyn Policy>],
+    run_seed: u64,
+    episodes: std::ops::Range<u64>,
+) -> Result<Vec<EpisodeReport>, RolloutError> {
+    episodes.map(|e| rollout(world, policies, e, episode_seed(run_seed, e))).collect()
+}
+
 /// Runs one whole episode from `seed`, one policy per UAV, and reports its metrics.
 pub fn rollout(
     world: &mut World,

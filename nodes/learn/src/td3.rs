@@ -199,9 +199,7 @@ fn sidecar(cfg: &Td3Config, obs_len: usize) -> Sidecar {
 pub fn evaluate(world_cfg: &WorldConfig, make: &dyn Fn() -> Box<dyn Policy>, episodes: usize) -> Result<Vec<isac::EpisodeReport>, LearnError> {
     let mut world = World::new(world_cfg.clone())?;
     let mut policies: Vec<Box<dyn Policy>> = (0..world_cfg.num_uavs).map(|_| make()).collect();
-    (0..episodes as u64)
-        .map(|e| isac::rollout(&mut world, &mut policies, e, episode_seed(EVAL_RUN_SEED, e)).map_err(|err| LearnError::Other(err.to_string())))
-        .collect()
+    isac::rollouts(&mut world, &mut policies, EVAL_RUN_SEED, 0..episodes as u64).map_err(|err| LearnError::Other(err.to_string()))
 }
 
 /// Trains TD3; `progress` is called after every batched step with the latest curve point.

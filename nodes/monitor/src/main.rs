@@ -2,7 +2,7 @@
 //! YAML documents in the style of `ros2 topic echo`.
 
 use aeris_msgs::{Clock, EpisodeSummary, RosMessage, UavAction, UavObservation, WorldState};
-use aeris_ros::{qos, split_ros_args, RosNode, Shutdown};
+use aeris_ros::{qos, parse_command_line, RosNode, Shutdown};
 use anyhow::{bail, Result};
 use clap::{Parser, Subcommand};
 use futures::StreamExt;
@@ -49,8 +49,7 @@ fn main() {
 }
 
 fn run() -> Result<()> {
-    let (own, ros) = split_ros_args(std::env::args().skip(1))?;
-    let cli = Cli::parse_from(std::iter::once("aeris-topic".to_string()).chain(own));
+    let (cli, ros) = parse_command_line::<Cli>()?;
     Shutdown::install()?;
     let mut node = RosNode::new("/", &format!("aeris_topic_{}", std::process::id()), &ros)?;
     match cli.command {

@@ -7,7 +7,7 @@ use aeris_bag::{aeris_topic_spec, BagWriter, TopicId, WriterOptions};
 use aeris_msgs::{to_cdr, Clock, EpisodeSummary, RosMessage, UavAction, UavObservation, WorldState};
 use aeris_ros::ros2_client::qos::{Durability, History};
 use aeris_ros::ros2_client::Subscription;
-use aeris_ros::{qos, split_ros_args, RosNode, Shutdown};
+use aeris_ros::{qos, parse_command_line, RosNode, Shutdown};
 use anyhow::{Context, Result};
 use clap::Parser;
 use std::path::PathBuf;
@@ -94,8 +94,7 @@ fn main() {
 }
 
 fn run() -> Result<()> {
-    let (own, ros) = split_ros_args(std::env::args().skip(1))?;
-    let flags = Flags::parse_from(std::iter::once("recorder".to_string()).chain(own));
+    let (flags, ros) = parse_command_line::<Flags>()?;
     let filter = flags.regex.as_deref().map(regex::Regex::new).transpose().context("bad --regex")?;
     Shutdown::install()?;
     let mut node = RosNode::new("/", "recorder", &ros)?;

@@ -82,6 +82,14 @@ pub fn split_ros_args<I: IntoIterator<Item = String>>(argv: I) -> Result<(Vec<St
     Ok((own, ros))
 }
 
+/// The process's own flags (parsed by clap, `--help` included) and its `--ros-args`.
+pub fn parse_command_line<F: clap::Parser>() -> Result<(F, RosArgs), ArgsError> {
+    let mut argv = std::env::args();
+    let program = argv.next().unwrap_or_default();
+    let (own, ros) = split_ros_args(argv)?;
+    Ok((F::parse_from(std::iter::once(program).chain(own)), ros))
+}
+
 fn assignment(text: &str) -> Result<(String, String), ArgsError> {
     text.split_once(":=")
         .filter(|(name, _)| !name.is_empty())

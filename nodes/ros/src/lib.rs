@@ -5,7 +5,7 @@
 pub mod args;
 pub mod params;
 
-pub use args::{split_ros_args, RosArgs};
+pub use args::{parse_command_line, split_ros_args, RosArgs};
 pub use ros2_client;
 
 use aeris_msgs::RosMessage;

@@ -3,7 +3,7 @@
 
 use anyhow::{Context, Result};
 use clap::Parser;
-use isac::{episode_seed, format_table, rollout, EpisodeReport, HeuristicPolicy, Policy, World, WorldConfig};
+use isac::{format_table, rollouts, EpisodeReport, HeuristicPolicy, Policy, World, WorldConfig};
 use std::io::Write;
 use std::path::PathBuf;
 
@@ -59,10 +59,7 @@ fn run(args: Args) -> Result<()> {
             other => anyhow::bail!("unknown policy `{other}` (available: heuristic)"),
         })
         .collect::<Result<_>>()?;
-    let mut reports: Vec<EpisodeReport> = Vec::new();
-    for e in 0..args.episodes {
-        reports.push(rollout(&mut world, &mut policies, e, episode_seed(args.seed, e))?);
-    }
+    let reports: Vec<EpisodeReport> = rollouts(&mut world, &mut policies, args.seed, 0..args.episodes)?;
     if let Some(path) = &args.metrics {
         let mut file = std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
         for r in &reports {

@@ -144,7 +144,7 @@ fn run(cli: Cli) -> Result<()> {
             aeris_learn::set_threads(1);
             let mut w = isac::World::new(cfg.clone())?;
             let mut policies = (0..cfg.num_uavs).map(|_| aeris_learn::policy_from_spec(&policy, &cfg)).collect::<Result<Vec<_>, _>>()?;
-            let reports = (0..episodes).map(|e| isac::rollout(&mut w, &mut policies, e, isac::episode_seed(seed, e))).collect::<Result<Vec<_>, _>>()?;
+            let reports = isac::rollouts(&mut w, &mut policies, seed, 0..episodes)?;
             if let Some(path) = metrics {
                 let text: String = reports.iter().map(|r| serde_json::to_string(r).map(|s| s + "\n")).collect::<Result<_, _>>()?;
                 std::fs::write(path, text)?;

@@ -6,7 +6,7 @@ use crate::plot::{line_plot, Series};
 use aeris_learn::td3::EVAL_RUN_SEED;
 use aeris_learn::LearnedPolicy;
 use anyhow::{Context, Result};
-use isac::{episode_seed, NoisyPolicy, Policy, World, WorldConfig};
+use isac::{NoisyPolicy, Policy, World, WorldConfig};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -17,12 +17,9 @@ fn risk(world_cfg: &WorldConfig, ckpt: &Path, sigma: f64, episodes: u64) -> Resu
     let mut policies: Vec<Box<dyn Policy>> = (0..world_cfg.num_uavs)
         .map(|u| Ok(Box::new(NoisyPolicy::new(Box::new(LearnedPolicy::load(ckpt, n)?), sigma, 7 + u as u64)) as Box<dyn Policy>))
         .collect::<Result<_>>()?;
-    let (mut coll, mut viol) = (0.0, 0.0);
-    for e in 0..episodes {
-        let r = isac::rollout(&mut world, &mut policies, e, episode_seed(EVAL_RUN_SEED, e))?;
-        coll += r.collision_risk;
-        viol += 1.0 - r.sensing_pass_rate;
-    }
+    let reports = isac::rollouts(&mut world, &mut policies, EVAL_RUN_SEED, 0..episodes)?;
+    let coll: f64 = reports.iter().map(|r| r.collision_risk).sum();
+    let viol: f64 = reports.iter().map(|r| 1.0 - r.sensing_pass_rate).sum();
     Ok((coll / episodes as f64, viol / episodes as f64))
 }
 
