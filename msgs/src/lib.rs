@@ -10,7 +10,7 @@ pub mod msgdef;
 
 include!(concat!(env!("OUT_DIR"), "/generated.rs"));
 
-pub use self::aeris_msgs::msg::{EpisodeSummary, UavAction, UavObservation, WorldState};
+pub use self::aeris_msgs::msg::{EpisodeSummary, TrainerProgress, UavAction, UavObservation, WorldState};
 pub use self::builtin_interfaces::msg::Time;
 pub use self::geometry_msgs::msg::Point;
 pub use self::rosgraph_msgs::msg::Clock;
@@ -209,6 +209,7 @@ mod tests {
         check::<UavAction>();
         check::<WorldState>();
         check::<EpisodeSummary>();
+        check::<TrainerProgress>();
         check::<Header>();
         check::<Time>();
         check::<Point>();

@@ -3,6 +3,7 @@
 
 pub mod checkpoint;
 pub mod nets;
+pub mod offline;
 pub mod replay;
 pub mod td3;
 

@@ -1,0 +1,314 @@
+//! The log as training tensors: normalized global states and local observations, joint actions, scaled
+//! rewards, per-UAV returns-to-go, a train / validation split by episode, and the two samplers every
+//! algorithm draws from — centralized transitions (MLP actors, critics) and windows of K slots of each
+//! UAV's local history (Transformer actors).
+
+use crate::checkpoint::Normalization;
+use crate::LearnError;
+use aeris_bag::dataset::Dataset;
+use aeris_msgs::layout::ACTION_SIZE;
+use rand::seq::SliceRandom;
+use rand::{Rng, SeedableRng};
+use tch::{Device, Kind, Tensor};
+
+const A: usize = ACTION_SIZE;
+
+/// Flat, normalized copy of a dataset. Index `t` runs over every slot of every episode.
+pub struct OfflineData {
+    pub num_uavs: usize,
+    pub observation_len: usize,
+    pub state_len: usize,
+    /// Longest episode (the Transformer's timestep embedding must know every slot).
+    pub horizon: usize,
+    states: Vec<f32>,
+    next_states: Vec<f32>,
+    actions: Vec<f32>,
+    rewards: Vec<f32>,
+    dones: Vec<f32>,
+    obs: Vec<f32>,
+    next_obs: Vec<f32>,
+    /// Σ_{t' ≥ t} local reward of UAV m (training targets of the return-conditioned actors).
+    rtg: Vec<f32>,
+    /// target_return − Σ_{t' < t} local reward: what a deployed actor conditions on at slot t.
+    deployed_rtg: Vec<f32>,
+    slot: Vec<usize>,
+    episode_start: Vec<usize>,
+    /// Slots of the training episodes and of the held-out validation episodes.
+    pub train: Vec<usize>,
+    pub validation: Vec<usize>,
+    pub train_episodes: usize,
+    pub validation_episodes: usize,
+    pub observation_norm: Normalization,
+    pub state_norm: Normalization,
+    /// Rewards are multiplied by this (IQL's rule: horizon / (max return − min return) of the training log).
+    pub reward_scale: f64,
+    /// Returns-to-go are divided by this before entering a Transformer (max |local episode return|).
+    pub return_scale: f64,
+    /// R̂ a deployed return-conditioned actor starts from (best local episode return of the training log).
+    pub target_return: f64,
+}
+
+/// Centralized transitions: s `[B,S]`, a `[B,M·6]`, r `[B]`, s' `[B,S]`, done `[B]`, o `[B,M,n]`, o' `[B,M,n]`.
+pub struct TransitionBatch {
+    pub state: Tensor,
+    pub action: Tensor,
+    pub reward: Tensor,
+    pub next_state: Tensor,
+    pub done: Tensor,
+    pub obs: Tensor,
+    pub next_obs: Tensor,
+}
+
+/// Windows of K slots ending at B sampled slots, one per UAV (row b·M + i is UAV i of slot b):
+/// `rtg [B·M,K,1]`, `obs [B·M,K,n]`, `act [B·M,K,6]`, `timesteps [B·M,K]`, `valid [B·M,K]`; per window
+/// position the centralized view `pos_state [B,K,S]`, `pos_action [B,K,M·6]`, `pos_valid [B,K]`; and the
+/// last slot's `state [B,S]` and logged joint action `action [B,M,6]`.
+pub struct WindowBatch {
+    pub rtg: Tensor,
+    pub obs: Tensor,
+    pub act: Tensor,
+    pub timesteps: Tensor,
+    pub valid: Tensor,
+    pub pos_state: Tensor,
+    pub pos_action: Tensor,
+    pub pos_valid: Tensor,
+    pub state: Tensor,
+    pub action: Tensor,
+}
+
+impl WindowBatch {
+    pub fn len(&self) -> usize {
+        self.state.size()[0] as usize
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// Which return-to-go a window carries.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ReturnToGo {
+    /// The return that actually followed (training).
+    Logged,
+    /// target_return minus the rewards already observed (what the deployed actor sees).
+    Deployed,
+}
+
+impl OfflineData {
+    /// Splits `dataset` by episode (a seeded `validation_fraction` of them held out, at least one when
+    /// there are two or more) and normalizes it from the training episodes only.
+    pub fn new(dataset: &Dataset, validation_fraction: f64, seed: u64) -> Result<OfflineData, LearnError> {
+        let episodes: Vec<_> = dataset.episodes.iter().filter(|e| !e.is_empty()).collect();
+        if episodes.is_empty() {
+            return Err(LearnError::Other("the log holds no complete episode to train on".into()));
+        }
+        let (m, n, s) = (dataset.num_uavs, dataset.observation_len, dataset.state_len);
+        if m == 0 || n == 0 || s == 0 {
+            return Err(LearnError::Other(format!("the log's sizes are degenerate: {m} UAVs, {n} observation features, state of {s}")));
+        }
+        for e in &episodes {
+            if e.num_uavs != m || e.observations.len() != m {
+                return Err(LearnError::Other(format!("episode {} has {} UAVs, the log {m}: train on logs of one fleet size", e.episode, e.num_uavs)));
+            }
+            let bad_action = e.joint_actions.iter().find(|a| a.len() != m * A || a.iter().any(|v| !v.is_finite()));
+            if let Some(a) = bad_action {
+                return Err(LearnError::Other(format!("episode {}: a joint action of {} values (expected {}) or with non-finite values", e.episode, a.len(), m * A)));
+            }
+            if e.global_states.iter().any(|g| g.len() != s) || e.observations.iter().flatten().any(|o| o.len() != n) {
+                return Err(LearnError::Other(format!("episode {}: a state or observation of the wrong length", e.episode)));
+            }
+            if e.rewards.iter().any(|r| !r.is_finite()) {
+                return Err(LearnError::Other(format!("episode {}: non-finite reward", e.episode)));
+            }
+        }
+        if !(0.0..1.0).contains(&validation_fraction) {
+            return Err(LearnError::Other(format!("validation_fraction must be in [0, 1), got {validation_fraction}")));
+        }
+        let mut order: Vec<usize> = (0..episodes.len()).collect();
+        order.shuffle(&mut rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_5011));
+        let held_out = if episodes.len() < 2 { 0 } else { ((episodes.len() as f64 * validation_fraction).ceil() as usize).clamp(1, episodes.len() - 1) };
+        let validation_ids: std::collections::BTreeSet<usize> = order[..held_out].iter().copied().collect();
+
+        let total: usize = episodes.iter().map(|e| e.len()).sum();
+        let mut d = OfflineData {
+            num_uavs: m,
+            observation_len: n,
+            state_len: s,
+            horizon: episodes.iter().map(|e| e.len()).max().unwrap_or(1),
+            states: Vec::with_capacity(total * s),
+            next_states: Vec::with_capacity(total * s),
+            actions: Vec::with_capacity(total * m * A),
+            rewards: Vec::with_capacity(total),
+            dones: Vec::with_capacity(total),
+            obs: Vec::with_capacity(total * m * n),
+            next_obs: Vec::with_capacity(total * m * n),
+            rtg: Vec::with_capacity(total * m),
+            deployed_rtg: Vec::with_capacity(total * m),
+            slot: Vec::with_capacity(total),
+            episode_start: Vec::with_capacity(total),
+            train: Vec::new(),
+            validation: Vec::new(),
+            train_episodes: episodes.len() - held_out,
+            validation_episodes: held_out,
+            observation_norm: Normalization::identity(n),
+            state_norm: Normalization::identity(s),
+            reward_scale: 1.0,
+            return_scale: 1.0,
+            target_return: 0.0,
+        };
+        // Statistics come from the training episodes (all of them when nothing is held out).
+        let is_train = |i: usize| held_out == 0 || !validation_ids.contains(&i);
+        let train_eps: Vec<_> = episodes.iter().enumerate().filter(|(i, _)| is_train(*i)).map(|(_, e)| *e).collect();
+        d.observation_norm = Normalization::fit(train_eps.iter().flat_map(|e| e.observations.iter().flatten().map(Vec::as_slice)), n);
+        d.state_norm = Normalization::fit(train_eps.iter().flat_map(|e| e.global_states.iter().map(Vec::as_slice)), s);
+        let returns: Vec<f64> = train_eps.iter().map(|e| e.episode_return()).collect();
+        let (lo, hi) = returns.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), r| (a.min(*r), b.max(*r)));
+        let horizon = train_eps.iter().map(|e| e.len()).max().unwrap_or(1) as f64;
+        d.reward_scale = if hi - lo > 1e-6 { horizon / (hi - lo) } else { 1.0 };
+        let local_returns: Vec<f64> = train_eps.iter().flat_map(|e| (0..m).map(move |u| e.local_rewards.iter().map(|r| r.get(u).copied().unwrap_or(0.0)).sum::<f64>())).collect();
+        d.return_scale = local_returns.iter().fold(1.0f64, |a, r| a.max(r.abs()));
+        d.target_return = local_returns.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+
+        let normalize = |x: &[f32], norm: &Normalization, out: &mut Vec<f32>| out.extend(x.iter().zip(norm.mean.iter().zip(&norm.std)).map(|(v, (mu, sd))| (v - mu) / (sd + 1e-3)));
+        for (i, e) in episodes.iter().enumerate() {
+            let start = d.rewards.len();
+            let len = e.len();
+            let local = |t: usize, u: usize| e.local_rewards.get(t).and_then(|r| r.get(u)).copied().unwrap_or(0.0);
+            let mut future = vec![vec![0.0f64; m]; len + 1];
+            for t in (0..len).rev() {
+                for u in 0..m {
+                    future[t][u] = future[t + 1][u] + local(t, u);
+                }
+            }
+            let mut spent = vec![0.0f64; m];
+            for t in 0..len {
+                normalize(&e.global_states[t], &d.state_norm, &mut d.states);
+                normalize(e.next_state(t), &d.state_norm, &mut d.next_states);
+                d.actions.extend(e.joint_actions[t].iter().map(|v| v.clamp(-1.0, 1.0)));
+                d.rewards.push((e.rewards[t] * d.reward_scale) as f32);
+                d.dones.push(e.done(t) as u8 as f32);
+                let next = (t + 1).min(len - 1);
+                for u in 0..m {
+                    normalize(&e.observations[u][t], &d.observation_norm, &mut d.obs);
+                    normalize(&e.observations[u][next], &d.observation_norm, &mut d.next_obs);
+                    d.rtg.push(future[t][u] as f32);
+                    d.deployed_rtg.push((d.target_return - spent[u]) as f32);
+                    spent[u] += local(t, u);
+                }
+                d.slot.push(t);
+                d.episode_start.push(start);
+                if is_train(i) { d.train.push(start + t) } else { d.validation.push(start + t) }
+            }
+        }
+        if d.validation.is_empty() {
+            // One episode only: validate on what was trained on (said in the run's summary).
+            d.validation = d.train.clone();
+        }
+        Ok(d)
+    }
+
+    pub fn joint_action_len(&self) -> usize {
+        self.num_uavs * A
+    }
+
+    /// Logged joint action of slot `t` (clipped to the box).
+    pub fn joint_action(&self, t: usize) -> &[f32] {
+        &self.actions[t * self.num_uavs * A..(t + 1) * self.num_uavs * A]
+    }
+
+    /// Normalized global state of slot `t`.
+    pub fn state(&self, t: usize) -> &[f32] {
+        &self.states[t * self.state_len..(t + 1) * self.state_len]
+    }
+
+    pub fn sample_slots<R: Rng>(&self, rng: &mut R, batch: usize) -> Vec<usize> {
+        (0..batch).map(|_| self.train[rng.random_range(0..self.train.len())]).collect()
+    }
+
+    pub fn transitions(&self, slots: &[usize], device: Device) -> TransitionBatch {
+        let (m, n, s) = (self.num_uavs, self.observation_len, self.state_len);
+        let b = slots.len() as i64;
+        let gather = |src: &[f32], width: usize| -> Vec<f32> { slots.iter().flat_map(|&t| src[t * width..(t + 1) * width].iter().copied()).collect() };
+        let t = |v: Vec<f32>, shape: &[i64]| Tensor::from_slice(&v).view(shape).to_device(device);
+        TransitionBatch {
+            state: t(gather(&self.states, s), &[b, s as i64]),
+            action: t(gather(&self.actions, m * A), &[b, (m * A) as i64]),
+            reward: t(gather(&self.rewards, 1), &[b]),
+            next_state: t(gather(&self.next_states, s), &[b, s as i64]),
+            done: t(gather(&self.dones, 1), &[b]),
+            obs: t(gather(&self.obs, m * n), &[b, m as i64, n as i64]),
+            next_obs: t(gather(&self.next_obs, m * n), &[b, m as i64, n as i64]),
+        }
+    }
+
+    /// Windows of `context` slots ending at each of `slots`, left-padded at an episode's start.
+    pub fn windows(&self, slots: &[usize], context: usize, rtg: ReturnToGo, device: Device) -> WindowBatch {
+        let (m, n, s, k) = (self.num_uavs, self.observation_len, self.state_len, context);
+        let b = slots.len();
+        let mut rtgs = vec![0.0f32; b * m * k];
+        let mut obs = vec![0.0f32; b * m * k * n];
+        let mut act = vec![0.0f32; b * m * k * A];
+        let mut ts = vec![0i64; b * m * k];
+        let mut valid = vec![false; b * m * k];
+        let mut pos_state = vec![0.0f32; b * k * s];
+        let mut pos_action = vec![0.0f32; b * k * m * A];
+        let mut pos_valid = vec![false; b * k];
+        let source = match rtg {
+            ReturnToGo::Logged => &self.rtg,
+            ReturnToGo::Deployed => &self.deployed_rtg,
+        };
+        let scale = self.return_scale as f32;
+        for (bi, &end) in slots.iter().enumerate() {
+            let first = end.saturating_sub(k - 1).max(self.episode_start[end]);
+            let pad = k - (end - first + 1);
+            for (j, t) in (first..=end).enumerate() {
+                let p = pad + j;
+                pos_valid[bi * k + p] = true;
+                pos_state[(bi * k + p) * s..(bi * k + p + 1) * s].copy_from_slice(self.state(t));
+                pos_action[(bi * k + p) * m * A..(bi * k + p + 1) * m * A].copy_from_slice(self.joint_action(t));
+                for u in 0..m {
+                    let w = bi * m + u;
+                    let row = w * k + p;
+                    rtgs[row] = source[t * m + u] / scale;
+                    obs[row * n..(row + 1) * n].copy_from_slice(&self.obs[(t * m + u) * n..(t * m + u + 1) * n]);
+                    act[row * A..(row + 1) * A].copy_from_slice(&self.actions[(t * m + u) * A..(t * m + u + 1) * A]);
+                    ts[row] = self.slot[t] as i64;
+                    valid[row] = true;
+                }
+            }
+        }
+        let (b, m, k, n, s) = (b as i64, m as i64, k as i64, n as i64, s as i64);
+        let f = |v: &[f32], shape: &[i64]| Tensor::from_slice(v).view(shape).to_device(device);
+        let last_state: Vec<f32> = slots.iter().flat_map(|&t| self.state(t).iter().copied()).collect();
+        let last_action: Vec<f32> = slots.iter().flat_map(|&t| self.joint_action(t).iter().copied()).collect();
+        WindowBatch {
+            rtg: f(&rtgs, &[b * m, k, 1]),
+            obs: f(&obs, &[b * m, k, n]),
+            act: f(&act, &[b * m, k, A as i64]),
+            timesteps: Tensor::from_slice(&ts).view([b * m, k]).to_device(device),
+            valid: Tensor::from_slice(&valid).view([b * m, k]).to_device(device),
+            pos_state: f(&pos_state, &[b, k, s]),
+            pos_action: f(&pos_action, &[b, k, m * A as i64]),
+            pos_valid: Tensor::from_slice(&pos_valid).view([b, k]).to_device(device),
+            state: f(&last_state, &[b, s]),
+            action: f(&last_action, &[b, m, A as i64]),
+        }
+    }
+
+    /// A fixed, seeded subset of the validation slots (at most `count`), in slot order.
+    pub fn validation_slots(&self, count: usize, seed: u64) -> Vec<usize> {
+        let mut v = self.validation.clone();
+        v.shuffle(&mut rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x0A11_DA7E));
+        v.truncate(count.max(1));
+        v.sort_unstable();
+        v
+    }
+}
+
+/// Mean of `x` over the positions where `mask` is true (`mask` broadcasts against `x`).
+pub fn masked_mean(x: &Tensor, mask: &Tensor) -> Tensor {
+    let m = mask.to_kind(Kind::Float);
+    let m = if m.dim() < x.dim() { m.unsqueeze(-1).expand_as(x) } else { m };
+    (x * &m).sum(Kind::Float) / m.sum(Kind::Float).clamp_min(1.0)
+}

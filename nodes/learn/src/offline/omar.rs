@@ -1,0 +1,143 @@
+//! OMAR (Pan et al. 2022), offline MARL with actor rectification, on the shared local deterministic actor:
+//! local twin critics Q_i(o_i, a_i) with TD3 targets on the team reward plus a CQL term
+//! (logsumexp over uniform actions − Q of the logged action); the actor is pulled toward the better of its
+//! own action and the best of a sampling search (iterations × samples from N(μ, σ), refit to the elites):
+//!   L_π = c·MSE(π(o), a*) − (1 − c)·Q₁(o, π(o)) + 1e-3·mean π², gradients clipped.
+
+use super::actors::{target_of, MlpPolicy};
+use super::data::OfflineData;
+use super::{Losses, OfflineAlgorithm, OfflineConfig};
+use crate::nets::{MlpActor, TwinCritic};
+use crate::{soft_update, LearnError};
+use aeris_msgs::layout::ACTION_SIZE;
+use rand_chacha::ChaCha8Rng;
+use std::path::{Path, PathBuf};
+use tch::{nn, nn::OptimizerConfig, Device, Kind, Tensor};
+
+const A: i64 = ACTION_SIZE as i64;
+
+pub struct Omar {
+    actor: MlpPolicy,
+    actor_target_vs: nn::VarStore,
+    actor_target: MlpActor,
+    critic_vs: nn::VarStore,
+    critic: TwinCritic,
+    critic_target_vs: nn::VarStore,
+    critic_target: TwinCritic,
+    critic_opt: nn::Optimizer,
+    cfg: OfflineConfig,
+    device: Device,
+}
+
+impl Omar {
+    pub fn new(cfg: &OfflineConfig, data: &OfflineData, device: Device) -> Result<Self, LearnError> {
+        let actor = MlpPolicy::new(cfg, data, false, Some(cfg.omar.grad_clip), device)?;
+        let (actor_target_vs, actor_target) = target_of(&actor.vs, |p| MlpActor::new(p, actor.net.config.clone()))?;
+        let n = data.observation_len;
+        let critic_vs = nn::VarStore::new(device);
+        let critic = TwinCritic::new(&critic_vs.root(), n, ACTION_SIZE, &cfg.critic_hidden);
+        let (critic_target_vs, critic_target) = target_of(&critic_vs, |p| TwinCritic::new(p, n, ACTION_SIZE, &cfg.critic_hidden))?;
+        let critic_opt = nn::Adam::default().build(&critic_vs, cfg.critic_learning_rate)?;
+        Ok(Omar { actor, actor_target_vs, actor_target, critic_vs, critic, critic_target_vs, critic_target, critic_opt, cfg: cfg.clone(), device })
+    }
+
+    /// Q₁ of `samples [N,S,6]` at `obs [N,n]` → `[N,S]`.
+    fn q1_of_samples(&self, obs: &Tensor, samples: &Tensor) -> Tensor {
+        let (rows, count, _) = samples.size3().expect("[N, S, 6]");
+        let n = obs.size()[1];
+        let o = obs.unsqueeze(1).expand([rows, count, n], false).reshape([rows * count, n]);
+        self.critic.forward(&o, &samples.reshape([rows * count, A])).0.view([rows, count])
+    }
+}
+
+impl OfflineAlgorithm for Omar {
+    fn name(&self) -> &'static str {
+        "omar"
+    }
+
+    fn train_step(&mut self, data: &OfflineData, rng: &mut ChaCha8Rng, _progress: f64) -> Result<Losses, LearnError> {
+        let c = &self.cfg.omar;
+        let b = data.transitions(&data.sample_slots(rng, self.cfg.batch_size), self.device);
+        let (bs, m, n) = (b.state.size()[0], data.num_uavs as i64, data.observation_len as i64);
+        let obs = b.obs.view([bs * m, n]);
+        let act = b.action.view([bs * m, A]);
+        let next_obs = b.next_obs.view([bs * m, n]);
+        let team = |x: &Tensor| x.unsqueeze(1).expand([bs, m], false).reshape([bs * m]);
+
+        let y = tch::no_grad(|| {
+            let next = self.actor_target.forward(&next_obs);
+            let noise = (next.randn_like() * self.cfg.td3_bc.target_noise).clamp(-self.cfg.td3_bc.noise_clip, self.cfg.td3_bc.noise_clip);
+            let next = (next + noise).clamp(-1.0, 1.0);
+            team(&b.reward) + (1.0 - team(&b.done)) * self.cfg.gamma * self.critic_target.min_q(&next_obs, &next)
+        });
+        let (q1, q2) = self.critic.forward(&obs, &act);
+        let td_loss = (&q1 - &y).square().mean(Kind::Float) + (&q2 - &y).square().mean(Kind::Float);
+        let uniform = Tensor::rand([bs * m, c.cql_samples as i64, A], (Kind::Float, self.device)) * 2.0 - 1.0;
+        let o_rep = obs.unsqueeze(1).expand([bs * m, c.cql_samples as i64, n], false).reshape([-1, n]);
+        let (r1, r2) = self.critic.forward(&o_rep, &uniform.reshape([-1, A]));
+        let cql = |r: &Tensor, q: &Tensor| (r.view([bs * m, -1]).logsumexp(&[1i64][..], false) - q).mean(Kind::Float);
+        let cql_loss = cql(&r1, &q1) + cql(&r2, &q2);
+        let critic_loss = &td_loss + &cql_loss * c.cql_alpha;
+        self.critic_opt.zero_grad();
+        critic_loss.backward();
+        self.critic_opt.clip_grad_norm(c.grad_clip);
+        self.critic_opt.step();
+
+        // Sampling search for a better action than the actor's own.
+        let pi = self.actor.forward(&obs);
+        let (target_action, q_pi_value) = tch::no_grad(|| {
+            let rows = bs * m;
+            let mut mean = Tensor::full([rows, 1, A], c.init_mean, (Kind::Float, self.device));
+            let mut std = Tensor::full([rows, 1, A], c.init_std, (Kind::Float, self.device));
+            let mut best = (Tensor::zeros([rows], (Kind::Float, self.device)), Tensor::zeros([rows, A], (Kind::Float, self.device)));
+            for _ in 0..c.iterations {
+                let samples = (&mean + &std * Tensor::randn([rows, c.samples as i64, A], (Kind::Float, self.device))).clamp(-1.0, 1.0);
+                let q = self.q1_of_samples(&obs, &samples);
+                let (_, elite) = q.topk(c.elites as i64, 1, true, false);
+                let elites = samples.gather(1, &elite.unsqueeze(-1).expand([rows, c.elites as i64, A], false), false);
+                mean = elites.mean_dim(1, true, Kind::Float);
+                std = elites.std_dim(1, false, true).clamp_min(1e-3);
+                let (bq, bi) = q.max_dim(1, false);
+                best = (bq, samples.gather(1, &bi.view([rows, 1, 1]).expand([rows, 1, A], false), false).squeeze_dim(1));
+            }
+            let q_pi = self.critic.forward(&obs, &pi.detach()).0;
+            let better = best.0.gt_tensor(&q_pi).unsqueeze(1).to_kind(Kind::Float);
+            (&best.1 * &better + pi.detach() * (1.0 - &better), q_pi.mean(Kind::Float).double_value(&[]))
+        });
+        let q_pi = self.critic.forward(&obs, &pi).0;
+        let actor_loss = (&pi - &target_action).square().mean(Kind::Float) * c.coef - q_pi.mean(Kind::Float) * (1.0 - c.coef) + pi.square().mean(Kind::Float) * 1e-3;
+        self.actor.step(&actor_loss);
+        soft_update(&mut self.actor_target_vs, &self.actor.vs, self.cfg.polyak_tau);
+        soft_update(&mut self.critic_target_vs, &self.critic_vs, self.cfg.polyak_tau);
+        Ok(vec![
+            ("td_loss", td_loss.double_value(&[])),
+            ("cql_loss", cql_loss.double_value(&[])),
+            ("actor_loss", actor_loss.double_value(&[])),
+            ("q_pi", q_pi_value),
+        ])
+    }
+
+    fn act(&self, data: &OfflineData, slots: &[usize]) -> Tensor {
+        tch::no_grad(|| self.actor.forward(&data.transitions(slots, self.device).obs))
+    }
+
+    fn save_actor(&self, data: &OfflineData, training: serde_json::Value, path: &Path) -> Result<PathBuf, LearnError> {
+        self.actor.save(data, self.name(), training, path)
+    }
+
+    fn stores(&self) -> Vec<(&'static str, &nn::VarStore)> {
+        let mut v = self.actor.stores();
+        v.extend([("actor_target", &self.actor_target_vs), ("critic", &self.critic_vs), ("critic_target", &self.critic_target_vs)]);
+        v
+    }
+
+    fn stores_mut(&mut self) -> Vec<(&'static str, &mut nn::VarStore)> {
+        let mut v = self.actor.stores_mut();
+        v.extend([("actor_target", &mut self.actor_target_vs), ("critic", &mut self.critic_vs), ("critic_target", &mut self.critic_target_vs)]);
+        v
+    }
+
+    fn falling_losses(&self) -> &'static [&'static str] {
+        &["td_loss"]
+    }
+}

@@ -1,0 +1,170 @@
+//! Every offline algorithm on a small real log (the committed 3-UAV sample bag): its regression losses fall,
+//! it writes a checkpoint the actor node's loader accepts, and a resumed run finishes where a whole run
+//! does. And a planted one-step log where the best action is known: STAR-CRDT moves toward it, BC stays at
+//! the behavior mean.
+
+use aeris_bag::dataset::{load_dataset, Dataset, Episode};
+use aeris_bag::reader::{Bag, ReadMode};
+use aeris_learn::offline::{self, OfflineConfig, OfflineData, ALGORITHMS};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use tch::{Device, Kind, Tensor};
+
+fn sample_bag() -> Dataset {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../bags/sample_heuristic_m3");
+    load_dataset(&Bag::open(&path).unwrap(), ReadMode::Strict, false).unwrap()
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("aeris-offline-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn config(steps: usize) -> OfflineConfig {
+    OfflineConfig { gradient_steps: steps, validate_every: 50, checkpoint_every: 100, ..OfflineConfig::preset("smoke").unwrap() }
+}
+
+#[test]
+fn every_algorithm_lowers_its_losses_and_writes_a_checkpoint_the_actor_loads() {
+    aeris_learn::set_threads(2);
+    let dataset = sample_bag();
+    let data = OfflineData::new(&dataset, 0.3, 1).unwrap();
+    assert_eq!((data.train_episodes, data.validation_episodes), (2, 1));
+    let cfg = config(300);
+    let world = isac::WorldConfig { horizon: 20, ..Default::default() };
+    let mut failures = Vec::new();
+    for name in ALGORITHMS {
+        let out = temp_dir(name);
+        let mut history: Vec<BTreeMap<&'static str, f64>> = Vec::new();
+        let outcome = offline::train(&data, name, &cfg, &out, Device::Cpu, &mut |p| history.push(p.losses.iter().cloned().collect())).unwrap();
+        assert_eq!(outcome.steps_run, 300);
+        let falling = offline::build(name, &cfg, &data, Device::Cpu).unwrap().falling_losses();
+        for loss in falling {
+            let series: Vec<f64> = history.iter().filter_map(|h| h.get(loss).copied()).collect();
+            let w = series.len() / 5;
+            let mean = |s: &[f64]| s.iter().sum::<f64>() / s.len() as f64;
+            let (first, last) = (mean(&series[..w]), mean(&series[series.len() - w..]));
+            println!("{name:>10} {loss:<20} first fifth {first:>10.4}  last fifth {last:>10.4}");
+            if last >= first {
+                failures.push(format!("{name}: {loss} did not fall ({first} → {last})"));
+            }
+        }
+        // The checkpoint loads through the same function the actor node uses, and flies.
+        for ckpt in [&outcome.best, &outcome.last] {
+            let mut policies: Vec<Box<dyn isac::Policy>> = (0..3).map(|_| aeris_learn::policy_from_spec(ckpt.to_str().unwrap(), &world).unwrap()).collect();
+            let mut w = isac::World::new(world.clone()).unwrap();
+            let reports = isac::rollouts(&mut w, &mut policies, 5, 0..1).unwrap();
+            assert!(reports[0].episode_return.is_finite(), "{name}: {}", ckpt.display());
+        }
+        assert_eq!(aeris_learn::checkpoint::read_sidecar(&outcome.best).unwrap().algorithm, name);
+        assert!(outcome.curve.len() == 6 && outcome.curve.iter().all(|p| p.validation_score.is_finite()), "{name}: {:?}", outcome.curve);
+        let _ = std::fs::remove_dir_all(&out);
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}
+
+#[test]
+fn an_interrupted_run_resumes_from_its_last_state_and_a_finished_one_is_not_redone() {
+    aeris_learn::set_threads(1);
+    let data = OfflineData::new(&sample_bag(), 0.3, 1).unwrap();
+    let out = temp_dir("resume");
+    // "Interrupt" after 100 steps: a run whose budget ends there leaves the state of step 100.
+    let short = OfflineConfig { gradient_steps: 100, ..config(100) };
+    offline::train(&data, "star_crdt", &short, &out, Device::Cpu, &mut |_| {}).unwrap();
+    // A different config in the same folder is refused, naming the folder.
+    let err = offline::train(&data, "star_crdt", &config(200), &out, Device::Cpu, &mut |_| {}).err().expect("config changed");
+    assert!(err.to_string().contains(&out.display().to_string()), "{err}");
+    let _ = std::fs::remove_dir_all(&out);
+
+    // Now a real interruption: stop the 200-step run at step 130 (state saved at 100) and resume it.
+    let cfg = config(200);
+    let mut seen = 0;
+    struct Stop;
+    let interrupted = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        offline::train(&data, "star_crdt", &cfg, &out, Device::Cpu, &mut |p| {
+            seen = p.step;
+            if p.step == 130 {
+                std::panic::panic_any(Stop);
+            }
+        })
+    }));
+    assert!(interrupted.is_err() && seen == 130);
+    let resumed = offline::train(&data, "star_crdt", &cfg, &out, Device::Cpu, &mut |_| {}).unwrap();
+    assert_eq!((resumed.resumed_from, resumed.steps_run), (Some(100), 100));
+    assert_eq!(resumed.curve.iter().map(|p| p.step).collect::<Vec<_>>(), [50, 100, 150, 200]);
+    let again = offline::train(&data, "star_crdt", &cfg, &out, Device::Cpu, &mut |_| {}).unwrap();
+    assert_eq!(again.steps_run, 0, "a finished run is returned, not redone");
+    assert_eq!(again.curve, resumed.curve);
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+/// One-step episodes with a random 4-feature observation, behavior actions N(0, 0.3²) per dimension and
+/// reward −‖a − a_opt‖²: the best action is known and lies inside the log's support.
+fn planted_log(a_opt: [f32; 6], episodes: u32, seed: u64) -> Dataset {
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let behavior = Normal::new(0.0f32, 0.3).unwrap();
+    let feature = Normal::new(0.0f32, 1.0).unwrap();
+    let mut d = Dataset { num_uavs: 1, observation_len: 4, state_len: 4, ..Default::default() };
+    for e in 0..episodes {
+        let obs: Vec<f32> = (0..4).map(|_| feature.sample(&mut rng)).collect();
+        let action: Vec<f32> = (0..6).map(|_| behavior.sample(&mut rng).clamp(-1.0, 1.0)).collect();
+        let reward = -action.iter().zip(&a_opt).map(|(a, o)| ((a - o) as f64).powi(2)).sum::<f64>();
+        d.episodes.push(Episode {
+            episode: e,
+            num_uavs: 1,
+            global_states: vec![obs.clone()],
+            joint_actions: vec![action],
+            rewards: vec![reward],
+            local_rewards: vec![vec![reward]],
+            observations: vec![vec![obs]],
+            action_status: vec![vec![0]],
+            complete: true,
+        });
+    }
+    d
+}
+
+#[test]
+fn star_crdt_moves_toward_the_known_best_action_while_bc_stays_at_the_behavior_mean() {
+    aeris_learn::set_threads(2);
+    let a_opt = [0.45f32, -0.35, 0.3, -0.25, 0.4, 0.2];
+    let data = OfflineData::new(&planted_log(a_opt, 2000, 7), 0.1, 3).unwrap();
+    let cfg = OfflineConfig {
+        gradient_steps: 800,
+        validate_every: 200,
+        checkpoint_every: 800,
+        batch_size: 256,
+        window_batch: 64,
+        validation_critic_steps: 200,
+        transformer: offline::config::TransformerSize { context: 1, d_model: 32, layers: 1, heads: 2, dropout: 0.0 },
+        ..OfflineConfig::preset("smoke").unwrap()
+    };
+    let slots: Vec<usize> = data.validation.clone();
+    let target = Tensor::from_slice(&a_opt).view([1, 1, 6]);
+    let mut distance = BTreeMap::new();
+    for name in ["bc", "star_crdt"] {
+        let out = temp_dir(&format!("planted-{name}"));
+        tch::manual_seed(11);
+        let mut algo = offline::build(name, &cfg, &data, Device::Cpu).unwrap();
+        let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(5);
+        for step in 0..cfg.gradient_steps {
+            algo.train_step(&data, &mut rng, step as f64 / cfg.gradient_steps as f64).unwrap();
+        }
+        let actions = algo.act(&data, &slots);
+        let mean = actions.mean_dim(0, true, Kind::Float);
+        let to_best = (&actions - &target).square().sum_dim_intlist(-1, false, Kind::Float).sqrt().mean(Kind::Float).double_value(&[]);
+        let mean_norm = mean.square().sum(Kind::Float).sqrt().double_value(&[]);
+        println!("{name:>10}: mean distance to a_opt {to_best:.3}, |mean action| {mean_norm:.3}, mean {:?}", Vec::<f32>::try_from(mean.view([-1])).unwrap());
+        distance.insert(name, (to_best, mean_norm));
+        let _ = std::fs::remove_dir_all(&out);
+    }
+    let a_opt_norm = a_opt.iter().map(|v| v * v).sum::<f32>().sqrt() as f64;
+    let (bc, star) = (distance["bc"], distance["star_crdt"]);
+    // BC reproduces the behavior mean (0): its distance to a_opt is about ‖a_opt‖.
+    assert!(bc.1 < 0.15 && (bc.0 - a_opt_norm).abs() < 0.2, "BC {bc:?}, ‖a_opt‖ = {a_opt_norm:.3}");
+    // STAR-CRDT closes a clear part of that gap.
+    assert!(star.0 < 0.7 * bc.0, "STAR-CRDT {star:?} vs BC {bc:?}");
+}
