@@ -1,7 +1,7 @@
 //! `aeris-topic`: `list` the topics (and their ROS types) seen on the domain, or `echo` one AERIS topic as
 //! YAML documents in the style of `ros2 topic echo`.
 
-use aeris_msgs::{Clock, EpisodeSummary, RosMessage, UavAction, UavObservation, WorldState};
+use aeris_msgs::{Clock, EpisodeSummary, RosMessage, TrainerProgress, UavAction, UavObservation, WorldState};
 use aeris_ros::{qos, parse_command_line, RosNode, Shutdown};
 use anyhow::{bail, Result};
 use clap::{Parser, Subcommand};
@@ -75,8 +75,9 @@ fn run() -> Result<()> {
                 "/world/state" => echo::<WorldState>(&mut node, &topic, count, timeout),
                 "/world/episode" => echo::<EpisodeSummary>(&mut node, &topic, count, timeout),
                 "/clock" => echo::<Clock>(&mut node, &topic, count, timeout),
+                "/trainer/progress" => echo::<TrainerProgress>(&mut node, &topic, count, timeout),
                 other => bail!(
-                    "`{other}` is not an AERIS topic (known: /uavN/observation, /uavN/action, /world/state, /world/episode, /clock)"
+                    "`{other}` is not an AERIS topic (known: /uavN/observation, /uavN/action, /world/state, /world/episode, /clock, /trainer/progress)"
                 ),
             }
         }

@@ -1,12 +1,14 @@
-//! `trainer`: the offline side of AERIS. `inspect` summarizes a recorded bag; `td3` trains the behavior
-//! controller online in-process; `eval` runs any policy on held-out episodes in-process.
+//! `trainer`: the offline side of AERIS. `inspect` summarizes a recorded bag; `train` runs one offline
+//! algorithm on a bag; `td3` trains the behavior controller online in-process; `eval` runs any policy on
+//! held-out episodes in-process.
 
 mod inspect;
 mod plot;
 mod risk_cmd;
 mod td3_cmd;
+mod train_cmd;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use isac::WorldConfig;
 use std::path::PathBuf;
@@ -51,6 +53,44 @@ enum Command {
         /// Keep (and count) episodes cut short instead of dropping them.
         #[arg(long)]
         keep_incomplete: bool,
+    },
+    /// Train an offline algorithm on a recorded bag (best/last checkpoints, curve.csv, curve.png, resumable).
+    Train {
+        /// star_crdt | crdt | dt | bc | td3_bc | crr | omiga | omar
+        #[arg(long = "algo")]
+        algorithm: String,
+        /// The log: a bag folder or a lone .mcap file.
+        #[arg(long)]
+        bag: PathBuf,
+        /// smoke | cpu | paper
+        #[arg(long, default_value = "smoke")]
+        preset: String,
+        /// YAML (or JSON) file overriding any hyperparameter of the preset (OfflineConfig names).
+        #[arg(long)]
+        algo_config: Option<PathBuf>,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// The run folder; an unfinished run there resumes.
+        #[arg(long)]
+        out: PathBuf,
+        /// libtorch threads.
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+        #[arg(long)]
+        cuda: bool,
+        /// Read a damaged bag as far as it goes instead of refusing it.
+        #[arg(long)]
+        salvage: bool,
+        #[arg(long)]
+        keep_incomplete: bool,
+        /// Do not publish /trainer/progress on ROS 2.
+        #[arg(long)]
+        no_ros: bool,
+    },
+    /// Print the hyperparameters of a preset (YAML), the starting point of an --algo-config file.
+    Config {
+        #[arg(long, default_value = "cpu")]
+        preset: String,
     },
     /// Train the TD3 behavior controller online, in-process (checkpoints, curve.csv, curve.png).
     Td3 {
@@ -106,14 +146,27 @@ enum Command {
 }
 
 fn main() {
-    if let Err(e) = run(Cli::parse()) {
+    aeris_ros::init_logging();
+    let parsed = aeris_ros::parse_command_line::<Cli>();
+    let result = parsed.map_err(anyhow::Error::from).and_then(|(cli, ros)| run(cli, ros));
+    if let Err(e) = result {
         eprintln!("trainer: error: {e:#}");
         std::process::exit(1);
     }
 }
 
-fn run(cli: Cli) -> Result<()> {
+fn run(cli: Cli, ros: aeris_ros::RosArgs) -> Result<()> {
     match cli.command {
+        Command::Train { algorithm, bag, preset, algo_config, seed, out, threads, cuda, salvage, keep_incomplete, no_ros } => {
+            let overlay = algo_config.as_ref().map(|p| std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))).transpose()?;
+            let mut config = aeris_learn::offline::OfflineConfig::preset_with_overlay(&preset, overlay.as_deref())
+                .with_context(|| format!("{}", algo_config.as_ref().map_or("preset".into(), |p| p.display().to_string())))?;
+            config.seed = seed;
+            aeris_learn::set_threads(threads);
+            let args = train_cmd::TrainArgs { algorithm: &algorithm, bag: &bag, config, out: &out, cuda, salvage, keep_incomplete, ros: (!no_ros).then_some(ros) };
+            println!("{}", train_cmd::run(args)?);
+        }
+        Command::Config { preset } => print!("{}", serde_yaml::to_string(&aeris_learn::offline::OfflineConfig::preset(&preset)?)?),
         Command::Inspect { bag, keep_incomplete } => print!("{}", inspect::inspect(&bag, keep_incomplete)?),
         Command::Td3 { world, preset, td3_config, seed, out, threads, cuda } => {
             let world = world.load()?;

@@ -228,7 +228,7 @@ pub fn train(
             RunState { algorithm: algorithm.into(), config: cfg.clone(), step: 0, seconds: 0.0, curve: Vec::new(), best_step: None, best_score: None, done: false }
         }
     };
-    let resumed_from = (run.step > 0).then_some(run.step);
+    let resumed_from = (run.step > 0 && !run.done).then_some(run.step);
     let first_step = run.step;
     let started = Instant::now();
     let seconds_before = run.seconds;

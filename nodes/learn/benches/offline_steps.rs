@@ -1,0 +1,51 @@
+//! Gradient steps per second of every offline algorithm at the `cpu` and `paper` presets, on the committed
+//! 3-UAV sample log (real observation and state sizes), and STAR-CRDT's cost per step relative to CRDT.
+//!
+//! Run: `cargo bench -p aeris-learn --bench offline_steps` (`-- --preset cpu`, `-- --threads N`,
+//! `-- --quick`). A table is printed; nothing is asserted.
+
+use aeris_bag::dataset::load_dataset;
+use aeris_bag::reader::{Bag, ReadMode};
+use aeris_learn::offline::{self, OfflineConfig, OfflineData, ALGORITHMS};
+use rand::SeedableRng;
+use std::time::Instant;
+use tch::Device;
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let value = |flag: &str| args.iter().position(|a| a == flag).and_then(|i| args.get(i + 1)).cloned();
+    let quick = args.iter().any(|a| a == "--quick");
+    let threads: usize = value("--threads").and_then(|t| t.parse().ok()).unwrap_or(2);
+    let presets: Vec<String> = value("--preset").map_or_else(|| vec!["cpu".into(), "paper".into()], |p| vec![p]);
+    aeris_learn::set_threads(threads);
+    let bag = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../bags/sample_heuristic_m3");
+    let dataset = load_dataset(&Bag::open(&bag).expect("sample bag"), ReadMode::Strict, false).expect("sample bag reads");
+    println!("offline gradient steps on {} ({} threads, M = {})", bag.display(), threads, dataset.num_uavs);
+    println!("{:<7} {:<10} {:>10} {:>12}", "preset", "algorithm", "ms/step", "steps/s");
+    for preset in presets {
+        let cfg = OfflineConfig::preset(&preset).expect("preset");
+        let data = OfflineData::new(&dataset, cfg.validation_fraction, cfg.seed).expect("dataset");
+        let mut per_step = std::collections::BTreeMap::new();
+        for name in ALGORITHMS {
+            tch::manual_seed(0);
+            let mut algo = offline::build(name, &cfg, &data, Device::Cpu).expect("algorithm");
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+            let sequence = matches!(name, "star_crdt" | "crdt" | "dt");
+            let steps = match (preset.as_str(), sequence, quick) {
+                ("paper", true, _) => 3,
+                (_, _, true) => 5,
+                (_, true, false) => 20,
+                _ => 50,
+            };
+            algo.train_step(&data, &mut rng, 0.5).expect("warm-up step");
+            let t = Instant::now();
+            for _ in 0..steps {
+                algo.train_step(&data, &mut rng, 0.5).expect("step");
+            }
+            let s = t.elapsed().as_secs_f64() / steps as f64;
+            per_step.insert(name, s);
+            println!("{:<7} {:<10} {:>10.1} {:>12.2}", preset, name, s * 1e3, 1.0 / s);
+        }
+        println!("{:<7} STAR-CRDT / CRDT cost per step: {:.2}x (goal <= 1.5x)", preset, per_step["star_crdt"] / per_step["crdt"]);
+    }
+}
