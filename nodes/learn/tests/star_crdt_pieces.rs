@@ -32,7 +32,7 @@ fn candidate_set_has_two_plus_two_nr_members_all_in_the_box() {
         if n_r > 0 {
             let around_hat = c.narrow(2, 2, n_r as i64);
             assert!(values(&around_hat).iter().any(|x| *x < 0.99), "perturbations around â are not all equal to it");
-            assert!(values(&around_hat).iter().any(|x| *x == 1.0), "some perturbations were clipped to the box edge");
+            assert!(values(&around_hat).contains(&1.0), "some perturbations were clipped to the box edge");
         }
     }
 }

@@ -160,7 +160,7 @@ fn run(cli: Cli, ros: aeris_ros::RosArgs) -> Result<()> {
         Command::Train { algorithm, bag, preset, algo_config, seed, out, threads, cuda, salvage, keep_incomplete, no_ros } => {
             let overlay = algo_config.as_ref().map(|p| std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))).transpose()?;
             let mut config = aeris_learn::offline::OfflineConfig::preset_with_overlay(&preset, overlay.as_deref())
-                .with_context(|| format!("{}", algo_config.as_ref().map_or("preset".into(), |p| p.display().to_string())))?;
+                .with_context(|| algo_config.as_ref().map_or("preset".into(), |p| p.display().to_string()))?;
             config.seed = seed;
             aeris_learn::set_threads(threads);
             let args = train_cmd::TrainArgs { algorithm: &algorithm, bag: &bag, config, out: &out, cuda, salvage, keep_incomplete, ros: (!no_ros).then_some(ros) };

@@ -79,7 +79,7 @@ pub fn load_data(bag: &Path, salvage: bool, keep_incomplete: bool, cfg: &Offline
     if !dataset.report.incomplete.is_empty() {
         eprintln!("trainer: {} incomplete episode(s) in the bag {}", dataset.report.incomplete.len(), if keep_incomplete { "kept" } else { "dropped" });
     }
-    Ok(OfflineData::new(&dataset, cfg.validation_fraction, cfg.seed).with_context(|| format!("building the dataset of {}", bag.display()))?)
+    OfflineData::new(&dataset, cfg.validation_fraction, cfg.seed).with_context(|| format!("building the dataset of {}", bag.display()))
 }
 
 pub fn run(args: TrainArgs) -> Result<String> {

@@ -3,6 +3,7 @@
 //! log-only validation criterion all use it.
 
 use super::data::TransitionBatch;
+use super::OfflineConfig;
 use crate::nets::{TwinCritic, ValueNet};
 use crate::{soft_update, LearnError};
 use tch::{nn, nn::OptimizerConfig, Device, Kind, Tensor};
@@ -28,7 +29,9 @@ pub struct IqlCritic {
 }
 
 impl IqlCritic {
-    pub fn new(state_len: usize, action_len: usize, hidden: &[usize], lr: f64, gamma: f64, kappa: f64, tau: f64, device: Device) -> Result<Self, LearnError> {
+    /// Critics of `cfg.critic_hidden` on a state of `state_len` and a joint action of `action_len`.
+    pub fn new(state_len: usize, action_len: usize, cfg: &OfflineConfig, device: Device) -> Result<Self, LearnError> {
+        let (hidden, lr) = (&cfg.critic_hidden, cfg.critic_learning_rate);
         let q_vs = nn::VarStore::new(device);
         let q = TwinCritic::new(&q_vs.root(), state_len, action_len, hidden);
         let mut q_target_vs = nn::VarStore::new(device);
@@ -40,7 +43,7 @@ impl IqlCritic {
         let v = ValueNet::new(&v_vs.root(), state_len, hidden);
         let q_opt = nn::Adam::default().build(&q_vs, lr)?;
         let v_opt = nn::Adam::default().build(&v_vs, lr)?;
-        Ok(IqlCritic { q_vs, q, q_target_vs, q_target, v_vs, v, q_opt, v_opt, gamma, kappa, tau })
+        Ok(IqlCritic { q_vs, q, q_target_vs, q_target, v_vs, v, q_opt, v_opt, gamma: cfg.gamma, kappa: cfg.iql.expectile, tau: cfg.polyak_tau })
     }
 
     /// One step of L_V then L_Q; returns (L_Q, L_V, mean Q).

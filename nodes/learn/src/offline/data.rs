@@ -175,14 +175,13 @@ impl OfflineData {
             let start = d.rewards.len();
             let len = e.len();
             let local = |t: usize, u: usize| e.local_rewards.get(t).and_then(|r| r.get(u)).copied().unwrap_or(0.0);
+            // future[t][u] = Σ_{t' ≥ t} local reward of UAV u.
             let mut future = vec![vec![0.0f64; m]; len + 1];
             for t in (0..len).rev() {
-                for u in 0..m {
-                    future[t][u] = future[t + 1][u] + local(t, u);
-                }
+                future[t] = (0..m).map(|u| future[t + 1][u] + local(t, u)).collect();
             }
             let mut spent = vec![0.0f64; m];
-            for t in 0..len {
+            for (t, rtg) in future.iter().take(len).enumerate() {
                 normalize(&e.global_states[t], &d.state_norm, &mut d.states);
                 normalize(e.next_state(t), &d.state_norm, &mut d.next_states);
                 d.actions.extend(e.joint_actions[t].iter().map(|v| v.clamp(-1.0, 1.0)));
@@ -192,7 +191,7 @@ impl OfflineData {
                 for u in 0..m {
                     normalize(&e.observations[u][t], &d.observation_norm, &mut d.obs);
                     normalize(&e.observations[u][next], &d.observation_norm, &mut d.next_obs);
-                    d.rtg.push(future[t][u] as f32);
+                    d.rtg.push(rtg[u] as f32);
                     d.deployed_rtg.push((d.target_return - spent[u]) as f32);
                     spent[u] += local(t, u);
                 }

@@ -132,7 +132,7 @@ pub struct Validator {
 
 impl Validator {
     pub fn new(cfg: &OfflineConfig, data: &OfflineData, device: Device) -> Result<Self, LearnError> {
-        let critic = IqlCritic::new(data.state_len, data.joint_action_len(), &cfg.critic_hidden, cfg.critic_learning_rate, cfg.gamma, cfg.iql.expectile, cfg.polyak_tau, device)?;
+        let critic = IqlCritic::new(data.state_len, data.joint_action_len(), cfg, device)?;
         let slots = data.validation_slots(cfg.validation_slots, cfg.seed);
         let b = data.transitions(&slots, device);
         Ok(Validator { critic, slots, state: b.state, logged: b.action })

@@ -112,7 +112,7 @@ impl StarCrdt {
         Ok(StarCrdt {
             variant,
             actor: SequenceActor::new(cfg, data, device)?,
-            critic: IqlCritic::new(data.state_len, data.joint_action_len(), &cfg.critic_hidden, cfg.critic_learning_rate, cfg.gamma, cfg.iql.expectile, cfg.polyak_tau, device)?,
+            critic: IqlCritic::new(data.state_len, data.joint_action_len(), cfg, device)?,
             cfg: cfg.clone(),
             device,
         })
@@ -170,7 +170,7 @@ impl OfflineAlgorithm for StarCrdt {
                 (teacher(a_beta, &r.action, &tau), tau, (delta_q / &q_scale).mean(Kind::Float).double_value(&[]))
             });
             let teacher_loss = (&a_hat - &teacher_action).square().mean(Kind::Float);
-            loss = loss + &teacher_loss * (star.lambda_t * ramp);
+            loss += &teacher_loss * (star.lambda_t * ramp);
             losses.push(("teacher_loss", teacher_loss.double_value(&[])));
             losses.push(("trust", tau.mean(Kind::Float).double_value(&[])));
             losses.push(("relative_gain", gain));
