@@ -39,3 +39,38 @@ fn actor_nodes_with_a_checkpoint_equal_its_in_process_evaluation() {
     println!("{}", isac::format_table(&over_dds));
     assert_eq!(over_dds, reference, "{log}");
 }
+
+#[test]
+fn a_trained_star_crdt_transformer_flies_the_same_over_dds_as_in_the_evaluator() {
+    let _lock = fleet_lock();
+    let dir = TempDir::new("learned-dt").unwrap();
+    // Train STAR-CRDT (smoke preset) on the committed sample bag, as `trainer train` does.
+    aeris_learn::set_threads(2);
+    let bag = aeris_bag::reader::Bag::open(&workspace_root().join("bags/sample_heuristic_m3")).unwrap();
+    let dataset = aeris_bag::dataset::load_dataset(&bag, aeris_bag::reader::ReadMode::Strict, false).unwrap();
+    let cfg = aeris_learn::offline::OfflineConfig::preset("smoke").unwrap();
+    let data = aeris_learn::offline::OfflineData::new(&dataset, cfg.validation_fraction, 1).unwrap();
+    let outcome = aeris_learn::offline::train(&data, "star_crdt", &cfg, &dir.path().join("run"), tch::Device::Cpu, &mut |_| {}).unwrap();
+    assert!(matches!(checkpoint::read_sidecar(&outcome.best).unwrap().architecture, Architecture::TransformerActor { .. }));
+
+    let domain = unique_domain();
+    let policy_arg = outcome.best.to_str().unwrap().to_string();
+    let _actors = spawn_actors(domain, 0..3, &["--policy", &policy_arg], dir.path());
+    let metrics = dir.path().join("metrics.jsonl");
+    let seed = aeris_learn::td3::EVAL_RUN_SEED.to_string();
+    let args: Vec<String> = ["--uavs", "3", "--episodes", "2", "--seed", &seed, "--horizon", "60", "--timeout-ms", "10000", "--metrics", metrics.to_str().unwrap()]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let mut world = spawn_world(domain, &args, &dir.path().join("world.log")).unwrap();
+    let status = world.wait_for(Duration::from_secs(180)).unwrap();
+    let log = std::fs::read_to_string(dir.path().join("world.log")).unwrap_or_default();
+    assert!(status.success(), "{log}");
+    let over_dds = read_reports(&metrics).unwrap();
+
+    aeris_learn::set_threads(1);
+    let world_cfg = isac::WorldConfig { horizon: 60, ..Default::default() };
+    let evaluator = aeris_learn::evaluation::evaluate(&world_cfg, &policy_arg, 2, aeris_learn::td3::EVAL_RUN_SEED, None).unwrap();
+    println!("{}", isac::format_table(&over_dds));
+    assert_eq!(over_dds, evaluator.episodes, "{log}");
+}

@@ -55,7 +55,18 @@ pub fn rollouts(
     run_seed: u64,
     episodes: std::ops::Range<u64>,
 ) -> Result<Vec<EpisodeReport>, RolloutError> {
-    episodes.map(|e| rollout(world, policies, e, episode_seed(run_seed, e))).collect()
+    rollouts_observed(world, policies, run_seed, episodes, &mut |_| {})
+}
+
+/// [`rollouts`], calling `on_slot` with every slot's outcome (the applied joint action, the reward terms).
+pub fn rollouts_observed(
+    world: &mut World,
+    policies: &mut [Box<dyn Policy>],
+    run_seed: u64,
+    episodes: std::ops::Range<u64>,
+    on_slot: &mut dyn FnMut(&StepOutcome),
+) -> Result<Vec<EpisodeReport>, RolloutError> {
+    episodes.map(|e| rollout_observed(world, policies, e, episode_seed(run_seed, e), on_slot)).collect()
 }
 
 /// Runs one whole episode from `seed`, one policy per UAV, and reports its metrics.
@@ -64,6 +75,16 @@ pub fn rollout(
     policies: &mut [Box<dyn Policy>],
     episode: u64,
     seed: u64,
+) -> Result<EpisodeReport, RolloutError> {
+    rollout_observed(world, policies, episode, seed, &mut |_| {})
+}
+
+fn rollout_observed(
+    world: &mut World,
+    policies: &mut [Box<dyn Policy>],
+    episode: u64,
+    seed: u64,
+    on_slot: &mut dyn FnMut(&StepOutcome),
 ) -> Result<EpisodeReport, RolloutError> {
     let m = world.num_uavs();
     if policies.len() != m {
@@ -84,6 +105,7 @@ pub fn rollout(
         }
         world.step_into(&actions, &mut outcome)?;
         acc.add(world.config(), &outcome, &outcome.status);
+        on_slot(&outcome);
     }
     Ok(acc.finish(episode, seed, m))
 }

@@ -2,6 +2,7 @@
 //! adapter behind `isac::Policy`, and the online TD3 behavior controller. No ROS in here.
 
 pub mod checkpoint;
+pub mod evaluation;
 pub mod nets;
 pub mod offline;
 pub mod replay;

@@ -4,6 +4,7 @@
 
 mod inspect;
 mod plot;
+mod report;
 mod risk_cmd;
 mod td3_cmd;
 mod train_cmd;
@@ -125,6 +126,40 @@ enum Command {
         #[arg(long, default_value_t = 5)]
         episodes: u64,
     },
+    /// Evaluate a policy on held-out episodes into a JSON file (per-episode metrics, optional support test).
+    Evaluate {
+        #[command(flatten)]
+        world: WorldArgs,
+        /// `heuristic` or a checkpoint path.
+        #[arg(long)]
+        policy: String,
+        #[arg(long, default_value_t = 50)]
+        episodes: u64,
+        /// Run seed of the episodes (default: the evaluation seed, disjoint from training and logs).
+        #[arg(long, default_value_t = aeris_learn::td3::EVAL_RUN_SEED)]
+        seed: u64,
+        /// Test the joint actions against this log's support (k-NN; same fleet size only).
+        #[arg(long)]
+        support_bag: Option<PathBuf>,
+        #[arg(long, default_value_t = 5)]
+        support_k: usize,
+        /// Percentile of the log's own k-NN distances that bounds support.
+        #[arg(long, default_value_t = 95.0)]
+        support_percentile: f64,
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Write REPORT.md and its plots from a pipeline's results folder.
+    Report {
+        /// results/<preset>
+        #[arg(long)]
+        results: PathBuf,
+        /// The training runs (results/local/<preset>/runs).
+        #[arg(long)]
+        runs: PathBuf,
+        #[arg(long)]
+        preset: String,
+    },
     /// Run a policy (heuristic or a checkpoint) on held-out evaluation episodes, in-process.
     Eval {
         #[command(flatten)]
@@ -185,6 +220,33 @@ fn run(cli: Cli, ros: aeris_ros::RosArgs) -> Result<()> {
             aeris_learn::set_threads(threads);
             println!("{}", td3_cmd::run(&world, &cfg, &out, cuda)?);
         }
+        Command::Evaluate { world, policy, episodes, seed, support_bag, support_k, support_percentile, out } => {
+            aeris_learn::set_threads(1);
+            let cfg = world.load()?;
+            let support = match support_bag {
+                Some(bag) => {
+                    let opened = aeris_bag::reader::Bag::open(&bag).with_context(|| format!("opening {}", bag.display()))?;
+                    let data = aeris_bag::dataset::load_dataset(&opened, aeris_bag::reader::ReadMode::Salvage, false)?;
+                    let actions: Vec<Vec<f32>> = data.episodes.iter().flat_map(|e| e.joint_actions.iter().cloned()).collect();
+                    Some(aeris_learn::evaluation::JointActionSupport::new(&actions, support_k, support_percentile)?)
+                }
+                None => None,
+            };
+            let evaluation = aeris_learn::evaluation::evaluate(&cfg, &policy, episodes, seed, support.as_ref())?;
+            if let Some(dir) = out.parent() {
+                std::fs::create_dir_all(dir)?;
+            }
+            // Written whole or not at all, so a resumed pipeline never reads half a file.
+            let tmp = out.with_extension("tmp");
+            std::fs::write(&tmp, serde_json::to_string_pretty(&evaluation)?)?;
+            std::fs::rename(&tmp, &out)?;
+            println!("policy {policy}, M = {}, {} episodes, seed {seed}, {:.0} s", cfg.num_uavs, episodes, evaluation.seconds);
+            print!("{}", isac::format_table(&evaluation.episodes));
+            if let Some(s) = &evaluation.support {
+                println!("joint-action OOD ratio {:.4} ({}-NN, threshold {:.4} = p{} of the log's own)", s.ood_ratio, s.k, s.threshold, s.percentile);
+            }
+        }
+        Command::Report { results, runs, preset } => println!("{}", report::write(&results, &runs, &preset)?.display()),
         Command::Risk { world, run, sigmas, episodes } => {
             aeris_learn::set_threads(1);
             println!("{}", risk_cmd::run(&world.load()?, &run, &sigmas, episodes)?);

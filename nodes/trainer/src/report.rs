@@ -1,0 +1,355 @@
+//! `trainer report`: REPORT.md and its plots from a pipeline's results folder — the paper's tables (best
+//! and second best marked), STAR-CRDT's relative improvement over the strongest baseline per metric,
+//! support diagnostics, system scale, training curves, stage times, commands and versions.
+//!
+//! Layout read: `RESULTS/eval/random_m3/<method>_seed<k>.json` (offline methods) and `<method>.json`
+//! (TD3, heuristic), `RESULTS/eval/scale_m<M>/...`, `RESULTS/stage_times.tsv`, `RESULTS/commands.txt`,
+//! `RESULTS/DISCUSSION.md` (hand-written, included when present), `RUNS/<method>/seed<k>/curve.csv`.
+
+use crate::plot::{bar_panels, line_panels, scatter, Bar, Series};
+use aeris_learn::evaluation::Evaluation;
+use anyhow::{Context, Result};
+use statrs::distribution::{ContinuousCDF, StudentsT};
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Report order and names; the last two are references, not offline methods.
+const METHODS: [(&str, &str); 10] = [
+    ("star_crdt", "STAR-CRDT"),
+    ("crdt", "CRDT"),
+    ("dt", "DT"),
+    ("bc", "BC"),
+    ("td3_bc", "TD3+BC"),
+    ("crr", "CRR"),
+    ("omiga", "OMIGA"),
+    ("omar", "OMAR"),
+    ("td3", "TD3 (behavior)"),
+    ("heuristic", "Heuristic (reference)"),
+];
+
+struct Metric {
+    name: &'static str,
+    higher_is_better: bool,
+    of: fn(&isac::EpisodeReport) -> f64,
+}
+
+const METRICS: [Metric; 5] = [
+    Metric { name: "Ret", higher_is_better: true, of: |r| r.episode_return },
+    Metric { name: "Comm", higher_is_better: true, of: |r| r.comm_sum_rate },
+    Metric { name: "Pass", higher_is_better: true, of: |r| r.sensing_pass_rate },
+    Metric { name: "Margin", higher_is_better: true, of: |r| r.sensing_margin },
+    Metric { name: "Coll. risk", higher_is_better: false, of: |r| r.collision_risk },
+];
+
+/// Mean and 95% half-width: over seeds (each seed's episode mean) when there are two or more, else over
+/// the episodes of the single evaluation.
+#[derive(Debug, Clone, Copy)]
+struct Estimate {
+    mean: f64,
+    half_width: f64,
+}
+
+fn t_interval(values: &[f64]) -> (f64, f64) {
+    let n = values.len();
+    let mean = values.iter().sum::<f64>() / n.max(1) as f64;
+    if n < 2 {
+        return (mean, f64::NAN);
+    }
+    let sd = (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt();
+    let t = StudentsT::new(0.0, 1.0, (n - 1) as f64).map(|d| d.inverse_cdf(0.975)).unwrap_or(f64::NAN);
+    (mean, t * sd / (n as f64).sqrt())
+}
+
+fn estimate(evals: &[Evaluation], of: &dyn Fn(&Evaluation) -> f64, per_episode: &dyn Fn(&isac::EpisodeReport) -> f64) -> Estimate {
+    if evals.len() >= 2 {
+        let (mean, half_width) = t_interval(&evals.iter().map(of).collect::<Vec<_>>());
+        Estimate { mean, half_width }
+    } else {
+        let values: Vec<f64> = evals.iter().flat_map(|e| e.episodes.iter().map(per_episode)).collect();
+        if values.iter().any(|v| !v.is_finite()) {
+            // A whole-evaluation figure (the OOD ratio) of a single run: no interval.
+            return Estimate { mean: evals.first().map_or(f64::NAN, of), half_width: f64::NAN };
+        }
+        let (mean, half_width) = t_interval(&values);
+        Estimate { mean, half_width }
+    }
+}
+
+fn episode_mean(e: &Evaluation, f: fn(&isac::EpisodeReport) -> f64) -> f64 {
+    e.episodes.iter().map(f).sum::<f64>() / e.episodes.len().max(1) as f64
+}
+
+/// `<method>_seed<k>.json` / `<method>.json` of one protocol folder.
+fn load_protocol(dir: &Path) -> Result<BTreeMap<String, Vec<Evaluation>>> {
+    let mut out: BTreeMap<String, Vec<(u64, Evaluation)>> = BTreeMap::new();
+    let Ok(entries) = std::fs::read_dir(dir) else { return Ok(BTreeMap::new()) };
+    for entry in entries {
+        let path = entry?.path();
+        if path.extension().and_then(|e| e.to_str()) != Some("json") {
+            continue;
+        }
+        let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or_default().to_string();
+        let (method, seed) = match stem.rsplit_once("_seed") {
+            Some((m, s)) => (m.to_string(), s.parse().unwrap_or(0)),
+            None => (stem.clone(), 0),
+        };
+        let eval: Evaluation = serde_json::from_str(&std::fs::read_to_string(&path)?).with_context(|| format!("reading {}", path.display()))?;
+        out.entry(method).or_default().push((seed, eval));
+    }
+    Ok(out
+        .into_iter()
+        .map(|(m, mut v)| {
+            v.sort_by_key(|(s, _)| *s);
+            (m, v.into_iter().map(|(_, e)| e).collect())
+        })
+        .collect())
+}
+
+fn display(method: &str) -> &str {
+    METHODS.iter().find(|(k, _)| *k == method).map_or(method, |(_, d)| d)
+}
+
+fn fmt(e: &Estimate) -> String {
+    if e.half_width.is_finite() { format!("{:.3} ± {:.3}", e.mean, e.half_width) } else { format!("{:.3}", e.mean) }
+}
+
+/// The paper-form table of one protocol; returns the markdown and the estimates by method and metric.
+fn metric_table(evals: &BTreeMap<String, Vec<Evaluation>>) -> (String, BTreeMap<String, Vec<Estimate>>) {
+    let mut est: BTreeMap<String, Vec<Estimate>> = BTreeMap::new();
+    for (method, _) in METHODS {
+        if let Some(e) = evals.get(method) {
+            est.insert(method.to_string(), METRICS.iter().map(|m| estimate(e, &|x| episode_mean(x, m.of), &m.of)).collect());
+        }
+    }
+    // Best and second best among the compared methods (the reference heuristic is not ranked).
+    let ranked: Vec<&str> = METHODS.iter().map(|(k, _)| *k).filter(|k| *k != "heuristic" && est.contains_key(*k)).collect();
+    let mut marks: BTreeMap<(usize, &str), &str> = BTreeMap::new();
+    for (mi, metric) in METRICS.iter().enumerate() {
+        let mut order = ranked.clone();
+        order.sort_by(|a, b| {
+            let (x, y) = (est[*a][mi].mean, est[*b][mi].mean);
+            if metric.higher_is_better { y.total_cmp(&x) } else { x.total_cmp(&y) }
+        });
+        if let Some(first) = order.first() {
+            marks.insert((mi, first), "**");
+        }
+        if let Some(second) = order.get(1) {
+            marks.insert((mi, second), "_");
+        }
+    }
+    let mut md = String::from("| method | seeds | Ret ↑ | Comm ↑ | Pass ↑ | Margin ↑ | Coll. risk ↓ |\n|---|---|---|---|---|---|---|\n");
+    for (method, name) in METHODS {
+        let Some(row) = est.get(method) else { continue };
+        let seeds = evals[method].len();
+        let cells: Vec<String> = row
+            .iter()
+            .enumerate()
+            .map(|(mi, e)| {
+                let m = marks.get(&(mi, method)).copied().unwrap_or("");
+                format!("{m}{}{m}", fmt(e))
+            })
+            .collect();
+        let _ = writeln!(md, "| {name} | {seeds} | {} |", cells.join(" | "));
+    }
+    md.push_str("\n**bold** best, _italic_ second best (the heuristic reference is not ranked). ± is the 95% t-interval over training seeds (each seed's mean over the evaluation episodes); for single policies (TD3, heuristic) it is over episodes.\n");
+    (md, est)
+}
+
+fn improvements(est: &BTreeMap<String, Vec<Estimate>>) -> String {
+    let Some(star) = est.get("star_crdt") else { return "STAR-CRDT was not evaluated.\n".into() };
+    let mut md = String::from("| metric | STAR-CRDT | strongest baseline | its value | relative improvement | intervals overlap |\n|---|---|---|---|---|---|\n");
+    for (mi, metric) in METRICS.iter().enumerate() {
+        let baselines = METHODS.iter().map(|(k, _)| *k).filter(|k| !matches!(*k, "star_crdt" | "heuristic") && est.contains_key(*k));
+        let best = baselines.max_by(|a, b| {
+            let (x, y) = (est[*a][mi].mean, est[*b][mi].mean);
+            if metric.higher_is_better { x.total_cmp(&y) } else { y.total_cmp(&x) }
+        });
+        let Some(best) = best else { continue };
+        let (s, b) = (star[mi], est[best][mi]);
+        let gain = if metric.higher_is_better { (s.mean - b.mean) / b.mean.abs().max(1e-12) } else { (b.mean - s.mean) / b.mean.abs().max(1e-12) };
+        let overlap = if s.half_width.is_finite() && b.half_width.is_finite() {
+            if (s.mean - b.mean).abs() <= s.half_width + b.half_width { "yes" } else { "no" }
+        } else {
+            "–"
+        };
+        let _ = writeln!(md, "| {} | {} | {} | {} | {:+.1}% | {overlap} |", metric.name, fmt(&s), display(best), fmt(&b), 100.0 * gain);
+    }
+    md.push_str("\nRelative improvement: (STAR-CRDT − best baseline) / |best baseline| per metric, sign flipped for Coll. risk (lower is better); the strongest baseline is the best other method on that metric, TD3 included.\n");
+    md
+}
+
+fn bars(evals: &BTreeMap<String, Vec<Evaluation>>, est: &BTreeMap<String, Vec<Estimate>>) -> Vec<(String, Vec<Bar>)> {
+    METRICS
+        .iter()
+        .enumerate()
+        .map(|(mi, m)| {
+            let bars = METHODS
+                .iter()
+                .filter(|(k, _)| evals.contains_key(*k))
+                .map(|(k, name)| Bar { label: name.split(' ').next().unwrap_or(name).to_string(), mean: est[*k][mi].mean, half_width: est[*k][mi].half_width })
+                .collect();
+            (format!("{}{}", m.name, if m.higher_is_better { " ↑" } else { " ↓" }), bars)
+        })
+        .collect()
+}
+
+/// Mean validation score per step over the seeds of each method's runs.
+fn training_curves(runs: &Path) -> Vec<(String, Vec<(f64, f64)>)> {
+    let mut out = Vec::new();
+    for (method, name) in METHODS.iter().take(8) {
+        let mut by_step: BTreeMap<u64, Vec<f64>> = BTreeMap::new();
+        let Ok(seeds) = std::fs::read_dir(runs.join(method)) else { continue };
+        for seed in seeds.flatten() {
+            let Ok(text) = std::fs::read_to_string(seed.path().join("curve.csv")) else { continue };
+            for line in text.lines().skip(1) {
+                let mut cells = line.split(',');
+                if let (Some(step), _, Some(score)) = (cells.next(), cells.next(), cells.next()) {
+                    if let (Ok(step), Ok(score)) = (step.parse::<u64>(), score.parse::<f64>()) {
+                        by_step.entry(step).or_default().push(score);
+                    }
+                }
+            }
+        }
+        if !by_step.is_empty() {
+            out.push((name.to_string(), by_step.into_iter().map(|(s, v)| (s as f64, v.iter().sum::<f64>() / v.len() as f64)).collect()));
+        }
+    }
+    out
+}
+
+fn command_output(program: &str, args: &[&str]) -> String {
+    std::process::Command::new(program).args(args).output().ok().filter(|o| o.status.success()).map_or_else(|| "unknown".into(), |o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+}
+
+pub fn write(results: &Path, runs: &Path, preset: &str) -> Result<PathBuf> {
+    let plots = results.join("plots");
+    std::fs::create_dir_all(&plots)?;
+    let mut md = format!("# AERIS-rs results, `{preset}` preset\n\nGenerated by `trainer report` from `{}` (training runs in `{}`).\n\n", results.display(), runs.display());
+
+    let _ = writeln!(md, "## Stage times (this machine)\n");
+    match std::fs::read_to_string(results.join("stage_times.tsv")) {
+        Ok(text) => {
+            md.push_str("| stage | seconds | status |\n|---|---|---|\n");
+            for line in text.lines().filter(|l| !l.trim().is_empty()) {
+                let cells: Vec<&str> = line.split('\t').collect();
+                let _ = writeln!(md, "| {} |", cells.join(" | "));
+            }
+            md.push_str("\nA stage a resumed pipeline found finished is listed with the time of the call that found it so; earlier calls' lines stay above it.\n\n");
+        }
+        Err(_) => md.push_str("No stage_times.tsv.\n\n"),
+    }
+
+    let random = load_protocol(&results.join("eval/random_m3"))?;
+    let _ = writeln!(md, "## Random mobility, M = 3\n");
+    if random.is_empty() {
+        md.push_str("Not evaluated yet.\n\n");
+    } else {
+        let episodes = random.values().next().and_then(|v| v.first()).map_or(0, |e| e.episodes.len());
+        let _ = writeln!(md, "{episodes} held-out episodes per evaluation (run seed 0xE7A1, disjoint from the log's and TD3's).\n");
+        let (table, est) = metric_table(&random);
+        md.push_str(&table);
+        let _ = writeln!(md, "\n### STAR-CRDT against the strongest baseline\n\n{}", improvements(&est));
+        bar_panels(&plots.join("random_m3_metrics.png"), "Random mobility, M = 3 (mean, 95% interval)", &bars(&random, &est))?;
+        md.push_str("\n![five metrics](plots/random_m3_metrics.png)\n\n");
+
+        // Support diagnostics.
+        let _ = writeln!(md, "## Support diagnostics: joint-action OOD ratio and ISAC violation cost\n");
+        let mut rows = String::from("| method | OOD ratio | ISAC violation cost |\n|---|---|---|\n");
+        let mut points = Vec::new();
+        let mut described = None;
+        for (method, name) in METHODS {
+            let Some(evals) = random.get(method) else { continue };
+            let with: Vec<&Evaluation> = evals.iter().filter(|e| e.support.is_some()).collect();
+            if with.is_empty() {
+                continue;
+            }
+            let ood = estimate(evals, &|e| e.support.as_ref().map_or(f64::NAN, |s| s.ood_ratio), &|_| f64::NAN);
+            let cost = estimate(evals, &|e| episode_mean(e, |r| r.isac_violation_cost), &|r| r.isac_violation_cost);
+            let _ = writeln!(rows, "| {name} | {} | {} |", fmt(&ood), fmt(&cost));
+            points.push((name.split(' ').next().unwrap_or(name).to_string(), ood.mean, cost.mean));
+            described = described.or(with[0].support.clone());
+        }
+        if let Some(s) = described {
+            let _ = writeln!(
+                md,
+                "A joint action is out of support when its distance to its {}-th nearest logged joint action exceeds {:.4}, the {}th percentile of the same distance among the log's own {} joint actions (each against the others), so about {:.0}% of logged actions themselves test as OOD. Every applied joint action of the evaluation episodes is tested. The violation cost is the mean over slots of ζ·N_vio + c_col·N_col.\n",
+                s.k, s.threshold, s.percentile, s.logged_actions, 100.0 - s.percentile
+            );
+            md.push_str(&rows);
+            scatter(&plots.join("ood_vs_violation.png"), "Joint-action OOD ratio vs ISAC violation cost (M = 3)", "OOD ratio", "ISAC violation cost", &points)?;
+            md.push_str("\n![OOD vs violation](plots/ood_vs_violation.png)\n\n");
+        } else {
+            md.push_str("No support test in these evaluations.\n\n");
+        }
+    }
+
+    let curves = training_curves(runs);
+    if !curves.is_empty() {
+        let series: Vec<Series> = curves.iter().map(|(n, p)| Series { name: n.as_str(), points: p.clone() }).collect();
+        line_panels(&plots.join("training_curves.png"), "Offline training: log-only validation score (mean over seeds)", "gradient steps", &[("validation score".to_string(), series)])?;
+        md.push_str("## Training curves\n\nThe log-only validation criterion (held-out log advantage, higher is better) that picks each run's best checkpoint.\n\n![training curves](plots/training_curves.png)\n\n");
+    }
+
+    // System scale.
+    let mut scale: BTreeMap<usize, BTreeMap<String, Vec<Evaluation>>> = BTreeMap::new();
+    if let Ok(entries) = std::fs::read_dir(results.join("eval")) {
+        for entry in entries.flatten() {
+            let name = entry.file_name().to_string_lossy().to_string();
+            if let Some(m) = name.strip_prefix("scale_m").and_then(|m| m.parse().ok()) {
+                scale.insert(m, load_protocol(&entry.path())?);
+            }
+        }
+    }
+    if !scale.is_empty() {
+        let _ = writeln!(md, "## System scale: the M = 3 actors deployed unchanged\n");
+        let ms: Vec<usize> = scale.keys().copied().collect();
+        let episodes = scale.values().next().and_then(|p| p.values().next()).and_then(|v| v.first()).map_or(0, |e| e.episodes.len());
+        let _ = writeln!(md, "{episodes} episodes per evaluation, 2 users and 1 target per UAV. Return (mean ± 95% interval):\n");
+        let _ = writeln!(md, "| method | {} |\n|---|{}", ms.iter().map(|m| format!("M = {m}")).collect::<Vec<_>>().join(" | "), "---|".repeat(ms.len()));
+        for (method, name) in METHODS {
+            if !scale.values().any(|p| p.contains_key(method)) {
+                continue;
+            }
+            let cells: Vec<String> = ms.iter().map(|m| scale[m].get(method).map_or("–".into(), |e| fmt(&estimate(e, &|x| episode_mean(x, METRICS[0].of), &METRICS[0].of)))).collect();
+            let _ = writeln!(md, "| {name} | {} |", cells.join(" | "));
+        }
+        let panels: Vec<(String, Vec<(String, Vec<(f64, f64)>)>)> = METRICS
+            .iter()
+            .map(|metric| {
+                let lines = METHODS
+                    .iter()
+                    .filter(|(k, _)| scale.values().any(|p| p.contains_key(*k)))
+                    .map(|(k, name)| {
+                        let pts = ms.iter().filter_map(|m| scale[m].get(*k).map(|e| (*m as f64, estimate(e, &|x| episode_mean(x, metric.of), &metric.of).mean))).collect();
+                        (name.split(' ').next().unwrap_or(name).to_string(), pts)
+                    })
+                    .collect();
+                (format!("{}{}", metric.name, if metric.higher_is_better { " ↑" } else { " ↓" }), lines)
+            })
+            .collect();
+        let owned: Vec<(String, Vec<Series>)> = panels.iter().map(|(t, lines)| (t.clone(), lines.iter().map(|(n, p)| Series { name: n.as_str(), points: p.clone() }).collect())).collect();
+        line_panels(&plots.join("scale_metrics.png"), "System scale (M = 3 actors, deployed unchanged)", "UAVs M", &owned)?;
+        md.push_str("\n![scale](plots/scale_metrics.png)\n\n");
+    }
+
+    if let Ok(discussion) = std::fs::read_to_string(results.join("DISCUSSION.md")) {
+        md.push_str(&discussion);
+        md.push('\n');
+    }
+    let _ = writeln!(md, "## How this was produced\n");
+    if let Ok(commands) = std::fs::read_to_string(results.join("commands.txt")) {
+        let _ = writeln!(md, "```sh\n{}\n```\n", commands.trim());
+    }
+    let _ = writeln!(
+        md,
+        "Versions: aeris-rs {} (git {}), {}, tch 0.26.0 on libtorch 2.13.0 (PyPI torch==2.13.0), CPU: {}.",
+        env!("CARGO_PKG_VERSION"),
+        command_output("git", &["rev-parse", "--short", "HEAD"]),
+        command_output("rustc", &["--version"]),
+        std::fs::read_to_string("/proc/cpuinfo").ok().and_then(|c| c.lines().find(|l| l.starts_with("model name")).map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())).unwrap_or_else(|| "unknown".into())
+    );
+    let path = results.join("REPORT.md");
+    std::fs::write(&path, md)?;
+    Ok(path)
+}
