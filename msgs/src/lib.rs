@@ -14,7 +14,10 @@ pub use self::aeris_msgs::msg::{EpisodeSummary, TrainerProgress, UavAction, UavO
 pub use self::builtin_interfaces::msg::Time;
 pub use self::geometry_msgs::msg::Point;
 pub use self::rosgraph_msgs::msg::Clock;
-pub use self::std_msgs::msg::Header;
+pub use self::std_msgs::msg::{ColorRGBA, Header};
+pub use self::visualization_msgs::msg::{Marker, MarkerArray};
+pub use self::geometry_msgs::msg::{Pose, Quaternion, Vector3};
+pub use self::builtin_interfaces::msg::Duration;
 
 use byteorder::{BigEndian, LittleEndian};
 use serde::{de::DeserializeOwned, Serialize};
@@ -214,6 +217,10 @@ mod tests {
         check::<Time>();
         check::<Point>();
         check::<Clock>();
+        check::<Marker>();
+        check::<MarkerArray>();
+        check::<ColorRGBA>();
+        check::<Pose>();
         assert_eq!(UavObservation::LAYOUT_VERSION, layout::LAYOUT_VERSION);
         assert_eq!(UavAction::ACTION_SIZE as usize, layout::ACTION_SIZE);
     }

@@ -5,6 +5,8 @@
                counts per topic, the first WorldState's reward and the RIHS01 hashes rosbags computes.
   time BAG     read and deserialize every message with rosbags' Reader (types registered from the .msg
                files); print the count and the seconds it took (for the reader benchmark).
+  markers BAG  decode every /world/markers message with rosbags' own ROS2_JAZZY visualization_msgs types;
+               print the markers per message, the count per namespace and marker type, and Jazzy's RIHS01.
   write OUT MODE [VERSION]   write a bag with rosbags' Writer (mcap, metadata VERSION 9 or 8) in
                compression MODE (none, file, message): 50 UavAction messages on /uav0/action with action [i, -i, 0.5, 0, 0, 0] / 100 and
                slot i; print what was written.
@@ -53,6 +55,23 @@ def read(bag):
     print(json.dumps({"counts": counts, "anyreader_counts": any_counts, "first_reward": first_reward, "rihs01": rihs}))
 
 
+def markers(bag):
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    per_message, per_ns = [], {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with Reader(bag) as reader:
+            conns = [c for c in reader.connections if c.topic == "/world/markers"]
+            for conn, _t, raw in reader.messages(connections=conns):
+                msg = ts.deserialize_cdr(raw, "visualization_msgs/msg/MarkerArray")
+                per_message.append(len(msg.markers))
+                for m in msg.markers:
+                    key = f"{m.ns}:{m.type}"
+                    per_ns[key] = per_ns.get(key, 0) + 1
+    print(json.dumps({"per_message": per_message, "per_namespace_type": per_ns,
+                      "jazzy_hash": ts.hash_rihs01("visualization_msgs/msg/MarkerArray")}))
+
+
 def write(out, mode, version=9):
     ts = project_typestore()
     UavAction = ts.types["aeris_msgs/msg/UavAction"]
@@ -87,6 +106,8 @@ def time_read(bag):
 if __name__ == "__main__":
     if sys.argv[1] == "read":
         read(sys.argv[2])
+    elif sys.argv[1] == "markers":
+        markers(sys.argv[2])
     elif sys.argv[1] == "time":
         time_read(sys.argv[2])
     else:

@@ -64,6 +64,15 @@ impl ChildGuard {
         }
     }
 
+    /// Sends SIGINT (a node's clean shutdown) and waits for it to exit 0 within `deadline`.
+    pub fn interrupt_and_wait(&mut self, deadline: Duration) -> Result<()> {
+        let sent = Command::new("kill").args(["-INT", &self.id().to_string()]).status()?;
+        anyhow::ensure!(sent.success(), "kill -INT {} ({}) failed", self.id(), self.name);
+        let status = self.wait_for(deadline)?;
+        anyhow::ensure!(status.success(), "{} exited with {status} after SIGINT", self.name);
+        Ok(())
+    }
+
     pub fn kill(&mut self) {
         if let Some(mut child) = self.child.take() {
             let _ = child.kill();

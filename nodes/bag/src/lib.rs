@@ -29,13 +29,14 @@ pub enum BagError {
 
 /// The AERIS topic contract (SPEC §2) as bag topics: name, type and the QoS their publishers offer.
 pub fn aeris_topic_spec(topic: &str) -> Option<TopicSpec> {
-    use aeris_msgs::{Clock, EpisodeSummary, UavAction, UavObservation, WorldState};
+    use aeris_msgs::{Clock, EpisodeSummary, MarkerArray, UavAction, UavObservation, WorldState};
     use metadata::QosProfile;
     let depth = 10;
     Some(match topic {
         "/world/state" => TopicSpec::of::<WorldState>(topic, QosProfile::reliable(depth, false)),
         "/world/episode" => TopicSpec::of::<EpisodeSummary>(topic, QosProfile::reliable(depth, true)),
         "/clock" => TopicSpec::of::<Clock>(topic, QosProfile::reliable(depth, false)),
+        "/world/markers" => TopicSpec::of::<MarkerArray>(topic, QosProfile::reliable(depth, false)),
         t if t.starts_with("/uav") && t.ends_with("/observation") => TopicSpec::of::<UavObservation>(topic, QosProfile::reliable(depth, true)),
         t if t.starts_with("/uav") && t.ends_with("/action") => TopicSpec::of::<UavAction>(topic, QosProfile::reliable(depth, false)),
         _ => return None,

@@ -509,6 +509,11 @@ impl World {
         out
     }
 
+    /// ‖w_k‖², the power of user `user`'s beam in the last slot (0 when unserved).
+    pub fn beam_power(&self, user: usize) -> f64 {
+        self.beams.column(user).norm_squared()
+    }
+
     /// Σ‖w‖² over the beams UAV `uav` formed in the last slot.
     pub fn transmit_power(&self, uav: usize) -> f64 {
         self.user_assoc.of(uav).iter().map(|&user| self.beams.column(user).norm_squared()).sum()

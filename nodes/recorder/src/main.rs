@@ -4,7 +4,7 @@
 //! SIGTERM finishes the bag (summary, metadata.yaml) and exits 0.
 
 use aeris_bag::{aeris_topic_spec, BagWriter, TopicId, WriterOptions};
-use aeris_msgs::{to_cdr, Clock, EpisodeSummary, RosMessage, UavAction, UavObservation, WorldState};
+use aeris_msgs::{to_cdr, Clock, EpisodeSummary, MarkerArray, RosMessage, UavAction, UavObservation, WorldState};
 use aeris_ros::ros2_client::qos::{Durability, History};
 use aeris_ros::ros2_client::Subscription;
 use aeris_ros::{qos, parse_command_line, RosNode, Shutdown};
@@ -28,6 +28,9 @@ struct Flags {
     /// Subscribe to the topics of an N-UAV fleet at once, before discovery sees them.
     #[arg(long)]
     uavs: Option<usize>,
+    /// Also record /world/markers (visualization_msgs/MarkerArray) for RViz2/Foxglove replay.
+    #[arg(long)]
+    markers: bool,
     /// zstd chunk compression.
     #[arg(long)]
     compress: bool,
@@ -83,6 +86,7 @@ fn subscribe(node: &mut RosNode, bag: &mut BagWriter, topic: &str) -> Result<Opt
         "/world/state" => rec::<WorldState>(node, topic, id)?,
         "/world/episode" => rec::<EpisodeSummary>(node, topic, id)?,
         "/clock" => rec::<Clock>(node, topic, id)?,
+        "/world/markers" => rec::<MarkerArray>(node, topic, id)?,
         t if t.ends_with("/observation") => rec::<UavObservation>(node, topic, id)?,
         _ => rec::<UavAction>(node, topic, id)?,
     }))
@@ -112,6 +116,9 @@ fn run() -> Result<()> {
             wanted.push(format!("/uav{u}/action"));
         }
         wanted.extend(["/world/state", "/world/episode", "/clock"].map(String::from));
+    }
+    if flags.markers {
+        wanted.push("/world/markers".into());
     }
     let mut recorded: Vec<Box<dyn Recorded>> = Vec::new();
     for t in &wanted {

@@ -64,6 +64,8 @@ pub mod qos {
     pub const EPISODE: QosProfile = reliable_latched();
     /// `/clock`: ROS 2 publishes it best-effort-compatible; reliable readers and writers both match this.
     pub const CLOCK: QosProfile = reliable_volatile();
+    /// `/world/markers`: what RViz2's MarkerArray display subscribes with by default.
+    pub const MARKERS: QosProfile = reliable_volatile();
 }
 
 /// The topic names of SPEC §2.
@@ -77,6 +79,7 @@ pub mod topics {
     pub const STATE: &str = "/world/state";
     pub const EPISODE: &str = "/world/episode";
     pub const CLOCK: &str = "/clock";
+    pub const MARKERS: &str = "/world/markers";
 
     /// The UAV index of a namespace like `/uav3`.
     pub fn uav_of_namespace(ns: &str) -> Option<usize> {

@@ -28,6 +28,9 @@ const METHODS: [(&str, &str); 10] = [
     ("heuristic", "Heuristic (reference)"),
 ];
 
+/// A method's name and its (x, y) points.
+type NamedLine = (String, Vec<(f64, f64)>);
+
 struct Metric {
     name: &'static str,
     higher_is_better: bool,
@@ -314,7 +317,7 @@ pub fn write(results: &Path, runs: &Path, preset: &str) -> Result<PathBuf> {
             let cells: Vec<String> = ms.iter().map(|m| scale[m].get(method).map_or("–".into(), |e| fmt(&estimate(e, &|x| episode_mean(x, METRICS[0].of), &METRICS[0].of)))).collect();
             let _ = writeln!(md, "| {name} | {} |", cells.join(" | "));
         }
-        let panels: Vec<(String, Vec<(String, Vec<(f64, f64)>)>)> = METRICS
+        let panels: Vec<(String, Vec<NamedLine>)> = METRICS
             .iter()
             .map(|metric| {
                 let lines = METHODS

@@ -6,12 +6,12 @@
 //! lost in discovery or on a lossy link costs latency, not a fallback. At the deadline a UAV without a
 //! valid action gets the fallback, and the episode summary counts it.
 
-use aeris_msgs::{Clock, EpisodeSummary, UavAction, UavObservation, WorldState};
+use aeris_msgs::{Clock, EpisodeSummary, MarkerArray, UavAction, UavObservation, WorldState};
 use aeris_ros::ros2_client::{Publisher, Subscription};
 use aeris_ros::{qos, topics, RateLimitedLog, RosArgs, RosNode, Shutdown};
 use anyhow::{Context as _, Result};
 use futures::{FutureExt, StreamExt};
-use isac::messages::{observation_message, stamp, state_message};
+use isac::messages::{observation_message, scene_markers, stamp, state_message};
 use isac::{episode_seed, resolve_action, Action, ActionStatus, EpisodeAccumulator, EpisodeReport, World, WorldConfig, FALLBACK_ACTION};
 use serde::{Deserialize, Serialize};
 use std::io::Write as _;
@@ -43,6 +43,8 @@ pub struct WorldNodeParams {
     /// Control-slot latency of every slot in microseconds (observations out → all actions in → state
     /// out), one per line, for the latency benchmark.
     pub latency_out: Option<String>,
+    /// Publish the scene as `visualization_msgs/MarkerArray` on `/world/markers` every slot (RViz2, Foxglove).
+    pub publish_markers: bool,
 }
 
 impl Default for WorldNodeParams {
@@ -59,6 +61,7 @@ impl Default for WorldNodeParams {
             metrics_out: None,
             latency_out: None,
             wait_for_recorder: false,
+            publish_markers: true,
         }
     }
 }
@@ -83,6 +86,7 @@ struct Io {
     state: Publisher<WorldState>,
     episode: Publisher<EpisodeSummary>,
     clock: Publisher<Clock>,
+    markers: Option<Publisher<MarkerArray>>,
 }
 
 /// Runs the world node until its episodes are done or a shutdown signal arrives; returns the reports of
@@ -97,6 +101,7 @@ pub fn run(params: WorldNodeParams, ros: &RosArgs) -> Result<Vec<EpisodeReport>>
         state: node.publisher(topics::STATE, qos::STATE)?,
         episode: node.publisher(topics::EPISODE, qos::EPISODE)?,
         clock: node.publisher(topics::CLOCK, qos::CLOCK)?,
+        markers: if params.publish_markers { Some(node.publisher(topics::MARKERS, qos::MARKERS)?) } else { None },
     };
     let spinner = node.spinner()?;
     let executor = smol::Executor::new();
@@ -227,6 +232,9 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
             acc.add(cfg, &outcome, &status);
             publish(&io.state, state_message(&world, episode, global_state, &outcome, &status), "state");
             publish(&io.clock, Clock { clock: stamp(cfg, episode, slot + 1).stamp }, "clock");
+            if let Some(markers) = &io.markers {
+                publish(markers, scene_markers(&world, episode), "markers");
+            }
             latencies_us.push(slot_started.elapsed().as_micros() as u64);
             slots_done += 1;
             if params.real_time_factor > 0.0 {

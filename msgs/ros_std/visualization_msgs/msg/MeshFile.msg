@@ -1,0 +1,4 @@
+# Used to send raw mesh files.
+
+string filename
+uint8[] data

@@ -1,0 +1,229 @@
+//! `player`: replays a rosbag2 MCAP bag onto its topics, like `ros2 bag play`: each topic with the QoS its
+//! recorder offered (from metadata.yaml), in log-time order at a rate factor (`-r`), optionally publishing
+//! `/clock` from the bag's time, looping, filtered by topic, paused and resumed with Enter on stdin.
+//! Messages are decoded as their type and published as that type, so what arrives is byte for byte what
+//! was recorded (the CDR encoding is canonical); topics of types this player does not know are skipped
+//! and named.
+
+use aeris_bag::metadata::{QosField, QosProfile as BagQos};
+use aeris_bag::reader::{Bag, RawMessage, ReadMode};
+use aeris_msgs::{from_cdr, Clock, EpisodeSummary, MarkerArray, RosMessage, TrainerProgress, UavAction, UavObservation, WorldState};
+use aeris_ros::ros2_client::qos::{Durability, History};
+use aeris_ros::ros2_client::{Publisher, QosProfile};
+use aeris_ros::{qos, parse_command_line, RosNode, Shutdown};
+use anyhow::{bail, Context, Result};
+use clap::Parser;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+#[derive(Parser, Debug)]
+#[command(name = "player", version, about = "AERIS player node: replays a rosbag2 MCAP bag onto its topics")]
+struct Flags {
+    /// A bag folder or a lone .mcap file.
+    bag: PathBuf,
+    /// Rate factor: 2 plays twice as fast.
+    #[arg(short = 'r', long, default_value_t = 1.0)]
+    rate: f64,
+    /// Publish /clock (rosgraph_msgs/Clock) from the bag's log time before each message.
+    #[arg(long)]
+    clock: bool,
+    /// Start again from the beginning when the bag ends (until SIGINT).
+    #[arg(long = "loop")]
+    looping: bool,
+    /// Play only these topics (comma-separated).
+    #[arg(long, value_delimiter = ',')]
+    topics: Vec<String>,
+    /// Play only topics matching this regex.
+    #[arg(long)]
+    regex: Option<String>,
+    /// Wait this long for subscribers to be discovered before the first message (volatile topics do not
+    /// keep messages for late readers).
+    #[arg(long, default_value_t = 1.0)]
+    delay_s: f64,
+    /// Start paused; Enter on stdin toggles pause.
+    #[arg(long)]
+    start_paused: bool,
+    /// Read a damaged bag as far as it goes.
+    #[arg(long)]
+    salvage: bool,
+}
+
+trait Replay {
+    fn publish(&self, data: &[u8]) -> Result<()>;
+}
+
+struct Typed<M: RosMessage> {
+    publisher: Publisher<M>,
+    topic: String,
+}
+
+impl<M: RosMessage> Replay for Typed<M> {
+    fn publish(&self, data: &[u8]) -> Result<()> {
+        let msg: M = from_cdr(data).with_context(|| format!("{}: a message that does not decode as {}", self.topic, M::type_name()))?;
+        self.publisher.publish(msg).map_err(|e| anyhow::anyhow!("{}: publish failed: {e:?}", self.topic))
+    }
+}
+
+/// The recorded QoS of a topic (metadata v9 list or v8 YAML text), else the AERIS contract.
+fn recorded_qos(bag: &Bag, topic: &str) -> QosProfile {
+    let offered = bag.metadata.as_ref().and_then(|m| m.rosbag2_bagfile_information.topics_with_message_count.iter().find(|t| t.topic_metadata.name == topic)).map(|t| &t.topic_metadata.offered_qos_profiles);
+    let first: Option<BagQos> = match offered {
+        Some(QosField::List(list)) => list.first().and_then(|v| serde_yaml::from_value(v.clone()).ok()),
+        Some(QosField::Text(text)) => serde_yaml::from_str::<Vec<BagQos>>(text).ok().and_then(|v| v.into_iter().next()),
+        None => None,
+    };
+    match first {
+        Some(q) => {
+            let base = if q.reliability == "best_effort" { QosProfile::publisher_default().reliability_best_effort() } else { qos::reliable_volatile() };
+            let durability = if q.durability == "transient_local" { Durability::TransientLocal } else { Durability::Volatile };
+            let history = if q.history == "keep_all" { History::KeepAll } else { History::KeepLast { depth: q.depth.max(1) as usize } };
+            base.durability(durability).history(history)
+        }
+        None => match topic {
+            t if t.ends_with("/observation") => qos::OBSERVATION,
+            "/world/episode" => qos::EPISODE,
+            _ => qos::reliable_volatile(),
+        },
+    }
+}
+
+fn publisher_for(node: &mut RosNode, topic: &str, type_name: &str, qos: QosProfile) -> Result<Option<Box<dyn Replay>>> {
+    fn typed<M: RosMessage + 'static>(node: &mut RosNode, topic: &str, qos: QosProfile) -> Result<Box<dyn Replay>> {
+        Ok(Box::new(Typed::<M> { publisher: node.publisher::<M>(topic, qos)?, topic: topic.to_string() }))
+    }
+    Ok(Some(match type_name {
+        t if t == UavObservation::type_name() => typed::<UavObservation>(node, topic, qos)?,
+        t if t == UavAction::type_name() => typed::<UavAction>(node, topic, qos)?,
+        t if t == WorldState::type_name() => typed::<WorldState>(node, topic, qos)?,
+        t if t == EpisodeSummary::type_name() => typed::<EpisodeSummary>(node, topic, qos)?,
+        t if t == Clock::type_name() => typed::<Clock>(node, topic, qos)?,
+        t if t == MarkerArray::type_name() => typed::<MarkerArray>(node, topic, qos)?,
+        t if t == TrainerProgress::type_name() => typed::<TrainerProgress>(node, topic, qos)?,
+        _ => return Ok(None),
+    }))
+}
+
+fn main() {
+    aeris_ros::init_logging();
+    aeris_ros::exit_on_error("player", run().map_err(|e| format!("{e:#}")));
+}
+
+fn run() -> Result<()> {
+    let (flags, ros) = parse_command_line::<Flags>()?;
+    if !(flags.rate.is_finite() && flags.rate > 0.0) {
+        bail!("-r must be a positive rate factor, got {}", flags.rate);
+    }
+    let filter = flags.regex.as_deref().map(regex::Regex::new).transpose().context("bad --regex")?;
+    Shutdown::install()?;
+    let bag = Bag::open(&flags.bag).with_context(|| format!("opening {}", flags.bag.display()))?;
+    let mode = if flags.salvage { ReadMode::Salvage } else { ReadMode::Strict };
+    let (mut messages, report) = bag.read_all(mode).with_context(|| format!("reading {}", flags.bag.display()))?;
+    if !report.is_complete() {
+        eprintln!("player: {}", report.describe());
+    }
+    messages.retain(|m| (flags.topics.is_empty() || flags.topics.contains(&m.topic)) && filter.as_ref().is_none_or(|r| r.is_match(&m.topic)));
+    messages.sort_by_key(|m| m.log_time);
+    if messages.is_empty() {
+        bail!("{}: no messages to play (check --topics / --regex)", flags.bag.display());
+    }
+
+    let mut node = RosNode::new("/", "player", &ros)?;
+    let mut publishers: BTreeMap<String, Box<dyn Replay>> = BTreeMap::new();
+    let mut skipped: BTreeMap<String, String> = BTreeMap::new();
+    for m in &messages {
+        if publishers.contains_key(&m.topic) || skipped.contains_key(&m.topic) {
+            continue;
+        }
+        match publisher_for(&mut node, &m.topic, &m.type_name, recorded_qos(&bag, &m.topic))? {
+            Some(p) => {
+                publishers.insert(m.topic.clone(), p);
+            }
+            None => {
+                skipped.insert(m.topic.clone(), m.type_name.clone());
+            }
+        }
+    }
+    for (topic, ty) in &skipped {
+        eprintln!("player: skipping {topic}: type `{ty}` is not one this player knows");
+    }
+    let clock = if flags.clock { Some(node.publisher::<Clock>("/clock", qos::CLOCK)?) } else { None };
+    let spinner = node.spinner()?;
+    std::thread::spawn(move || smol::block_on(spinner));
+
+    let paused = Arc::new(AtomicBool::new(flags.start_paused));
+    {
+        let paused = paused.clone();
+        std::thread::spawn(move || {
+            let mut line = String::new();
+            while std::io::stdin().read_line(&mut line).is_ok_and(|n| n > 0) {
+                let now = !paused.load(Ordering::SeqCst);
+                paused.store(now, Ordering::SeqCst);
+                eprintln!("player: {}", if now { "paused (Enter resumes)" } else { "playing" });
+                line.clear();
+            }
+        });
+    }
+    std::thread::sleep(Duration::from_secs_f64(flags.delay_s.max(0.0)));
+
+    let playable: Vec<&RawMessage> = messages.iter().filter(|m| publishers.contains_key(&m.topic)).collect();
+    let bar = ProgressBar::new(playable.len() as u64);
+    bar.set_style(ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} messages {msg}").unwrap_or_else(|_| ProgressStyle::default_bar()));
+    let t0 = playable.first().map_or(0, |m| m.log_time);
+    let mut published = 0u64;
+    let (mut first_sent, mut last_sent) = (None, None);
+    'outer: loop {
+        bar.set_position(0);
+        let mut start = Instant::now();
+        for m in &playable {
+            // Pausing shifts the time line by the pause.
+            while paused.load(Ordering::SeqCst) {
+                if Shutdown::requested() {
+                    break 'outer;
+                }
+                let before = Instant::now();
+                std::thread::sleep(Duration::from_millis(20));
+                start += before.elapsed();
+            }
+            if Shutdown::requested() {
+                break 'outer;
+            }
+            let due = Duration::from_secs_f64((m.log_time - t0) as f64 / 1e9 / flags.rate);
+            if let Some(wait) = due.checked_sub(start.elapsed()) {
+                std::thread::sleep(wait);
+            }
+            if let Some(c) = &clock {
+                let stamp = aeris_msgs::Time { sec: (m.log_time / 1_000_000_000) as i32, nanosec: (m.log_time % 1_000_000_000) as u32 };
+                if let Err(e) = c.publish(Clock { clock: stamp }) {
+                    tracing::warn!("publishing /clock failed: {e:?}");
+                }
+            }
+            publishers[&m.topic].publish(&m.data)?;
+            first_sent.get_or_insert_with(Instant::now);
+            last_sent = Some(Instant::now());
+            published += 1;
+            bar.inc(1);
+        }
+        if !flags.looping {
+            break;
+        }
+    }
+    bar.finish_with_message(format!("{published} published"));
+    // Let reliable readers fetch the last samples before the participant leaves.
+    std::thread::sleep(Duration::from_millis(500));
+    let bag_span = playable.last().map_or(0, |m| m.log_time - t0) as f64 / 1e9;
+    let wall_span = match (first_sent, last_sent) {
+        (Some(a), Some(b)) => (b - a).as_secs_f64(),
+        _ => 0.0,
+    };
+    eprintln!(
+        "player: published {published} messages of {} topics; bag span {bag_span:.3} s played in {wall_span:.3} s (rate {:.4}, asked {})",
+        publishers.len(),
+        if wall_span > 0.0 { bag_span / wall_span } else { f64::NAN },
+        flags.rate
+    );
+    Ok(())
+}
