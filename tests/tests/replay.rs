@@ -1,8 +1,9 @@
 //! Bag replay and scene markers: record a live fleet (with `/world/markers`), play the bag with the player
 //! node while a second recorder records it, and the second bag holds the same messages — payload bytes and
 //! order — on every topic; PyPI rosbags decodes the markers with its own ROS 2 Jazzy types, the expected
-//! number per slot.
+//! number per slot; and `trainer capture` builds, from the replayed topics, the dataset the file gives.
 
+use aeris_bag::dataset::load_dataset;
 use aeris_bag::reader::{Bag, ReadMode};
 use aeris_sitl::*;
 use std::collections::BTreeMap;
@@ -46,13 +47,25 @@ fn record_play_record_gives_the_same_messages_and_rosbags_reads_the_markers() {
     // 2. Play it on a fresh domain while a second recorder listens.
     let domain = unique_domain();
     let mut recorder = spawn_recorder(domain, &second, &["--uavs", "3", "--markers"], &dir.path().join("rec2.log")).unwrap();
+    // ... and the trainer builds its dataset from the same live topics.
+    let third = dir.path().join("captured");
+    let capture_log = dir.path().join("capture.log");
+    let mut capture = spawn_node("capture", "trainer", domain, &["capture", "--out", third.to_str().unwrap(), "--uavs", "3", "--episodes", &episodes.to_string()], &capture_log).unwrap();
     std::thread::sleep(Duration::from_secs(2));
     let mut player = spawn_node("player", "player", domain, &[first.to_str().unwrap(), "--delay-s", "2"], &dir.path().join("player.log")).unwrap();
     let played = player.wait_for(Duration::from_secs(120)).unwrap();
     assert!(played.success(), "{}", std::fs::read_to_string(dir.path().join("player.log")).unwrap_or_default());
     std::thread::sleep(Duration::from_millis(500));
     recorder.interrupt_and_wait(Duration::from_secs(20)).unwrap();
+    assert!(capture.wait_for(Duration::from_secs(60)).unwrap().success(), "{}", std::fs::read_to_string(&capture_log).unwrap_or_default());
     let replayed = by_topic(&second);
+    // The dataset built live equals the one read from the recorded file.
+    let from_file = load_dataset(&Bag::open(&first).unwrap(), ReadMode::Strict, false).unwrap();
+    assert_eq!(from_file.episodes.len(), episodes);
+    let said = std::fs::read_to_string(&capture_log).unwrap();
+    assert!(said.contains(&format!("dataset digest: {}", from_file.digest())), "capture: {said}");
+    let captured = load_dataset(&Bag::open(&third).unwrap(), ReadMode::Strict, false).unwrap();
+    assert_eq!(captured.episodes, from_file.episodes);
     assert_eq!(replayed.keys().collect::<Vec<_>>(), recorded.keys().collect::<Vec<_>>());
     for (topic, messages) in &recorded {
         assert_eq!(replayed[topic].len(), messages.len(), "{topic}: message count");

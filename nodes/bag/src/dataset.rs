@@ -80,6 +80,32 @@ impl Dataset {
     pub fn transitions(&self) -> usize {
         self.episodes.iter().map(Episode::len).sum()
     }
+
+    /// SHA-256 over every episode's contents (not the read report): equal digests, equal training data.
+    pub fn digest(&self) -> String {
+        use sha2::{Digest, Sha256};
+        let mut h = Sha256::new();
+        let floats = |h: &mut Sha256, v: &[f32]| {
+            h.update((v.len() as u64).to_le_bytes());
+            v.iter().for_each(|x| h.update(x.to_le_bytes()));
+        };
+        for e in &self.episodes {
+            h.update(e.episode.to_le_bytes());
+            h.update((e.num_uavs as u64).to_le_bytes());
+            h.update([e.complete as u8]);
+            for t in 0..e.len() {
+                floats(&mut h, &e.global_states[t]);
+                floats(&mut h, &e.joint_actions[t]);
+                h.update(e.rewards[t].to_le_bytes());
+                e.local_rewards[t].iter().for_each(|r| h.update(r.to_le_bytes()));
+                h.update(&e.action_status[t]);
+            }
+            for uav in &e.observations {
+                uav.iter().for_each(|o| floats(&mut h, o));
+            }
+        }
+        h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+    }
 }
 
 fn uav_of_topic(topic: &str) -> Option<usize> {
@@ -88,14 +114,30 @@ fn uav_of_topic(topic: &str) -> Option<usize> {
 
 /// Rebuilds the dataset of a bag. `keep_incomplete` keeps cut episodes (marked `complete: false`).
 pub fn load_dataset(bag: &Bag, mode: ReadMode, keep_incomplete: bool) -> Result<Dataset, BagError> {
-    let mut report = DatasetReport::default();
-    let mut states: BTreeMap<(u32, u32), WorldState> = BTreeMap::new();
-    let mut observations: BTreeMap<(u32, u32, usize), Vec<f32>> = BTreeMap::new();
-    report.read = bag.for_each(mode, |m: RawMessage| {
-        *report.topic_counts.entry(m.topic.clone()).or_default() += 1;
-        match m.topic.as_str() {
-            "/world/state" => match from_cdr::<WorldState>(&m.data) {
-                Ok(s) => match states.entry((s.episode, s.slot)) {
+    let mut builder = DatasetBuilder::default();
+    let read = bag.for_each(mode, |m: RawMessage| builder.push(&m.topic, &m.data))?;
+    let mut dataset = builder.finish(keep_incomplete)?;
+    dataset.report.read = read;
+    Ok(dataset)
+}
+
+/// Builds a dataset from messages as they come, from a bag file or from live topics (`trainer capture`):
+/// the same messages in the same order give the same dataset either way.
+#[derive(Debug, Default)]
+pub struct DatasetBuilder {
+    report: DatasetReport,
+    states: BTreeMap<(u32, u32), WorldState>,
+    observations: BTreeMap<(u32, u32, usize), Vec<f32>>,
+}
+
+impl DatasetBuilder {
+    /// One message of `topic` (CDR bytes); other topics are counted and ignored.
+    pub fn push(&mut self, topic: &str, data: &[u8]) {
+        let report = &mut self.report;
+        *report.topic_counts.entry(topic.to_string()).or_default() += 1;
+        match topic {
+            "/world/state" => match from_cdr::<WorldState>(data) {
+                Ok(s) => match self.states.entry((s.episode, s.slot)) {
                     std::collections::btree_map::Entry::Occupied(_) => report.duplicate_states += 1,
                     std::collections::btree_map::Entry::Vacant(v) => {
                         v.insert(s);
@@ -103,75 +145,83 @@ pub fn load_dataset(bag: &Bag, mode: ReadMode, keep_incomplete: bool) -> Result<
                 },
                 Err(_) => report.undecodable += 1,
             },
-            "/world/episode" => match from_cdr::<EpisodeSummary>(&m.data) {
+            "/world/episode" => match from_cdr::<EpisodeSummary>(data) {
                 Ok(s) => report.summaries.push(s),
                 Err(_) => report.undecodable += 1,
             },
             t => {
                 if let Some(uav) = uav_of_topic(t) {
-                    match from_cdr::<UavObservation>(&m.data) {
+                    match from_cdr::<UavObservation>(data) {
                         // The first observation of a slot is what the actor acted on; repeats are re-sends.
                         Ok(o) => {
-                            observations.entry((o.episode, o.slot, uav)).or_insert(o.features);
+                            self.observations.entry((o.episode, o.slot, uav)).or_insert(o.features);
                         }
                         Err(_) => report.undecodable += 1,
                     }
                 }
             }
         }
-    })?;
+    }
 
-    let mut by_episode: BTreeMap<u32, Vec<WorldState>> = BTreeMap::new();
-    for ((e, _), s) in states {
-        by_episode.entry(e).or_default().push(s);
+    /// Episodes whose final slot (`done`) has arrived.
+    pub fn finished_episodes(&self) -> usize {
+        self.states.values().filter(|s| s.done).count()
     }
-    let mut dataset = Dataset::default();
-    for (e, slots) in by_episode {
-        let m = slots[0].num_uavs as usize;
-        let contiguous = slots.iter().enumerate().all(|(i, s)| s.slot as usize == i && s.num_uavs as usize == m);
-        let ends = slots.last().is_some_and(|s| s.done);
-        let mut ep = Episode { episode: e, num_uavs: m, complete: contiguous && ends, ..Default::default() };
-        if !ep.complete {
-            let why = if !contiguous { "slots missing".to_string() } else { "no final slot (cut before done)".to_string() };
-            report.incomplete.push((e, slots.len(), why));
-            if !keep_incomplete {
-                continue;
-            }
+
+    pub fn finish(self, keep_incomplete: bool) -> Result<Dataset, BagError> {
+        let DatasetBuilder { mut report, states, mut observations } = self;
+        let mut by_episode: BTreeMap<u32, Vec<WorldState>> = BTreeMap::new();
+        for ((e, _), s) in states {
+            by_episode.entry(e).or_default().push(s);
         }
-        let state_len = slots[0].global_state.len();
-        let obs_len = slots[0].observation_len as usize;
-        if m * obs_len > state_len {
-            return Err(BagError::Unsupported(format!(
-                "episode {e}: global state of {state_len} values cannot hold {m} observations of {obs_len}"
-            )));
-        }
-        ep.observations = vec![Vec::with_capacity(slots.len()); m];
-        for s in &slots {
-            let start = state_len - m * obs_len;
-            if s.global_state.len() != state_len {
-                return Err(BagError::Unsupported(format!("episode {e} slot {}: global state changes length", s.slot)));
+        let mut dataset = Dataset::default();
+        for (e, slots) in by_episode {
+            let m = slots[0].num_uavs as usize;
+            let contiguous = slots.iter().enumerate().all(|(i, s)| s.slot as usize == i && s.num_uavs as usize == m);
+            let ends = slots.last().is_some_and(|s| s.done);
+            let mut ep = Episode { episode: e, num_uavs: m, complete: contiguous && ends, ..Default::default() };
+            if !ep.complete {
+                let why = if !contiguous { "slots missing".to_string() } else { "no final slot (cut before done)".to_string() };
+                report.incomplete.push((e, slots.len(), why));
+                if !keep_incomplete {
+                    continue;
+                }
             }
-            for uav in 0..m {
-                let obs = match observations.remove(&(e, s.slot, uav)) {
-                    Some(o) => o,
-                    None => {
-                        report.observations_from_state += 1;
-                        s.global_state[start + uav * obs_len..start + (uav + 1) * obs_len].to_vec()
-                    }
-                };
-                ep.observations[uav].push(obs);
+            let state_len = slots[0].global_state.len();
+            let obs_len = slots[0].observation_len as usize;
+            if m * obs_len > state_len {
+                return Err(BagError::Unsupported(format!(
+                    "episode {e}: global state of {state_len} values cannot hold {m} observations of {obs_len}"
+                )));
             }
-            ep.global_states.push(s.global_state.clone());
-            ep.joint_actions.push(s.joint_action.clone());
-            ep.rewards.push(s.reward);
-            ep.local_rewards.push(s.local_rewards.clone());
-            ep.action_status.push(s.action_status.clone());
+            ep.observations = vec![Vec::with_capacity(slots.len()); m];
+            for s in &slots {
+                let start = state_len - m * obs_len;
+                if s.global_state.len() != state_len {
+                    return Err(BagError::Unsupported(format!("episode {e} slot {}: global state changes length", s.slot)));
+                }
+                for uav in 0..m {
+                    let obs = match observations.remove(&(e, s.slot, uav)) {
+                        Some(o) => o,
+                        None => {
+                            report.observations_from_state += 1;
+                            s.global_state[start + uav * obs_len..start + (uav + 1) * obs_len].to_vec()
+                        }
+                    };
+                    ep.observations[uav].push(obs);
+                }
+                ep.global_states.push(s.global_state.clone());
+                ep.joint_actions.push(s.joint_action.clone());
+                ep.rewards.push(s.reward);
+                ep.local_rewards.push(s.local_rewards.clone());
+                ep.action_status.push(s.action_status.clone());
+            }
+            dataset.num_uavs = m;
+            dataset.state_len = state_len;
+            dataset.observation_len = obs_len;
+            dataset.episodes.push(ep);
         }
-        dataset.num_uavs = m;
-        dataset.state_len = state_len;
-        dataset.observation_len = obs_len;
-        dataset.episodes.push(ep);
+        dataset.report = report;
+        Ok(dataset)
     }
-    dataset.report = report;
-    Ok(dataset)
 }

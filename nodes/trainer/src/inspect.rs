@@ -33,6 +33,7 @@ pub fn inspect(path: &Path, keep_incomplete: bool) -> Result<String> {
         writeln!(s, "  episode {e}: {slots} slots, {why}")?;
     }
     writeln!(s, "transitions: {} (M = {}, observation {} values, global state {} values)", ds.transitions(), ds.num_uavs, ds.observation_len, ds.state_len)?;
+    writeln!(s, "dataset digest: {}", ds.digest())?;
     let returns: Vec<f64> = ds.episodes.iter().map(|e| e.episode_return()).collect();
     let (mean, min, max) = stats(&returns);
     writeln!(s, "return: mean {mean:.2}, min {min:.2}, max {max:.2}")?;

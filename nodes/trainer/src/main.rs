@@ -3,6 +3,7 @@
 //! held-out episodes in-process.
 
 mod inspect;
+mod capture_cmd;
 mod plot;
 mod report;
 mod risk_cmd;
@@ -87,6 +88,21 @@ enum Command {
         /// Do not publish /trainer/progress on ROS 2.
         #[arg(long)]
         no_ros: bool,
+    },
+    /// Build the dataset from live topics (a running fleet or a replayed bag) and save it as a bag.
+    Capture {
+        /// The bag folder to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// Fleet size M (which /uavN/observation topics to read).
+        #[arg(long, default_value_t = 3)]
+        uavs: usize,
+        /// Stop after this many complete episodes (default: when the topics fall silent).
+        #[arg(long)]
+        episodes: Option<usize>,
+        /// Stop after this long without a message.
+        #[arg(long, default_value_t = 10.0)]
+        idle_timeout_s: f64,
     },
     /// Print the hyperparameters of a preset (YAML), the starting point of an --algo-config file.
     Config {
@@ -201,6 +217,7 @@ fn run(cli: Cli, ros: aeris_ros::RosArgs) -> Result<()> {
             let args = train_cmd::TrainArgs { algorithm: &algorithm, bag: &bag, config, out: &out, cuda, salvage, keep_incomplete, ros: (!no_ros).then_some(ros) };
             println!("{}", train_cmd::run(args)?);
         }
+        Command::Capture { out, uavs, episodes, idle_timeout_s } => println!("{}", capture_cmd::run(&out, uavs, episodes, idle_timeout_s, &ros)?),
         Command::Config { preset } => print!("{}", serde_yaml::to_string(&aeris_learn::offline::OfflineConfig::preset(&preset)?)?),
         Command::Inspect { bag, keep_incomplete } => print!("{}", inspect::inspect(&bag, keep_incomplete)?),
         Command::Td3 { world, preset, td3_config, seed, out, threads, cuda } => {
