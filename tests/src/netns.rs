@@ -1,0 +1,116 @@
+//! Test hosts made of Linux network namespaces: each "host" is a namespace with one veth link to a switch
+//! namespace holding a bridge, so DDS discovery (multicast) and data cross real links that `tc netem` can
+//! degrade, and nothing leaves the namespaces the test made. Needs root (CI runs as root) and iproute2.
+
+use anyhow::{bail, Context, Result};
+use std::process::Command;
+
+fn ip(args: &[&str]) -> Result<()> {
+    let out = Command::new("ip").args(args).output().context("running ip (iproute2)")?;
+    if !out.status.success() {
+        bail!("ip {}: {}", args.join(" "), String::from_utf8_lossy(&out.stderr).trim());
+    }
+    Ok(())
+}
+
+/// A switch namespace and `hosts` host namespaces `PREFIX-h0..`, addresses 10.77.X.(i+1)/24; removed on drop.
+pub struct TestNetwork {
+    pub prefix: String,
+    pub hosts: Vec<String>,
+    pub addresses: Vec<String>,
+}
+
+impl TestNetwork {
+    pub fn new(label: &str, hosts: usize) -> Result<Self> {
+        // Short, unique names (interface names are limited to 15 characters).
+        let id = std::process::id() % 10_000;
+        let n = crate::unique_domain() % 200;
+        let prefix = format!("a{label}{id}x{n}");
+        let switch = format!("{prefix}-sw");
+        let mut net = TestNetwork { prefix: prefix.clone(), hosts: Vec::new(), addresses: Vec::new() };
+        ip(&["netns", "add", &switch])?;
+        ip(&["-n", &switch, "link", "add", "br0", "type", "bridge"])?;
+        ip(&["-n", &switch, "link", "set", "br0", "up"])?;
+        for h in 0..hosts {
+            let ns = format!("{prefix}-h{h}");
+            ip(&["netns", "add", &ns])?;
+            net.hosts.push(ns.clone());
+            let (host_end, switch_end) = (format!("v{h}"), format!("p{h}"));
+            ip(&["link", "add", &host_end, "netns", &ns, "type", "veth", "peer", "name", &switch_end, "netns", &switch])?;
+            ip(&["-n", &switch, "link", "set", &switch_end, "master", "br0"])?;
+            ip(&["-n", &switch, "link", "set", &switch_end, "up"])?;
+            let address = format!("10.77.{}.{}", n, h + 1);
+            ip(&["-n", &ns, "addr", "add", &format!("{address}/24"), "dev", &host_end])?;
+            ip(&["-n", &ns, "link", "set", &host_end, "up"])?;
+            ip(&["-n", &ns, "link", "set", "lo", "up"])?;
+            // DDS discovery multicast goes out of the veth.
+            ip(&["-n", &ns, "route", "add", "224.0.0.0/4", "dev", &host_end])?;
+            net.addresses.push(address);
+        }
+        Ok(net)
+    }
+
+    /// The host end of host `h`'s link (inside its namespace).
+    pub fn link(&self, h: usize) -> String {
+        format!("v{h}")
+    }
+
+    /// `ip netns exec HOST program args...` as a Command.
+    pub fn command(&self, h: usize, program: &std::path::Path) -> Command {
+        let mut c = Command::new("ip");
+        c.args(["netns", "exec", &self.hosts[h]]).arg(program);
+        c
+    }
+
+    /// Runs `tc` inside host `h` (e.g. `qdisc add dev v1 root netem loss 10%`).
+    pub fn tc(&self, h: usize, args: &[&str]) -> Result<()> {
+        let out = Command::new("ip").args(["netns", "exec", &self.hosts[h], "tc"]).args(args).output().context("running tc")?;
+        if !out.status.success() {
+            bail!("tc {} on {}: {}", args.join(" "), self.hosts[h], String::from_utf8_lossy(&out.stderr).trim());
+        }
+        Ok(())
+    }
+}
+
+impl TestNetwork {
+    /// `tc` on the switch side of host `h`'s link: shapes traffic *toward* that host.
+    pub fn tc_toward(&self, h: usize, args: &[&str]) -> Result<()> {
+        let switch = format!("{}-sw", self.prefix);
+        let out = Command::new("ip").args(["netns", "exec", &switch, "tc"]).args(args).output().context("running tc")?;
+        if !out.status.success() {
+            bail!("tc {} on {switch}: {}", args.join(" "), String::from_utf8_lossy(&out.stderr).trim());
+        }
+        Ok(())
+    }
+
+    /// The same netem discipline on both directions of host `h`'s link (`netem` arguments, e.g. `loss 10%`).
+    pub fn netem(&self, h: usize, netem: &[&str]) -> Result<()> {
+        let (host, port) = (self.link(h), format!("p{h}"));
+        let mut a = vec!["qdisc", "replace", "dev", host.as_str(), "root", "netem"];
+        a.extend_from_slice(netem);
+        self.tc(h, &a)?;
+        let mut b = vec!["qdisc", "replace", "dev", port.as_str(), "root", "netem"];
+        b.extend_from_slice(netem);
+        self.tc_toward(h, &b)
+    }
+
+    /// Cuts host `h` off (its link down: no carrier on either end) or reconnects it.
+    pub fn set_link(&self, h: usize, up: bool) -> Result<()> {
+        ip(&["-n", &self.hosts[h], "link", "set", &self.link(h), if up { "up" } else { "down" }])
+    }
+
+    /// Removes the netem disciplines of host `h`'s link.
+    pub fn clear(&self, h: usize) -> Result<()> {
+        let (host, port) = (self.link(h), format!("p{h}"));
+        self.tc(h, &["qdisc", "del", "dev", &host, "root"])?;
+        self.tc_toward(h, &["qdisc", "del", "dev", &port, "root"])
+    }
+}
+
+impl Drop for TestNetwork {
+    fn drop(&mut self) {
+        for ns in self.hosts.iter().chain(std::iter::once(&format!("{}-sw", self.prefix))) {
+            let _ = Command::new("ip").args(["netns", "del", ns]).output();
+        }
+    }
+}

@@ -1,0 +1,155 @@
+//! A fleet across test hosts (network namespaces joined by veth links to a bridge): the world on one host,
+//! each actor on its own, DDS discovery by multicast over the links. Then the links misbehave (tc netem):
+//! loss, delay with jitter, a partition of one actor; the world keeps its lockstep and counts every fallback.
+
+use aeris_sitl::netns::TestNetwork;
+use aeris_sitl::*;
+use std::time::{Duration, Instant};
+
+struct Fleet {
+    net: TestNetwork,
+    _actors: Vec<ChildGuard>,
+    dir: TempDir,
+}
+
+fn start_actors(label: &str, uavs: usize, domain: u16) -> Fleet {
+    let net = TestNetwork::new(label, uavs + 1).expect("network namespaces (needs root and iproute2)");
+    let dir = TempDir::new(&format!("multihost-{label}")).unwrap();
+    let actors = (0..uavs)
+        .map(|u| {
+            let log = std::fs::File::create(dir.path().join(format!("actor{u}.log"))).unwrap();
+            let mut cmd = net.command(u + 1, &binary("actor"));
+            cmd.args(["--ros-args", "-r", &format!("__ns:=/uav{u}")]).env("ROS_DOMAIN_ID", domain.to_string()).stdout(log.try_clone().unwrap()).stderr(log);
+            ChildGuard::spawn(&format!("actor{u}"), &mut cmd).unwrap()
+        })
+        .collect();
+    Fleet { net, _actors: actors, dir }
+}
+
+fn run_world(f: &Fleet, domain: u16, args: &[String]) -> (Vec<isac::EpisodeReport>, f64, String) {
+    let metrics = f.dir.path().join("metrics.jsonl");
+    let log_path = f.dir.path().join("world.log");
+    let log = std::fs::File::create(&log_path).unwrap();
+    let mut cmd = f.net.command(0, &binary("world"));
+    cmd.args(["--metrics", metrics.to_str().unwrap()]).args(args).env("ROS_DOMAIN_ID", domain.to_string()).stdout(log.try_clone().unwrap()).stderr(log);
+    let started = Instant::now();
+    let mut world = ChildGuard::spawn("world", &mut cmd).unwrap();
+    let status = world.wait_for(Duration::from_secs(300)).unwrap();
+    let seconds = started.elapsed().as_secs_f64();
+    let text = std::fs::read_to_string(&log_path).unwrap_or_default();
+    assert!(status.success(), "{text}");
+    (read_reports(&metrics).unwrap(), seconds, text)
+}
+
+fn args(uavs: usize, episodes: u64, horizon: usize, timeout_ms: u64) -> Vec<String> {
+    ["--uavs", &uavs.to_string(), "--episodes", &episodes.to_string(), "--seed", "21", "--horizon", &horizon.to_string(), "--timeout-ms", &timeout_ms.to_string()]
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
+}
+
+#[test]
+fn a_fleet_across_hosts_flies_exactly_as_in_process() {
+    let _lock = fleet_lock();
+    let domain = unique_domain();
+    let f = start_actors("e", 3, domain);
+    let (reports, seconds, _) = run_world(&f, domain, &args(3, 2, 100, 5000));
+    let cfg = isac::WorldConfig { horizon: 100, ..Default::default() };
+    let reference = in_process(&cfg, 21, 2, &|_| Box::new(isac::HeuristicPolicy::new(&cfg)));
+    println!("3 actors on 3 hosts, world on a fourth: 200 slots in {seconds:.1} s, fallbacks {}", reports.iter().map(|r| r.fallback_timeout).sum::<u64>());
+    assert_eq!(reports, reference);
+}
+
+// Loss and delay need the kernel's sch_netem; the kernel of this project's machines (and CI's) has none
+// (`tc qdisc ... netem` answers "Specified qdisc kind is unknown", and no tc action modules either), so these
+// two run only where it exists: `cargo test --release -p aeris-sitl --test multihost -- --ignored`.
+#[test]
+#[ignore = "needs the sch_netem qdisc, absent from this kernel"]
+fn ten_percent_loss_on_every_link_keeps_the_lockstep() {
+    let _lock = fleet_lock();
+    let domain = unique_domain();
+    let f = start_actors("l", 3, domain);
+    for h in 0..4 {
+        f.net.netem(h, &["loss", "10%"]).unwrap();
+    }
+    let (reports, seconds, _) = run_world(&f, domain, &args(3, 2, 50, 1000));
+    let slots: usize = reports.iter().map(|r| r.slots).sum();
+    let fallbacks: u64 = reports.iter().map(|r| r.fallback_timeout).sum();
+    println!("10% loss on all 4 links (both directions): {slots} slots in {seconds:.1} s ({:.1} slots/s), {fallbacks} timeout fallbacks", slots as f64 / seconds);
+    assert_eq!(slots, 100, "every slot completed");
+    // Reliable QoS retransmits within the 1 s deadline: losses cost time, not actions.
+    assert!(fallbacks <= 5, "{fallbacks} fallbacks");
+}
+
+#[test]
+#[ignore = "needs the sch_netem qdisc, absent from this kernel"]
+fn fifty_ms_delay_with_jitter_slows_the_slot_and_loses_nothing() {
+    let _lock = fleet_lock();
+    let domain = unique_domain();
+    let f = start_actors("d", 3, domain);
+    for h in 1..4 {
+        f.net.netem(h, &["delay", "50ms", "10ms"]).unwrap();
+    }
+    let (reports, seconds, _) = run_world(&f, domain, &args(3, 1, 40, 2000));
+    let fallbacks: u64 = reports.iter().map(|r| r.fallback_timeout).sum();
+    println!("50 ms ± 10 ms each way on the actor links: 40 slots in {seconds:.1} s ({:.0} ms/slot), {fallbacks} fallbacks", 1000.0 * seconds / 40.0);
+    assert_eq!(reports[0].slots, 40);
+    assert_eq!(fallbacks, 0);
+    let cfg = isac::WorldConfig { horizon: 40, ..Default::default() };
+    assert_eq!(reports, in_process(&cfg, 21, 1, &|_| Box::new(isac::HeuristicPolicy::new(&cfg))), "delay changes timing, not the flight");
+}
+
+#[test]
+fn a_partitioned_actor_falls_back_then_rejoins() {
+    let _lock = fleet_lock();
+    let domain = unique_domain();
+    let f = start_actors("p", 3, domain);
+    let bag = f.dir.path().join("bag");
+    let log = std::fs::File::create(f.dir.path().join("recorder.log")).unwrap();
+    let mut rec = f.net.command(0, &binary("recorder"));
+    rec.args(["--out", bag.to_str().unwrap(), "--uavs", "3"]).env("ROS_DOMAIN_ID", domain.to_string()).stdout(log.try_clone().unwrap()).stderr(log);
+    let mut recorder = ChildGuard::spawn("recorder", &mut rec).unwrap();
+    // 10 slots per second for 15 s; UAV 1's host is cut off from 4 s to 9 s.
+    let mut world_args = args(3, 1, 150, 300);
+    world_args.extend(["--real-time-factor", "10"].map(String::from));
+    world_args.extend(["--ros-args", "-p", "wait_for_recorder:=true"].map(String::from));
+    let net = &f.net;
+    let (partition_start, partition_end) = std::thread::scope(|s| {
+        let cut = s.spawn(|| {
+            std::thread::sleep(Duration::from_secs(5));
+            net.set_link(2, false).unwrap();
+            let start = std::time::SystemTime::now();
+            std::thread::sleep(Duration::from_secs(5));
+            net.set_link(2, true).unwrap();
+            (start, std::time::SystemTime::now())
+        });
+        let out = run_world(&f, domain, &world_args);
+        let times = cut.join().unwrap();
+        (out, times)
+    })
+    .1;
+    std::thread::sleep(Duration::from_millis(500));
+    recorder.interrupt_and_wait(Duration::from_secs(20)).unwrap();
+    let ds = aeris_bag::load_dataset(&aeris_bag::Bag::open(&bag).unwrap(), aeris_bag::ReadMode::Strict, false).unwrap();
+    assert_eq!(ds.episodes.len(), 1, "the episode completed and no slot is missing from the bag: {:?}", ds.report.incomplete);
+    let (msgs, _) = aeris_bag::Bag::open(&bag).unwrap().read_all(aeris_bag::ReadMode::Strict).unwrap();
+    let ns = |t: std::time::SystemTime| t.duration_since(std::time::UNIX_EPOCH).unwrap().as_nanos() as u64;
+    let states: Vec<(u64, aeris_msgs::WorldState)> = msgs.iter().filter(|m| m.topic == "/world/state").map(|m| (m.log_time, aeris_msgs::from_cdr(&m.data).unwrap())).collect();
+    let fell_back = |s: &aeris_msgs::WorldState| s.action_status[1] != 0;
+    let during: usize = states.iter().filter(|(_, s)| fell_back(s)).count();
+    let others: usize = states.iter().filter(|(_, s)| s.action_status[0] != 0 || s.action_status[2] != 0).count();
+    let rejoined = states.iter().find(|(t, s)| *t > ns(partition_end) && !fell_back(s)).map(|(t, _)| (*t - ns(partition_end)) as f64 / 1e9);
+    let last_fallback = states.iter().filter(|(_, s)| fell_back(s)).map(|(t, _)| *t).max().unwrap_or(0);
+    println!(
+        "partition of UAV 1 for 5 s: {} slots, {during} fallbacks for UAV 1, {others} for the others; UAV 1 acting again {:.2} s after the link came back; \
+         last fallback {:.2} s after the partition began",
+        states.len(),
+        rejoined.unwrap_or(f64::NAN),
+        (last_fallback.saturating_sub(ns(partition_start))) as f64 / 1e9
+    );
+    assert_eq!(states.len(), 150, "the bag holds every slot");
+    assert!(during >= 10, "a 5 s cut at 10 slots/s should cost UAV 1 many slots: {during}");
+    assert_eq!(others, 0, "the other UAVs never fell back");
+    assert!(rejoined.is_some_and(|s| s < 3.0), "UAV 1 rejoined: {rejoined:?}");
+    assert_eq!(ds.report.summaries[0].fallback_timeout as usize, during, "the episode summary counts every fallback");
+}
