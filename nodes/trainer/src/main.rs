@@ -116,7 +116,7 @@ enum Command {
         /// smoke | cpu | paper
         #[arg(long, default_value = "smoke")]
         preset: String,
-        /// JSON file with TD3 hyperparameters overriding the preset's (SPEC §4 names).
+        /// YAML or JSON file with TD3 hyperparameters overriding the preset's (SPEC §4 names).
         #[arg(long)]
         td3_config: Option<PathBuf>,
         #[arg(long, default_value_t = 1)]
@@ -224,14 +224,9 @@ fn run(cli: Cli, ros: aeris_ros::RosArgs) -> Result<()> {
             let world = world.load()?;
             let mut cfg = aeris_learn::td3::Td3Config::preset(&preset)?;
             if let Some(path) = td3_config {
-                let mut value = serde_json::to_value(&cfg)?;
-                let overlay: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path)?)?;
-                if let (Some(base), Some(over)) = (value.as_object_mut(), overlay.as_object()) {
-                    for (k, v) in over {
-                        base.insert(k.clone(), v.clone());
-                    }
-                }
-                cfg = serde_json::from_value(value).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+                let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+                cfg = aeris_learn::overlay(&cfg, &text, &path.display().to_string())?;
+                cfg.validate()?;
             }
             cfg.seed = seed;
             aeris_learn::set_threads(threads);

@@ -200,7 +200,7 @@ fn bars(evals: &BTreeMap<String, Vec<Evaluation>>, est: &BTreeMap<String, Vec<Es
 /// Mean validation score per step over the seeds of each method's runs.
 fn training_curves(runs: &Path) -> Vec<(String, Vec<(f64, f64)>)> {
     let mut out = Vec::new();
-    for (method, name) in METHODS.iter().take(8) {
+    for (method, name) in METHODS.iter().filter(|(k, _)| aeris_learn::offline::ALGORITHMS.contains(k)) {
         let mut by_step: BTreeMap<u64, Vec<f64>> = BTreeMap::new();
         let Ok(seeds) = std::fs::read_dir(runs.join(method)) else { continue };
         for seed in seeds.flatten() {

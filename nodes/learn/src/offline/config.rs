@@ -299,10 +299,7 @@ impl OfflineConfig {
     pub fn preset_with_overlay(name: &str, overlay: Option<&str>) -> Result<Self, LearnError> {
         let base = Self::preset(name)?;
         let Some(text) = overlay else { return Ok(base) };
-        let mut value = serde_json::to_value(&base).expect("config serializes");
-        let over: serde_json::Value = serde_yaml::from_str(text).map_err(|e| LearnError::Other(format!("algorithm config: {e}")))?;
-        merge(&mut value, over);
-        let cfg: OfflineConfig = serde_json::from_value(value).map_err(|e| LearnError::Other(format!("algorithm config: {e}")))?;
+        let cfg: OfflineConfig = crate::overlay(&base, text, "algorithm config")?;
         cfg.validate()?;
         Ok(cfg)
     }
@@ -373,21 +370,5 @@ impl OfflineConfig {
     /// Slots per Transformer batch for a fleet of `m`.
     pub fn window_slots(&self, m: usize) -> usize {
         (self.window_batch / m.max(1)).max(1)
-    }
-}
-
-fn merge(base: &mut serde_json::Value, over: serde_json::Value) {
-    match (base, over) {
-        (serde_json::Value::Object(b), serde_json::Value::Object(o)) => {
-            for (k, v) in o {
-                match b.get_mut(&k) {
-                    Some(slot) => merge(slot, v),
-                    None => {
-                        b.insert(k, v);
-                    }
-                }
-            }
-        }
-        (slot, v) => *slot = v,
     }
 }
