@@ -42,7 +42,7 @@ scale_uavs="3 4 5 6 8"
 bin="$root/target/release"
 mkdir -p "$results" "$runs"
 times="$results/stage_times.tsv" commands="$results/commands.txt"
-[ -e "$commands" ] || echo "launch_scripts/pipeline.sh --preset $preset --seeds \"$seeds\"" > "$commands"
+echo "launch_scripts/pipeline.sh --preset $preset --seeds \"$seeds\"   # $(date -u +%Y-%m-%dT%H:%MZ)" >> "$commands"
 
 say() { echo "[pipeline $preset] $*" >&2; }
 # stage NAME DONE_TEST COMMAND...: runs COMMAND unless DONE_TEST (a file) exists; logs its time.

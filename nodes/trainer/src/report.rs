@@ -155,7 +155,12 @@ fn metric_table(evals: &BTreeMap<String, Vec<Evaluation>>) -> (String, BTreeMap<
             .collect();
         let _ = writeln!(md, "| {name} | {seeds} | {} |", cells.join(" | "));
     }
-    md.push_str("\n**bold** best, _italic_ second best (the heuristic reference is not ranked). ± is the 95% t-interval over training seeds (each seed's mean over the evaluation episodes); for single policies (TD3, heuristic) it is over episodes.\n");
+    let seeds = evals.iter().filter(|(k, _)| aeris_learn::offline::ALGORITHMS.contains(&k.as_str())).map(|(_, v)| v.len()).max().unwrap_or(0);
+    if seeds >= 2 {
+        md.push_str("\n**bold** best, _italic_ second best (the heuristic reference is not ranked). ± is the 95% t-interval over training seeds (each seed's mean over the evaluation episodes); for single policies (TD3, heuristic) it is over episodes.\n");
+    } else {
+        md.push_str("\n**bold** best, _italic_ second best (the heuristic reference is not ranked). One training seed so far: ± is the 95% t-interval over the evaluation episodes, which says nothing about the spread between training seeds.\n");
+    }
     (md, est)
 }
 
@@ -285,6 +290,28 @@ pub fn write(results: &Path, runs: &Path, preset: &str) -> Result<PathBuf> {
         } else {
             md.push_str("No support test in these evaluations.\n\n");
         }
+    }
+
+    // Training time of every run (wall clock, from its summary.json).
+    let mut times = String::new();
+    for (method, name) in METHODS.iter().filter(|(k, _)| aeris_learn::offline::ALGORITHMS.contains(k)) {
+        let Ok(seeds) = std::fs::read_dir(runs.join(method)) else { continue };
+        let mut cells: Vec<(String, f64, f64)> = seeds
+            .flatten()
+            .filter_map(|d| {
+                let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.path().join("summary.json")).ok()?).ok()?;
+                Some((d.file_name().to_string_lossy().to_string(), v["seconds"].as_f64()?, v["steps_per_second"].as_f64()?))
+            })
+            .collect();
+        cells.sort_by(|a, b| a.0.cmp(&b.0));
+        for (seed, seconds, sps) in cells {
+            let _ = writeln!(times, "| {name} | {seed} | {seconds:.0} | {sps:.2} |");
+        }
+    }
+    if !times.is_empty() {
+        md.push_str("## Training time per run (this machine)\n\n| method | seed | seconds | steps/s |\n|---|---|---|---|\n");
+        md.push_str(&times);
+        md.push_str("\nWall-clock seconds of the training loop of `trainer train` (validations included, the one-off validation-critic fit not); runs that shared the machine with other work are slower than the step benchmark.\n\n");
     }
 
     let curves = training_curves(runs);
