@@ -6,7 +6,7 @@
 //! (TD3, heuristic), `RESULTS/eval/scale_m<M>/...`, `RESULTS/stage_times.tsv`, `RESULTS/commands.txt`,
 //! `RESULTS/DISCUSSION.md` (hand-written, included when present), `RUNS/<method>/seed<k>/curve.csv`.
 
-use crate::plot::{bar_panels, line_panels, scatter, Bar, Series};
+use crate::plot::{bar_panels, line_panels, line_plot, scatter, Bar, Series};
 use aeris_learn::evaluation::Evaluation;
 use anyhow::{Context, Result};
 use statrs::distribution::{ContinuousCDF, StudentsT};
@@ -317,7 +317,7 @@ pub fn write(results: &Path, runs: &Path, preset: &str) -> Result<PathBuf> {
     let curves = training_curves(runs);
     if !curves.is_empty() {
         let series: Vec<Series> = curves.iter().map(|(n, p)| Series { name: n.as_str(), points: p.clone() }).collect();
-        line_panels(&plots.join("training_curves.png"), "Offline training: log-only validation score (mean over seeds)", "gradient steps", &[("validation score".to_string(), series)])?;
+        line_plot(&plots.join("training_curves.png"), "Offline training: log-only validation score (mean over seeds)", "gradient steps", "validation score", &series)?;
         md.push_str("## Training curves\n\nThe log-only validation criterion (held-out log advantage, higher is better) that picks each run's best checkpoint.\n\n![training curves](plots/training_curves.png)\n\n");
     }
 
