@@ -73,8 +73,8 @@ impl TestNetwork {
 }
 
 impl TestNetwork {
-    /// `tc` on the switch side of host `h`'s link: shapes traffic *toward* that host.
-    pub fn tc_toward(&self, h: usize, args: &[&str]) -> Result<()> {
+    /// `tc` in the switch namespace: on port `pH` it shapes traffic *toward* host H.
+    pub fn tc_switch(&self, args: &[&str]) -> Result<()> {
         let switch = format!("{}-sw", self.prefix);
         let out = Command::new("ip").args(["netns", "exec", &switch, "tc"]).args(args).output().context("running tc")?;
         if !out.status.success() {
@@ -91,7 +91,7 @@ impl TestNetwork {
         self.tc(h, &a)?;
         let mut b = vec!["qdisc", "replace", "dev", port.as_str(), "root", "netem"];
         b.extend_from_slice(netem);
-        self.tc_toward(h, &b)
+        self.tc_switch(&b)
     }
 
     /// Cuts host `h` off (its link down: no carrier on either end) or reconnects it.
@@ -103,7 +103,7 @@ impl TestNetwork {
     pub fn clear(&self, h: usize) -> Result<()> {
         let (host, port) = (self.link(h), format!("p{h}"));
         self.tc(h, &["qdisc", "del", "dev", &host, "root"])?;
-        self.tc_toward(h, &["qdisc", "del", "dev", &port, "root"])
+        self.tc_switch(&["qdisc", "del", "dev", &port, "root"])
     }
 }
 
