@@ -52,7 +52,7 @@ fn rosbags_decodes_every_message_of_a_bag_recorded_from_a_live_fleet() {
             assert_eq!(h.as_str().unwrap(), t.topic_metadata.type_description_hash, "{}", t.topic_metadata.type_name);
         }
     }
-    assert_eq!(rihs.as_object().unwrap().len(), 4);
+    assert_eq!(rihs.as_object().unwrap().len(), 5, "UavObservation, UavAction, WorldState, EpisodeSummary, TrainerProgress");
 }
 
 #[test]

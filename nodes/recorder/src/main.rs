@@ -28,7 +28,8 @@ struct Flags {
     /// Subscribe to the topics of an N-UAV fleet at once, before discovery sees them.
     #[arg(long)]
     uavs: Option<usize>,
-    /// Also record /world/markers (visualization_msgs/MarkerArray) for RViz2/Foxglove replay.
+    /// Also record /world/markers (visualization_msgs/MarkerArray) for RViz2/Foxglove replay; discovery
+    /// leaves it out otherwise.
     #[arg(long)]
     markers: bool,
     /// zstd chunk compression.
@@ -156,7 +157,9 @@ fn run() -> Result<()> {
                 seen.sort();
                 seen.dedup();
                 for t in seen {
-                    if recorded.iter().any(|r| r.topic() == t) || !filter.as_ref().is_none_or(|f| f.is_match(&t)) {
+                    // The scene markers are most of a bag's bytes and no training input: only on request.
+                    let unwanted_markers = t == "/world/markers" && !flags.markers;
+                    if unwanted_markers || recorded.iter().any(|r| r.topic() == t) || !filter.as_ref().is_none_or(|f| f.is_match(&t)) {
                         continue;
                     }
                     if let Some(r) = subscribe(&mut node, &mut bag, &t)? {
