@@ -41,6 +41,12 @@ pub fn seed_torch(seed: u64) {
     tch::manual_seed(seed as i64);
 }
 
+/// TD3's target policy smoothing: clip(a' + clip(ε, −c, c), −1, 1), ε ~ N(0, σ²) per element.
+pub fn smoothed_target_action(action: &tch::Tensor, sigma: f64, clip: f64) -> tch::Tensor {
+    let noise = (action.randn_like() * sigma).clamp(-clip, clip);
+    (action + noise).clamp(-1.0, 1.0)
+}
+
 /// Polyak averaging θ' ← (1 − τ) θ' + τ θ, matching variables by name.
 pub fn soft_update(target: &mut tch::nn::VarStore, source: &tch::nn::VarStore, tau: f64) {
     let src = source.variables();

@@ -290,8 +290,7 @@ pub fn train(
                 let bsz = cfg.batch_size as i64;
                 let target = tch::no_grad(|| {
                     let o2 = local_observations(&s2, m as i64, obs_len as i64);
-                    let noise = (agent.actor_target.forward(&o2).randn_like() * cfg.target_noise).clamp(-cfg.noise_clip, cfg.noise_clip);
-                    let a2 = (agent.actor_target.forward(&o2) + noise).clamp(-1.0, 1.0).reshape([bsz, -1]);
+                    let a2 = crate::smoothed_target_action(&agent.actor_target.forward(&o2), cfg.target_noise, cfg.noise_clip).reshape([bsz, -1]);
                     let q2 = agent.critic_target.min_q(&s2, &a2);
                     &r + (1.0 - &d) * cfg.gamma * q2
                 });

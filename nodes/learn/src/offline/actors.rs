@@ -3,7 +3,7 @@
 //! shared MLP on the current local observation (BC, TD3+BC, CRR, OMIGA, OMAR) — the latter optionally
 //! with a learned state-independent log-std for the algorithms that need log π(a|o).
 
-use super::data::{OfflineData, WindowBatch};
+use super::data::{OfflineData, ReturnToGo, WindowBatch};
 use super::OfflineConfig;
 use crate::checkpoint::{self, Architecture, Sidecar};
 use crate::nets::{MlpActor, MlpConfig, TransformerActor, TransformerConfig};
@@ -71,6 +71,12 @@ impl SequenceActor {
         self.forward(w, train).select(1, k - 1).reshape([-1, m as i64, ACTION_SIZE as i64])
     }
 
+    /// The deterministic joint action `[V,M,6]` at `slots`, from the histories a deployed actor would have.
+    pub fn act(&self, data: &OfflineData, slots: &[usize]) -> Tensor {
+        let w = data.windows(slots, self.context(), ReturnToGo::Deployed, self.vs.device());
+        tch::no_grad(|| self.last_joint(&w, data.num_uavs, false))
+    }
+
     /// One optimizer step on `loss` (warm-up learning rate, clipped gradient norm).
     pub fn step(&mut self, loss: &Tensor) {
         self.steps += 1;
@@ -126,6 +132,11 @@ impl MlpPolicy {
             *last = ACTION_SIZE as i64;
         }
         self.net.forward(&obs.reshape([-1, n])).view(out_shape.as_slice())
+    }
+
+    /// The deterministic joint action `[V,M,6]` at `slots` (the mean for a Gaussian policy).
+    pub fn act(&self, data: &OfflineData, slots: &[usize]) -> Tensor {
+        tch::no_grad(|| self.forward(&data.observations(slots, self.vs.device())))
     }
 
     /// log N(a; π(o), σ²) summed over the 6 action dimensions: `obs [.., n]`, `action [.., 6]` → `[..]`.

@@ -241,6 +241,13 @@ impl OfflineData {
         }
     }
 
+    /// Normalized local observations `[B,M,n]` of `slots`.
+    pub fn observations(&self, slots: &[usize], device: Device) -> Tensor {
+        let width = self.num_uavs * self.observation_len;
+        let rows: Vec<f32> = slots.iter().flat_map(|&t| self.obs[t * width..(t + 1) * width].iter().copied()).collect();
+        Tensor::from_slice(&rows).view([slots.len() as i64, self.num_uavs as i64, self.observation_len as i64]).to_device(device)
+    }
+
     /// Windows of `context` slots ending at each of `slots`, left-padded at an episode's start.
     pub fn windows(&self, slots: &[usize], context: usize, rtg: ReturnToGo, device: Device) -> WindowBatch {
         let (m, n, s, k) = (self.num_uavs, self.observation_len, self.state_len, context);

@@ -8,7 +8,7 @@ use super::actors::{target_of, MlpPolicy};
 use super::data::OfflineData;
 use super::{Losses, OfflineAlgorithm, OfflineConfig};
 use crate::nets::{MlpActor, TwinCritic};
-use crate::{soft_update, LearnError};
+use crate::{smoothed_target_action, soft_update, LearnError};
 use aeris_msgs::layout::ACTION_SIZE;
 use rand_chacha::ChaCha8Rng;
 use std::path::{Path, PathBuf};
@@ -65,9 +65,7 @@ impl OfflineAlgorithm for Omar {
         let team = |x: &Tensor| x.unsqueeze(1).expand([bs, m], false).reshape([bs * m]);
 
         let y = tch::no_grad(|| {
-            let next = self.actor_target.forward(&next_obs);
-            let noise = (next.randn_like() * self.cfg.td3_bc.target_noise).clamp(-self.cfg.td3_bc.noise_clip, self.cfg.td3_bc.noise_clip);
-            let next = (next + noise).clamp(-1.0, 1.0);
+            let next = smoothed_target_action(&self.actor_target.forward(&next_obs), self.cfg.td3_bc.target_noise, self.cfg.td3_bc.noise_clip);
             team(&b.reward) + (1.0 - team(&b.done)) * self.cfg.gamma * self.critic_target.min_q(&next_obs, &next)
         });
         let (q1, q2) = self.critic.forward(&obs, &act);
@@ -118,7 +116,7 @@ impl OfflineAlgorithm for Omar {
     }
 
     fn act(&self, data: &OfflineData, slots: &[usize]) -> Tensor {
-        tch::no_grad(|| self.actor.forward(&data.transitions(slots, self.device).obs))
+        self.actor.act(data, slots)
     }
 
     fn save_actor(&self, data: &OfflineData, training: serde_json::Value, path: &Path) -> Result<PathBuf, LearnError> {

@@ -106,7 +106,7 @@ impl OfflineAlgorithm for Omiga {
     }
 
     fn act(&self, data: &OfflineData, slots: &[usize]) -> Tensor {
-        tch::no_grad(|| self.actor.forward(&data.transitions(slots, self.device).obs))
+        self.actor.act(data, slots)
     }
 
     fn save_actor(&self, data: &OfflineData, training: serde_json::Value, path: &Path) -> Result<PathBuf, LearnError> {

@@ -181,8 +181,7 @@ impl OfflineAlgorithm for StarCrdt {
     }
 
     fn act(&self, data: &OfflineData, slots: &[usize]) -> Tensor {
-        let w = data.windows(slots, self.actor.context(), ReturnToGo::Deployed, self.device);
-        tch::no_grad(|| self.actor.last_joint(&w, data.num_uavs, false))
+        self.actor.act(data, slots)
     }
 
     fn save_actor(&self, data: &OfflineData, training: serde_json::Value, path: &Path) -> Result<PathBuf, LearnError> {

@@ -7,7 +7,7 @@ use super::actors::{target_of, MlpPolicy};
 use super::data::OfflineData;
 use super::{Losses, OfflineAlgorithm, OfflineConfig};
 use crate::nets::{MlpActor, TwinCritic};
-use crate::{soft_update, LearnError};
+use crate::{smoothed_target_action, soft_update, LearnError};
 use aeris_msgs::layout::ACTION_SIZE;
 use rand_chacha::ChaCha8Rng;
 use std::path::{Path, PathBuf};
@@ -51,8 +51,7 @@ impl OfflineAlgorithm for Td3Bc {
         let n = b.state.size()[0];
         let y = tch::no_grad(|| {
             let next = self.actor_target.forward(&b.next_obs.view([-1, data.observation_len as i64]));
-            let noise = (next.randn_like() * c.target_noise).clamp(-c.noise_clip, c.noise_clip);
-            let next = (next + noise).clamp(-1.0, 1.0).view([n, -1]);
+            let next = smoothed_target_action(&next, c.target_noise, c.noise_clip).view([n, -1]);
             &b.reward + (1.0 - &b.done) * self.cfg.gamma * self.critic_target.min_q(&b.next_state, &next)
         });
         let (q1, q2) = self.critic.forward(&b.state, &b.action);
@@ -76,7 +75,7 @@ impl OfflineAlgorithm for Td3Bc {
     }
 
     fn act(&self, data: &OfflineData, slots: &[usize]) -> Tensor {
-        tch::no_grad(|| self.actor.forward(&data.transitions(slots, self.device).obs))
+        self.actor.act(data, slots)
     }
 
     fn save_actor(&self, data: &OfflineData, training: serde_json::Value, path: &Path) -> Result<PathBuf, LearnError> {
