@@ -6,6 +6,22 @@ use aeris_learn::LearnedPolicy;
 use aeris_sitl::*;
 use std::time::Duration;
 
+/// Two episodes of 3 actor nodes running `policy` with a world node over DDS: the reports and the world's log.
+fn fly_over_dds(dir: &std::path::Path, policy: &str, seed: u64, horizon: usize) -> (Vec<isac::EpisodeReport>, String) {
+    let domain = unique_domain();
+    let _actors = spawn_actors(domain, 0..3, &["--policy", policy], dir);
+    let metrics = dir.join("metrics.jsonl");
+    let args: Vec<String> = ["--uavs", "3", "--episodes", "2", "--seed", &seed.to_string(), "--horizon", &horizon.to_string(), "--timeout-ms", "10000", "--metrics", metrics.to_str().unwrap()]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let mut world = spawn_world(domain, &args, &dir.join("world.log")).unwrap();
+    let status = world.wait_for(Duration::from_secs(180)).unwrap();
+    let log = std::fs::read_to_string(dir.join("world.log")).unwrap_or_default();
+    assert!(status.success(), "{log}");
+    (read_reports(&metrics).unwrap(), log)
+}
+
 #[test]
 fn actor_nodes_with_a_checkpoint_equal_its_in_process_evaluation() {
     let _lock = fleet_lock();
@@ -19,19 +35,7 @@ fn actor_nodes_with_a_checkpoint_equal_its_in_process_evaluation() {
     let sidecar = Sidecar::new(Architecture::MlpActor(config), Normalization::identity(35), "test", serde_json::json!({"note": "seeded initialization, untrained"}));
     let ckpt = checkpoint::save(&vs, &sidecar, &dir.path().join("actor")).unwrap();
 
-    let domain = unique_domain();
-    let policy_arg = ckpt.to_str().unwrap().to_string();
-    let _actors = spawn_actors(domain, 0..3, &["--policy", &policy_arg], dir.path());
-    let metrics = dir.path().join("metrics.jsonl");
-    let args: Vec<String> = ["--uavs", "3", "--episodes", "2", "--seed", "9", "--horizon", "100", "--timeout-ms", "10000", "--metrics", metrics.to_str().unwrap()]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
-    let mut world = spawn_world(domain, &args, &dir.path().join("world.log")).unwrap();
-    let status = world.wait_for(Duration::from_secs(180)).unwrap();
-    let log = std::fs::read_to_string(dir.path().join("world.log")).unwrap_or_default();
-    assert!(status.success(), "{log}");
-    let over_dds = read_reports(&metrics).unwrap();
+    let (over_dds, log) = fly_over_dds(dir.path(), ckpt.to_str().unwrap(), 9, 100);
 
     aeris_learn::set_threads(1);
     let cfg = isac::WorldConfig { horizon: 100, ..Default::default() };
@@ -53,20 +57,8 @@ fn a_trained_star_crdt_transformer_flies_the_same_over_dds_as_in_the_evaluator()
     let outcome = aeris_learn::offline::train(&data, "star_crdt", &cfg, &dir.path().join("run"), tch::Device::Cpu, &mut |_| {}).unwrap();
     assert!(matches!(checkpoint::read_sidecar(&outcome.best).unwrap().architecture, Architecture::TransformerActor { .. }));
 
-    let domain = unique_domain();
     let policy_arg = outcome.best.to_str().unwrap().to_string();
-    let _actors = spawn_actors(domain, 0..3, &["--policy", &policy_arg], dir.path());
-    let metrics = dir.path().join("metrics.jsonl");
-    let seed = aeris_learn::td3::EVAL_RUN_SEED.to_string();
-    let args: Vec<String> = ["--uavs", "3", "--episodes", "2", "--seed", &seed, "--horizon", "60", "--timeout-ms", "10000", "--metrics", metrics.to_str().unwrap()]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
-    let mut world = spawn_world(domain, &args, &dir.path().join("world.log")).unwrap();
-    let status = world.wait_for(Duration::from_secs(180)).unwrap();
-    let log = std::fs::read_to_string(dir.path().join("world.log")).unwrap_or_default();
-    assert!(status.success(), "{log}");
-    let over_dds = read_reports(&metrics).unwrap();
+    let (over_dds, log) = fly_over_dds(dir.path(), &policy_arg, aeris_learn::td3::EVAL_RUN_SEED, 60);
 
     aeris_learn::set_threads(1);
     let world_cfg = isac::WorldConfig { horizon: 60, ..Default::default() };
