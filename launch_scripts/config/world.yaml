@@ -26,7 +26,8 @@ eta_nlos_db: 20.0
 rician_k_db: null             # small-scale fading off
 beam_residual_scale: 0.5
 margin_epsilon: 1.0e-12
-mobility: random
+mobility: random              # random | road (walks road_scene's graph)
+road_scene: null              # a scene file, e.g. launch_scripts/scenes/helsinki_grid.yaml
 reward:
   rate: 1.0                   # lambda_r
   pass: 0.5                   # lambda_p

@@ -15,6 +15,8 @@ pub enum ConfigError {
     Parse(#[from] serde_yaml::Error),
     #[error("bad world config: `{key}` {reason}")]
     Invalid { key: &'static str, reason: String },
+    #[error(transparent)]
+    Road(#[from] crate::roads::RoadError),
 }
 
 /// How ground users and targets move.
@@ -24,6 +26,8 @@ pub enum Mobility {
     /// Bounded Brownian walk over the whole area, reflecting at the walls.
     #[default]
     Random,
+    /// Along the roads of `road_scene` (SPEC §1): scalar speed on the same bounded walk, random turns.
+    Road,
 }
 
 /// Reward weights (SPEC §1: r = λ_r U_comm + λ_p P_pass + λ_m M_sen − ζ N_vio − c_col N_col).
@@ -105,6 +109,9 @@ pub struct WorldConfig {
     /// ε in the normalized margin tanh(Δ / max(Γ, ε)).
     pub margin_epsilon: f64,
     pub mobility: Mobility,
+    /// The road scene file (`isac::roads::RoadScene` YAML) that `mobility: road` walks on; relative paths
+    /// are taken from the working directory.
+    pub road_scene: Option<std::path::PathBuf>,
     pub reward: RewardWeights,
 }
 
@@ -138,6 +145,7 @@ impl Default for WorldConfig {
             beam_residual_scale: 0.5,
             margin_epsilon: 1e-12,
             mobility: Mobility::Random,
+            road_scene: None,
             reward: RewardWeights::default(),
         }
     }
@@ -153,6 +161,29 @@ impl WorldConfig {
         let cfg: WorldConfig = if text.trim().is_empty() { WorldConfig::default() } else { serde_yaml::from_str(text)? };
         cfg.validate()?;
         Ok(cfg)
+    }
+
+    /// The road graph `mobility: road` walks on, read from `road_scene` and checked against the area;
+    /// `None` for random mobility.
+    pub fn load_roads(&self) -> Result<Option<crate::roads::RoadGraph>, ConfigError> {
+        let (Mobility::Road, Some(path)) = (self.mobility, &self.road_scene) else {
+            return Ok(None);
+        };
+        let scene = crate::roads::RoadScene::from_yaml_file(path)?;
+        if (scene.area_x - self.area_x).abs() > 1e-9 || (scene.area_y - self.area_y).abs() > 1e-9 {
+            return Err(ConfigError::Invalid {
+                key: "road_scene",
+                reason: format!(
+                    "{} covers {} m × {} m but the world's area is {} m × {} m",
+                    path.display(),
+                    scene.area_x,
+                    scene.area_y,
+                    self.area_x,
+                    self.area_y
+                ),
+            });
+        }
+        Ok(Some(scene.graph))
     }
 
     pub fn from_yaml_file(path: &Path) -> Result<Self, ConfigError> {
@@ -257,6 +288,9 @@ impl WorldConfig {
                 ),
             );
         }
+        if self.mobility == Mobility::Road && self.road_scene.is_none() {
+            return invalid("road_scene", "must name a road scene file when mobility is road");
+        }
         if !self.num_targets().is_multiple_of(self.num_uavs) || self.num_targets() == 0 {
             return invalid(
                 "num_targets",
@@ -307,5 +341,6 @@ mod tests {
         assert!(error_of("horizon: 0").contains("`horizon`"));
         assert!(error_of("noise_power: .nan").contains("`noise_power`"));
         assert!(error_of("mobility: teleport").contains("teleport"));
+        assert!(error_of("mobility: road").contains("`road_scene` must name a road scene file"));
     }
 }

@@ -12,6 +12,7 @@ pub mod messages;
 pub mod metrics;
 pub mod mobility;
 pub mod policy;
+pub mod roads;
 pub mod world;
 
 pub use action::{resolve_action, Action, ActionStatus, FALLBACK_ACTION};

@@ -1,33 +1,50 @@
 //! How things move: ground users and targets on a bounded random walk, UAVs by their actions.
 
 use crate::action::Action;
-use crate::config::{Mobility, WorldConfig};
+use crate::config::WorldConfig;
+use crate::roads::{RoadGraph, RoadPosition};
 use nalgebra::{Vector2, Vector3};
 use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-/// A ground user or target: position on the plane (z = 0) and velocity per slot.
+/// A ground user or target: position on the plane (z = 0) and velocity per slot; on a road world, also
+/// its place on the road graph.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct GroundEntity {
     pub position: Vector2<f64>,
     pub velocity: Vector2<f64>,
+    pub road: Option<RoadPosition>,
 }
 
 impl GroundEntity {
     pub fn at(x: f64, y: f64) -> Self {
-        GroundEntity { position: Vector2::new(x, y), velocity: Vector2::zeros() }
+        GroundEntity { position: Vector2::new(x, y), velocity: Vector2::zeros(), road: None }
     }
 
-    /// Uniform over the area, at rest.
-    pub fn uniform<R: Rng>(cfg: &WorldConfig, rng: &mut R) -> Self {
-        Self::at(rng.random_range(0.0..=cfg.area_x), rng.random_range(0.0..=cfg.area_y))
+    /// At rest, uniform over the area, or over the roads' length when there are roads.
+    pub fn uniform<R: Rng>(cfg: &WorldConfig, roads: Option<&RoadGraph>, rng: &mut R) -> Self {
+        match roads {
+            None => Self::at(rng.random_range(0.0..=cfg.area_x), rng.random_range(0.0..=cfg.area_y)),
+            Some(graph) => {
+                let road = RoadPosition::uniform(graph, rng);
+                let [x, y] = road.point(graph);
+                GroundEntity { road: Some(road), ..Self::at(x, y) }
+            }
+        }
     }
 
-    /// One slot of the bounded Brownian walk: v ← clip_norm(v + N(0, σ_v² I), v_max), p ← p + v, mirrored at
-    /// the walls with that velocity component negated.
-    pub fn walk<R: Rng>(&mut self, cfg: &WorldConfig, rng: &mut R) {
-        match cfg.mobility {
-            Mobility::Random => {
+    /// One slot of ground motion. Off road, the bounded Brownian walk: v ← clip_norm(v + N(0, σ_v² I), v_max),
+    /// p ← p + v, mirrored at the walls with that velocity component negated. On a road, `RoadPosition::walk`.
+    pub fn walk<R: Rng>(&mut self, cfg: &WorldConfig, roads: Option<&RoadGraph>, rng: &mut R) {
+        match (roads, self.road.as_mut()) {
+            (Some(graph), Some(road)) => {
+                road.walk(graph, cfg.ground_max_speed, cfg.ground_speed_sigma, rng);
+                let [x, y] = road.point(graph);
+                let next = Vector2::new(x, y);
+                self.velocity = next - self.position;
+                self.position = next;
+            }
+            _ => {
                 let nx: f64 = StandardNormal.sample(rng);
                 let ny: f64 = StandardNormal.sample(rng);
                 let mut v = self.velocity + Vector2::new(nx, ny) * cfg.ground_speed_sigma;
@@ -102,12 +119,12 @@ mod tests {
     fn reflection_at_walls_mirrors_position_and_velocity() {
         let cfg = WorldConfig { ground_speed_sigma: 0.0, ..Default::default() };
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
-        let mut e = GroundEntity { position: Vector2::new(0.2, 499.9), velocity: Vector2::new(-0.5, 0.0) };
-        e.walk(&cfg, &mut rng);
+        let mut e = GroundEntity { position: Vector2::new(0.2, 499.9), velocity: Vector2::new(-0.5, 0.0), road: None };
+        e.walk(&cfg, None, &mut rng);
         assert!((e.position.x - 0.3).abs() < 1e-12, "{:?}", e.position);
         assert!((e.velocity.x - 0.5).abs() < 1e-12);
-        let mut e = GroundEntity { position: Vector2::new(250.0, 499.9), velocity: Vector2::new(0.0, 0.4) };
-        e.walk(&cfg, &mut rng);
+        let mut e = GroundEntity { position: Vector2::new(250.0, 499.9), velocity: Vector2::new(0.0, 0.4), road: None };
+        e.walk(&cfg, None, &mut rng);
         assert!((e.position.y - 499.7).abs() < 1e-9, "{:?}", e.position);
         assert!((e.velocity.y + 0.4).abs() < 1e-12);
     }

@@ -98,6 +98,8 @@ impl Association {
 #[derive(Debug, Clone)]
 pub struct World {
     cfg: WorldConfig,
+    /// The road graph of `mobility: road`, shared by clones.
+    roads: Option<std::sync::Arc<crate::roads::RoadGraph>>,
     layout: ObservationLayout,
     rng: ChaCha8Rng,
     seed: u64,
@@ -129,6 +131,7 @@ impl World {
         cfg.validate()?;
         let (m, k, l, nt) = (cfg.num_uavs, cfg.num_users(), cfg.num_targets(), cfg.antennas);
         let mut world = World {
+            roads: cfg.load_roads()?.map(std::sync::Arc::new),
             layout: cfg.observation_layout(),
             rng: ChaCha8Rng::seed_from_u64(0),
             seed: 0,
@@ -156,6 +159,11 @@ impl World {
 
     pub fn config(&self) -> &WorldConfig {
         &self.cfg
+    }
+
+    /// The road graph ground entities walk on (`mobility: road`).
+    pub fn roads(&self) -> Option<&crate::roads::RoadGraph> {
+        self.roads.as_deref()
     }
 
     pub fn layout(&self) -> ObservationLayout {
@@ -208,7 +216,7 @@ impl World {
         self.slot = 0;
         place_uavs(&self.cfg, &mut self.rng, &mut self.uavs);
         for entity in self.users.iter_mut().chain(self.targets.iter_mut()) {
-            *entity = GroundEntity::uniform(&self.cfg, &mut self.rng);
+            *entity = GroundEntity::uniform(&self.cfg, self.roads.as_deref(), &mut self.rng);
         }
         self.last_rate.fill(0.0);
         self.last_margin.fill(0.0);
@@ -284,7 +292,7 @@ impl World {
             move_uav(&self.cfg, q, a);
         }
         for entity in self.users.iter_mut().chain(self.targets.iter_mut()) {
-            entity.walk(&self.cfg, &mut self.rng);
+            entity.walk(&self.cfg, self.roads.as_deref(), &mut self.rng);
         }
         self.update_geometry();
         self.form_beams(&out.applied);
