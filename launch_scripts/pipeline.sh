@@ -39,6 +39,10 @@ esac
 : "${log:=$root/bags/local/log_${preset}_m3}" "${td3:=$root/results/local/td3_$preset}"
 methods="star_crdt crdt dt bc td3_bc crr omiga omar"
 scale_uavs="3 4 5 6 8"
+# Zero-shot road-map deployment (SPEC §5): the shipped OSM scenes at M = 3 and 6.
+road_scenes="helsinki_grid kotka_corridor kotka_sparse"
+road_uavs="3 6"
+scenes_dir="$root/launch_scripts/scenes"
 bin="$root/target/release"
 mkdir -p "$results" "$runs"
 times="$results/stage_times.tsv" commands="$results/commands.txt"
@@ -109,6 +113,15 @@ eval_jobs() {
         echo "$dir/td3.json --policy $td3/td3_best.safetensors --episodes $scale_episodes --uavs $m"
         echo "$dir/heuristic.json --policy heuristic --episodes $scale_episodes --uavs $m"
     done
+    for scene in $road_scenes; do for m in $road_uavs; do
+        dir="$results/eval/road_${scene}_m$m"
+        local roads="--roads $scenes_dir/$scene.yaml --uavs $m --episodes $scale_episodes"
+        for seed in $seeds; do for algo in $methods; do
+            echo "$dir/${algo}_seed$seed.json --policy $runs/$algo/seed$seed/best.safetensors $roads"
+        done; done
+        echo "$dir/td3.json --policy $td3/td3_best.safetensors $roads"
+        echo "$dir/heuristic.json --policy heuristic $roads"
+    done; done
 }
 evaluate_all() {
     local todo
@@ -127,12 +140,17 @@ if [ -z "$(eval_jobs | while read -r out rest; do [ -e "$out" ] || echo x; done)
 else
     stage "4 evaluation" /nonexistent/ evaluate_all
 fi
-grep -q "trainer evaluate" "$commands" || echo "trainer evaluate --policy RUN/best.safetensors --episodes $episodes --support-bag $log --out $results/eval/random_m3/ALGO_seedSEED.json   # scale: --uavs M --episodes $scale_episodes" >> "$commands"
+grep -q "trainer evaluate" "$commands" || echo "trainer evaluate --policy RUN/best.safetensors --episodes $episodes --support-bag $log --out $results/eval/random_m3/ALGO_seedSEED.json   # scale: --uavs M --episodes $scale_episodes; roads: --roads launch_scripts/scenes/SCENE.yaml --uavs M --episodes $scale_episodes" >> "$commands"
 
-# 5 Report.
+# 5 Report, with one representative STAR-CRDT rollout on the dense road scene (the paper's Fig. 8).
 start=$SECONDS
+first_seed=${seeds%% *}
+trajectory="$results/plots/road_trajectory.png"
+[ -e "$trajectory" ] || "$bin/trainer" trajectory --policy "$runs/star_crdt/seed$first_seed/best.safetensors" \
+    --roads "$scenes_dir/helsinki_grid.yaml" --out "$trajectory" >&2
 "$bin/trainer" report --results "$results" --runs "$runs" --preset "$preset"
 printf '5 report\t%s\tran\n' "$((SECONDS - start))" >> "$times"
+grep -q "trainer trajectory" "$commands" || echo "trainer trajectory --policy $runs/star_crdt/seed$first_seed/best.safetensors --roads $scenes_dir/helsinki_grid.yaml --out $trajectory" >> "$commands"
 grep -q "trainer report" "$commands" || echo "trainer report --results $results --runs $runs --preset $preset" >> "$commands"
 
 if ((export_default)); then

@@ -1,6 +1,7 @@
 //! `pipeline.sh --preset smoke` end to end: TD3 → a log through the node graph → eight offline methods ×
-//! two seeds → evaluation (random mobility with the support test, scale M = 3..8) → a report with every
-//! method; run again, it redoes nothing.
+//! two seeds → evaluation (random mobility with the support test, scale M = 3..8, the three road scenes at
+//! M = 3 and 6) → a report with every method, the road table and the road trajectory plot; run again, it
+//! redoes nothing.
 
 use aeris_sitl::*;
 use std::process::Command;
@@ -29,17 +30,22 @@ fn smoke_pipeline_runs_end_to_end_and_reports_every_method() {
     for method in ["STAR-CRDT", "CRDT", "DT", "BC", "TD3+BC", "CRR", "OMIGA", "OMAR", "TD3 (behavior)", "Heuristic (reference)"] {
         assert!(report.contains(&format!("| {method} | ")), "{method} missing from the report:\n{report}");
     }
-    for section in ["## Random mobility, M = 3", "### STAR-CRDT against the strongest baseline", "## Support diagnostics", "## System scale", "## Training curves", "## Stage times"] {
+    for section in ["## Random mobility, M = 3", "### STAR-CRDT against the strongest baseline", "## Support diagnostics", "## System scale", "## Training curves", "## Stage times", "## Zero-shot road-map deployment", "### M = 6", "| kotka_sparse | Ret ↑ |", "road trajectory"] {
         assert!(report.contains(section), "{section} missing:\n{report}");
     }
-    for plot in ["random_m3_metrics", "ood_vs_violation", "training_curves", "scale_metrics"] {
+    for plot in ["random_m3_metrics", "ood_vs_violation", "training_curves", "scale_metrics", "road_trajectory"] {
         assert!(dir.path().join(format!("results/plots/{plot}.png")).exists(), "{plot}.png");
     }
-    let evaluations = ["random_m3", "scale_m3", "scale_m4", "scale_m5", "scale_m6", "scale_m8"]
+    let protocols: Vec<String> = ["random_m3", "scale_m3", "scale_m4", "scale_m5", "scale_m6", "scale_m8"]
+        .iter()
+        .map(|s| s.to_string())
+        .chain(["helsinki_grid", "kotka_corridor", "kotka_sparse"].iter().flat_map(|s| [format!("road_{s}_m3"), format!("road_{s}_m6")]))
+        .collect();
+    let evaluations = protocols
         .iter()
         .map(|d| std::fs::read_dir(dir.path().join("results/eval").join(d)).unwrap().filter(|e| e.as_ref().unwrap().path().extension().is_some_and(|x| x == "json")).count())
         .sum::<usize>();
-    assert_eq!(evaluations, 6 * (8 * 2 + 2), "8 methods × 2 seeds + TD3 + heuristic per protocol");
+    assert_eq!(evaluations, 12 * (8 * 2 + 2), "8 methods × 2 seeds + TD3 + heuristic per protocol");
 
     // Resumed: every stage is found done.
     let second = run("second");

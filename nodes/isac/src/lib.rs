@@ -56,16 +56,17 @@ pub fn rollouts(
     run_seed: u64,
     episodes: std::ops::Range<u64>,
 ) -> Result<Vec<EpisodeReport>, RolloutError> {
-    rollouts_observed(world, policies, run_seed, episodes, &mut |_| {})
+    rollouts_observed(world, policies, run_seed, episodes, &mut |_, _| {})
 }
 
-/// [`rollouts`], calling `on_slot` with every slot's outcome (the applied joint action, the reward terms).
+/// [`rollouts`], calling `on_slot` after every slot with the world (positions, association) and the slot's
+/// outcome (the applied joint action, the reward terms).
 pub fn rollouts_observed(
     world: &mut World,
     policies: &mut [Box<dyn Policy>],
     run_seed: u64,
     episodes: std::ops::Range<u64>,
-    on_slot: &mut dyn FnMut(&StepOutcome),
+    on_slot: &mut dyn FnMut(&World, &StepOutcome),
 ) -> Result<Vec<EpisodeReport>, RolloutError> {
     episodes.map(|e| rollout_observed(world, policies, e, episode_seed(run_seed, e), on_slot)).collect()
 }
@@ -77,7 +78,7 @@ pub fn rollout(
     episode: u64,
     seed: u64,
 ) -> Result<EpisodeReport, RolloutError> {
-    rollout_observed(world, policies, episode, seed, &mut |_| {})
+    rollout_observed(world, policies, episode, seed, &mut |_, _| {})
 }
 
 fn rollout_observed(
@@ -85,7 +86,7 @@ fn rollout_observed(
     policies: &mut [Box<dyn Policy>],
     episode: u64,
     seed: u64,
-    on_slot: &mut dyn FnMut(&StepOutcome),
+    on_slot: &mut dyn FnMut(&World, &StepOutcome),
 ) -> Result<EpisodeReport, RolloutError> {
     let m = world.num_uavs();
     if policies.len() != m {
@@ -106,7 +107,7 @@ fn rollout_observed(
         }
         world.step_into(&actions, &mut outcome)?;
         acc.add(world.config(), &outcome, &outcome.status);
-        on_slot(&outcome);
+        on_slot(world, &outcome);
     }
     Ok(acc.finish(episode, seed, m))
 }

@@ -253,6 +253,12 @@ impl RoadPosition {
     /// One slot: speed ← clip(speed + N(0, σ_v²), 0, v_max), then that far along the road; at a node a
     /// uniformly random next edge other than the one arrived on (a U-turn only at a dead end).
     pub fn walk<R: Rng>(&mut self, graph: &RoadGraph, max_speed: f64, speed_sigma: f64, rng: &mut R) {
+        self.walk_entering(graph, max_speed, speed_sigma, rng, &mut |_| {});
+    }
+
+    /// [`walk`](Self::walk), calling `entered` with every edge turned onto (a fast walker can cross a short
+    /// edge within one slot).
+    pub fn walk_entering<R: Rng>(&mut self, graph: &RoadGraph, max_speed: f64, speed_sigma: f64, rng: &mut R, entered: &mut dyn FnMut(usize)) {
         let noise: f64 = StandardNormal.sample(rng);
         self.speed = (self.speed + speed_sigma * noise).clamp(0.0, max_speed);
         let mut remaining = self.speed;
@@ -272,6 +278,7 @@ impl RoadPosition {
             let onward: Vec<(usize, bool)> = choices.iter().copied().filter(|&c| c != arrived).collect();
             let (next, forward) = if onward.is_empty() { arrived } else { onward[rng.random_range(0..onward.len())] };
             self.edge = next;
+            entered(next);
             self.forward = forward;
             self.offset = if forward { 0.0 } else { graph.edge_length(next) };
         }
@@ -556,7 +563,7 @@ mod tests {
             for _ in 0..20_000 {
                 for w in &mut walkers {
                     let before = w.point(g);
-                    w.walk(g, v_max, 8.0, &mut rng);
+                    w.walk_entering(g, v_max, 8.0, &mut rng, &mut |e| seen[e] = true);
                     let after = w.point(g);
                     assert!(on_graph(g, after), "{layout:?}: {after:?} off the road");
                     assert!(distance(before, after) <= v_max + 1e-9);

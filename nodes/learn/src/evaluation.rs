@@ -112,7 +112,7 @@ pub fn evaluate(world: &WorldConfig, policy: &str, episodes: u64, run_seed: u64,
     let mut policies = (0..m).map(|_| crate::policy_from_spec(policy, world)).collect::<Result<Vec<_>, _>>()?;
     let support = support.filter(|s| s.dim() == m * aeris_msgs::layout::ACTION_SIZE);
     let mut applied: Vec<f32> = Vec::new();
-    let reports = isac::rollouts_observed(&mut w, &mut policies, run_seed, 0..episodes, &mut |out| {
+    let reports = isac::rollouts_observed(&mut w, &mut policies, run_seed, 0..episodes, &mut |_, out| {
         if support.is_some() {
             applied.extend(out.applied.iter().flatten());
         }

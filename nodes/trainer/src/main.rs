@@ -9,6 +9,7 @@ mod report;
 mod risk_cmd;
 mod td3_cmd;
 mod train_cmd;
+mod trajectory_cmd;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
@@ -30,6 +31,9 @@ struct WorldArgs {
     /// Fleet size M.
     #[arg(long)]
     uavs: Option<usize>,
+    /// Road scene file: users and targets walk its roads (mobility: road).
+    #[arg(long)]
+    roads: Option<PathBuf>,
 }
 
 impl WorldArgs {
@@ -40,6 +44,10 @@ impl WorldArgs {
         };
         if let Some(m) = self.uavs {
             cfg.num_uavs = m;
+        }
+        if let Some(scene) = &self.roads {
+            cfg.mobility = isac::Mobility::Road;
+            cfg.road_scene = Some(scene.clone());
         }
         cfg.validate()?;
         Ok(cfg)
@@ -194,6 +202,21 @@ enum Command {
         #[arg(long)]
         metrics: Option<PathBuf>,
     },
+    /// Draw one rollout top-down and in 3-D (PNG, plus the positions as CSV beside it).
+    Trajectory {
+        #[command(flatten)]
+        world: WorldArgs,
+        /// `heuristic` or a checkpoint path.
+        #[arg(long)]
+        policy: String,
+        /// Run seed (default: the evaluation seed) and the episode of that run to draw.
+        #[arg(long, default_value_t = aeris_learn::td3::EVAL_RUN_SEED)]
+        seed: u64,
+        #[arg(long, default_value_t = 0)]
+        episode: u64,
+        #[arg(long)]
+        out: PathBuf,
+    },
 }
 
 fn main() {
@@ -257,6 +280,10 @@ fn run(cli: Cli, ros: aeris_ros::RosArgs) -> Result<()> {
             if let Some(s) = &evaluation.support {
                 println!("joint-action OOD ratio {:.4} ({}-NN, threshold {:.4} = p{} of the log's own)", s.ood_ratio, s.k, s.threshold, s.percentile);
             }
+        }
+        Command::Trajectory { world, policy, seed, episode, out } => {
+            aeris_learn::set_threads(1);
+            println!("{}", trajectory_cmd::run(&world.load()?, &policy, seed, episode, &out)?);
         }
         Command::Report { results, runs, preset } => println!("{}", report::write(&results, &runs, &preset)?.display()),
         Command::Risk { world, run, sigmas, episodes } => {

@@ -169,3 +169,107 @@ pub fn scatter(path: &Path, title: &str, x_label: &str, y_label: &str, points: &
     root.present().map_err(err)?;
     Ok(())
 }
+
+/// One rollout's paths: UAVs in 3-D, users and targets on the ground, per slot.
+pub struct Trajectory {
+    pub area: (f64, f64),
+    pub altitude: (f64, f64),
+    pub roads: Vec<Vec<[f64; 2]>>,
+    pub uavs: Vec<Vec<[f64; 3]>>,
+    pub users: Vec<Vec<[f64; 2]>>,
+    pub targets: Vec<Vec<[f64; 2]>>,
+}
+
+/// The paper's Fig. 8 form: a top-down panel (roads, ground paths, UAV paths, start marks) and a 3-D panel.
+pub fn trajectory_plot(path: &Path, title: &str, t: &Trajectory) -> Result<()> {
+    let root = BitMapBackend::new(path, (1500, 700)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let root = root.titled(title, ("sans-serif", 22)).map_err(err)?;
+    let (left, right) = root.split_horizontally(720);
+    let road_style = RGBColor(170, 170, 170).stroke_width(1);
+    let user_color = RGBColor(30, 110, 220);
+    let target_color = RGBColor(220, 60, 40);
+    // UAV colours kept apart from the users' blue and the targets' red.
+    const UAV_COLORS: [RGBColor; 8] = [
+        RGBColor(255, 150, 0),
+        RGBColor(0, 160, 80),
+        RGBColor(140, 60, 200),
+        RGBColor(120, 80, 30),
+        RGBColor(230, 0, 160),
+        RGBColor(0, 170, 170),
+        RGBColor(90, 90, 90),
+        RGBColor(180, 180, 0),
+    ];
+    let uav_color = |i: usize| UAV_COLORS[i % UAV_COLORS.len()].to_rgba();
+
+    let mut top = ChartBuilder::on(&left)
+        .caption("top-down", ("sans-serif", 16))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(45)
+        .build_cartesian_2d(0.0..t.area.0, 0.0..t.area.1)
+        .map_err(err)?;
+    top.configure_mesh().x_desc("x (m)").y_desc("y (m)").disable_mesh().draw().map_err(err)?;
+    for road in &t.roads {
+        top.draw_series(std::iter::once(PathElement::new(road.iter().map(|p| (p[0], p[1])).collect::<Vec<_>>(), road_style))).map_err(err)?;
+    }
+    let mut ground = |paths: &[Vec<[f64; 2]>], color: RGBColor, name: &str| -> Result<()> {
+        for (i, p) in paths.iter().enumerate() {
+            let pts: Vec<(f64, f64)> = p.iter().map(|q| (q[0], q[1])).collect();
+            let drawn = top.draw_series(LineSeries::new(pts.clone(), color.stroke_width(3))).map_err(err)?;
+            if i == 0 {
+                drawn.label(name).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(3)));
+            }
+            if let Some(&start) = pts.first() {
+                top.draw_series(std::iter::once(Circle::new(start, 4, color.filled()))).map_err(err)?;
+            }
+        }
+        Ok(())
+    };
+    ground(&t.users, user_color, "users")?;
+    ground(&t.targets, target_color, "targets")?;
+    for (i, p) in t.uavs.iter().enumerate() {
+        let color = uav_color(i);
+        let pts: Vec<(f64, f64)> = p.iter().map(|q| (q[0], q[1])).collect();
+        top.draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
+            .map_err(err)?
+            .label(format!("UAV {}", i + 1))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2)));
+        if let (Some(&start), Some(&end)) = (pts.first(), pts.last()) {
+            top.draw_series([TriangleMarker::new(start, 7, color.filled()), TriangleMarker::new(end, 7, BLACK.filled())]).map_err(err)?;
+        }
+    }
+    top.configure_series_labels().label_font(("sans-serif", 12)).background_style(WHITE.mix(0.85)).border_style(BLACK).draw().map_err(err)?;
+
+    // 3-D: plotters' y axis is the vertical one, so world (x, y, z) is drawn as (x, z, y).
+    let mut chart = ChartBuilder::on(&right)
+        .caption("3-D", ("sans-serif", 16))
+        .margin(10)
+        .build_cartesian_3d(0.0..t.area.0, 0.0..t.altitude.1, 0.0..t.area.1)
+        .map_err(err)?;
+    chart.with_projection(|mut p| {
+        p.yaw = 0.6;
+        p.pitch = 0.35;
+        p.scale = 0.85;
+        p.into_matrix()
+    });
+    chart.configure_axes().light_grid_style(WHITE.mix(0.0)).max_light_lines(3).draw().map_err(err)?;
+    for road in &t.roads {
+        chart.draw_series(std::iter::once(PathElement::new(road.iter().map(|p| (p[0], 0.0, p[1])).collect::<Vec<_>>(), road_style))).map_err(err)?;
+    }
+    for (paths, color) in [(&t.users, user_color), (&t.targets, target_color)] {
+        for p in paths.iter() {
+            chart.draw_series(LineSeries::new(p.iter().map(|q| (q[0], 0.0, q[1])), color.stroke_width(3))).map_err(err)?;
+        }
+    }
+    for (i, p) in t.uavs.iter().enumerate() {
+        let color = uav_color(i);
+        chart.draw_series(LineSeries::new(p.iter().map(|q| (q[0], q[2], q[1])), color.stroke_width(2))).map_err(err)?;
+        // Drop lines from start and end to the ground show the altitude.
+        for q in [p.first(), p.last()].into_iter().flatten() {
+            chart.draw_series(std::iter::once(PathElement::new(vec![(q[0], 0.0, q[1]), (q[0], q[2], q[1])], color.mix(0.4).stroke_width(1)))).map_err(err)?;
+        }
+    }
+    root.present().map_err(err)?;
+    Ok(())
+}

@@ -3,7 +3,8 @@
 //! support diagnostics, system scale, training curves, stage times, commands and versions.
 //!
 //! Layout read: `RESULTS/eval/random_m3/<method>_seed<k>.json` (offline methods) and `<method>.json`
-//! (TD3, heuristic), `RESULTS/eval/scale_m<M>/...`, `RESULTS/stage_times.tsv`, `RESULTS/commands.txt`,
+//! (TD3, heuristic), `RESULTS/eval/scale_m<M>/...`, `RESULTS/eval/road_<scene>_m<M>/...`,
+//! `RESULTS/plots/road_trajectory.png` (drawn by the pipeline), `RESULTS/stage_times.tsv`, `RESULTS/commands.txt`,
 //! `RESULTS/DISCUSSION.md` (hand-written, included when present), `RUNS/<method>/seed<k>/curve.csv`.
 
 use crate::plot::{bar_panels, line_panels, line_plot, scatter, Bar, Series};
@@ -119,28 +120,8 @@ fn fmt(e: &Estimate) -> String {
 
 /// The paper-form table of one protocol; returns the markdown and the estimates by method and metric.
 fn metric_table(evals: &BTreeMap<String, Vec<Evaluation>>) -> (String, BTreeMap<String, Vec<Estimate>>) {
-    let mut est: BTreeMap<String, Vec<Estimate>> = BTreeMap::new();
-    for (method, _) in METHODS {
-        if let Some(e) = evals.get(method) {
-            est.insert(method.to_string(), METRICS.iter().map(|m| estimate(e, &|x| episode_mean(x, m.of), &m.of)).collect());
-        }
-    }
-    // Best and second best among the compared methods (the reference heuristic is not ranked).
-    let ranked: Vec<&str> = METHODS.iter().map(|(k, _)| *k).filter(|k| *k != "heuristic" && est.contains_key(*k)).collect();
-    let mut marks: BTreeMap<(usize, &str), &str> = BTreeMap::new();
-    for (mi, metric) in METRICS.iter().enumerate() {
-        let mut order = ranked.clone();
-        order.sort_by(|a, b| {
-            let (x, y) = (est[*a][mi].mean, est[*b][mi].mean);
-            if metric.higher_is_better { y.total_cmp(&x) } else { x.total_cmp(&y) }
-        });
-        if let Some(first) = order.first() {
-            marks.insert((mi, first), "**");
-        }
-        if let Some(second) = order.get(1) {
-            marks.insert((mi, second), "_");
-        }
-    }
+    let est = estimates(evals);
+    let marks = rank_marks(&est);
     let mut md = String::from("| method | seeds | Ret ↑ | Comm ↑ | Pass ↑ | Margin ↑ | Coll. risk ↓ |\n|---|---|---|---|---|---|---|\n");
     for (method, name) in METHODS {
         let Some(row) = est.get(method) else { continue };
@@ -149,7 +130,7 @@ fn metric_table(evals: &BTreeMap<String, Vec<Evaluation>>) -> (String, BTreeMap<
             .iter()
             .enumerate()
             .map(|(mi, e)| {
-                let m = marks.get(&(mi, method)).copied().unwrap_or("");
+                let m = marks.get(&(mi, method.to_string())).copied().unwrap_or("");
                 format!("{m}{}{m}", fmt(e))
             })
             .collect();
@@ -162,6 +143,73 @@ fn metric_table(evals: &BTreeMap<String, Vec<Evaluation>>) -> (String, BTreeMap<
         md.push_str("\n**bold** best, _italic_ second best (the heuristic reference is not ranked). One training seed so far: ± is the 95% t-interval over the evaluation episodes, which says nothing about the spread between training seeds.\n");
     }
     (md, est)
+}
+
+/// Best (`**`) and second best (`_`) per metric index among the compared methods (the reference
+/// heuristic is not ranked).
+fn rank_marks(est: &BTreeMap<String, Vec<Estimate>>) -> BTreeMap<(usize, String), &'static str> {
+    let ranked: Vec<&str> = METHODS.iter().map(|(k, _)| *k).filter(|k| *k != "heuristic" && est.contains_key(*k)).collect();
+    let mut marks = BTreeMap::new();
+    for (mi, metric) in METRICS.iter().enumerate() {
+        let mut order = ranked.clone();
+        order.sort_by(|a, b| {
+            let (x, y) = (est[*a][mi].mean, est[*b][mi].mean);
+            if metric.higher_is_better { y.total_cmp(&x) } else { x.total_cmp(&y) }
+        });
+        for (place, mark) in order.iter().zip(["**", "_"]) {
+            marks.insert((mi, place.to_string()), mark);
+        }
+    }
+    marks
+}
+
+/// Estimates by method and metric of one protocol.
+fn estimates(evals: &BTreeMap<String, Vec<Evaluation>>) -> BTreeMap<String, Vec<Estimate>> {
+    METHODS
+        .iter()
+        .filter_map(|(method, _)| {
+            let e = evals.get(*method)?;
+            Some((method.to_string(), METRICS.iter().map(|m| estimate(e, &|x| episode_mean(x, m.of), &m.of)).collect()))
+        })
+        .collect()
+}
+
+/// The paper's Table II form for the road scenes at one fleet size: a row per scene and metric, a column
+/// per method; and how often STAR-CRDT is best / top two.
+fn road_table(scenes: &BTreeMap<String, BTreeMap<String, Vec<Evaluation>>>) -> String {
+    let methods: Vec<(&str, &str)> = METHODS.iter().copied().filter(|(k, _)| *k != "heuristic" && scenes.values().any(|p| p.contains_key(*k))).collect();
+    let mut md = format!("| scene | metric | {} |\n|---|---|{}\n", methods.iter().map(|(_, n)| n.split(' ').next().unwrap_or(n)).collect::<Vec<_>>().join(" | "), "---|".repeat(methods.len()));
+    let (mut rows, mut best, mut top_two, mut best_return) = (0, 0, 0, 0);
+    for (scene, evals) in scenes {
+        let est = estimates(evals);
+        let marks = rank_marks(&est);
+        for (mi, metric) in METRICS.iter().enumerate() {
+            let cells: Vec<String> = methods
+                .iter()
+                .map(|(k, _)| match est.get(*k) {
+                    Some(e) => {
+                        let m = marks.get(&(mi, k.to_string())).copied().unwrap_or("");
+                        format!("{m}{}{m}", fmt(&e[mi]))
+                    }
+                    None => "–".into(),
+                })
+                .collect();
+            let arrow = if metric.higher_is_better { "↑" } else { "↓" };
+            let _ = writeln!(md, "| {scene} | {} {arrow} | {} |", metric.name, cells.join(" | "));
+            rows += 1;
+            match marks.get(&(mi, "star_crdt".to_string())).copied() {
+                Some("**") => {
+                    best += 1;
+                    top_two += 1;
+                    best_return += usize::from(mi == 0);
+                }
+                Some("_") => top_two += 1,
+                _ => {}
+            }
+        }
+    }
+    let _ = writeln!(md, "\nSTAR-CRDT: best return in {best_return} of {} scenes; best in {best} of {rows} metric rows, top two in {top_two}.\n", scenes.len());
+    md
 }
 
 fn improvements(est: &BTreeMap<String, Vec<Estimate>>) -> String {
@@ -361,6 +409,43 @@ pub fn write(results: &Path, runs: &Path, preset: &str) -> Result<PathBuf> {
         let owned: Vec<(String, Vec<Series>)> = panels.iter().map(|(t, lines)| (t.clone(), lines.iter().map(|(n, p)| Series { name: n.as_str(), points: p.clone() }).collect())).collect();
         line_panels(&plots.join("scale_metrics.png"), "System scale (M = 3 actors, deployed unchanged)", "UAVs M", &owned)?;
         md.push_str("\n![scale](plots/scale_metrics.png)\n\n");
+    }
+
+    // Zero-shot road-map deployment: eval/road_<scene>_m<M>.
+    let mut roads: BTreeMap<usize, BTreeMap<String, BTreeMap<String, Vec<Evaluation>>>> = BTreeMap::new();
+    if let Ok(entries) = std::fs::read_dir(results.join("eval")) {
+        for entry in entries.flatten() {
+            let name = entry.file_name().to_string_lossy().to_string();
+            if let Some((scene, m)) = name.strip_prefix("road_").and_then(|r| r.rsplit_once("_m")) {
+                if let Ok(m) = m.parse() {
+                    roads.entry(m).or_default().insert(scene.to_string(), load_protocol(&entry.path())?);
+                }
+            }
+        }
+    }
+    if !roads.is_empty() {
+        let _ = writeln!(md, "## Zero-shot road-map deployment
+");
+        let episodes = roads.values().flat_map(|s| s.values()).flat_map(|p| p.values()).flat_map(|v| v.first()).map(|e| e.episodes.len()).next().unwrap_or(0);
+        let _ = writeln!(
+            md,
+            "The frozen M = 3 actors on the shipped OpenStreetMap scenes (launch_scripts/scenes/: users and targets walk the roads, UAVs fly free), {episodes} episodes per evaluation; no road data was used in training, tuning or checkpoint choice. Mean ± 95% interval as above; **bold** best, _italic_ second best per row.
+"
+        );
+        for (m, scenes) in &roads {
+            let _ = writeln!(md, "### M = {m}
+
+{}", road_table(scenes));
+        }
+    }
+    if results.join("plots/road_trajectory.png").exists() {
+        md.push_str("### A representative rollout on a road scene
+
+![road trajectory](plots/road_trajectory.png)
+
+Positions per slot: `plots/road_trajectory.csv`.
+
+");
     }
 
     if let Ok(discussion) = std::fs::read_to_string(results.join("DISCUSSION.md")) {
