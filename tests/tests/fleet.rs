@@ -22,18 +22,31 @@ fn world_args(uavs: usize, episodes: u64, seed: u64, horizon: usize, timeout_ms:
 
 /// Runs a whole fleet of heuristic actors and checks it against the in-process run, bit for bit.
 fn fleet_matches_in_process(uavs: usize, episodes: u64, seed: u64, horizon: usize) {
+    fleet_matches_in_process_on(uavs, episodes, seed, horizon, None);
+}
+
+/// The same, with users and targets on the roads of `road_scene` when given.
+fn fleet_matches_in_process_on(uavs: usize, episodes: u64, seed: u64, horizon: usize, road_scene: Option<&str>) {
     let _lock = fleet_lock();
     let dir = TempDir::new(&format!("fleet{uavs}")).unwrap();
     let domain = unique_domain();
     let _actors = spawn_actors(domain, 0..uavs, &[], dir.path());
     let metrics = dir.path().join("metrics.jsonl");
+    let mut args = world_args(uavs, episodes, seed, horizon, 10_000, &metrics);
+    let mut cfg = WorldConfig { num_uavs: uavs, horizon, ..Default::default() };
+    if let Some(scene) = road_scene {
+        cfg.mobility = isac::Mobility::Road;
+        cfg.road_scene = Some(workspace_root().join("launch_scripts/scenes").join(scene));
+        let file = dir.path().join("world.yaml");
+        std::fs::write(&file, serde_yaml::to_string(&cfg).unwrap()).unwrap();
+        args.extend(["--config".to_string(), file.display().to_string()]);
+    }
     // A generous deadline: on a loaded 2-core machine a fallback would break the bit-for-bit comparison.
-    let mut world = spawn_world(domain, &world_args(uavs, episodes, seed, horizon, 10_000, &metrics), &dir.path().join("world.log")).unwrap();
+    let mut world = spawn_world(domain, &args, &dir.path().join("world.log")).unwrap();
     let status = world.wait_for(Duration::from_secs(180)).unwrap();
     let log = std::fs::read_to_string(dir.path().join("world.log")).unwrap_or_default();
     assert!(status.success(), "world failed: {log}");
     let over_dds = read_reports(&metrics).unwrap();
-    let cfg = WorldConfig { num_uavs: uavs, horizon, ..Default::default() };
     let reference = in_process(&cfg, seed, episodes, &heuristic(&cfg));
     println!("{}", isac::format_table(&over_dds));
     assert_eq!(over_dds, reference, "fleet over DDS differs from the in-process run\n{log}");
@@ -42,6 +55,11 @@ fn fleet_matches_in_process(uavs: usize, episodes: u64, seed: u64, horizon: usiz
 #[test]
 fn three_uavs_over_dds_equal_the_in_process_run() {
     fleet_matches_in_process(3, 2, 11, 200);
+}
+
+#[test]
+fn a_fleet_on_an_osm_road_scene_over_dds_equals_the_in_process_run() {
+    fleet_matches_in_process_on(3, 1, 13, 120, Some("kotka_corridor.yaml"));
 }
 
 #[test]

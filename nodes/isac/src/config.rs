@@ -8,7 +8,7 @@ pub enum ConfigError {
     #[error("cannot read config {path}: {source}")]
     Read {
         path: String,
-        #[source]
+        // In the message, not the chain: `{:#}` would print it twice.
         source: std::io::Error,
     },
     #[error("bad world config: {0}")]

@@ -12,13 +12,12 @@ pub enum RoadError {
     #[error("cannot read road scene {path}: {source}")]
     Read {
         path: String,
-        #[source]
+        // In the message, not the chain: `{:#}` would print it twice.
         source: std::io::Error,
     },
     #[error("bad road scene {path}: {source}")]
     Parse {
         path: String,
-        #[source]
         source: serde_yaml::Error,
     },
     #[error("bad road graph: {0}")]
