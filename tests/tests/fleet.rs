@@ -116,9 +116,18 @@ mod rogue {
         junk: Vec<u8>,
     }
 
-    /// Answers `/uav0/observation` with bad actions (NaN, wrong length, wrong uav_id, undecodable bytes)
-    /// until `stop` is set; returns how many it sent.
-    pub fn run(domain: u16, stop: std::sync::Arc<std::sync::atomic::AtomicBool>) -> usize {
+    /// What the rogue sends.
+    #[derive(Clone, Copy, PartialEq)]
+    pub enum Mode {
+        /// Bad actions: NaN, wrong length, wrong uav_id, undecodable bytes.
+        Garbage,
+        /// Well-formed actions for UAV 0 (full speed along +x, +y, up), from this slot on: a process that
+        /// is not part of the fleet trying to steer a UAV.
+        ValidFrom(u32),
+    }
+
+    /// Answers `/uav0/observation` as `mode` says until `stop` is set; returns how many messages it sent.
+    pub fn run(domain: u16, stop: std::sync::Arc<std::sync::atomic::AtomicBool>, mode: Mode) -> usize {
         std::env::set_var("ROS_DOMAIN_ID", domain.to_string());
         let mut node = RosNode::new("/", "rogue", &RosArgs::default()).unwrap();
         let obs = node.subscription::<UavObservation>("/uav0/observation", qos::OBSERVATION).unwrap();
@@ -150,6 +159,13 @@ mod rogue {
                 }
                 last = Some((o.episode, o.slot));
                 let base = UavAction { header: Header::default(), episode: o.episode, slot: o.slot, uav_id: 0, action: vec![0.0; 6] };
+                if let Mode::ValidFrom(first) = mode {
+                    if o.slot >= first {
+                        let _ = actions.publish(UavAction { action: vec![1.0, 1.0, 1.0, 0.5, -0.5, 0.9], ..base });
+                        sent += 1;
+                    }
+                    continue;
+                }
                 let bad = match o.slot % 4 {
                     0 => UavAction { action: vec![f32::NAN, 0.0, 0.0, 0.0, 0.0, 0.0], ..base },
                     1 => UavAction { action: vec![0.0; 3], ..base },
@@ -168,7 +184,7 @@ mod rogue {
     }
 }
 
-fn run_with_rogue(real_actor0: bool) -> (Vec<isac::EpisodeReport>, usize, String) {
+fn run_with_rogue(real_actor0: bool, mode: rogue::Mode) -> (Vec<isac::EpisodeReport>, usize, String) {
     let _lock = fleet_lock();
     let dir = TempDir::new("rogue").unwrap();
     let domain = unique_domain();
@@ -177,7 +193,7 @@ fn run_with_rogue(real_actor0: bool) -> (Vec<isac::EpisodeReport>, usize, String
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let rogue = {
         let stop = stop.clone();
-        std::thread::spawn(move || rogue::run(domain, stop))
+        std::thread::spawn(move || rogue::run(domain, stop, mode))
     };
     let metrics = dir.path().join("metrics.jsonl");
     let timeout = if real_actor0 { 10_000 } else { 100 };
@@ -193,7 +209,7 @@ fn run_with_rogue(real_actor0: bool) -> (Vec<isac::EpisodeReport>, usize, String
 #[test]
 fn garbage_and_nan_actions_from_a_rogue_are_rejected_and_counted() {
     // The rogue is UAV 0's only voice: every slot falls back, each for the reason of what it sent.
-    let (reports, sent, log) = run_with_rogue(false);
+    let (reports, sent, log) = run_with_rogue(false, rogue::Mode::Garbage);
     let r = &reports[0];
     println!("{}", isac::format_table(&reports));
     println!("rogue sent {sent}; fallbacks: non-finite {}, malformed {}, timeout {}; rejected: non-finite {}, malformed {}",
@@ -209,20 +225,41 @@ fn garbage_and_nan_actions_from_a_rogue_are_rejected_and_counted() {
 fn a_rogue_beside_the_real_actor_changes_nothing() {
     // With UAV 0's real actor present, the rogue's bad messages are rejected and its valid action is used:
     // the episode is exactly the in-process one.
-    let (reports, sent, log) = run_with_rogue(true);
+    let (reports, sent, log) = run_with_rogue(true, rogue::Mode::Garbage);
     let cfg = WorldConfig { num_uavs: 3, horizon: 80, ..Default::default() };
     let reference = in_process(&cfg, 21, 1, &heuristic(&cfg));
     let r = &reports[0];
-    println!("rogue sent {sent}; rejected non-finite {}, malformed {}", r.rejected_non_finite, r.rejected_malformed);
+    println!("rogue sent {sent}; rejected non-finite {}, malformed {}, impostor {}", r.rejected_non_finite, r.rejected_malformed, r.rejected_impostor);
     assert!(sent >= 40, "the rogue took part ({sent} messages)");
-    assert!(r.rejected_non_finite + r.rejected_malformed > 0, "{r:?}");
-    let strip = |mut r: isac::EpisodeReport| {
-        r.rejected_malformed = 0;
-        r.rejected_non_finite = 0;
-        r.stale_actions = 0;
-        r
-    };
-    assert_eq!(strip(r.clone()), strip(reference[0].clone()), "{log}");
+    assert!(r.rejected_non_finite + r.rejected_malformed + r.rejected_impostor > 0, "{r:?}");
+    assert_eq!(strip_rejections(r.clone()), strip_rejections(reference[0].clone()), "{log}");
+}
+
+fn strip_rejections(mut r: isac::EpisodeReport) -> isac::EpisodeReport {
+    r.rejected_malformed = 0;
+    r.rejected_non_finite = 0;
+    r.rejected_impostor = 0;
+    r.stale_actions = 0;
+    r
+}
+
+#[test]
+fn an_impostor_cannot_steer_a_uav_and_is_counted() {
+    // Security off: a second process publishes well-formed actions for UAV 0 from slot 5 on, beside the
+    // real actor. The world takes UAV 0's actions only from the publisher registered for it, so the
+    // episode is exactly the in-process one, and every impostor message is counted and logged.
+    let (reports, sent, log) = run_with_rogue(true, rogue::Mode::ValidFrom(5));
+    let cfg = WorldConfig { num_uavs: 3, horizon: 80, ..Default::default() };
+    let reference = in_process(&cfg, 21, 1, &heuristic(&cfg));
+    let r = &reports[0];
+    println!("impostor sent {sent} valid actions for UAV 0; accepted 0 by the world (episode equals the in-process run), rejected as impostor {}", r.rejected_impostor);
+    assert!(sent >= 40, "the impostor took part ({sent} messages)");
+    // Every message is counted, whatever slot it names; only the last one or two may land after the
+    // world has finished.
+    assert!(r.rejected_impostor + 2 >= sent as u64, "every impostor message is rejected and counted: {} of {sent}", r.rejected_impostor);
+    assert_eq!(r.fallback_timeout + r.fallback_malformed + r.fallback_non_finite, 0);
+    assert!(log.contains("impostor on /uav0/action"), "the world reports the impostor\n{log}");
+    assert_eq!(strip_rejections(r.clone()), strip_rejections(reference[0].clone()), "{log}");
 }
 
 #[test]

@@ -30,6 +30,10 @@ pub struct EpisodeReport {
     pub stale_actions: u64,
     pub rejected_malformed: u64,
     pub rejected_non_finite: u64,
+    /// Action messages from a publisher other than the one registered for that UAV, rejected (metrics
+    /// JSON only: the EpisodeSummary message keeps its layout so recorded bags stay readable).
+    #[serde(default)]
+    pub rejected_impostor: u64,
 }
 
 /// Sums of one episode so far.
@@ -49,6 +53,7 @@ pub struct EpisodeAccumulator {
     stale: u64,
     rejected_malformed: u64,
     rejected_non_finite: u64,
+    rejected_impostor: u64,
 }
 
 impl EpisodeAccumulator {
@@ -85,6 +90,11 @@ impl EpisodeAccumulator {
         }
     }
 
+    /// An action message came from a publisher that is not the one registered for its UAV.
+    pub fn count_impostor(&mut self) {
+        self.rejected_impostor += 1;
+    }
+
     pub fn finish(&self, episode: u64, seed: u64, num_uavs: usize) -> EpisodeReport {
         let per_slot = |x: f64| if self.slots == 0 { 0.0 } else { x / self.slots as f64 };
         let per_link = |x: f64| if self.links == 0 { 0.0 } else { x / self.links as f64 };
@@ -105,6 +115,7 @@ impl EpisodeAccumulator {
             stale_actions: self.stale,
             rejected_malformed: self.rejected_malformed,
             rejected_non_finite: self.rejected_non_finite,
+            rejected_impostor: self.rejected_impostor,
         }
     }
 }

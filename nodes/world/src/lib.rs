@@ -45,6 +45,10 @@ pub struct WorldNodeParams {
     pub latency_out: Option<String>,
     /// Publish the scene as `visualization_msgs/MarkerArray` on `/world/markers` every slot (RViz2, Foxglove).
     pub publish_markers: bool,
+    /// A UAV's action is only taken from the publisher registered for it (the first whose valid action
+    /// was taken); another publisher is an impostor, rejected and counted, unless the registered one has
+    /// been silent for this many slots in a row, when the newcomer (a restarted actor) takes its place.
+    pub rebind_after_slots: u32,
 }
 
 impl Default for WorldNodeParams {
@@ -62,6 +66,7 @@ impl Default for WorldNodeParams {
             latency_out: None,
             wait_for_recorder: false,
             publish_markers: true,
+            rebind_after_slots: 3,
         }
     }
 }
@@ -146,6 +151,7 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
         io.actions.iter().enumerate().map(|(uav, s)| s.async_stream().map(move |r| (uav, r)).boxed()),
     );
     let mut bad_input_log = RateLimitedLog::new(Duration::from_secs(2));
+    let mut registry = PublisherRegistry::new(m, params.rebind_after_slots);
     let mut reports = Vec::new();
     let started = Instant::now();
     let mut slots_done: u64 = 0;
@@ -185,8 +191,8 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
                 }
                 let wake = FutureExt::map(smol::Timer::at(deadline.min(next_retry)), |_| None);
                 let Some((uav, received)) = smol::future::or(incoming.next(), wake).await else { continue };
-                let msg = match received {
-                    Ok((msg, _info)) => msg,
+                let (msg, publisher) = match received {
+                    Ok((msg, info)) => (msg, info.publisher_gid()),
                     Err(e) => {
                         acc.count_rejected(ActionStatus::Malformed);
                         reason[uav] = ActionStatus::Malformed;
@@ -194,6 +200,14 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
                         continue;
                     }
                 };
+                match registry.check(uav, publisher) {
+                    Registration::Registered | Registration::Unbound => {}
+                    Registration::Impostor => {
+                        acc.count_impostor();
+                        bad_input_log.warn(|| format!("impostor on {}: publisher {publisher:?} is not the one registered for UAV {uav}; rejected", topics::action(uav)));
+                        continue;
+                    }
+                }
                 if (msg.episode as u64, msg.slot as usize) != (episode, slot) {
                     if (msg.episode as u64, msg.slot as usize) < (episode, slot) {
                         acc.count_stale();
@@ -213,7 +227,12 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
                     continue;
                 }
                 match resolve_action(&msg.action) {
-                    (action, ActionStatus::Accepted) => chosen[uav] = Some(action),
+                    (action, ActionStatus::Accepted) => {
+                        chosen[uav] = Some(action);
+                        if let Some(previous) = registry.register(uav, publisher) {
+                            tracing::info!("UAV {uav}: publisher {publisher:?} registered for {} (replacing {previous:?}, silent {} slots)", topics::action(uav), params.rebind_after_slots);
+                        }
+                    }
                     (_, why) => {
                         acc.count_rejected(why);
                         reason[uav] = why;
@@ -223,6 +242,7 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
             }
             let status: Vec<ActionStatus> =
                 chosen.iter().zip(&reason).map(|(c, r)| if c.is_some() { ActionStatus::Accepted } else { *r }).collect();
+            registry.end_slot(&chosen);
             for (uav, s) in status.iter().enumerate().filter(|(_, s)| s.is_fallback()) {
                 bad_input_log.warn(|| format!("UAV {uav} falls back in episode {episode} slot {slot}: {s:?}"));
             }
@@ -269,5 +289,75 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
 fn publish<M: serde::Serialize + std::fmt::Debug>(publisher: &Publisher<M>, msg: M, what: &str) {
     if let Err(e) = publisher.publish(msg) {
         tracing::warn!("publishing {what} failed: {e:?}");
+    }
+}
+
+/// Which publisher speaks for each UAV. Without DDS Security anyone on the domain can publish on
+/// `/uavN/action`; binding each UAV to the first publisher whose valid action was taken keeps a second
+/// process from steering it (trust on first use), while a restarted actor (a new publisher after the
+/// registered one went silent) can take over.
+struct PublisherRegistry<G> {
+    registered: Vec<Option<G>>,
+    silent_slots: Vec<u32>,
+    rebind_after_slots: u32,
+}
+
+#[derive(Debug, PartialEq, Eq)]
+enum Registration {
+    /// No publisher registered for this UAV yet.
+    Unbound,
+    /// The registered publisher, or a newcomer after the registered one fell silent.
+    Registered,
+    Impostor,
+}
+
+impl<G: PartialEq + Copy> PublisherRegistry<G> {
+    fn new(uavs: usize, rebind_after_slots: u32) -> Self {
+        PublisherRegistry { registered: vec![None; uavs], silent_slots: vec![0; uavs], rebind_after_slots }
+    }
+
+    fn check(&self, uav: usize, publisher: G) -> Registration {
+        match self.registered[uav] {
+            None => Registration::Unbound,
+            Some(r) if r == publisher => Registration::Registered,
+            Some(_) if self.silent_slots[uav] >= self.rebind_after_slots => Registration::Registered,
+            Some(_) => Registration::Impostor,
+        }
+    }
+
+    /// Binds `uav` to `publisher` (after its valid action was taken); returns the publisher it replaced.
+    fn register(&mut self, uav: usize, publisher: G) -> Option<G> {
+        let previous = self.registered[uav].replace(publisher);
+        previous.filter(|p| *p != publisher)
+    }
+
+    fn end_slot<A>(&mut self, chosen: &[Option<A>]) {
+        for (silent, c) in self.silent_slots.iter_mut().zip(chosen) {
+            *silent = if c.is_some() { 0 } else { silent.saturating_add(1) };
+        }
+    }
+}
+
+#[cfg(test)]
+mod registry_tests {
+    use super::*;
+
+    #[test]
+    fn first_valid_publisher_owns_the_uav_until_it_falls_silent() {
+        let mut r = PublisherRegistry::new(2, 3);
+        assert_eq!(r.check(0, 7), Registration::Unbound);
+        assert_eq!(r.register(0, 7), None);
+        assert_eq!(r.check(0, 7), Registration::Registered);
+        assert_eq!(r.check(0, 8), Registration::Impostor);
+        assert_eq!(r.check(1, 8), Registration::Unbound, "UAVs are bound separately");
+        // Two silent slots are not enough to take over; the third is.
+        r.end_slot(&[None::<()>, None]);
+        r.end_slot(&[None::<()>, None]);
+        assert_eq!(r.check(0, 8), Registration::Impostor);
+        r.end_slot(&[None::<()>, None]);
+        assert_eq!(r.check(0, 8), Registration::Registered);
+        assert_eq!(r.register(0, 8), Some(7));
+        r.end_slot(&[Some(()), None]);
+        assert_eq!(r.check(0, 7), Registration::Impostor, "the old publisher is now the impostor");
     }
 }
