@@ -87,6 +87,7 @@ pub fn run(params: ActorNodeParams, ros: &RosArgs) -> Result<()> {
     executor.spawn(spinner).detach();
     let mut log = RateLimitedLog::new(Duration::from_secs(2));
     let mut memory = SlotMemory::default();
+    let mut world_publisher = None;
     smol::block_on(executor.run(async {
         let mut stream = std::pin::pin!(observations.async_stream());
         loop {
@@ -95,16 +96,23 @@ pub fn run(params: ActorNodeParams, ros: &RosArgs) -> Result<()> {
                 None
             });
             let Some(received) = next.await else { break };
-            let mut obs = match received {
-                Ok((obs, _)) => obs,
+            let (mut obs, mut publisher) = match received {
+                Ok((obs, info)) => (obs, info.publisher_gid()),
                 Err(e) => {
                     log.warn(|| format!("undecodable observation: {e:?}"));
                     continue;
                 }
             };
             // Act on the newest observation only: after a restart or a stall the backlog is stale.
-            while let Ok(Some((newer, _))) = observations.take() {
+            while let Ok(Some((newer, info))) = observations.take() {
                 obs = newer;
+                publisher = info.publisher_gid();
+            }
+            // A new world publisher is a restarted world (failover): it replays its interrupted episode
+            // from slot 0, which must not read as stale.
+            if world_publisher.replace(publisher).is_some_and(|previous| previous != publisher) {
+                tracing::info!("UAV {uav_id}: observations from a new world publisher (restarted world): starting over");
+                memory = SlotMemory::default();
             }
             if obs.uav_id != uav_id {
                 log.warn(|| format!("observation for UAV {} on UAV {uav_id}'s topic: ignored", obs.uav_id));

@@ -59,6 +59,8 @@ pub struct DatasetReport {
     pub incomplete: Vec<(u32, usize, String)>,
     /// Repeated /world/state (episode, slot) pairs, dropped.
     pub duplicate_states: usize,
+    /// Episodes a restarted world replayed from slot 0 (the cut-off first copy was dropped).
+    pub restarted_episodes: usize,
     /// Observations missing from their topic, taken from the global state instead.
     pub observations_from_state: usize,
     /// Messages that did not decode as their topic's type.
@@ -121,6 +123,12 @@ pub fn load_dataset(bag: &Bag, mode: ReadMode, keep_incomplete: bool) -> Result<
     Ok(dataset)
 }
 
+/// Whether `episode` already has states but no final one: a new slot 0 for it is a restart.
+fn restarts(states: &BTreeMap<(u32, u32), WorldState>, episode: u32) -> bool {
+    let mut slots = states.range((episode, 0)..=(episode, u32::MAX)).peekable();
+    slots.peek().is_some() && !slots.any(|(_, s)| s.done)
+}
+
 /// Builds a dataset from messages as they come, from a bag file or from live topics (`trainer capture`):
 /// the same messages in the same order give the same dataset either way.
 #[derive(Debug, Default)]
@@ -137,6 +145,14 @@ impl DatasetBuilder {
         *report.topic_counts.entry(topic.to_string()).or_default() += 1;
         match topic {
             "/world/state" => match from_cdr::<WorldState>(data) {
+                Ok(s) if s.slot == 0 && restarts(&self.states, s.episode) => {
+                    // A restarted world (failover) replays the episode it was cut off in from slot 0: the
+                    // cut-off copy is dropped so the episode is in the dataset once, whole.
+                    report.restarted_episodes += 1;
+                    self.states.retain(|(e, _), _| *e != s.episode);
+                    self.observations.retain(|(e, _, _), _| *e != s.episode);
+                    self.states.insert((s.episode, 0), s);
+                }
                 Ok(s) => match self.states.entry((s.episode, s.slot)) {
                     std::collections::btree_map::Entry::Occupied(_) => report.duplicate_states += 1,
                     std::collections::btree_map::Entry::Vacant(v) => {

@@ -12,6 +12,7 @@ use aeris_ros::{qos, topics, RateLimitedLog, RosArgs, RosNode, Shutdown};
 use anyhow::{Context as _, Result};
 use futures::{FutureExt, StreamExt};
 use isac::messages::{observation_message, scene_markers, stamp, state_message};
+use std::path::Path;
 use isac::{episode_seed, resolve_action, Action, ActionStatus, EpisodeAccumulator, EpisodeReport, World, WorldConfig, FALLBACK_ACTION};
 use serde::{Deserialize, Serialize};
 use std::io::Write as _;
@@ -49,6 +50,9 @@ pub struct WorldNodeParams {
     /// was taken); another publisher is an impostor, rejected and counted, unless the registered one has
     /// been silent for this many slots in a row, when the newcomer (a restarted actor) takes its place.
     pub rebind_after_slots: u32,
+    /// Failover: continue after the last episode `metrics_out` records as completed (a half-written last
+    /// line, from a crash mid-write, is dropped), appending to it, instead of starting at `first_episode`.
+    pub resume: bool,
 }
 
 impl Default for WorldNodeParams {
@@ -67,6 +71,7 @@ impl Default for WorldNodeParams {
             wait_for_recorder: false,
             publish_markers: true,
             rebind_after_slots: 3,
+            resume: false,
         }
     }
 }
@@ -81,6 +86,7 @@ impl WorldNodeParams {
             "parameter `real_time_factor` must be 0 (as fast as possible) or positive"
         );
         anyhow::ensure!(self.startup_timeout_s.is_finite() && self.startup_timeout_s >= 0.0, "parameter `startup_timeout_s` must be >= 0");
+        anyhow::ensure!(!self.resume || self.metrics_out.is_some(), "parameter `resume` needs `metrics_out`: the episodes file it resumes from");
         Ok(())
     }
 }
@@ -140,10 +146,18 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
     let cfg = &params.world;
     let m = cfg.num_uavs;
     let mut world = World::new(cfg.clone())?;
+    let mut first_episode = params.first_episode;
     let mut metrics_file = match &params.metrics_out {
+        Some(path) if params.resume => {
+            let done = completed_episodes(Path::new(path), params.first_episode)?;
+            first_episode = params.first_episode + done;
+            tracing::info!("resuming at episode {first_episode}: {done} episodes already completed in {path}");
+            Some(std::fs::OpenOptions::new().append(true).create(true).open(path).with_context(|| format!("opening {path}"))?)
+        }
         Some(path) => Some(std::fs::File::create(path).with_context(|| format!("creating {path}"))?),
         None => None,
     };
+    let last_episode = params.first_episode + params.episodes;
     if !wait_for_actors(node, io, Duration::from_secs_f64(params.startup_timeout_s), params.wait_for_recorder).await {
         tracing::warn!("not every actor was discovered within {} s: starting anyway, missing UAVs get the fallback", params.startup_timeout_s);
     }
@@ -157,7 +171,7 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
     let mut slots_done: u64 = 0;
     let mut latencies_us: Vec<u64> = Vec::new();
 
-    for episode in params.first_episode..params.first_episode + params.episodes {
+    for episode in first_episode..last_episode {
         let seed = episode_seed(params.seed, episode);
         world.reset(seed);
         let mut acc = EpisodeAccumulator::default();
@@ -360,4 +374,38 @@ mod registry_tests {
         r.end_slot(&[Some(()), None]);
         assert_eq!(r.check(0, 7), Registration::Impostor, "the old publisher is now the impostor");
     }
+}
+
+/// How many episodes from `first_episode` on `path` records as completed, in order; a torn last line is
+/// cut off the file so appending continues cleanly. Anything else that does not fit is an error.
+fn completed_episodes(path: &Path, first_episode: u64) -> Result<u64> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(0),
+        Err(e) => return Err(e).with_context(|| format!("reading {}", path.display())),
+    };
+    let mut done = 0;
+    let mut good_bytes = 0;
+    for line in text.split_inclusive('\n') {
+        if !line.ends_with('\n') {
+            break; // torn by the crash
+        }
+        let r: EpisodeReport = serde_json::from_str(line.trim_end()).with_context(|| format!("{}: line {} is not an episode report", path.display(), done + 1))?;
+        anyhow::ensure!(
+            r.episode == first_episode + done,
+            "{}: line {} is episode {}, expected {} (not this run's episodes file?)",
+            path.display(),
+            done + 1,
+            r.episode,
+            first_episode + done
+        );
+        done += 1;
+        good_bytes += line.len();
+    }
+    if good_bytes < text.len() {
+        tracing::warn!("{}: dropping a half-written last line ({} bytes)", path.display(), text.len() - good_bytes);
+        let file = std::fs::OpenOptions::new().write(true).open(path)?;
+        file.set_len(good_bytes as u64)?;
+    }
+    Ok(done)
 }

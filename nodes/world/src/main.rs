@@ -37,6 +37,9 @@ struct Flags {
     /// Seconds to wait for the actors before the first slot.
     #[arg(long)]
     startup_timeout_s: Option<f64>,
+    /// Failover: continue after the last episode the --metrics file records (`resume`).
+    #[arg(long)]
+    resume: bool,
 }
 
 fn main() {
@@ -62,6 +65,7 @@ fn run() -> Result<()> {
     flag("real_time_factor", flags.real_time_factor.map(Value::from));
     flag("startup_timeout_s", flags.startup_timeout_s.map(Value::from));
     flag("metrics_out", flags.metrics.map(|p| Value::from(p.display().to_string())));
+    flag("resume", flags.resume.then_some(Value::from(true)));
     let fqn = ros.fully_qualified_name("/", "world");
     let params: aeris_world::WorldNodeParams = resolve(base, &ros, &fqn, &overrides)?;
     Shutdown::install()?;
