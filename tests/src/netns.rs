@@ -114,3 +114,44 @@ impl Drop for TestNetwork {
         }
     }
 }
+
+/// A fleet across test hosts: host 0 is the world's, host u + 1 runs `/uav{u}/actor`; logs in `dir`.
+pub struct HostFleet {
+    pub net: TestNetwork,
+    _actors: Vec<crate::ChildGuard>,
+    pub dir: crate::TempDir,
+}
+
+impl HostFleet {
+    /// Makes `uavs + 1` hosts and starts one heuristic actor on each but the first.
+    pub fn start(label: &str, uavs: usize, domain: u16) -> HostFleet {
+        let net = TestNetwork::new(label, uavs + 1).expect("network namespaces (needs root and iproute2)");
+        let dir = crate::TempDir::new(&format!("multihost-{label}")).unwrap();
+        let actors = (0..uavs)
+            .map(|u| {
+                let log = std::fs::File::create(dir.path().join(format!("actor{u}.log"))).unwrap();
+                let mut cmd = net.command(u + 1, &crate::binary("actor"));
+                cmd.args(["--ros-args", "-r", &format!("__ns:=/uav{u}")]).env("ROS_DOMAIN_ID", domain.to_string()).stdout(log.try_clone().unwrap()).stderr(log);
+                crate::ChildGuard::spawn(&format!("actor{u}"), &mut cmd).unwrap()
+            })
+            .collect();
+        HostFleet { net, _actors: actors, dir }
+    }
+
+    /// Runs the world on host 0 with `args` (plus `--metrics`) to the end: its reports, wall seconds and
+    /// log. Panics if the world fails.
+    pub fn run_world(&self, domain: u16, args: &[String]) -> (Result<Vec<isac::EpisodeReport>>, f64, String) {
+        let metrics = self.dir.path().join("metrics.jsonl");
+        let log_path = self.dir.path().join("world.log");
+        let log = std::fs::File::create(&log_path).unwrap();
+        let mut cmd = self.net.command(0, &crate::binary("world"));
+        cmd.args(["--metrics", metrics.to_str().unwrap()]).args(args).env("ROS_DOMAIN_ID", domain.to_string()).stdout(log.try_clone().unwrap()).stderr(log);
+        let started = std::time::Instant::now();
+        let mut world = crate::ChildGuard::spawn("world", &mut cmd).unwrap();
+        let status = world.wait_for(std::time::Duration::from_secs(300)).unwrap();
+        let seconds = started.elapsed().as_secs_f64();
+        let text = std::fs::read_to_string(&log_path).unwrap_or_default();
+        assert!(status.success(), "{text}");
+        (crate::read_reports(&metrics), seconds, text)
+    }
+}

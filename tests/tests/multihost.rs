@@ -2,43 +2,17 @@
 //! each actor on its own, DDS discovery by multicast over the links. Then the links misbehave (tc netem):
 //! loss, delay with jitter, a partition of one actor; the world keeps its lockstep and counts every fallback.
 
-use aeris_sitl::netns::TestNetwork;
+use aeris_sitl::netns::HostFleet;
 use aeris_sitl::*;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-struct Fleet {
-    net: TestNetwork,
-    _actors: Vec<ChildGuard>,
-    dir: TempDir,
+fn start_actors(label: &str, uavs: usize, domain: u16) -> HostFleet {
+    HostFleet::start(label, uavs, domain)
 }
 
-fn start_actors(label: &str, uavs: usize, domain: u16) -> Fleet {
-    let net = TestNetwork::new(label, uavs + 1).expect("network namespaces (needs root and iproute2)");
-    let dir = TempDir::new(&format!("multihost-{label}")).unwrap();
-    let actors = (0..uavs)
-        .map(|u| {
-            let log = std::fs::File::create(dir.path().join(format!("actor{u}.log"))).unwrap();
-            let mut cmd = net.command(u + 1, &binary("actor"));
-            cmd.args(["--ros-args", "-r", &format!("__ns:=/uav{u}")]).env("ROS_DOMAIN_ID", domain.to_string()).stdout(log.try_clone().unwrap()).stderr(log);
-            ChildGuard::spawn(&format!("actor{u}"), &mut cmd).unwrap()
-        })
-        .collect();
-    Fleet { net, _actors: actors, dir }
-}
-
-fn run_world(f: &Fleet, domain: u16, args: &[String]) -> (Vec<isac::EpisodeReport>, f64, String) {
-    let metrics = f.dir.path().join("metrics.jsonl");
-    let log_path = f.dir.path().join("world.log");
-    let log = std::fs::File::create(&log_path).unwrap();
-    let mut cmd = f.net.command(0, &binary("world"));
-    cmd.args(["--metrics", metrics.to_str().unwrap()]).args(args).env("ROS_DOMAIN_ID", domain.to_string()).stdout(log.try_clone().unwrap()).stderr(log);
-    let started = Instant::now();
-    let mut world = ChildGuard::spawn("world", &mut cmd).unwrap();
-    let status = world.wait_for(Duration::from_secs(300)).unwrap();
-    let seconds = started.elapsed().as_secs_f64();
-    let text = std::fs::read_to_string(&log_path).unwrap_or_default();
-    assert!(status.success(), "{text}");
-    (read_reports(&metrics).unwrap(), seconds, text)
+fn run_world(f: &HostFleet, domain: u16, args: &[String]) -> (Vec<isac::EpisodeReport>, f64, String) {
+    let (reports, seconds, text) = f.run_world(domain, args);
+    (reports.expect("world metrics"), seconds, text)
 }
 
 fn args(uavs: usize, episodes: u64, horizon: usize, timeout_ms: u64) -> Vec<String> {

@@ -352,30 +352,6 @@ impl<G: PartialEq + Copy> PublisherRegistry<G> {
     }
 }
 
-#[cfg(test)]
-mod registry_tests {
-    use super::*;
-
-    #[test]
-    fn first_valid_publisher_owns_the_uav_until_it_falls_silent() {
-        let mut r = PublisherRegistry::new(2, 3);
-        assert_eq!(r.check(0, 7), Registration::Unbound);
-        assert_eq!(r.register(0, 7), None);
-        assert_eq!(r.check(0, 7), Registration::Registered);
-        assert_eq!(r.check(0, 8), Registration::Impostor);
-        assert_eq!(r.check(1, 8), Registration::Unbound, "UAVs are bound separately");
-        // Two silent slots are not enough to take over; the third is.
-        r.end_slot(&[None::<()>, None]);
-        r.end_slot(&[None::<()>, None]);
-        assert_eq!(r.check(0, 8), Registration::Impostor);
-        r.end_slot(&[None::<()>, None]);
-        assert_eq!(r.check(0, 8), Registration::Registered);
-        assert_eq!(r.register(0, 8), Some(7));
-        r.end_slot(&[Some(()), None]);
-        assert_eq!(r.check(0, 7), Registration::Impostor, "the old publisher is now the impostor");
-    }
-}
-
 /// How many episodes from `first_episode` on `path` records as completed, in order; a torn last line is
 /// cut off the file so appending continues cleanly. Anything else that does not fit is an error.
 fn completed_episodes(path: &Path, first_episode: u64) -> Result<u64> {
@@ -408,4 +384,28 @@ fn completed_episodes(path: &Path, first_episode: u64) -> Result<u64> {
         file.set_len(good_bytes as u64)?;
     }
     Ok(done)
+}
+
+#[cfg(test)]
+mod registry_tests {
+    use super::*;
+
+    #[test]
+    fn first_valid_publisher_owns_the_uav_until_it_falls_silent() {
+        let mut r = PublisherRegistry::new(2, 3);
+        assert_eq!(r.check(0, 7), Registration::Unbound);
+        assert_eq!(r.register(0, 7), None);
+        assert_eq!(r.check(0, 7), Registration::Registered);
+        assert_eq!(r.check(0, 8), Registration::Impostor);
+        assert_eq!(r.check(1, 8), Registration::Unbound, "UAVs are bound separately");
+        // Two silent slots are not enough to take over; the third is.
+        r.end_slot(&[None::<()>, None]);
+        r.end_slot(&[None::<()>, None]);
+        assert_eq!(r.check(0, 8), Registration::Impostor);
+        r.end_slot(&[None::<()>, None]);
+        assert_eq!(r.check(0, 8), Registration::Registered);
+        assert_eq!(r.register(0, 8), Some(7));
+        r.end_slot(&[Some(()), None]);
+        assert_eq!(r.check(0, 7), Registration::Impostor, "the old publisher is now the impostor");
+    }
 }
