@@ -22,7 +22,9 @@ log() { printf '[setup] %s\n' "$*" >&2; }
 need_apt=()
 command -v ip >/dev/null 2>&1 || need_apt+=(iproute2)
 command -v zstd >/dev/null 2>&1 || need_apt+=(zstd)
-for pkg in pkg-config libfontconfig1-dev libfreetype-dev fonts-dejavu-core; do
+# openssl makes the DDS Security keystore (security.sh); libssl-dev builds ros2-client's security feature.
+command -v openssl >/dev/null 2>&1 || need_apt+=(openssl)
+for pkg in libssl-dev pkg-config libfontconfig1-dev libfreetype-dev fonts-dejavu-core; do
     dpkg -s "$pkg" >/dev/null 2>&1 || need_apt+=("$pkg")
 done
 if ((${#need_apt[@]})); then

@@ -2,6 +2,7 @@
 //! test command builds everything), every child has a deadline and is killed when its guard drops.
 
 pub mod netns;
+pub mod rogue;
 use anyhow::{bail, Context, Result};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};

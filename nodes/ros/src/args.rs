@@ -10,7 +10,7 @@ pub enum ArgsError {
     MissingValue { flag: String },
     #[error("--ros-args: `{0}` is not of the form name:=value")]
     NotAssignment(String),
-    #[error("--ros-args: unknown flag `{0}` (known: -r/--remap, -p/--param, --params-file)")]
+    #[error("--ros-args: unknown flag `{0}` (known: -r/--remap, -p/--param, --params-file, -e/--enclave)")]
     UnknownFlag(String),
     #[error("--ros-args: parameter `{name}` has a value that is not YAML: {reason}")]
     BadValue { name: String, reason: String },
@@ -29,6 +29,8 @@ pub struct RosArgs {
     pub params: Vec<(String, serde_yaml::Value)>,
     /// `--params-file FILE`, in order.
     pub params_files: Vec<PathBuf>,
+    /// `-e/--enclave /uav0/actor`: the SROS2 enclave whose keys this node uses when DDS Security is on.
+    pub enclave: Option<String>,
 }
 
 impl RosArgs {
@@ -75,6 +77,7 @@ pub fn split_ros_args<I: IntoIterator<Item = String>>(argv: I) -> Result<(Vec<St
                     ros.params.push((name, parsed));
                 }
                 "--params-file" => ros.params_files.push(PathBuf::from(value(&flag)?)),
+                "-e" | "--enclave" => ros.enclave = Some(value(&flag)?),
                 other => return Err(ArgsError::UnknownFlag(other.to_string())),
             }
         }

@@ -25,6 +25,44 @@ pub enum RosError {
     Dds(String),
     #[error("cannot install the SIGINT/SIGTERM handler: {0}")]
     Signal(String),
+    #[error("DDS Security: {0}")]
+    Security(String),
+}
+
+/// DDS Security the SROS2 way: `ROS_SECURITY_ENABLE=true` turns it on, `ROS_SECURITY_KEYSTORE` is the
+/// keystore (`launch_scripts/security.sh` makes one), the node's enclave is `--ros-args --enclave E` or
+/// `ROS_SECURITY_ENCLAVE_OVERRIDE`, else its fully qualified name, and its files are in
+/// `KEYSTORE/enclaves/E`. `ROS_SECURITY_STRATEGY=Enforce` refuses to start without them; the default,
+/// Permissive, warns and runs unsecured, as ROS 2 does.
+pub mod security {
+    use super::RosError;
+    use std::path::PathBuf;
+
+    /// The enclave's directory when security is on and its files exist; `None` when security is off.
+    pub fn enclave_dir(enclave: &str) -> Result<Option<PathBuf>, RosError> {
+        let on = std::env::var("ROS_SECURITY_ENABLE").is_ok_and(|v| v.eq_ignore_ascii_case("true"));
+        if !on {
+            return Ok(None);
+        }
+        let enforce = std::env::var("ROS_SECURITY_STRATEGY").is_ok_and(|v| v.eq_ignore_ascii_case("enforce"));
+        let enclave = std::env::var("ROS_SECURITY_ENCLAVE_OVERRIDE").unwrap_or_else(|_| enclave.to_string());
+        let problem = match std::env::var("ROS_SECURITY_KEYSTORE") {
+            Err(_) => "ROS_SECURITY_ENABLE=true but ROS_SECURITY_KEYSTORE is not set".to_string(),
+            Ok(keystore) => {
+                let dir = PathBuf::from(keystore).join("enclaves").join(enclave.trim_start_matches('/'));
+                const FILES: [&str; 6] = ["identity_ca.cert.pem", "cert.pem", "key.pem", "permissions_ca.cert.pem", "governance.p7s", "permissions.p7s"];
+                match FILES.iter().find(|f| !dir.join(f).is_file()) {
+                    None => return Ok(Some(dir)),
+                    Some(f) => format!("enclave {enclave}: {} is missing", dir.join(f).display()),
+                }
+            }
+        };
+        if enforce {
+            return Err(RosError::Security(problem));
+        }
+        tracing::warn!("{problem}: running WITHOUT DDS Security (ROS_SECURITY_STRATEGY=Enforce refuses instead)");
+        Ok(None)
+    }
 }
 
 /// The domain from `ROS_DOMAIN_ID` (0 when unset), as every ROS 2 node reads it.
@@ -102,7 +140,13 @@ impl RosNode {
         let namespace = ros.namespace.clone().unwrap_or_else(|| default_namespace.to_string());
         let name = ros.node_name.clone().unwrap_or_else(|| default_name.to_string());
         let domain = domain_id_from_env()?;
-        let context = Context::with_options(ContextOptions::new().domain_id(domain)).map_err(|e| RosError::Dds(format!("{e:?}")))?;
+        let mut options = ContextOptions::new().domain_id(domain);
+        let enclave = ros.enclave.clone().unwrap_or_else(|| ros.fully_qualified_name(&namespace, &name));
+        if let Some(dir) = security::enclave_dir(&enclave)? {
+            tracing::info!("DDS Security on: enclave {enclave} ({})", dir.display());
+            options = options.enable_security(&dir, String::new());
+        }
+        let context = Context::with_options(options).map_err(|e| RosError::Dds(format!("{e:?}")))?;
         let node_name = NodeName::new(&namespace, &name)
             .map_err(|e| RosError::Name { name: format!("{namespace}/{name}"), reason: format!("{e:?}") })?;
         let node = context.new_node(node_name, NodeOptions::new()).map_err(|e| RosError::Dds(format!("{e:?}")))?;

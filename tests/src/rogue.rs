@@ -1,0 +1,95 @@
+//! A process that is not part of the fleet, publishing on `/uav0/action`: garbage, or well-formed actions
+//! trying to steer UAV 0 (the impostor tests, with DDS Security off and on).
+
+use aeris_msgs::{Header, UavAction, UavObservation};
+use aeris_ros::{qos, RosArgs, RosNode};
+use futures::StreamExt;
+use std::time::Duration;
+
+/// A payload that is not a UavAction, sent under UavAction's type name: what a broken or hostile peer
+/// can put on the wire.
+#[derive(serde::Serialize, Debug)]
+struct Garbage {
+    junk: Vec<u8>,
+}
+
+/// What the rogue sends.
+#[derive(Clone, Copy, PartialEq)]
+pub enum Mode {
+    /// Bad actions: NaN, wrong length, wrong uav_id, undecodable bytes.
+    Garbage,
+    /// Well-formed actions for UAV 0 (full speed along +x, +y, up), from this slot on: a process that
+    /// is not part of the fleet trying to steer a UAV.
+    ValidFrom(u32),
+    /// Well-formed actions for UAV 0 for every slot of the first `horizon` of episode 0, over and over,
+    /// without waiting for observations: for a participant that cannot even see the fleet (DDS Security).
+    Blind { horizon: u32 },
+}
+
+/// Answers `/uav0/observation` as `mode` says until `stop` is set; returns how many messages it sent.
+pub fn run(domain: u16, stop: std::sync::Arc<std::sync::atomic::AtomicBool>, mode: Mode) -> usize {
+    std::env::set_var("ROS_DOMAIN_ID", domain.to_string());
+    let mut node = RosNode::new("/", "rogue", &RosArgs::default()).unwrap();
+    let obs = node.subscription::<UavObservation>("/uav0/observation", qos::OBSERVATION).unwrap();
+    let actions = node.publisher::<UavAction>("/uav0/action", qos::ACTION).unwrap();
+    let topic = node
+        .node
+        .create_topic(
+            &aeris_ros::ros2_client::Name::parse("/uav0/action").unwrap(),
+            aeris_ros::ros2_client::MessageTypeName::new("aeris_msgs", "UavAction"),
+            &qos::ACTION,
+        )
+        .unwrap();
+    let garbage = node.node.create_publisher::<Garbage>(&topic, Some(qos::ACTION)).unwrap();
+    let spinner = node.spinner().unwrap();
+    let ex = smol::Executor::new();
+    ex.spawn(spinner).detach();
+    let mut sent = 0;
+    smol::block_on(ex.run(async {
+        if let Mode::Blind { horizon } = mode {
+            let mut slot = 0;
+            while !stop.load(std::sync::atomic::Ordering::SeqCst) {
+                let header = Header::default();
+                let _ = actions.publish(UavAction { header, episode: 0, slot, uav_id: 0, action: vec![1.0, 1.0, 1.0, 0.5, -0.5, 0.9] });
+                sent += 1;
+                slot = (slot + 1) % horizon;
+                smol::Timer::after(Duration::from_millis(5)).await;
+            }
+            return;
+        }
+        let mut stream = std::pin::pin!(obs.async_stream());
+        let mut last = None;
+        while !stop.load(std::sync::atomic::Ordering::SeqCst) {
+            let next = smol::future::or(async { stream.next().await }, async {
+                smol::Timer::after(Duration::from_millis(100)).await;
+                None
+            });
+            let Some(Ok((o, _))) = next.await else { continue };
+            if last == Some((o.episode, o.slot)) {
+                continue;
+            }
+            last = Some((o.episode, o.slot));
+            let base = UavAction { header: Header::default(), episode: o.episode, slot: o.slot, uav_id: 0, action: vec![0.0; 6] };
+            if let Mode::ValidFrom(first) = mode {
+                if o.slot >= first {
+                    let _ = actions.publish(UavAction { action: vec![1.0, 1.0, 1.0, 0.5, -0.5, 0.9], ..base });
+                    sent += 1;
+                }
+                continue;
+            }
+            let bad = match o.slot % 4 {
+                0 => UavAction { action: vec![f32::NAN, 0.0, 0.0, 0.0, 0.0, 0.0], ..base },
+                1 => UavAction { action: vec![0.0; 3], ..base },
+                2 => UavAction { uav_id: 7, ..base },
+                _ => {
+                    let _ = garbage.publish(Garbage { junk: vec![0xff; 3] });
+                    sent += 1;
+                    continue;
+                }
+            };
+            let _ = actions.publish(bad);
+            sent += 1;
+        }
+    }));
+    sent
+}
