@@ -98,29 +98,23 @@ if all_trained; then stage "3 offline training" "$runs"; else stage "3 offline t
 grep -q "trainer train" "$commands" || echo "trainer train --algo ALGO --bag $log --preset $preset --seed SEED --out $runs/ALGO/seedSEED   # ALGO in $methods, SEED in $seeds" >> "$commands"
 
 # 4 Evaluation jobs (one libtorch thread each, --jobs in parallel); a finished file is not redone.
-eval_jobs() {
-    local dir="$results/eval/random_m3"
+# protocol DIR SUPPORT ARGS...: every method × seed, TD3 and the heuristic, evaluated into DIR with ARGS;
+# SUPPORT (the support-test flags, or "") goes to all but the heuristic.
+protocol() {
+    local dir=$1 support=$2; shift 2
     for seed in $seeds; do for algo in $methods; do
-        echo "$dir/${algo}_seed$seed.json --policy $runs/$algo/seed$seed/best.safetensors --episodes $episodes --support-bag $log"
+        echo "$dir/${algo}_seed$seed.json --policy $runs/$algo/seed$seed/best.safetensors $* $support"
     done; done
-    echo "$dir/td3.json --policy $td3/td3_best.safetensors --episodes $episodes --support-bag $log"
-    echo "$dir/heuristic.json --policy heuristic --episodes $episodes"
+    echo "$dir/td3.json --policy $td3/td3_best.safetensors $* $support"
+    echo "$dir/heuristic.json --policy heuristic $*"
+}
+eval_jobs() {
+    protocol "$results/eval/random_m3" "--support-bag $log" --episodes "$episodes"
     for m in $scale_uavs; do
-        dir="$results/eval/scale_m$m"
-        for seed in $seeds; do for algo in $methods; do
-            echo "$dir/${algo}_seed$seed.json --policy $runs/$algo/seed$seed/best.safetensors --episodes $scale_episodes --uavs $m"
-        done; done
-        echo "$dir/td3.json --policy $td3/td3_best.safetensors --episodes $scale_episodes --uavs $m"
-        echo "$dir/heuristic.json --policy heuristic --episodes $scale_episodes --uavs $m"
+        protocol "$results/eval/scale_m$m" "" --episodes "$scale_episodes" --uavs "$m"
     done
     for scene in $road_scenes; do for m in $road_uavs; do
-        dir="$results/eval/road_${scene}_m$m"
-        local roads="--roads $scenes_dir/$scene.yaml --uavs $m --episodes $scale_episodes"
-        for seed in $seeds; do for algo in $methods; do
-            echo "$dir/${algo}_seed$seed.json --policy $runs/$algo/seed$seed/best.safetensors $roads"
-        done; done
-        echo "$dir/td3.json --policy $td3/td3_best.safetensors $roads"
-        echo "$dir/heuristic.json --policy heuristic $roads"
+        protocol "$results/eval/road_${scene}_m$m" "" --roads "$scenes_dir/$scene.yaml" --uavs "$m" --episodes "$scale_episodes"
     done; done
 }
 evaluate_all() {
