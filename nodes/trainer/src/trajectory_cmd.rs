@@ -36,10 +36,10 @@ pub fn run(world_cfg: &WorldConfig, policy: &str, seed: u64, episode: u64, out: 
             rows.push(format!("{slot},target,{i},{:.3},{:.3},0", p[0], p[1]));
         }
     };
-    // The initial positions, then every slot's: the rollout resets the world to this same episode seed.
-    let mut start = World::new(world_cfg.clone())?;
-    start.reset(isac::episode_seed(seed, episode));
-    record(&start, &mut t);
+    // The initial positions, then every slot's: the rollout resets the world to this same episode seed, so
+    // resetting it here first shows the very start it will fly from.
+    world.reset(isac::episode_seed(seed, episode));
+    record(&world, &mut t);
     let reports = isac::rollouts_observed(&mut world, &mut policies, seed, episode..episode + 1, &mut |w, _| record(w, &mut t))?;
     let report = &reports[0];
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
