@@ -142,10 +142,10 @@ first_seed=${seeds%% *}
 trajectory="$results/plots/road_trajectory.png"
 [ -e "$trajectory" ] || "$bin/trainer" trajectory --policy "$runs/star_crdt/seed$first_seed/best.safetensors" \
     --roads "$scenes_dir/helsinki_grid.yaml" --out "$trajectory" >&2
-"$bin/trainer" report --results "$results" --runs "$runs" --preset "$preset"
+"$bin/trainer" report --results "$results" --runs "$runs" --preset "$preset" --td3 "$td3" --log "$log"
 printf '5 report\t%s\tran\n' "$((SECONDS - start))" >> "$times"
 grep -q "trainer trajectory" "$commands" || echo "trainer trajectory --policy $runs/star_crdt/seed$first_seed/best.safetensors --roads $scenes_dir/helsinki_grid.yaml --out $trajectory" >> "$commands"
-grep -q "trainer report" "$commands" || echo "trainer report --results $results --runs $runs --preset $preset" >> "$commands"
+grep -q "trainer report" "$commands" || echo "trainer report --results $results --runs $runs --preset $preset --td3 $td3 --log $log" >> "$commands"
 
 if ((export_default)); then
     models="$root/launch_scripts/models"

@@ -33,6 +33,10 @@ fn smoke_pipeline_runs_end_to_end_and_reports_every_method() {
     for section in ["## Random mobility, M = 3", "### STAR-CRDT against the strongest baseline", "## Support diagnostics", "## System scale", "## Training curves", "## Stage times", "## Zero-shot road-map deployment", "### M = 6", "| kotka_sparse | Ret ↑ |", "road trajectory"] {
         assert!(report.contains(section), "{section} missing:\n{report}");
     }
+    // The compute table comes from the stages' own records, so a resumed pipeline still shows it.
+    for row in ["| 1 TD3 behavior controller | 1 run |", "| 2 frozen log (collect.sh) | 1 fleet over DDS |", "| 3 offline training, seed1 | 8 runs |", "| 3 offline training, seed2 | 8 runs |", "| 4 evaluation, random_m3 | 18 evaluations |", "| 4 evaluation, road scenes | 108 evaluations |"] {
+        assert!(report.contains(row), "{row} missing:\n{report}");
+    }
     for plot in ["random_m3_metrics", "ood_vs_violation", "training_curves", "scale_metrics", "road_trajectory"] {
         assert!(dir.path().join(format!("results/plots/{plot}.png")).exists(), "{plot}.png");
     }

@@ -183,6 +183,12 @@ enum Command {
         runs: PathBuf,
         #[arg(long)]
         preset: String,
+        /// The TD3 run folder (its training time goes into the stage table).
+        #[arg(long)]
+        td3: Option<PathBuf>,
+        /// The frozen log's bag (its recording time goes into the stage table).
+        #[arg(long)]
+        log: Option<PathBuf>,
     },
     /// Run a policy (heuristic or a checkpoint) on held-out evaluation episodes, in-process.
     Eval {
@@ -285,7 +291,10 @@ fn run(cli: Cli, ros: aeris_ros::RosArgs) -> Result<()> {
             aeris_learn::set_threads(1);
             println!("{}", trajectory_cmd::run(&world.load()?, &policy, seed, episode, &out)?);
         }
-        Command::Report { results, runs, preset } => println!("{}", report::write(&results, &runs, &preset)?.display()),
+        Command::Report { results, runs, preset, td3, log } => {
+            let inputs = report::StageInputs { td3: td3.as_deref(), log: log.as_deref() };
+            println!("{}", report::write(&results, &runs, &preset, inputs)?.display());
+        }
         Command::Risk { world, run, sigmas, episodes } => {
             aeris_learn::set_threads(1);
             println!("{}", risk_cmd::run(&world.load()?, &run, &sigmas, episodes)?);
