@@ -278,6 +278,32 @@ fn command_output(program: &str, args: &[&str]) -> String {
     std::process::Command::new(program).args(args).output().ok().filter(|o| o.status.success()).map_or_else(|| "unknown".into(), |o| String::from_utf8_lossy(&o.stdout).trim().to_string())
 }
 
+/// One training run's wall clock, from its summary.json.
+struct RunTiming {
+    name: &'static str,
+    seed: String,
+    seconds: f64,
+    steps_per_second: f64,
+}
+
+/// Every offline run's timing, in report order and by seed folder within a method.
+fn run_timings(runs: &Path) -> Vec<RunTiming> {
+    let mut out = Vec::new();
+    for (method, name) in METHODS.iter().filter(|(k, _)| aeris_learn::offline::ALGORITHMS.contains(k)) {
+        let Ok(seeds) = std::fs::read_dir(runs.join(method)) else { continue };
+        let mut cells: Vec<RunTiming> = seeds
+            .flatten()
+            .filter_map(|d| {
+                let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.path().join("summary.json")).ok()?).ok()?;
+                Some(RunTiming { name, seed: d.file_name().to_string_lossy().to_string(), seconds: v["seconds"].as_f64()?, steps_per_second: v["steps_per_second"].as_f64()? })
+            })
+            .collect();
+        cells.sort_by(|a, b| a.seed.cmp(&b.seed));
+        out.extend(cells);
+    }
+    out
+}
+
 /// Where the first two stages left their records: the TD3 run folder and the frozen log's bag.
 #[derive(Debug, Default, Clone, Copy)]
 pub struct StageInputs<'a> {
@@ -295,7 +321,7 @@ fn log_span_seconds(path: &Path) -> Option<f64> {
 
 /// The compute each stage took, summed from what the stage left behind, so that a resumed pipeline
 /// (which finds work done and times nothing) still reports what the work cost.
-fn compute_by_stage(results: &Path, runs: &Path, inputs: StageInputs) -> String {
+fn compute_by_stage(results: &Path, timings: &[RunTiming], inputs: StageInputs) -> Result<String> {
     let mut rows = String::new();
     let td3_seconds = inputs.td3.and_then(|dir| {
         let text = std::fs::read_to_string(dir.join("curve.csv")).ok()?;
@@ -309,15 +335,11 @@ fn compute_by_stage(results: &Path, runs: &Path, inputs: StageInputs) -> String 
     if let Some(s) = recorded {
         let _ = writeln!(rows, "| 2 frozen log (collect.sh) | 1 fleet over DDS | {s:.1} | recorder's first to last line |");
     }
-    let mut by_seed: BTreeMap<String, (usize, f64)> = BTreeMap::new();
-    for (method, _) in METHODS.iter().filter(|(k, _)| aeris_learn::offline::ALGORITHMS.contains(k)) {
-        let Ok(seeds) = std::fs::read_dir(runs.join(method)) else { continue };
-        for d in seeds.flatten() {
-            let Some(seconds) = std::fs::read_to_string(d.path().join("summary.json")).ok().and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok()).and_then(|v| v["seconds"].as_f64()) else { continue };
-            let cell = by_seed.entry(d.file_name().to_string_lossy().to_string()).or_default();
-            cell.0 += 1;
-            cell.1 += seconds;
-        }
+    let mut by_seed: BTreeMap<&str, (usize, f64)> = BTreeMap::new();
+    for run in timings {
+        let cell = by_seed.entry(run.seed.as_str()).or_default();
+        cell.0 += 1;
+        cell.1 += run.seconds;
     }
     for (seed, (n, s)) in &by_seed {
         let _ = writeln!(rows, "| 3 offline training, {seed} | {n} runs | {s:.0} | sum of the runs' training loops |");
@@ -327,11 +349,10 @@ fn compute_by_stage(results: &Path, runs: &Path, inputs: StageInputs) -> String 
         for dir in entries.flatten() {
             let name = dir.file_name().to_string_lossy().to_string();
             let group = if name.starts_with("scale_") { "scale M = 3..8" } else if name.starts_with("road_") { "road scenes" } else { name.as_str() }.to_string();
-            for file in std::fs::read_dir(dir.path()).into_iter().flatten().flatten() {
-                let Some(seconds) = std::fs::read_to_string(file.path()).ok().filter(|_| file.path().extension().is_some_and(|e| e == "json")).and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok()).and_then(|v| v["seconds"].as_f64()) else { continue };
+            for evaluation in load_protocol(&dir.path())?.values().flatten() {
                 let cell = by_protocol.entry(group.clone()).or_default();
                 cell.0 += 1;
-                cell.1 += seconds;
+                cell.1 += evaluation.seconds;
             }
         }
     }
@@ -339,11 +360,11 @@ fn compute_by_stage(results: &Path, runs: &Path, inputs: StageInputs) -> String 
         let _ = writeln!(rows, "| 4 evaluation, {group} | {n} evaluations | {s:.0} | sum of the evaluations |");
     }
     if rows.is_empty() {
-        return String::new();
+        return Ok(String::new());
     }
-    format!(
+    Ok(format!(
         "Compute per stage, summed from the stages' own records (jobs that ran side by side on the 2 cores add up to more than the wall clock):\n\n| stage | work | seconds | from |\n|---|---|---|---|\n{rows}\n"
-    )
+    ))
 }
 
 pub fn write(results: &Path, runs: &Path, preset: &str, inputs: StageInputs) -> Result<PathBuf> {
@@ -352,7 +373,8 @@ pub fn write(results: &Path, runs: &Path, preset: &str, inputs: StageInputs) -> 
     let mut md = format!("# AERIS-rs results, `{preset}` preset\n\nGenerated by `trainer report` from `{}` (training runs in `{}`).\n\n", results.display(), runs.display());
 
     let _ = writeln!(md, "## Stage times (this machine)\n");
-    md.push_str(&compute_by_stage(results, runs, inputs));
+    let timings = run_timings(runs);
+    md.push_str(&compute_by_stage(results, &timings, inputs)?);
     match std::fs::read_to_string(results.join("stage_times.tsv")) {
         Ok(text) => {
             md.push_str("Pipeline calls, in order (wall clock of each stage in each call):\n\n| stage | seconds | status |\n|---|---|---|\n");
@@ -410,24 +432,11 @@ pub fn write(results: &Path, runs: &Path, preset: &str, inputs: StageInputs) -> 
     }
 
     // Training time of every run (wall clock, from its summary.json).
-    let mut times = String::new();
-    for (method, name) in METHODS.iter().filter(|(k, _)| aeris_learn::offline::ALGORITHMS.contains(k)) {
-        let Ok(seeds) = std::fs::read_dir(runs.join(method)) else { continue };
-        let mut cells: Vec<(String, f64, f64)> = seeds
-            .flatten()
-            .filter_map(|d| {
-                let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.path().join("summary.json")).ok()?).ok()?;
-                Some((d.file_name().to_string_lossy().to_string(), v["seconds"].as_f64()?, v["steps_per_second"].as_f64()?))
-            })
-            .collect();
-        cells.sort_by(|a, b| a.0.cmp(&b.0));
-        for (seed, seconds, sps) in cells {
-            let _ = writeln!(times, "| {name} | {seed} | {seconds:.0} | {sps:.2} |");
-        }
-    }
-    if !times.is_empty() {
+    if !timings.is_empty() {
         md.push_str("## Training time per run (this machine)\n\n| method | seed | seconds | steps/s |\n|---|---|---|---|\n");
-        md.push_str(&times);
+        for run in &timings {
+            let _ = writeln!(md, "| {} | {} | {:.0} | {:.2} |", run.name, run.seed, run.seconds, run.steps_per_second);
+        }
         md.push_str("\nWall-clock seconds of the training loop of `trainer train` (validations included, the one-off validation-critic fit not); runs that shared the machine with other work are slower than the step benchmark.\n\n");
     }
 
