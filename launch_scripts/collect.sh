@@ -4,9 +4,10 @@
 #
 #   collect.sh --preset smoke|cpu|paper [--checkpoint FILE] [--sigma S] [--uavs M] [--seed S] [--out BAG_DIR] [--no-build]
 #
-# Presets (episodes x 200 slots): smoke 3 (600 transitions), cpu 50 (10,000), paper 1000 (200,000).
+# Presets (episodes x 200 slots): smoke 3 (600 transitions), cpu and paper 1000 (200,000: the paper's log).
 # Log episodes use run seed --seed (default 101): disjoint from TD3 training (run seed 1) and from the
-# evaluation episodes (trainer eval, run seed 0xE7A1). The default checkpoint is the cpu TD3 run's best.
+# evaluation episodes (trainer eval, run seed 0xE7A1); aeris_learn::seeds holds them all. The default
+# checkpoint is the cpu TD3 run's best (on its validation episodes).
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 build_flag="" preset=smoke checkpoint="$root/results/local/td3_cpu/td3_best.safetensors" sigma=0.1 uavs=3 seed=101 out=""
@@ -25,8 +26,7 @@ while (($#)); do
 done
 case "$preset" in
     smoke) episodes=3 ;;
-    cpu) episodes=50 ;;
-    paper) episodes=1000 ;;
+    cpu|paper) episodes=1000 ;;
     *) echo "collect.sh: unknown preset '$preset' (smoke, cpu, paper)" >&2; exit 2 ;;
 esac
 [ -e "$checkpoint" ] || { echo "collect.sh: no checkpoint $checkpoint (train one: trainer td3 --preset cpu --out results/local/td3_cpu)" >&2; exit 1; }

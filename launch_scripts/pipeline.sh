@@ -10,7 +10,7 @@
 # Defaults: RESULTS=results/<preset>, RUNS=results/local/<preset>/runs, LOG=bags/local/log_<preset>_m3,
 # TD3=results/local/td3_<preset>. Presets: smoke (2 seeds, 5 + 2 evaluation episodes, minutes),
 # cpu (3 seeds, 50 episodes at M=3, 10 per scale point; hours on 2 cores), paper (3 seeds, 50 + 50).
-# --export-default copies STAR-CRDT seed 1's best checkpoint to launch_scripts/models/ (demo.sh's fleet).
+# --export-default copies STAR-CRDT seed 1's deployed (last) checkpoint to launch_scripts/models/ (demo.sh's fleet).
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 preset="" seeds="" results="" runs="" log="" td3="" jobs=2 build=1 export_default=0
@@ -38,6 +38,9 @@ esac
 : "${results:=$root/results/$preset}" "${runs:=$root/results/local/$preset/runs}"
 : "${log:=$root/bags/local/log_${preset}_m3}" "${td3:=$root/results/local/td3_$preset}"
 methods="star_crdt crdt dt bc td3_bc crr omiga omar"
+# The pre-registered selection rule (README "Experiment protocol"): every method deploys its last
+# checkpoint. The log-only IQL score picks best.safetensors, kept only as a diagnostic.
+checkpoint=last
 scale_uavs="3 4 5 6 8"
 # Zero-shot road-map deployment (SPEC §5): the shipped OSM scenes at M = 3 and 6.
 road_scenes="helsinki_grid kotka_corridor kotka_sparse"
@@ -78,6 +81,13 @@ stage "2 frozen log (collect.sh)" "$log/metadata.yaml" \
     "$root/launch_scripts/collect.sh" --preset "$preset" --checkpoint "$td3/td3_best.safetensors" --out "$log" --no-build
 grep -q "collect.sh" "$commands" || echo "launch_scripts/collect.sh --preset $preset --checkpoint $td3/td3_best.safetensors --out $log" >> "$commands"
 
+# 2b The σ = 0.3 sensitivity log (same TD3 checkpoint and episodes, more exploration noise): recorded and
+# inspected so the report can say how the log's quality moves with σ; not trained on by the protocol.
+if [ "$preset" != smoke ]; then
+    stage "2b sensitivity log sigma 0.3" "${log}_sigma0.3/metadata.yaml" \
+        "$root/launch_scripts/collect.sh" --preset "$preset" --checkpoint "$td3/td3_best.safetensors" --sigma 0.3 --out "${log}_sigma0.3" --no-build
+fi
+
 # 3 Offline training, seed by seed so every method has seed 1 first.
 train_all() {
     local n=0 total=$(( $(wc -w <<< "$methods") * $(wc -w <<< "$seeds") ))
@@ -97,13 +107,20 @@ all_trained() {
 if all_trained; then stage "3 offline training" "$runs"; else stage "3 offline training" /nonexistent/ train_all; fi
 grep -q "trainer train" "$commands" || echo "trainer train --algo ALGO --bag $log --preset $preset --seed SEED --out $runs/ALGO/seedSEED   # ALGO in $methods, SEED in $seeds" >> "$commands"
 
+# 3b Critic probe of every trained run (log data only): can its critics rank beam corrections?
+probe_runs=()
+for seed in $seeds; do for algo in $methods; do probe_runs+=(--run "$runs/$algo/seed$seed"); done; done
+stage "3b critic probe" "$results/critic_probe.md" bash -c '"$0" critic-probe --bag "$1" --out "$2.json" "${@:4}" > "$2.md.tmp" && mv "$2.md.tmp" "$2.md"' \
+    "$bin/trainer" "$log" "$results/critic_probe" _ "${probe_runs[@]}"
+grep -q "trainer critic-probe" "$commands" || echo "trainer critic-probe --bag $log --run RUN ... --out $results/critic_probe.json   # every trained run" >> "$commands"
+
 # 4 Evaluation jobs (one libtorch thread each, --jobs in parallel); a finished file is not redone.
 # protocol DIR SUPPORT ARGS...: every method × seed, TD3 and the heuristic, evaluated into DIR with ARGS;
 # SUPPORT (the support-test flags, or "") goes to all but the heuristic.
 protocol() {
     local dir=$1 support=$2; shift 2
     for seed in $seeds; do for algo in $methods; do
-        echo "$dir/${algo}_seed$seed.json --policy $runs/$algo/seed$seed/best.safetensors $* $support"
+        echo "$dir/${algo}_seed$seed.json --policy $runs/$algo/seed$seed/$checkpoint.safetensors $* $support"
     done; done
     echo "$dir/td3.json --policy $td3/td3_best.safetensors $* $support"
     echo "$dir/heuristic.json --policy heuristic $*"
@@ -134,24 +151,24 @@ if [ -z "$(eval_jobs | while read -r out rest; do [ -e "$out" ] || echo x; done)
 else
     stage "4 evaluation" /nonexistent/ evaluate_all
 fi
-grep -q "trainer evaluate" "$commands" || echo "trainer evaluate --policy RUN/best.safetensors --episodes $episodes --support-bag $log --out $results/eval/random_m3/ALGO_seedSEED.json   # scale: --uavs M --episodes $scale_episodes; roads: --roads launch_scripts/scenes/SCENE.yaml --uavs M --episodes $scale_episodes" >> "$commands"
+grep -q "trainer evaluate" "$commands" || echo "trainer evaluate --policy RUN/$checkpoint.safetensors --episodes $episodes --support-bag $log --out $results/eval/random_m3/ALGO_seedSEED.json   # scale: --uavs M --episodes $scale_episodes; roads: --roads launch_scripts/scenes/SCENE.yaml --uavs M --episodes $scale_episodes" >> "$commands"
 
 # 5 Report, with one representative STAR-CRDT rollout on the dense road scene (the paper's Fig. 8).
 start=$SECONDS
 first_seed=${seeds%% *}
 trajectory="$results/plots/road_trajectory.png"
-[ -e "$trajectory" ] || "$bin/trainer" trajectory --policy "$runs/star_crdt/seed$first_seed/best.safetensors" \
+[ -e "$trajectory" ] || "$bin/trainer" trajectory --policy "$runs/star_crdt/seed$first_seed/$checkpoint.safetensors" \
     --roads "$scenes_dir/helsinki_grid.yaml" --out "$trajectory" >&2
 "$bin/trainer" report --results "$results" --runs "$runs" --preset "$preset" --td3 "$td3" --log "$log"
 printf '5 report\t%s\tran\n' "$((SECONDS - start))" >> "$times"
-grep -q "trainer trajectory" "$commands" || echo "trainer trajectory --policy $runs/star_crdt/seed$first_seed/best.safetensors --roads $scenes_dir/helsinki_grid.yaml --out $trajectory" >> "$commands"
+grep -q "trainer trajectory" "$commands" || echo "trainer trajectory --policy $runs/star_crdt/seed$first_seed/$checkpoint.safetensors --roads $scenes_dir/helsinki_grid.yaml --out $trajectory" >> "$commands"
 grep -q "trainer report" "$commands" || echo "trainer report --results $results --runs $runs --preset $preset --td3 $td3 --log $log" >> "$commands"
 
 if ((export_default)); then
     models="$root/launch_scripts/models"
     mkdir -p "$models"
-    cp "$runs/star_crdt/seed1/best.safetensors" "$models/star_crdt_m3_$preset.safetensors"
-    cp "$runs/star_crdt/seed1/best.json" "$models/star_crdt_m3_$preset.json"
+    cp "$runs/star_crdt/seed1/$checkpoint.safetensors" "$models/star_crdt_m3_$preset.safetensors"
+    cp "$runs/star_crdt/seed1/$checkpoint.json" "$models/star_crdt_m3_$preset.json"
     say "exported $models/star_crdt_m3_$preset.safetensors"
 fi
 say "done: $results/REPORT.md"

@@ -58,11 +58,11 @@ fn a_trained_star_crdt_transformer_flies_the_same_over_dds_as_in_the_evaluator()
     assert!(matches!(checkpoint::read_sidecar(&outcome.best).unwrap().architecture, Architecture::TransformerActor { .. }));
 
     let policy_arg = outcome.best.to_str().unwrap().to_string();
-    let (over_dds, log) = fly_over_dds(dir.path(), &policy_arg, aeris_learn::td3::EVAL_RUN_SEED, 60);
+    let (over_dds, log) = fly_over_dds(dir.path(), &policy_arg, aeris_learn::seeds::EVALUATION_RUN_SEED, 60);
 
     aeris_learn::set_threads(1);
     let world_cfg = isac::WorldConfig { horizon: 60, ..Default::default() };
-    let evaluator = aeris_learn::evaluation::evaluate(&world_cfg, &policy_arg, 2, aeris_learn::td3::EVAL_RUN_SEED, None).unwrap();
+    let evaluator = aeris_learn::evaluation::evaluate(&world_cfg, &policy_arg, 2, aeris_learn::seeds::EVALUATION_RUN_SEED, None).unwrap();
     println!("{}", isac::format_table(&over_dds));
     assert_eq!(over_dds, evaluator.episodes, "{log}");
 }

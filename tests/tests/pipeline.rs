@@ -1,7 +1,7 @@
 //! `pipeline.sh --preset smoke` end to end: TD3 → a log through the node graph → eight offline methods ×
 //! two seeds → evaluation (random mobility with the support test, scale M = 3..8, the three road scenes at
-//! M = 3 and 6) → a report with every method, the road table and the road trajectory plot; run again, it
-//! redoes nothing.
+//! M = 3 and 6) at the last checkpoints → a report with every method, the critic probe, the road table and
+//! the road trajectory plot; run again, it redoes nothing.
 
 use aeris_sitl::*;
 use std::process::Command;
@@ -30,7 +30,7 @@ fn smoke_pipeline_runs_end_to_end_and_reports_every_method() {
     for method in ["STAR-CRDT", "CRDT", "DT", "BC", "TD3+BC", "CRR", "OMIGA", "OMAR", "TD3 (behavior)", "Heuristic (reference)"] {
         assert!(report.contains(&format!("| {method} | ")), "{method} missing from the report:\n{report}");
     }
-    for section in ["## Random mobility, M = 3", "### STAR-CRDT against the strongest baseline", "## Support diagnostics", "## System scale", "## Training curves", "## Stage times", "## Zero-shot road-map deployment", "### M = 6", "| kotka_sparse | Ret ↑ |", "road trajectory"] {
+    for section in ["## Random mobility, M = 3", "### STAR-CRDT against the strongest baseline", "## Support diagnostics", "## System scale", "## Training curves", "## Stage times", "## Zero-shot road-map deployment", "### M = 6", "| kotka_sparse | Ret ↑ |", "road trajectory", "## Critic probe", "| star_crdt/seed1, run critic |"] {
         assert!(report.contains(section), "{section} missing:\n{report}");
     }
     // The compute table comes from the stages' own records, so a resumed pipeline still shows it.
@@ -50,10 +50,13 @@ fn smoke_pipeline_runs_end_to_end_and_reports_every_method() {
         .map(|d| std::fs::read_dir(dir.path().join("results/eval").join(d)).unwrap().filter(|e| e.as_ref().unwrap().path().extension().is_some_and(|x| x == "json")).count())
         .sum::<usize>();
     assert_eq!(evaluations, 12 * (8 * 2 + 2), "8 methods × 2 seeds + TD3 + heuristic per protocol");
+    // The pre-registered rule: every method is evaluated at its last checkpoint.
+    let star = std::fs::read_to_string(dir.path().join("results/eval/random_m3/star_crdt_seed1.json")).unwrap();
+    assert!(star.contains("star_crdt/seed1/last.safetensors"), "{star}");
 
     // Resumed: every stage is found done.
     let second = run("second");
-    for stage in ["1 TD3 behavior controller: already done", "2 frozen log (collect.sh): already done", "3 offline training: already done", "4 evaluation: already done"] {
+    for stage in ["1 TD3 behavior controller: already done", "2 frozen log (collect.sh): already done", "3 offline training: already done", "3b critic probe: already done", "4 evaluation: already done"] {
         assert!(second.contains(stage), "{stage}:\n{second}");
     }
 }

@@ -20,7 +20,7 @@ pub use batch::BatchedWorld;
 pub use config::{ConfigError, Mobility, RewardWeights, WorldConfig};
 pub use metrics::{format_table, EpisodeAccumulator, EpisodeReport};
 pub use policy::{HeuristicPolicy, NoisyPolicy, Policy, PolicyError};
-pub use world::{StepOutcome, World, WorldError};
+pub use world::{SlotPositions, StepOutcome, World, WorldError};
 
 /// The seed of episode `episode` of a run seeded with `run_seed` (SplitMix64 of both), so runs with
 /// different seeds draw unrelated episodes and every runner numbers them the same way.

@@ -527,26 +527,55 @@ impl World {
         self.user_assoc.of(uav).iter().map(|&user| self.beams.column(user).norm_squared()).sum()
     }
 
-    #[cfg(test)]
-    pub(crate) fn set_positions(&mut self, uavs: &[Vector3<f64>], users: &[[f64; 2]], targets: &[[f64; 2]]) {
-        self.uavs.copy_from_slice(uavs);
-        for (e, p) in self.users.iter_mut().zip(users) {
+    /// Puts every UAV, user and target where `positions` says (nothing else changes) and recomputes the
+    /// association and channels there: the start of a what-if evaluation of a logged slot.
+    pub fn place(&mut self, positions: &SlotPositions) {
+        self.uavs.copy_from_slice(&positions.uavs);
+        for (e, p) in self.users.iter_mut().zip(&positions.users) {
             *e = GroundEntity::at(p[0], p[1]);
         }
-        for (e, p) in self.targets.iter_mut().zip(targets) {
+        for (e, p) in self.targets.iter_mut().zip(&positions.targets) {
             *e = GroundEntity::at(p[0], p[1]);
         }
         self.update_geometry();
     }
 
-    /// Beams and reward for the current positions without moving anything (tests against hand values).
-    #[cfg(test)]
-    pub(crate) fn evaluate_in_place(&mut self, actions: &[Action]) -> StepOutcome {
+    /// The beams and reward that `actions` (already in the box) would give at the current positions,
+    /// without moving anything. The slot reward of a step depends on the action's beam dimensions only
+    /// through this, so it prices a beam change exactly (the critic probe's ground truth).
+    pub fn slot_reward(&mut self, actions: &[Action]) -> StepOutcome {
         let mut out = StepOutcome { applied: actions.to_vec(), ..Default::default() };
         self.form_beams(actions);
         self.evaluate(&mut out);
         out
     }
+
+    /// The positions a global state (`global_state_into`'s layout) holds, in metres. `None` if `state`
+    /// is too short for this world's fleet.
+    pub fn positions_in_state(&self, state: &[f32]) -> Option<SlotPositions> {
+        let cfg = &self.cfg;
+        let (m, k, l) = (cfg.num_uavs, self.users.len(), self.targets.len());
+        if state.len() < 3 * m + 2 * (k + l) {
+            return None;
+        }
+        let z_span = cfg.altitude_max - cfg.altitude_min;
+        let uavs = (0..m)
+            .map(|u| {
+                let v = &state[3 * u..3 * u + 3];
+                Vector3::new(v[0] as f64 * cfg.area_x, v[1] as f64 * cfg.area_y, cfg.altitude_min + v[2] as f64 * z_span)
+            })
+            .collect();
+        let ground = |i: usize| [state[3 * m + 2 * i] as f64 * cfg.area_x, state[3 * m + 2 * i + 1] as f64 * cfg.area_y];
+        Some(SlotPositions { uavs, users: (0..k).map(ground).collect(), targets: (k..k + l).map(ground).collect() })
+    }
+}
+
+/// Where every UAV, user and target is (metres; ground entities at z = 0).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SlotPositions {
+    pub uavs: Vec<Vector3<f64>>,
+    pub users: Vec<[f64; 2]>,
+    pub targets: Vec<[f64; 2]>,
 }
 
 #[cfg(test)]

@@ -24,7 +24,8 @@ fn path_gain(h: f64, r: f64) -> f64 {
 fn two_uav_world() -> World {
     let cfg = WorldConfig { num_uavs: 2, num_users: Some(2), num_targets: Some(2), ..Default::default() };
     let mut w = World::new(cfg).unwrap();
-    w.set_positions(
+    set_positions(
+        &mut w,
         &[Vector3::new(100.0, 100.0, 100.0), Vector3::new(300.0, 100.0, 100.0)],
         &[[100.0, 100.0], [300.0, 100.0]],
         &[[150.0, 100.0], [300.0, 300.0]],
@@ -37,7 +38,7 @@ fn sinr_with_two_uavs_and_interference() {
     let mut w = two_uav_world();
     assert_eq!(w.served_users(0), &[0]);
     assert_eq!(w.served_users(1), &[1]);
-    let out = w.evaluate_in_place(&[[0.0; 6], [0.0; 6]]);
+    let out = w.slot_reward(&[[0.0; 6], [0.0; 6]]);
 
     // Both beams point straight down (u = 0) with the whole P_max = 0.1 over N_t = 4 elements.
     let signal = path_gain(100.0, 0.0) * 0.1 / 4.0 * array_factor(4, 0.0, 0.0);
@@ -56,7 +57,7 @@ fn beampattern_gain_against_distance_dependent_threshold() {
     let mut w = two_uav_world();
     assert_eq!(w.sensed_targets(0), &[0]);
     assert_eq!(w.sensed_targets(1), &[1]);
-    let out = w.evaluate_in_place(&[[0.0; 6], [0.0; 6]]);
+    let out = w.slot_reward(&[[0.0; 6], [0.0; 6]]);
 
     // Target 0 from UAV 0: offset (50, 0, −100), u = 50 / √12500; the beam points at u = 0.
     let d0 = (50f64.powi(2) + 100f64.powi(2)).sqrt();
@@ -84,10 +85,10 @@ fn beampattern_gain_against_distance_dependent_threshold() {
 fn beam_residual_and_power_split_follow_the_action() {
     let cfg = WorldConfig { num_uavs: 1, num_users: Some(2), num_targets: Some(1), ..Default::default() };
     let mut w = World::new(cfg).unwrap();
-    w.set_positions(&[Vector3::new(250.0, 250.0, 100.0)], &[[250.0, 250.0], [350.0, 250.0]], &[[250.0, 260.0]]);
+    set_positions(&mut w, &[Vector3::new(250.0, 250.0, 100.0)], &[[250.0, 250.0], [350.0, 250.0]], &[[250.0, 260.0]]);
     assert_eq!(w.served_users(0), &[0, 1]);
     let rho = 0.5f32;
-    let out = w.evaluate_in_place(&[[0.0, 0.0, 0.0, 0.4, 0.0, rho]]);
+    let out = w.slot_reward(&[[0.0, 0.0, 0.0, 0.4, 0.0, rho]]);
     // User 0 below (u = 0), steered to u = 0.2 by δ₁ = 0.4, power 0.1 · 1.5 / 2; user 1 at u = 100/√20000.
     let steered = 0.5 * 0.4f32 as f64;
     let (p1, p2) = (0.1 * 0.75, 0.1 * 0.25);
@@ -107,7 +108,8 @@ fn association_breaks_distance_ties_by_index() {
     let cfg = WorldConfig { num_uavs: 2, num_users: Some(4), num_targets: Some(2), ..Default::default() };
     let mut w = World::new(cfg).unwrap();
     // Users 0, 1 and 2 are all √12500 m from UAV 0, which takes two: the lower indices.
-    w.set_positions(
+    set_positions(
+        &mut w,
         &[Vector3::new(100.0, 100.0, 100.0), Vector3::new(400.0, 100.0, 100.0)],
         &[[100.0, 150.0], [100.0, 50.0], [150.0, 100.0], [400.0, 100.0]],
         &[[400.0, 100.0], [100.0, 100.0]],
@@ -123,12 +125,13 @@ fn association_breaks_distance_ties_by_index() {
 fn collision_risk_counts_close_pairs_and_splits_their_cost() {
     let cfg = WorldConfig { num_uavs: 3, ..Default::default() };
     let mut w = World::new(cfg).unwrap();
-    w.set_positions(
+    set_positions(
+        &mut w,
         &[Vector3::new(100.0, 100.0, 100.0), Vector3::new(120.0, 100.0, 100.0), Vector3::new(400.0, 400.0, 100.0)],
         &[[100.0, 100.0], [110.0, 100.0], [120.0, 100.0], [130.0, 100.0], [400.0, 400.0], [410.0, 400.0]],
         &[[100.0, 110.0], [120.0, 110.0], [400.0, 410.0]],
     );
-    let out = w.evaluate_in_place(&[[0.0; 6]; 3]);
+    let out = w.slot_reward(&[[0.0; 6]; 3]);
     assert_eq!(out.collision_pairs, 1);
     let total: f64 = out.local_rewards.iter().sum();
     assert!((total - out.reward).abs() < 1e-12);
@@ -176,4 +179,36 @@ fn observation_carries_the_layout() {
     assert_eq!(&o[pa..pa + 6], &[0.5, 0.0, 0.0, 0.0, 0.0, 0.0]);
     assert_eq!(o[layout.previous_reward()], out.local_rewards[0] as f32);
     assert_eq!(w.global_state().len(), w.global_state_len());
+}
+
+fn set_positions(w: &mut World, uavs: &[Vector3<f64>], users: &[[f64; 2]], targets: &[[f64; 2]]) {
+    w.place(&SlotPositions { uavs: uavs.to_vec(), users: users.to_vec(), targets: targets.to_vec() });
+}
+
+#[test]
+fn a_logged_slot_is_priced_again_from_its_next_state() {
+    // The critic probe's ground truth: the positions a step leaves in the global state, with the action
+    // it applied, give back that step's reward and terms (to the f32 rounding of logged positions).
+    let cfg = WorldConfig::default();
+    let mut w = World::new(cfg.clone()).unwrap();
+    let mut scratch = World::new(cfg.clone()).unwrap();
+    w.reset(crate::episode_seed(3, 0));
+    let mut policy = crate::HeuristicPolicy::new(&cfg);
+    let mut worst = 0.0f64;
+    for slot in 0..60 {
+        let mut actions: Vec<Action> = (0..cfg.num_uavs).map(|u| crate::Policy::act(&mut policy, &w.observation(u)).unwrap()).collect();
+        // Beams off the users too, so the check is not only about steering straight at them.
+        actions[slot % cfg.num_uavs][3] = 0.6;
+        let out = w.step(&actions).unwrap();
+        let positions = scratch.positions_in_state(&w.global_state()).unwrap();
+        for (a, b) in positions.uavs.iter().zip(w.uav_positions()) {
+            assert!((a - b).norm() < 1e-3, "slot {slot}: UAV at {a:?}, logged {b:?}");
+        }
+        scratch.place(&positions);
+        let again = scratch.slot_reward(&out.applied);
+        assert_eq!((again.sensing_passes, again.collision_pairs), (out.sensing_passes, out.collision_pairs), "slot {slot}");
+        worst = worst.max((again.reward - out.reward).abs() / out.reward.abs().max(1.0));
+    }
+    assert!(worst < 1e-4, "relative reward error {worst}");
+    assert!(scratch.positions_in_state(&[0.0; 5]).is_none());
 }

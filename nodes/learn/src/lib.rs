@@ -6,6 +6,7 @@ pub mod evaluation;
 pub mod nets;
 pub mod offline;
 pub mod replay;
+pub mod seeds;
 pub mod td3;
 
 pub use checkpoint::{LearnedPolicy, Sidecar};

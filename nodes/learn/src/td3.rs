@@ -15,8 +15,8 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use tch::{nn, nn::OptimizerConfig, Device, Kind, Tensor};
 
-/// Episodes of the evaluation protocol are drawn from this run seed (disjoint from training and logging).
-pub const EVAL_RUN_SEED: u64 = 0xE7A1;
+pub use crate::seeds::EVALUATION_RUN_SEED as EVAL_RUN_SEED;
+use crate::seeds::{RESERVED_RUN_SEEDS, TD3_VALIDATION_RUN_SEED};
 
 /// Every TD3 hyperparameter, with SPEC §4's names and values.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -105,19 +105,24 @@ impl Td3Config {
                 return Err(LearnError::Other(format!("TD3 config: `{key}` must be in (0, 1], got {v}")));
             }
         }
+        if let Some((stage, _)) = RESERVED_RUN_SEEDS.iter().find(|(_, s)| *s == self.seed) {
+            return Err(LearnError::Other(format!("TD3 config: `seed` {} is the {stage} run seed; pick another", self.seed)));
+        }
         if !(self.exploration_noise.is_finite() && self.exploration_noise >= 0.0 && self.target_noise.is_finite() && self.target_noise >= 0.0) {
             return Err(LearnError::Other("TD3 config: noise levels must be finite and non-negative".into()));
         }
         Ok(())
     }
 
-    /// `smoke` (about 30 s), `cpu` (about 10 minutes on this 2-core machine), `paper` (1M slots, hours).
+    /// `smoke` (about 30 s), `cpu` (1M slots, about 30 minutes on this 2-core machine), `paper` (1M slots,
+    /// 4 updates per step, about an hour).
     pub fn preset(name: &str) -> Result<Self, LearnError> {
         let base = Td3Config::default();
         Ok(match name {
             "smoke" => Td3Config { total_slots: 8_000, warmup_slots: 2_000, checkpoint_every: 2_000, eval_episodes: 2, batch_size: 128, ..base },
-            // Sized for about ten minutes on this 2-core machine; the paper preset is the long run.
-            "cpu" => Td3Config { total_slots: 60_000, updates_per_step: 2, checkpoint_every: 10_000, ..base },
+            // To a plateau: 1M slots, 250k gradient updates, about half an hour on this 2-core machine
+            // (60k slots stopped while the return was still climbing steeply, far below the heuristic).
+            "cpu" => Td3Config { total_slots: 1_000_000, updates_per_step: 2, checkpoint_every: 50_000, eval_episodes: 10, ..base },
             "paper" => Td3Config { total_slots: 1_000_000, warmup_slots: 25_000, checkpoint_every: 50_000, eval_episodes: 10, ..base },
             other => return Err(LearnError::Other(format!("unknown preset `{other}` (smoke, cpu, paper)"))),
         })
@@ -195,11 +200,12 @@ fn sidecar(cfg: &Td3Config, obs_len: usize) -> Sidecar {
     )
 }
 
-/// Mean return of `policy` on `episodes` evaluation episodes of `world` (seeds from `EVAL_RUN_SEED`).
-pub fn evaluate(world_cfg: &WorldConfig, make: &dyn Fn() -> Box<dyn Policy>, episodes: usize) -> Result<Vec<isac::EpisodeReport>, LearnError> {
+/// `policy` on the first `episodes` TD3 validation episodes of `world` (run seed
+/// [`TD3_VALIDATION_RUN_SEED`]: disjoint from the log's and the held-out evaluation's).
+pub fn validate(world_cfg: &WorldConfig, make: &dyn Fn() -> Box<dyn Policy>, episodes: usize) -> Result<Vec<isac::EpisodeReport>, LearnError> {
     let mut world = World::new(world_cfg.clone())?;
     let mut policies: Vec<Box<dyn Policy>> = (0..world_cfg.num_uavs).map(|_| make()).collect();
-    isac::rollouts(&mut world, &mut policies, EVAL_RUN_SEED, 0..episodes as u64).map_err(|err| LearnError::Other(err.to_string()))
+    isac::rollouts(&mut world, &mut policies, TD3_VALIDATION_RUN_SEED, 0..episodes as u64).map_err(|err| LearnError::Other(err.to_string()))
 }
 
 /// Trains TD3; `progress` is called after every batched step with the latest curve point.
@@ -327,7 +333,7 @@ pub fn train(
         if at_checkpoint && slots >= cfg.warmup_slots {
             let path = ckpt_dir.join(format!("td3_slot{slots:08}"));
             let weights = checkpoint::save(&agent.actor_vs, &sidecar(cfg, obs_len), &path)?;
-            let reports = evaluate(world_cfg, &|| Box::new(LearnedPolicy::load(&weights, obs_len).expect("just saved")), cfg.eval_episodes)?;
+            let reports = validate(world_cfg, &|| Box::new(LearnedPolicy::load(&weights, obs_len).expect("just saved")), cfg.eval_episodes)?;
             let eval = reports.iter().map(|r| r.episode_return).sum::<f64>() / reports.len().max(1) as f64;
             point.eval_return = Some(eval);
             if best.as_ref().is_none_or(|(b, _)| eval > *b) {

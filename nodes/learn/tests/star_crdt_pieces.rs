@@ -1,8 +1,8 @@
 //! The STAR-CRDT pieces on hand-made critics: candidate set, rectification over both contexts, Lemma 1,
-//! trust coefficient and teacher.
+//! trust coefficient, the uncertainty gate and teacher.
 
 use aeris_learn::nets::TwinCritic;
-use aeris_learn::offline::star_crdt::{candidate_set, rectify, teacher, trust_coefficient, ANCHOR};
+use aeris_learn::offline::star_crdt::{candidate_set, rectify, teacher, trust_coefficient, twin_gap, uncertainty_gate, ANCHOR};
 use tch::{nn, Device, Kind, Tensor};
 
 const B: i64 = 5;
@@ -136,4 +136,41 @@ fn the_teacher_lies_on_the_segment_between_anchor_and_rectified_action() {
     let (a, b, whole) = (norm(&teach - &anchor), norm(&rectified - &teach), norm(&rectified - &anchor));
     assert!((a.shallow_clone() + b).allclose(&whole, 1e-5, 1e-5, false), "the teacher is off the segment");
     assert!(a.allclose(&(&tau * &whole), 1e-5, 1e-5, false), "it sits at fraction τ from the anchor");
+}
+
+#[test]
+fn the_twin_gap_is_read_at_the_pick_in_its_own_context() {
+    tch::manual_seed(5);
+    let goal = Tensor::rand([M * 6], (Kind::Float, Device::Cpu)) * 1.6 - 0.8;
+    let critic = quadratic_critic(goal);
+    // A twin whose second head is the first plus |a| summed: the gap at (s, a) is Σ|a| by construction.
+    let twins = |s: &Tensor, a: &Tensor| {
+        let q1 = critic(s, a);
+        let q2 = &q1 + a.abs().sum_dim_intlist(1, false, Kind::Float);
+        (q1, q2)
+    };
+    let state = Tensor::randn([B, S], (Kind::Float, Device::Cpu));
+    let (a_beta, a_pi) = (rand_actions(0.5), rand_actions(0.5));
+    let r = rectify(&critic, &state, &a_beta, &a_pi, &candidate_set(&a_pi, &a_beta, 4, 0.18, 0.06));
+    let gap = twin_gap(&twins, &state, &a_beta, &a_pi, &r);
+    assert_eq!(gap.size(), vec![B, M]);
+    for b in 0..B {
+        for i in 0..M {
+            let context = if r.context.int64_value(&[b, i]) == 1 { &a_pi } else { &a_beta };
+            let joint = context.get(b).copy();
+            joint.get(i).copy_(&r.action.get(b).get(i));
+            let want = joint.abs().sum(Kind::Float).double_value(&[]);
+            assert!((gap.double_value(&[b, i]) - want).abs() < 1e-4, "case ({b}, {i}): gap {} want {want}", gap.double_value(&[b, i]));
+        }
+    }
+}
+
+#[test]
+fn the_uncertainty_gate_passes_only_gains_above_kappa_times_the_gap() {
+    let dq = Tensor::from_slice(&[0.0f32, 0.5, 1.0, 3.0]);
+    let gap = Tensor::from_slice(&[0.1f32, 1.0, 0.4, 1.0]);
+    assert_eq!(values(&uncertainty_gate(&dq, &gap, 1.0)), vec![0.0, 0.0, 1.0, 1.0]);
+    assert_eq!(values(&uncertainty_gate(&dq, &gap, 4.0)), vec![0.0, 0.0, 0.0, 0.0]);
+    // κ = 0 is no gate at all (the paper's STAR-CRDT).
+    assert_eq!(values(&uncertainty_gate(&dq, &gap, 0.0)), vec![1.0; 4]);
 }

@@ -54,9 +54,36 @@ pub fn inspect(path: &Path, keep_incomplete: bool) -> Result<String> {
         let fallbacks: u64 = r.summaries.iter().map(|x| (x.fallback_timeout + x.fallback_malformed + x.fallback_non_finite) as u64).sum();
         writeln!(s, "fallback actions: {fallbacks}")?;
     }
+    s.push_str(&action_statistics(&ds));
     let fallback_slots: usize = ds.episodes.iter().flat_map(|e| e.action_status.iter()).flatten().filter(|c| **c != 0).count();
     writeln!(s, "logged fallback actions in states: {fallback_slots}")?;
     writeln!(s, "gaps and duplicates: {} duplicate states, {} episodes replayed by a restarted world (cut-off copy dropped), {} observations missing (taken from the state), {} undecodable messages",
         r.duplicate_states, r.restarted_episodes, r.observations_from_state, r.undecodable)?;
     Ok(s)
+}
+
+/// How the log flies: per action dimension the mean, std and the fraction of values at the box's bounds
+/// (|a| ≥ 0.999, saturation), and the UAV's speed ‖(dx, dy, dz)‖ (1 = V_max), so a log that always flies
+/// flat out or steers its beams off the users shows before anyone trains on it.
+fn action_statistics(ds: &aeris_bag::dataset::Dataset) -> String {
+    const NAMES: [&str; 6] = ["dx", "dy", "dz", "δ₁", "δ₂", "ρ"];
+    let actions: Vec<&[f32]> = ds.episodes.iter().flat_map(|e| e.joint_actions.iter()).flat_map(|a| a.chunks(6)).filter(|a| a.len() == 6).collect();
+    let mut s = String::new();
+    if actions.is_empty() {
+        return s;
+    }
+    let n = actions.len() as f64;
+    let _ = writeln!(s, "actions ({} UAV-slots): dimension, mean, std, at a bound (|a| ≥ 0.999)", actions.len());
+    for (d, name) in NAMES.iter().enumerate() {
+        let mean = actions.iter().map(|a| a[d] as f64).sum::<f64>() / n;
+        let std = (actions.iter().map(|a| (a[d] as f64 - mean).powi(2)).sum::<f64>() / n).sqrt();
+        let saturated = actions.iter().filter(|a| a[d].abs() >= 0.999).count() as f64 / n;
+        let _ = writeln!(s, "  {name:<4} {mean:>8.3} {std:>8.3} {:>7.1}%", 100.0 * saturated);
+    }
+    let speeds: Vec<f64> = actions.iter().map(|a| (a[..3].iter().map(|v| (*v as f64).powi(2)).sum::<f64>()).sqrt().min(1.0)).collect();
+    let mean = speeds.iter().sum::<f64>() / n;
+    let full = speeds.iter().filter(|v| **v >= 0.99).count() as f64 / n;
+    let hover = speeds.iter().filter(|v| **v <= 0.05).count() as f64 / n;
+    let _ = writeln!(s, "speed (‖(dx, dy, dz)‖, 1 = V_max): mean {mean:.3}, at full speed {:.1}%, hovering (≤ 0.05) {:.1}%", 100.0 * full, 100.0 * hover);
+    s
 }

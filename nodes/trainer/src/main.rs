@@ -5,6 +5,7 @@
 mod inspect;
 mod capture_cmd;
 mod plot;
+mod probe_cmd;
 mod report;
 mod risk_cmd;
 mod td3_cmd;
@@ -112,6 +113,45 @@ enum Command {
         #[arg(long, default_value_t = 10.0)]
         idle_timeout_s: f64,
     },
+    /// Can the critics rank one UAV's beam corrections? Held-out log slots, exact reward changes from the
+    /// world model, Spearman / argmax precision / claimed vs realized gain / the uncertainty gate.
+    CriticProbe {
+        #[command(flatten)]
+        world: WorldArgs,
+        /// The log (a bag folder).
+        #[arg(long)]
+        bag: PathBuf,
+        /// Training runs (`trainer train --out`) whose critics to probe, on each run's own held-out split.
+        #[arg(long)]
+        run: Vec<PathBuf>,
+        /// Fit a fresh IQL critic on the log and probe it after each of these step counts.
+        #[arg(long, value_delimiter = ',')]
+        fit: Vec<usize>,
+        /// With --fit: also fit a one-step reward model r̂(s, a) beside it.
+        #[arg(long)]
+        reward_model: bool,
+        /// With --fit: the preset and config overlay of the fitted critics.
+        #[arg(long, default_value = "cpu")]
+        preset: String,
+        #[arg(long)]
+        algo_config: Option<PathBuf>,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Held-out slots probed (each gives one case per UAV).
+        #[arg(long, default_value_t = 256)]
+        slots: usize,
+        /// Beam variants per case (the first is δ = ρ = 0).
+        #[arg(long, default_value_t = 8)]
+        variants: usize,
+        /// κ of the uncertainty gate ΔQ > κ·|Q₁ − Q₂|, one table each.
+        #[arg(long, value_delimiter = ',', default_value = "0,1")]
+        kappa: Vec<f64>,
+        /// Also write the figures as JSON here.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+    },
     /// Print the hyperparameters of a preset (YAML), the starting point of an --algo-config file.
     Config {
         #[arg(long, default_value = "cpu")]
@@ -160,7 +200,7 @@ enum Command {
         #[arg(long, default_value_t = 50)]
         episodes: u64,
         /// Run seed of the episodes (default: the evaluation seed, disjoint from training and logs).
-        #[arg(long, default_value_t = aeris_learn::td3::EVAL_RUN_SEED)]
+        #[arg(long, default_value_t = aeris_learn::seeds::EVALUATION_RUN_SEED)]
         seed: u64,
         /// Test the joint actions against this log's support (k-NN; same fleet size only).
         #[arg(long)]
@@ -200,7 +240,7 @@ enum Command {
         #[arg(long, default_value_t = 10)]
         episodes: u64,
         /// Run seed of the episodes (default: the evaluation seed, disjoint from training and logs).
-        #[arg(long, default_value_t = aeris_learn::td3::EVAL_RUN_SEED)]
+        #[arg(long, default_value_t = aeris_learn::seeds::EVALUATION_RUN_SEED)]
         seed: u64,
         #[arg(long)]
         horizon: Option<usize>,
@@ -216,7 +256,7 @@ enum Command {
         #[arg(long)]
         policy: String,
         /// Run seed (default: the evaluation seed) and the episode of that run to draw.
-        #[arg(long, default_value_t = aeris_learn::td3::EVAL_RUN_SEED)]
+        #[arg(long, default_value_t = aeris_learn::seeds::EVALUATION_RUN_SEED)]
         seed: u64,
         #[arg(long, default_value_t = 0)]
         episode: u64,
@@ -247,6 +287,15 @@ fn run(cli: Cli, ros: aeris_ros::RosArgs) -> Result<()> {
             println!("{}", train_cmd::run(args)?);
         }
         Command::Capture { out, uavs, episodes, idle_timeout_s } => println!("{}", capture_cmd::run(&out, uavs, episodes, idle_timeout_s, &ros)?),
+        Command::CriticProbe { world, bag, run, fit, reward_model, preset, algo_config, seed, slots, variants, kappa, out, threads } => {
+            let overlay = algo_config.as_ref().map(|p| std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))).transpose()?;
+            let mut config = aeris_learn::offline::OfflineConfig::preset_with_overlay(&preset, overlay.as_deref())?;
+            config.seed = seed;
+            aeris_learn::set_threads(threads);
+            let world = world.load()?;
+            let args = probe_cmd::ProbeArgs { bag: &bag, world: &world, runs: &run, fit: &fit, config, reward_model, slots, variants, kappas: &kappa, out: out.as_deref() };
+            print!("{}", probe_cmd::run(args)?);
+        }
         Command::Config { preset } => print!("{}", serde_yaml::to_string(&aeris_learn::offline::OfflineConfig::preset(&preset)?)?),
         Command::Inspect { bag, keep_incomplete } => print!("{}", inspect::inspect(&bag, keep_incomplete)?),
         Command::Td3 { world, preset, td3_config, seed, out, threads, cuda } => {

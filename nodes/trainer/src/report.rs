@@ -444,7 +444,15 @@ pub fn write(results: &Path, runs: &Path, preset: &str, inputs: StageInputs) -> 
     if !curves.is_empty() {
         let series: Vec<Series> = curves.iter().map(|(n, p)| Series { name: n.as_str(), points: p.clone() }).collect();
         line_plot(&plots.join("training_curves.png"), "Offline training: log-only validation score (mean over seeds)", "gradient steps", "validation score", &series)?;
-        md.push_str("## Training curves\n\nThe log-only validation criterion (held-out log advantage, higher is better) that picks each run's best checkpoint.\n\n![training curves](plots/training_curves.png)\n\n");
+        md.push_str("## Training curves\n\nThe log-only validation criterion (held-out log advantage, higher is better); a diagnostic only: every method is evaluated at its last checkpoint, the pre-registered rule.\n\n![training curves](plots/training_curves.png)\n\n");
+    }
+
+    // Written by `trainer critic-probe` in the pipeline (stage 3b), from log data only.
+    if let Ok(probe) = std::fs::read_to_string(results.join("critic_probe.md")) {
+        md.push_str("## Critic probe: can the critics rank one UAV's beam corrections?\n\n");
+        md.push_str("Held-out log slots of each run's own split; each UAV's beam dimensions (δ₁, δ₂, ρ) replaced by variants whose exact reward change Δr the world model computes at the logged positions. Gains in reward units per slot; the gate is ΔQ > κ·|Q₁ − Q₂| at the pick.\n\n");
+        md.push_str(&probe);
+        md.push('\n');
     }
 
     // System scale.

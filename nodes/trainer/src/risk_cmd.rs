@@ -1,9 +1,9 @@
 //! `trainer risk`: the online-risk diagnostic of paper Fig. 1a. Collision-risk events and sensing
 //! violations of every intermediate TD3 checkpoint, and of the final controller as Gaussian action noise
-//! grows, each on the evaluation episodes, in-process. CSV + PNG.
+//! grows, each on the TD3 validation episodes (never the held-out evaluation ones), in-process. CSV + PNG.
 
 use crate::plot::{line_plot, Series};
-use aeris_learn::td3::EVAL_RUN_SEED;
+use aeris_learn::seeds::TD3_VALIDATION_RUN_SEED;
 use aeris_learn::LearnedPolicy;
 use anyhow::{Context, Result};
 use isac::{NoisyPolicy, Policy, World, WorldConfig};
@@ -17,7 +17,7 @@ fn risk(world_cfg: &WorldConfig, ckpt: &Path, sigma: f64, episodes: u64) -> Resu
     let mut policies: Vec<Box<dyn Policy>> = (0..world_cfg.num_uavs)
         .map(|u| Ok(Box::new(NoisyPolicy::new(Box::new(LearnedPolicy::load(ckpt, n)?), sigma, 7 + u as u64)) as Box<dyn Policy>))
         .collect::<Result<_>>()?;
-    let reports = isac::rollouts(&mut world, &mut policies, EVAL_RUN_SEED, 0..episodes)?;
+    let reports = isac::rollouts(&mut world, &mut policies, TD3_VALIDATION_RUN_SEED, 0..episodes)?;
     let coll: f64 = reports.iter().map(|r| r.collision_risk).sum();
     let viol: f64 = reports.iter().map(|r| 1.0 - r.sensing_pass_rate).sum();
     Ok((coll / episodes as f64, viol / episodes as f64))
@@ -55,5 +55,5 @@ pub fn run(world: &WorldConfig, run_dir: &Path, sigmas: &[f64], episodes: u64) -
         &[Series { name: "collision-risk pairs per slot", points: ck_coll }, Series { name: "sensing violation rate", points: ck_viol }])?;
     line_plot(&run_dir.join("risk_noise.png"), "Final TD3 controller under Gaussian action noise", "noise sigma", "per episode",
         &[Series { name: "collision-risk pairs per slot", points: n_coll }, Series { name: "sensing violation rate", points: n_viol }])?;
-    Ok(format!("risk: {} checkpoints and {} noise levels on {episodes} eval episodes each -> {}", ckpts.len(), sigmas.len(), run_dir.join("risk.csv").display()))
+    Ok(format!("risk: {} checkpoints and {} noise levels on {episodes} TD3 validation episodes each -> {}", ckpts.len(), sigmas.len(), run_dir.join("risk.csv").display()))
 }

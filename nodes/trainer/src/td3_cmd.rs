@@ -1,8 +1,8 @@
 //! `trainer td3`: the online TD3 behavior controller, with a progress bar, checkpoints, the training curve
-//! (CSV + PNG) and a comparison with the heuristic on the evaluation episodes.
+//! (CSV + PNG) and a comparison with the heuristic on TD3's validation episodes.
 
 use crate::plot::{line_plot, Series};
-use aeris_learn::td3::{evaluate, train, Td3Config};
+use aeris_learn::td3::{train, validate, Td3Config};
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use isac::WorldConfig;
@@ -46,19 +46,19 @@ pub fn run(world: &WorldConfig, cfg: &Td3Config, out: &Path, cuda: bool) -> Resu
             p.seconds
         )?;
     }
-    let heuristic = evaluate(world, &|| Box::new(isac::HeuristicPolicy::new(world)), cfg.eval_episodes)?;
+    let heuristic = validate(world, &|| Box::new(isac::HeuristicPolicy::new(world)), cfg.eval_episodes)?;
     let heuristic_return = heuristic.iter().map(|r| r.episode_return).sum::<f64>() / heuristic.len().max(1) as f64;
     let series = [
-        Series { name: "TD3 (deterministic, eval episodes)", points: outcome.curve.iter().filter_map(|p| Some((p.slots as f64, p.eval_return?))).collect() },
+        Series { name: "TD3 (deterministic, validation episodes)", points: outcome.curve.iter().filter_map(|p| Some((p.slots as f64, p.eval_return?))).collect() },
         Series { name: "TD3 training episodes (with noise)", points: outcome.curve.iter().map(|p| (p.slots as f64, p.train_return)).collect() },
-        Series { name: "heuristic (eval episodes)", points: outcome.curve.iter().map(|p| (p.slots as f64, heuristic_return)).collect() },
+        Series { name: "heuristic (validation episodes)", points: outcome.curve.iter().map(|p| (p.slots as f64, heuristic_return)).collect() },
     ];
     line_plot(&out.join("curve.png"), "TD3 behavior controller", "environment slots", "episode return", &series)?;
     let best_return = outcome.curve.iter().filter_map(|p| p.eval_return).fold(f64::NEG_INFINITY, f64::max);
     std::fs::copy(&outcome.best, out.join("td3_best.safetensors"))?;
     std::fs::copy(outcome.best.with_extension("json"), out.join("td3_best.json"))?;
     Ok(format!(
-        "TD3: {} slots, {} checkpoints; best eval return {best_return:.2} ({}), heuristic {heuristic_return:.2} on the same {} eval episodes ({:+.1}%)\ncurve: {}\nbest: {}",
+        "TD3: {} slots, {} checkpoints; best validation return {best_return:.2} ({}), heuristic {heuristic_return:.2} on the same {} validation episodes ({:+.1}%)\ncurve: {}\nbest: {}",
         cfg.total_slots,
         outcome.checkpoints.len(),
         outcome.best.display(),

@@ -89,6 +89,11 @@ pub struct StarCrdtConfig {
     pub sigma_tau: f64,
     /// η in L_base = (1 − η)·BC + η·AWBC (paper: "mixes plain and advantage-weighted behavior cloning").
     pub awbc_mix: f64,
+    /// κ of the uncertainty gate (ours, not in the paper): a correction earns trust only where its ΔQ
+    /// exceeds κ times the twin critics' disagreement |Q̄₁ − Q̄₂| at a*; 0 turns the gate off. The critic
+    /// probe (`trainer critic-probe`) measured the ungated search picking a non-logged action almost
+    /// always, with the twins disagreeing more than ΔQ separates the candidates.
+    pub uncertainty_kappa: f64,
 }
 
 impl Default for StarCrdtConfig {
@@ -106,6 +111,7 @@ impl Default for StarCrdtConfig {
             m_tau: 0.002,
             sigma_tau: 0.5,
             awbc_mix: 0.5,
+            uncertainty_kappa: 1.0,
         }
     }
 }
@@ -360,6 +366,9 @@ impl OfflineConfig {
             if !(v.is_finite() && v > 0.0) {
                 return Err(LearnError::Other(format!("offline config: `{key}` must be positive and finite, got {v}")));
             }
+        }
+        if !(s.uncertainty_kappa.is_finite() && s.uncertainty_kappa >= 0.0) {
+            return Err(LearnError::Other(format!("offline config: `star_crdt.uncertainty_kappa` must be finite and ≥ 0 (0: no gate), got {}", s.uncertainty_kappa)));
         }
         if !(0.0..1.0).contains(&self.validation_fraction) {
             return Err(LearnError::Other(format!("offline config: `validation_fraction` must be in [0, 1), got {}", self.validation_fraction)));

@@ -77,3 +77,28 @@ impl IqlCritic {
         vec![("q", &mut self.q_vs), ("q_target", &mut self.q_target_vs), ("v", &mut self.v_vs)]
     }
 }
+
+/// A one-step reward model r̂_j(s, a) (a twin, so it has a disagreement too): the critic form that prices
+/// the current slot only. A diagnostic beside the IQL critic (`trainer critic-probe --reward-model`).
+pub struct RewardModel {
+    pub vs: nn::VarStore,
+    pub net: TwinCritic,
+    opt: nn::Optimizer,
+}
+
+impl RewardModel {
+    pub fn new(state_len: usize, action_len: usize, cfg: &OfflineConfig, device: Device) -> Result<Self, LearnError> {
+        let vs = nn::VarStore::new(device);
+        let net = TwinCritic::new(&vs.root(), state_len, action_len, &cfg.critic_hidden);
+        let opt = nn::Adam::default().build(&vs, cfg.critic_learning_rate)?;
+        Ok(RewardModel { vs, net, opt })
+    }
+
+    /// One regression step of both heads to the (scaled) logged reward; returns the loss.
+    pub fn update(&mut self, b: &TransitionBatch) -> f64 {
+        let (r1, r2) = self.net.forward(&b.state, &b.action);
+        let loss = ((&r1 - &b.reward).square() + (&r2 - &b.reward).square()).mean(Kind::Float) * 0.5;
+        self.opt.backward_step(&loss);
+        loss.double_value(&[])
+    }
+}

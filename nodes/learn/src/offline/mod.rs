@@ -13,6 +13,7 @@ pub mod data;
 pub mod dt;
 pub mod omar;
 pub mod omiga;
+pub mod probe;
 pub mod star_crdt;
 pub mod td3_bc;
 
@@ -156,6 +157,32 @@ impl Validator {
             (score, mse)
         })
     }
+}
+
+/// The algorithm and config of a run folder (`trainer train --out`), from its resumable state.
+pub fn read_run(run: &Path) -> Result<(String, OfflineConfig), LearnError> {
+    let path = run.join("state").join("run.json");
+    let bad = |reason: String| LearnError::Checkpoint { path: path.display().to_string(), reason };
+    let text = std::fs::read_to_string(&path).map_err(|e| bad(format!("not a training run: {e}")))?;
+    let state: RunState = serde_json::from_str(&text).map_err(|e| bad(format!("unreadable run state: {e}")))?;
+    Ok((state.algorithm, state.config))
+}
+
+/// The IQL critics a run folder holds, as of its last saved state: the log-only validation critic every
+/// run fits, and the algorithm's own where it is an IQL critic (STAR-CRDT, CRDT).
+pub fn run_critics(run: &Path, data: &OfflineData, device: Device) -> Result<Vec<(&'static str, IqlCritic)>, LearnError> {
+    let (algorithm, cfg) = read_run(run)?;
+    let state = run.join("state");
+    let mut critics = Vec::new();
+    for (label, prefix, owned) in [("validation critic", "validation_", true), ("run critic", "algo_", matches!(algorithm.as_str(), "star_crdt" | "crdt"))] {
+        if !owned {
+            continue;
+        }
+        let mut critic = IqlCritic::new(data.state_len, data.joint_action_len(), &cfg, device)?;
+        load_stores(&state, prefix, critic.stores_mut())?;
+        critics.push((label, critic));
+    }
+    Ok(critics)
 }
 
 fn save_stores(dir: &Path, prefix: &str, stores: Vec<(&'static str, &nn::VarStore)>) -> Result<(), LearnError> {

@@ -86,6 +86,29 @@ pub fn trust_coefficient(delta_q: &Tensor, q_scale: &Tensor, distance_sq: &Tenso
     ((gain * (-beta_tau)).exp() * (-1.0) + 1.0) * tau_max * (distance_sq * (-1.0 / sigma_tau)).exp()
 }
 
+/// |Q̄₁ − Q̄₂| of the twin target critics at each UAV's a_i*, in the context it was found in `[B,M]`:
+/// how unsure the critic is about exactly the action it picked.
+pub fn twin_gap(critic: &dyn Fn(&Tensor, &Tensor) -> (Tensor, Tensor), state: &Tensor, a_beta: &Tensor, a_pi: &Tensor, r: &Rectified) -> Tensor {
+    let (b, m, _) = a_beta.size3().expect("[B, M, 6]");
+    let s = state.size()[1];
+    let in_actor_context = r.context.to_kind(Kind::Float).view([b, m, 1, 1]);
+    let context = a_beta.unsqueeze(1) * (1.0 - &in_actor_context) + a_pi.unsqueeze(1) * &in_actor_context;
+    let own = Tensor::eye(m, (Kind::Float, state.device())).view([1, m, m, 1]);
+    let joint: Tensor = &context * (1.0 - &own) + r.action.view([b, m, 1, A]) * &own;
+    let states = state.view([b, 1, s]).expand([b, m, s], false).reshape([-1, s]);
+    let (q1, q2) = critic(&states, &joint.reshape([b * m, m * A]));
+    (q1 - q2).abs().view([b, m])
+}
+
+/// 1 where the claimed gain clears κ times the twins' disagreement at the pick, else 0 (κ = 0: always 1):
+/// a correction whose gain the critic cannot tell from its own uncertainty earns no trust.
+pub fn uncertainty_gate(delta_q: &Tensor, gap: &Tensor, kappa: f64) -> Tensor {
+    if kappa <= 0.0 {
+        return delta_q.ones_like();
+    }
+    delta_q.gt_tensor(&(gap * kappa)).to_kind(Kind::Float)
+}
+
 /// ã = (1 − τ)·a_anc + τ·a*, with τ `[B,M]` broadcast over the action.
 pub fn teacher(anchor: &Tensor, rectified: &Tensor, tau: &Tensor) -> Tensor {
     let t = tau.unsqueeze(-1);
@@ -166,14 +189,19 @@ impl OfflineAlgorithm for StarCrdt {
                 let delta_q = &r.score - &r.anchor_score;
                 let distance_sq = (&r.action - a_beta).square().sum_dim_intlist(-1, false, Kind::Float);
                 let tau_max = star.tau_max_start + (star.tau_max_end - star.tau_max_start) * progress;
-                let tau = trust_coefficient(&delta_q, &q_scale, &distance_sq, tau_max, star.beta_tau, star.m_tau, star.sigma_tau);
-                (teacher(a_beta, &r.action, &tau), tau, (delta_q / &q_scale).mean(Kind::Float).double_value(&[]))
+                let gap = twin_gap(&|s, a| critic.q_target.forward(s, a), &w.state, a_beta, &a_pi, &r);
+                let gate = uncertainty_gate(&delta_q, &gap, star.uncertainty_kappa);
+                let tau = trust_coefficient(&delta_q, &q_scale, &distance_sq, tau_max, star.beta_tau, star.m_tau, star.sigma_tau) * &gate;
+                let opened = gate.mean(Kind::Float).double_value(&[]);
+                (teacher(a_beta, &r.action, &tau), tau, ((delta_q / &q_scale).mean(Kind::Float).double_value(&[]), opened))
             });
+            let (gain, opened) = gain;
             let teacher_loss = (&a_hat - &teacher_action).square().mean(Kind::Float);
             loss += &teacher_loss * (star.lambda_t * ramp);
             losses.push(("teacher_loss", teacher_loss.double_value(&[])));
             losses.push(("trust", tau.mean(Kind::Float).double_value(&[])));
             losses.push(("relative_gain", gain));
+            losses.push(("gate_open", opened));
         }
         self.actor.step(&loss);
         losses.push(("actor_loss", loss.double_value(&[])));

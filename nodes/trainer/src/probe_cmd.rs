@@ -1,0 +1,116 @@
+//! `trainer critic-probe`: how well centralized critics rank one UAV's beam corrections on held-out log
+//! slots, against the exact reward change the world model computes (`aeris_learn::offline::probe`).
+//! Critics come from training runs (`--run`), or are fitted here on the log (`--fit`) to compare critic
+//! forms and budgets with log data only.
+
+use aeris_bag::dataset::{load_dataset, Dataset};
+use aeris_bag::reader::{Bag, ReadMode};
+use aeris_learn::offline::critic::{IqlCritic, RewardModel};
+use aeris_learn::offline::probe::{CriticProbe, ProbeReport};
+use aeris_learn::offline::{self, OfflineConfig, OfflineData};
+use anyhow::{Context, Result};
+use isac::WorldConfig;
+use rand::SeedableRng;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+pub struct ProbeArgs<'a> {
+    pub bag: &'a Path,
+    pub world: &'a WorldConfig,
+    pub runs: &'a [PathBuf],
+    /// Fit fresh critics on the log and probe them after each of these step counts.
+    pub fit: &'a [usize],
+    /// The config of fitted critics (preset with overlay) and its seed (split and initialization).
+    pub config: OfflineConfig,
+    pub reward_model: bool,
+    pub slots: usize,
+    pub variants: usize,
+    pub kappas: &'a [f64],
+    pub out: Option<&'a Path>,
+}
+
+struct Row {
+    name: String,
+    reports: Vec<ProbeReport>,
+}
+
+fn probe_for(dataset: &Dataset, cfg: &OfflineConfig, args: &ProbeArgs) -> Result<(OfflineData, CriticProbe)> {
+    let data = OfflineData::new(dataset, cfg.validation_fraction, cfg.seed)?;
+    let probe = CriticProbe::new(dataset, &data, args.world, args.slots, args.variants, cfg.seed)?;
+    Ok((data, probe))
+}
+
+fn score_all(probe: &CriticProbe, critic: &dyn Fn(&tch::Tensor, &tch::Tensor) -> (tch::Tensor, tch::Tensor), scale: f64, kappas: &[f64]) -> Vec<ProbeReport> {
+    kappas.iter().map(|&k| probe.score(critic, scale, k, tch::Device::Cpu)).collect()
+}
+
+/// `method/seedN` of a pipeline run folder (its last two components).
+fn short_name(run: &Path) -> String {
+    let parts: Vec<String> = run.components().rev().take(2).map(|c| c.as_os_str().to_string_lossy().into_owned()).collect();
+    parts.into_iter().rev().collect::<Vec<_>>().join("/")
+}
+
+pub fn run(args: ProbeArgs) -> Result<String> {
+    let bag = Bag::open(args.bag).with_context(|| format!("opening {}", args.bag.display()))?;
+    let dataset = load_dataset(&bag, ReadMode::Salvage, false)?;
+    let device = tch::Device::Cpu;
+    let mut rows = Vec::new();
+    let mut exactness = Vec::new();
+    for run in args.runs {
+        let (_, cfg) = offline::read_run(run)?;
+        // The run's own split: its critics never trained on these held-out slots.
+        let (data, probe) = probe_for(&dataset, &cfg, &args)?;
+        exactness.push(probe.reward_error);
+        for (label, critic) in offline::run_critics(run, &data, device)? {
+            let reports = score_all(&probe, &|s, a| critic.q_target.forward(s, a), data.reward_scale, args.kappas);
+            rows.push(Row { name: format!("{}, {label}", short_name(run)), reports });
+        }
+    }
+    if !args.fit.is_empty() {
+        let cfg = &args.config;
+        let (data, probe) = probe_for(&dataset, cfg, &args)?;
+        exactness.push(probe.reward_error);
+        aeris_learn::seed_torch(cfg.seed);
+        let mut critic = IqlCritic::new(data.state_len, data.joint_action_len(), cfg, device)?;
+        let mut reward = if args.reward_model { Some(RewardModel::new(data.state_len, data.joint_action_len(), cfg, device)?) } else { None };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x0960_BF17);
+        let mut done = 0;
+        let mut steps: Vec<usize> = args.fit.to_vec();
+        steps.sort_unstable();
+        for target in steps {
+            while done < target {
+                let b = data.transitions(&data.sample_slots(&mut rng, cfg.batch_size), device);
+                critic.update(&b);
+                if let Some(r) = &mut reward {
+                    r.update(&b);
+                }
+                done += 1;
+            }
+            let reports = score_all(&probe, &|s, a| critic.q_target.forward(s, a), data.reward_scale, args.kappas);
+            rows.push(Row { name: format!("IQL critic, {done} steps"), reports });
+            if let Some(r) = &reward {
+                let reports = score_all(&probe, &|s, a| r.net.forward(s, a), data.reward_scale, args.kappas);
+                rows.push(Row { name: format!("one-step reward model, {done} steps"), reports });
+            }
+        }
+    }
+    if rows.is_empty() {
+        anyhow::bail!("nothing to probe: give --run RUN (a `trainer train` folder) or --fit STEPS");
+    }
+    let mut md = String::new();
+    let first = &rows[0].reports[0];
+    writeln!(md, "Critic probe on {}: {} held-out (slot, UAV) cases × {} beam variants; ground truth recomputed within {:.2e} of the logged reward.\n",
+        args.bag.display(), first.cases, first.variants, exactness.iter().copied().fold(0.0, f64::max))?;
+    for (i, kappa) in args.kappas.iter().enumerate() {
+        writeln!(md, "Uncertainty gate κ = {kappa}:\n\n{}", ProbeReport::TABLE_HEADER)?;
+        for row in &rows {
+            writeln!(md, "{}", row.reports[i].table_row(&row.name))?;
+        }
+        md.push('\n');
+    }
+    if let Some(path) = args.out {
+        let json: Vec<_> = rows.iter().map(|r| serde_json::json!({ "critic": r.name, "reports": r.reports })).collect();
+        std::fs::write(path, serde_json::to_string_pretty(&json)?).with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(md)
+}
