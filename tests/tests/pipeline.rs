@@ -30,7 +30,7 @@ fn smoke_pipeline_runs_end_to_end_and_reports_every_method() {
     for method in ["STAR-CRDT", "CRDT", "DT", "BC", "TD3+BC", "CRR", "OMIGA", "OMAR", "TD3 (behavior)", "Heuristic (reference)"] {
         assert!(report.contains(&format!("| {method} | ")), "{method} missing from the report:\n{report}");
     }
-    for section in ["## Random mobility, M = 3", "### STAR-CRDT against the strongest baseline", "## Support diagnostics", "## System scale", "## Training curves", "## Stage times", "## Zero-shot road-map deployment", "### M = 6", "| kotka_sparse | Ret ↑ |", "road trajectory", "## Critic probe", "| star_crdt/seed1, run critic |"] {
+    for section in ["## Random mobility, M = 3", "### STAR-CRDT against the strongest baseline", "## Support diagnostics", "## System scale", "## Training curves", "## Stage times", "## Zero-shot road-map deployment", "### M = 6", "| kotka_sparse | Ret ↑ |", "road trajectory", "## Critic probe", "### Paired, per seed", "| STAR-CRDT − TD3+BC |", "Spearman", "| star_crdt/seed1, run critic |"] {
         assert!(report.contains(section), "{section} missing:\n{report}");
     }
     // The compute table comes from the stages' own records, so a resumed pipeline still shows it.

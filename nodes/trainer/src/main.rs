@@ -127,7 +127,7 @@ enum Command {
         /// Fit a fresh IQL critic on the log and probe it after each of these step counts.
         #[arg(long, value_delimiter = ',')]
         fit: Vec<usize>,
-        /// With --fit: also fit a one-step reward model r̂(s, a) beside it.
+        /// With --fit: also fit one-step reward models r̂(s, a) and r̂(s', a) beside it.
         #[arg(long)]
         reward_model: bool,
         /// With --fit: the preset and config overlay of the fitted critics.

@@ -6,7 +6,7 @@
 use aeris_bag::dataset::{load_dataset, Dataset};
 use aeris_bag::reader::{Bag, ReadMode};
 use aeris_learn::offline::critic::{IqlCritic, RewardModel};
-use aeris_learn::offline::probe::{CriticProbe, ProbeReport};
+use aeris_learn::offline::probe::{CriticProbe, ProbeReport, TwinScores};
 use aeris_learn::offline::{self, OfflineConfig, OfflineData};
 use anyhow::{Context, Result};
 use isac::WorldConfig;
@@ -40,7 +40,7 @@ fn probe_for(dataset: &Dataset, cfg: &OfflineConfig, args: &ProbeArgs) -> Result
     Ok((data, probe))
 }
 
-fn score_all(probe: &CriticProbe, critic: &dyn Fn(&tch::Tensor, &tch::Tensor) -> (tch::Tensor, tch::Tensor), scale: f64, kappas: &[f64]) -> Vec<ProbeReport> {
+fn score_all(probe: &CriticProbe, critic: TwinScores, scale: f64, kappas: &[f64]) -> Vec<ProbeReport> {
     kappas.iter().map(|&k| probe.score(critic, scale, k, tch::Device::Cpu)).collect()
 }
 
@@ -62,7 +62,7 @@ pub fn run(args: ProbeArgs) -> Result<String> {
         let (data, probe) = probe_for(&dataset, &cfg, &args)?;
         exactness.push(probe.reward_error);
         for (label, critic) in offline::run_critics(run, &data, device)? {
-            let reports = score_all(&probe, &|s, a| critic.q_target.forward(s, a), data.reward_scale, args.kappas);
+            let reports = score_all(&probe, &|s, _, a| critic.q_target.forward(s, a), data.reward_scale, args.kappas);
             rows.push(Row { name: format!("{}, {label}", short_name(run)), reports });
         }
     }
@@ -72,7 +72,12 @@ pub fn run(args: ProbeArgs) -> Result<String> {
         exactness.push(probe.reward_error);
         aeris_learn::seed_torch(cfg.seed);
         let mut critic = IqlCritic::new(data.state_len, data.joint_action_len(), cfg, device)?;
-        let mut reward = if args.reward_model { Some(RewardModel::new(data.state_len, data.joint_action_len(), cfg, device)?) } else { None };
+        let mut reward = Vec::new();
+        if args.reward_model {
+            for on_next_state in [false, true] {
+                reward.push(RewardModel::new(data.state_len, data.joint_action_len(), cfg, on_next_state, device)?);
+            }
+        }
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x0960_BF17);
         let mut done = 0;
         let mut steps: Vec<usize> = args.fit.to_vec();
@@ -81,16 +86,17 @@ pub fn run(args: ProbeArgs) -> Result<String> {
             while done < target {
                 let b = data.transitions(&data.sample_slots(&mut rng, cfg.batch_size), device);
                 critic.update(&b);
-                if let Some(r) = &mut reward {
+                for r in &mut reward {
                     r.update(&b);
                 }
                 done += 1;
             }
-            let reports = score_all(&probe, &|s, a| critic.q_target.forward(s, a), data.reward_scale, args.kappas);
+            let reports = score_all(&probe, &|s, _, a| critic.q_target.forward(s, a), data.reward_scale, args.kappas);
             rows.push(Row { name: format!("IQL critic, {done} steps"), reports });
-            if let Some(r) = &reward {
-                let reports = score_all(&probe, &|s, a| r.net.forward(s, a), data.reward_scale, args.kappas);
-                rows.push(Row { name: format!("one-step reward model, {done} steps"), reports });
+            for r in &reward {
+                let reports = score_all(&probe, &|s, s2, a| r.forward(s, s2, a), data.reward_scale, args.kappas);
+                let input = if r.on_next_state { "r̂(s', a)" } else { "r̂(s, a)" };
+                rows.push(Row { name: format!("one-step reward model {input}, {done} steps"), reports });
             }
         }
     }

@@ -274,6 +274,44 @@ fn training_curves(runs: &Path) -> Vec<(String, Vec<(f64, f64)>)> {
     out
 }
 
+/// STAR-CRDT against `other`, seed by seed on the same evaluation episodes: per metric the mean paired
+/// difference (STAR-CRDT − other; for a single-policy reference such as TD3, each STAR-CRDT seed against it)
+/// with its 95% t-interval over seeds, and on how many seeds STAR-CRDT is better.
+fn paired_comparison(evals: &BTreeMap<String, Vec<Evaluation>>, other: &str) -> Option<String> {
+    let star = evals.get("star_crdt")?;
+    let them = evals.get(other)?;
+    let pairs: Vec<(&Evaluation, &Evaluation)> = if them.len() == 1 { star.iter().map(|s| (s, &them[0])).collect() } else { star.iter().zip(them).collect() };
+    if pairs.is_empty() {
+        return None;
+    }
+    let mut md = format!("| STAR-CRDT − {} | mean difference ± 95% | seeds where STAR-CRDT is better |\n|---|---|---|\n", display(other));
+    for metric in &METRICS {
+        let diffs: Vec<f64> = pairs.iter().map(|(a, b)| episode_mean(a, metric.of) - episode_mean(b, metric.of)).collect();
+        let better = diffs.iter().filter(|d| if metric.higher_is_better { **d > 0.0 } else { **d < 0.0 }).count();
+        let (mean, half) = t_interval(&diffs);
+        let _ = writeln!(md, "| {} | {} | {better} of {} |", metric.name, fmt(&Estimate { mean, half_width: half }), diffs.len());
+    }
+    Some(md)
+}
+
+/// Spearman rank correlation, over every trained run, between the log-only IQL score at its last
+/// validation and its mean evaluation return: does the diagnostic say anything about the true return?
+fn validation_score_vs_return(evals: &BTreeMap<String, Vec<Evaluation>>) -> Option<(f64, usize)> {
+    let (mut scores, mut returns) = (Vec::new(), Vec::new());
+    for method in aeris_learn::offline::ALGORITHMS {
+        for eval in evals.get(method).into_iter().flatten() {
+            // The evaluated checkpoint sits in its run folder, beside curve.csv.
+            let Some(run) = Path::new(&eval.policy).parent() else { continue };
+            let Ok(text) = std::fs::read_to_string(run.join("curve.csv")) else { continue };
+            let last = text.lines().skip(1).filter(|l| !l.trim().is_empty()).last();
+            let Some(score) = last.and_then(|l| l.split(',').nth(2)).and_then(|v| v.parse::<f64>().ok()) else { continue };
+            scores.push(score);
+            returns.push(episode_mean(eval, METRICS[0].of));
+        }
+    }
+    (scores.len() >= 3).then(|| (aeris_learn::offline::probe::spearman(&scores, &returns), scores.len()))
+}
+
 fn command_output(program: &str, args: &[&str]) -> String {
     std::process::Command::new(program).args(args).output().ok().filter(|o| o.status.success()).map_or_else(|| "unknown".into(), |o| String::from_utf8_lossy(&o.stdout).trim().to_string())
 }
@@ -397,6 +435,16 @@ pub fn write(results: &Path, runs: &Path, preset: &str, inputs: StageInputs) -> 
         let (table, est) = metric_table(&random);
         md.push_str(&table);
         let _ = writeln!(md, "\n### STAR-CRDT against the strongest baseline\n\n{}", improvements(&est));
+        md.push_str("\n### Paired, per seed\n\n");
+        for other in ["crdt", "td3_bc", "td3"] {
+            if let Some(table) = paired_comparison(&random, other) {
+                md.push_str(&table);
+                md.push('\n');
+            }
+        }
+        if let Some((rho, n)) = validation_score_vs_return(&random) {
+            let _ = writeln!(md, "The log-only IQL score at each run's last validation against its mean return here: Spearman {rho:.3} over {n} runs (the score is a diagnostic, not the checkpoint rule).\n");
+        }
         bar_panels(&plots.join("random_m3_metrics.png"), "Random mobility, M = 3 (mean, 95% interval)", &bars(&random, &est))?;
         md.push_str("\n![five metrics](plots/random_m3_metrics.png)\n\n");
 

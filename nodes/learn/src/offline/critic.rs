@@ -78,25 +78,33 @@ impl IqlCritic {
     }
 }
 
-/// A one-step reward model r̂_j(s, a) (a twin, so it has a disagreement too): the critic form that prices
-/// the current slot only. A diagnostic beside the IQL critic (`trainer critic-probe --reward-model`).
+/// A one-step reward model r̂_j(x, a) (a twin, so it has a disagreement too): the critic form that prices
+/// the current slot only. A diagnostic beside the IQL critic (`trainer critic-probe --reward-model`). On
+/// `x = s` it must learn where the UAVs end up; on `x = s'` (the logged next state) it sees the slot's end
+/// positions, which rank beam changes (they leave s' as it is) but not moves.
 pub struct RewardModel {
     pub vs: nn::VarStore,
     pub net: TwinCritic,
     opt: nn::Optimizer,
+    pub on_next_state: bool,
 }
 
 impl RewardModel {
-    pub fn new(state_len: usize, action_len: usize, cfg: &OfflineConfig, device: Device) -> Result<Self, LearnError> {
+    pub fn new(state_len: usize, action_len: usize, cfg: &OfflineConfig, on_next_state: bool, device: Device) -> Result<Self, LearnError> {
         let vs = nn::VarStore::new(device);
         let net = TwinCritic::new(&vs.root(), state_len, action_len, &cfg.critic_hidden);
         let opt = nn::Adam::default().build(&vs, cfg.critic_learning_rate)?;
-        Ok(RewardModel { vs, net, opt })
+        Ok(RewardModel { vs, net, opt, on_next_state })
+    }
+
+    /// (r̂₁, r̂₂) `[N]` for states, next states and joint actions.
+    pub fn forward(&self, state: &Tensor, next_state: &Tensor, action: &Tensor) -> (Tensor, Tensor) {
+        self.net.forward(if self.on_next_state { next_state } else { state }, action)
     }
 
     /// One regression step of both heads to the (scaled) logged reward; returns the loss.
     pub fn update(&mut self, b: &TransitionBatch) -> f64 {
-        let (r1, r2) = self.net.forward(&b.state, &b.action);
+        let (r1, r2) = self.forward(&b.state, &b.next_state, &b.action);
         let loss = ((&r1 - &b.reward).square() + (&r2 - &b.reward).square()).mean(Kind::Float) * 0.5;
         self.opt.backward_step(&loss);
         loss.double_value(&[])

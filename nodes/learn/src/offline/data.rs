@@ -221,6 +221,11 @@ impl OfflineData {
         &self.states[t * self.state_len..(t + 1) * self.state_len]
     }
 
+    /// Normalized global state after slot `t` (its own for an episode's last slot).
+    pub fn next_state(&self, t: usize) -> &[f32] {
+        &self.next_states[t * self.state_len..(t + 1) * self.state_len]
+    }
+
     pub fn sample_slots<R: Rng>(&self, rng: &mut R, batch: usize) -> Vec<usize> {
         (0..batch).map(|_| self.train[rng.random_range(0..self.train.len())]).collect()
     }

@@ -32,8 +32,9 @@ pub struct CriticProbe {
     /// Cases are (slot, UAV) pairs; each has `variants` perturbed joint actions.
     pub cases: usize,
     pub variants: usize,
-    /// Normalized global state per case `[cases, S]`.
+    /// Normalized global state per case `[cases, S]`, and the logged next state (the slot's end positions).
     state: Tensor,
+    next_state: Tensor,
     /// Joint actions per case, the logged one first: `[cases·(variants + 1), M·6]`.
     joint: Tensor,
     /// Δr of every variant, reward units, `[cases·variants]`.
@@ -42,9 +43,10 @@ pub struct CriticProbe {
     pub reward_error: f64,
 }
 
-/// A critic as the probe sees it: (Q₁, Q₂) `[N]` of the twin for states `[N,S]` and joint actions
-/// `[N,M·6]`, in the critic's own (scaled) units.
-pub type TwinScores<'a> = &'a dyn Fn(&Tensor, &Tensor) -> (Tensor, Tensor);
+/// A critic as the probe sees it: (Q₁, Q₂) `[N]` of the twin for states `[N,S]`, logged next states
+/// `[N,S]` (which a beam change leaves as they are; most critics ignore them) and joint actions `[N,M·6]`,
+/// in the critic's own (scaled) units.
+pub type TwinScores<'a> = &'a dyn Fn(&Tensor, &Tensor, &Tensor) -> (Tensor, Tensor);
 
 /// What the probe measured of one critic. Gains are in reward units per slot.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -113,7 +115,7 @@ impl CriticProbe {
 
         let mut scratch = World::new(world.clone())?;
         let noise: Vec<Normal<f64>> = SIGMAS.iter().map(|s| Normal::new(0.0, *s).expect("σ > 0")).collect();
-        let (mut states, mut joints, mut delta_r): (Vec<f32>, Vec<f32>, Vec<f64>) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut states, mut next_states, mut joints, mut delta_r): (Vec<f32>, Vec<f32>, Vec<f32>, Vec<f64>) = Default::default();
         let mut reward_error = 0.0f64;
         for &(index, e, t) in &candidates {
             let episode = &dataset.episodes[e];
@@ -126,6 +128,7 @@ impl CriticProbe {
             reward_error = reward_error.max((base - episode.rewards[t]).abs());
             for uav in 0..m {
                 states.extend_from_slice(data.state(index));
+                next_states.extend_from_slice(data.next_state(index));
                 joints.extend(logged.iter().flatten());
                 for v in 0..variants {
                     let mut joint = logged.clone();
@@ -146,6 +149,7 @@ impl CriticProbe {
             cases,
             variants,
             state: Tensor::from_slice(&states).view([cases as i64, s]),
+            next_state: Tensor::from_slice(&next_states).view([cases as i64, s]),
             joint: Tensor::from_slice(&joints).view([(cases * (variants + 1)) as i64, j]),
             delta_r,
             reward_error,
@@ -156,8 +160,8 @@ impl CriticProbe {
     pub fn score(&self, critic: TwinScores, reward_scale: f64, kappa: f64, device: Device) -> ProbeReport {
         let (c, p) = (self.cases as i64, self.variants as i64);
         let (q1, q2) = tch::no_grad(|| {
-            let s = self.state.unsqueeze(1).expand([c, p + 1, self.state.size()[1]], false).reshape([c * (p + 1), -1]).to_device(device);
-            critic(&s, &self.joint.to_device(device))
+            let per_variant = |x: &Tensor| x.unsqueeze(1).expand([c, p + 1, x.size()[1]], false).reshape([c * (p + 1), -1]).to_device(device);
+            critic(&per_variant(&self.state), &per_variant(&self.next_state), &self.joint.to_device(device))
         });
         let to_vec = |t: Tensor| Vec::<f64>::try_from((t / reward_scale).to_device(Device::Cpu).to_kind(Kind::Double).view([-1])).unwrap_or_default();
         let score = to_vec(q1.minimum(&q2));
