@@ -90,9 +90,11 @@ pub struct StarCrdtConfig {
     /// η in L_base = (1 − η)·BC + η·AWBC (paper: "mixes plain and advantage-weighted behavior cloning").
     pub awbc_mix: f64,
     /// κ of the uncertainty gate (ours, not in the paper): a correction earns trust only where its ΔQ
-    /// exceeds κ times the twin critics' disagreement |Q̄₁ − Q̄₂| at a*; 0 turns the gate off. The critic
-    /// probe (`trainer critic-probe`) measured the ungated search picking a non-logged action almost
-    /// always, with the twins disagreeing more than ΔQ separates the candidates.
+    /// exceeds κ times the twin critics' disagreement |Q̄₁ − Q̄₂| at a*; 0 turns the gate off. Chosen on
+    /// the critic probe of the cpu log (log data only) by the rule fixed beforehand — the κ of
+    /// {0, 0.5, 1, 2, 4} with the most realized gain per case for the IQL critic at the cpu budget — which
+    /// picked 0: the gate lifts the pick precision from 0.50 to 0.57 but shuts 86% of the corrections, and
+    /// the realized gain per case falls from 0.023 to 0.020 (README "Critic probe").
     pub uncertainty_kappa: f64,
 }
 
@@ -111,7 +113,7 @@ impl Default for StarCrdtConfig {
             m_tau: 0.002,
             sigma_tau: 0.5,
             awbc_mix: 0.5,
-            uncertainty_kappa: 1.0,
+            uncertainty_kappa: 0.0,
         }
     }
 }

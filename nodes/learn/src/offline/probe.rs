@@ -77,6 +77,8 @@ pub struct ProbeReport {
     pub gate_opens: f64,
     pub gate_precision: f64,
     pub gate_realized_gain: f64,
+    /// Realized gain per case of following the gate (0 where it stays shut): the figure κ is chosen by.
+    pub gate_gain_per_case: f64,
     pub reward_error: f64,
 }
 
@@ -221,6 +223,7 @@ impl CriticProbe {
             gate_opens: frac(opens, self.cases),
             gate_precision: frac(opens_good, opens),
             gate_realized_gain: mean(gate_gain, opens),
+            gate_gain_per_case: gate_gain / self.cases.max(1) as f64,
             reward_error: self.reward_error,
         }
     }
@@ -230,7 +233,7 @@ impl ProbeReport {
     /// One Markdown table row: `| name | … |` in the order of [`ProbeReport::TABLE_HEADER`].
     pub fn table_row(&self, name: &str) -> String {
         format!(
-            "| {name} | {:.3} | {:.3} | {:.2} | {:.2} | {:.4} / {:.4} | {:.2} | {:.2} / {:.2} / {:.4} | {:.2} / {:.4} |",
+            "| {name} | {:.3} | {:.3} | {:.2} | {:.2} | {:.4} / {:.4} | {:.2} | {:.2} / {:.2} / {:.4} | {:+.5} | {:.2} / {:.4} |",
             self.spearman_pooled,
             self.spearman_within,
             self.picks_non_anchor,
@@ -241,12 +244,13 @@ impl ProbeReport {
             self.gate_opens,
             self.gate_precision,
             self.gate_realized_gain,
+            self.gate_gain_per_case,
             self.oracle_better,
             self.oracle_gain,
         )
     }
 
-    pub const TABLE_HEADER: &'static str = "| critic | Spearman pooled | Spearman within | picks ≠ log | pick precision | claimed / realized gain | twin gap / ΔQ spread | gate opens / precision / gain | oracle better / gain |\n|---|---|---|---|---|---|---|---|---|";
+    pub const TABLE_HEADER: &'static str = "| critic | Spearman pooled | Spearman within | picks ≠ log | pick precision | claimed / realized gain | twin gap / ΔQ spread | gate opens / precision / gain | gated gain per case | oracle better / gain |\n|---|---|---|---|---|---|---|---|---|---|";
 }
 
 /// Spearman's rank correlation (average ranks for ties); NaN when either side is constant.
