@@ -18,9 +18,10 @@ struct Garbage {
 pub enum Mode {
     /// Bad actions: NaN, wrong length, wrong uav_id, undecodable bytes.
     Garbage,
-    /// Well-formed actions for UAV 0 (full speed along +x, +y, up), from this slot on: a process that
-    /// is not part of the fleet trying to steer a UAV.
-    ValidFrom(u32),
+    /// Well-formed actions for UAV 0 (full speed along +x, +y, up) for slots `first..=last`: a process
+    /// that is not part of the fleet trying to steer a UAV. Stopping a few slots before the horizon lets a
+    /// test count every message: answers to the final slots can still be in flight when the world exits.
+    ValidBetween { first: u32, last: u32 },
     /// Well-formed actions for UAV 0 for every slot of the first `horizon` of episode 0, over and over,
     /// without waiting for observations: for a participant that cannot even see the fleet (DDS Security).
     Blind { horizon: u32 },
@@ -70,8 +71,8 @@ pub fn run(domain: u16, stop: std::sync::Arc<std::sync::atomic::AtomicBool>, mod
             }
             last = Some((o.episode, o.slot));
             let base = UavAction { header: Header::default(), episode: o.episode, slot: o.slot, uav_id: 0, action: vec![0.0; 6] };
-            if let Mode::ValidFrom(first) = mode {
-                if o.slot >= first {
+            if let Mode::ValidBetween { first, last } = mode {
+                if (first..=last).contains(&o.slot) {
                     let _ = actions.publish(UavAction { action: vec![1.0, 1.0, 1.0, 0.5, -0.5, 0.9], ..base });
                     sent += 1;
                 }

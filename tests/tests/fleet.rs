@@ -164,18 +164,19 @@ fn strip_rejections(mut r: isac::EpisodeReport) -> isac::EpisodeReport {
 
 #[test]
 fn an_impostor_cannot_steer_a_uav_and_is_counted() {
-    // Security off: a second process publishes well-formed actions for UAV 0 from slot 5 on, beside the
-    // real actor. The world takes UAV 0's actions only from the publisher registered for it, so the
-    // episode is exactly the in-process one, and every impostor message is counted and logged.
-    let (reports, sent, log) = run_with_rogue(true, rogue::Mode::ValidFrom(5));
+    // Security off: a second process publishes well-formed actions for UAV 0 for slots 5 to 74 of 80,
+    // beside the real actor. The world takes UAV 0's actions only from the publisher registered for it,
+    // so the episode is exactly the in-process one, and every impostor message is counted and logged.
+    let (reports, sent, log) = run_with_rogue(true, rogue::Mode::ValidBetween { first: 5, last: 74 });
     let cfg = WorldConfig { num_uavs: 3, horizon: 80, ..Default::default() };
     let reference = in_process(&cfg, 21, 1, &heuristic(&cfg));
     let r = &reports[0];
     println!("impostor sent {sent} valid actions for UAV 0; accepted 0 by the world (episode equals the in-process run), rejected as impostor {}", r.rejected_impostor);
     assert!(sent >= 40, "the impostor took part ({sent} messages)");
-    // Every message is counted, whatever slot it names; only the last one or two may land after the
-    // world has finished.
-    assert!(r.rejected_impostor + 2 >= sent as u64, "every impostor message is rejected and counted: {} of {sent}", r.rejected_impostor);
+    // Every message is counted, whatever slot it names: the impostor stops five slots before the world
+    // does, so none can still be in flight when it exits (CI once saw 3 of the final slots' answers land
+    // after the world had finished when the impostor answered up to the last slot).
+    assert_eq!(r.rejected_impostor, sent as u64, "every impostor message is rejected and counted");
     assert_eq!(r.fallback_timeout + r.fallback_malformed + r.fallback_non_finite, 0);
     assert!(log.contains("impostor on /uav0/action"), "the world reports the impostor\n{log}");
     assert_eq!(strip_rejections(r.clone()), strip_rejections(reference[0].clone()), "{log}");
