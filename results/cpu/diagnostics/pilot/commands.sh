@@ -26,3 +26,16 @@ done
 wait
 $bin/trainer evaluate --policy "$runs/star_crdt_k05/last.safetensors" --episodes 20 --seed 131271185 --out "$out/star_crdt_k05.json" > "$out/star_crdt_k05.txt" 2>&1
 echo done
+
+# The other four methods, afterwards (results/local/pilot2.sh):
+# cd "$(git rev-parse --show-toplevel)"
+# bin=target/release
+# log=bags/local/log_cpu_m3
+# runs=results/local/pilot/runs
+# out=results/cpu/diagnostics/pilot
+# train() { $bin/trainer train --algo "$2" --bag $log --preset cpu --seed 1 --threads 1 --no-ros --out "$runs/$1" "${@:3}" > "$runs/$1.log" 2>&1; }
+# evaluate() { $bin/trainer evaluate --policy "$runs/$1/last.safetensors" --episodes 20 --seed 131271185 --out "$out/$1.json" > "$out/$1.txt" 2>&1; }
+# (train dt dt && evaluate dt) & (train omar omar && evaluate omar) &
+# (train crr crr && evaluate crr && train omiga omiga && evaluate omiga) &
+# wait
+# echo done
