@@ -6,7 +6,7 @@
 use aeris_bag::dataset::{load_dataset, Dataset};
 use aeris_bag::reader::{Bag, ReadMode};
 use aeris_learn::offline::critic::{IqlCritic, RewardModel};
-use aeris_learn::offline::probe::{CriticProbe, ProbeReport, TwinScores};
+use aeris_learn::offline::probe::{CriticProbe, ProbeReport};
 use aeris_learn::offline::{self, OfflineConfig, OfflineData};
 use anyhow::{Context, Result};
 use isac::WorldConfig;
@@ -34,14 +34,22 @@ struct Row {
     reports: Vec<ProbeReport>,
 }
 
-fn probe_for(dataset: &Dataset, cfg: &OfflineConfig, args: &ProbeArgs) -> Result<(OfflineData, CriticProbe)> {
-    let data = OfflineData::new(dataset, cfg.validation_fraction, cfg.seed)?;
-    let probe = CriticProbe::new(dataset, &data, args.world, args.slots, args.variants, cfg.seed)?;
-    Ok((data, probe))
+/// The split and the probe of one (validation_fraction, seed): all that `OfflineData::new` and
+/// `CriticProbe::new` read of a config, so the runs of one training seed share one build.
+struct Split {
+    key: (u64, u64),
+    data: OfflineData,
+    probe: CriticProbe,
 }
 
-fn score_all(probe: &CriticProbe, critic: TwinScores, scale: f64, kappas: &[f64]) -> Vec<ProbeReport> {
-    kappas.iter().map(|&k| probe.score(critic, scale, k, tch::Device::Cpu)).collect()
+fn split_for<'s>(cache: &'s mut Option<Split>, dataset: &Dataset, cfg: &OfflineConfig, args: &ProbeArgs) -> Result<&'s Split> {
+    let key = (cfg.validation_fraction.to_bits(), cfg.seed);
+    if cache.as_ref().is_none_or(|s| s.key != key) {
+        let data = OfflineData::new(dataset, cfg.validation_fraction, cfg.seed)?;
+        let probe = CriticProbe::new(dataset, &data, args.world, args.slots, args.variants, cfg.seed)?;
+        *cache = Some(Split { key, data, probe });
+    }
+    Ok(cache.as_ref().expect("just built"))
 }
 
 /// `method/seedN` of a pipeline run folder (its last two components).
@@ -56,19 +64,20 @@ pub fn run(args: ProbeArgs) -> Result<String> {
     let device = tch::Device::Cpu;
     let mut rows = Vec::new();
     let mut exactness = Vec::new();
+    let mut cache = None;
     for run in args.runs {
         let (_, cfg) = offline::read_run(run)?;
         // The run's own split: its critics never trained on these held-out slots.
-        let (data, probe) = probe_for(&dataset, &cfg, &args)?;
+        let Split { data, probe, .. } = split_for(&mut cache, &dataset, &cfg, &args)?;
         exactness.push(probe.reward_error);
-        for (label, critic) in offline::run_critics(run, &data, device)? {
-            let reports = score_all(&probe, &|s, _, a| critic.q_target.forward(s, a), data.reward_scale, args.kappas);
+        for (label, critic) in offline::run_critics(run, data, device)? {
+            let reports = probe.score(&|s, _, a| critic.q_target.forward(s, a), data.reward_scale, args.kappas, device);
             rows.push(Row { name: format!("{}, {label}", short_name(run)), reports });
         }
     }
     if !args.fit.is_empty() {
         let cfg = &args.config;
-        let (data, probe) = probe_for(&dataset, cfg, &args)?;
+        let Split { data, probe, .. } = split_for(&mut cache, &dataset, cfg, &args)?;
         exactness.push(probe.reward_error);
         aeris_learn::seed_torch(cfg.seed);
         let mut critic = IqlCritic::new(data.state_len, data.joint_action_len(), cfg, device)?;
@@ -91,10 +100,10 @@ pub fn run(args: ProbeArgs) -> Result<String> {
                 }
                 done += 1;
             }
-            let reports = score_all(&probe, &|s, _, a| critic.q_target.forward(s, a), data.reward_scale, args.kappas);
+            let reports = probe.score(&|s, _, a| critic.q_target.forward(s, a), data.reward_scale, args.kappas, device);
             rows.push(Row { name: format!("IQL critic, {done} steps"), reports });
             for r in &reward {
-                let reports = score_all(&probe, &|s, s2, a| r.forward(s, s2, a), data.reward_scale, args.kappas);
+                let reports = probe.score(&|s, s2, a| r.forward(s, s2, a), data.reward_scale, args.kappas, device);
                 let input = if r.on_next_state { "r̂(s', a)" } else { "r̂(s, a)" };
                 rows.push(Row { name: format!("one-step reward model {input}, {done} steps"), reports });
             }

@@ -251,20 +251,27 @@ fn bars(evals: &BTreeMap<String, Vec<Evaluation>>, est: &BTreeMap<String, Vec<Es
 }
 
 /// Mean validation score per step over the seeds of each method's runs.
+/// (step, log-only validation score) of every row of a run folder's curve.csv (none if it has none).
+fn validation_scores(run: &Path) -> Vec<(u64, f64)> {
+    let Ok(text) = std::fs::read_to_string(run.join("curve.csv")) else { return Vec::new() };
+    text.lines()
+        .skip(1)
+        .filter_map(|line| {
+            let mut cells = line.split(',');
+            let (step, _, score) = (cells.next()?, cells.next(), cells.next()?);
+            Some((step.parse().ok()?, score.parse().ok()?))
+        })
+        .collect()
+}
+
 fn training_curves(runs: &Path) -> Vec<(String, Vec<(f64, f64)>)> {
     let mut out = Vec::new();
     for (method, name) in METHODS.iter().filter(|(k, _)| aeris_learn::offline::ALGORITHMS.contains(k)) {
         let mut by_step: BTreeMap<u64, Vec<f64>> = BTreeMap::new();
         let Ok(seeds) = std::fs::read_dir(runs.join(method)) else { continue };
         for seed in seeds.flatten() {
-            let Ok(text) = std::fs::read_to_string(seed.path().join("curve.csv")) else { continue };
-            for line in text.lines().skip(1) {
-                let mut cells = line.split(',');
-                if let (Some(step), _, Some(score)) = (cells.next(), cells.next(), cells.next()) {
-                    if let (Ok(step), Ok(score)) = (step.parse::<u64>(), score.parse::<f64>()) {
-                        by_step.entry(step).or_default().push(score);
-                    }
-                }
+            for (step, score) in validation_scores(&seed.path()) {
+                by_step.entry(step).or_default().push(score);
             }
         }
         if !by_step.is_empty() {
@@ -302,9 +309,7 @@ fn validation_score_vs_return(evals: &BTreeMap<String, Vec<Evaluation>>) -> Opti
         for eval in evals.get(method).into_iter().flatten() {
             // The evaluated checkpoint sits in its run folder, beside curve.csv.
             let Some(run) = Path::new(&eval.policy).parent() else { continue };
-            let Ok(text) = std::fs::read_to_string(run.join("curve.csv")) else { continue };
-            let last = text.lines().skip(1).filter(|l| !l.trim().is_empty()).last();
-            let Some(score) = last.and_then(|l| l.split(',').nth(2)).and_then(|v| v.parse::<f64>().ok()) else { continue };
+            let Some(&(_, score)) = validation_scores(run).last() else { continue };
             scores.push(score);
             returns.push(episode_mean(eval, METRICS[0].of));
         }

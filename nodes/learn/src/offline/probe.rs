@@ -158,8 +158,9 @@ impl CriticProbe {
         })
     }
 
-    /// Scores `critic` (rewards scaled by `reward_scale` in training) with the uncertainty gate at `kappa`.
-    pub fn score(&self, critic: TwinScores, reward_scale: f64, kappa: f64, device: Device) -> ProbeReport {
+    /// Scores `critic` (rewards scaled by `reward_scale` in training), one report per uncertainty-gate κ:
+    /// the critic runs once, only the gate's figures differ between the reports.
+    pub fn score(&self, critic: TwinScores, reward_scale: f64, kappas: &[f64], device: Device) -> Vec<ProbeReport> {
         let (c, p) = (self.cases as i64, self.variants as i64);
         let (q1, q2) = tch::no_grad(|| {
             let per_variant = |x: &Tensor| x.unsqueeze(1).expand([c, p + 1, x.size()[1]], false).reshape([c * (p + 1), -1]).to_device(device);
@@ -174,7 +175,8 @@ impl CriticProbe {
         let mut within = Vec::new();
         let (mut oracle_better, mut oracle_gain, mut spread_ratio) = (0usize, 0.0, Vec::new());
         let (mut picks, mut picks_good, mut claimed, mut realized) = (0usize, 0usize, 0.0, 0.0);
-        let (mut opens, mut opens_good, mut gate_gain) = (0usize, 0usize, 0.0);
+        // Per non-anchor pick: (ΔQ, |Q₁ − Q₂| there, Δr), for the gate at every κ.
+        let mut picked = Vec::new();
         for i in 0..self.cases {
             let dq = &delta_q[i * p..(i + 1) * p];
             let dr = &self.delta_r[i * p..(i + 1) * p];
@@ -198,34 +200,38 @@ impl CriticProbe {
                 picks_good += usize::from(dr[k] > 0.0);
                 claimed += top;
                 realized += dr[k];
-                if top > kappa * disagreement[i * v1 + k + 1] {
-                    opens += 1;
-                    opens_good += usize::from(dr[k] > 0.0);
-                    gate_gain += dr[k];
-                }
+                picked.push((top, disagreement[i * v1 + k + 1], dr[k]));
             }
         }
         let frac = |a: usize, b: usize| if b == 0 { f64::NAN } else { a as f64 / b as f64 };
         let mean = |x: f64, n: usize| if n == 0 { f64::NAN } else { x / n as f64 };
-        ProbeReport {
-            cases: self.cases,
-            variants: self.variants,
-            spearman_pooled: spearman(&delta_q, &self.delta_r),
-            spearman_within: mean(within.iter().sum(), within.len()),
-            oracle_better: frac(oracle_better, self.cases),
-            oracle_gain: mean(oracle_gain, self.cases),
-            picks_non_anchor: frac(picks, self.cases),
-            pick_precision: frac(picks_good, picks),
-            claimed_gain: mean(claimed, picks),
-            realized_gain: mean(realized, picks),
-            disagreement_over_spread: mean(spread_ratio.iter().sum(), spread_ratio.len()),
-            gate_kappa: kappa,
-            gate_opens: frac(opens, self.cases),
-            gate_precision: frac(opens_good, opens),
-            gate_realized_gain: mean(gate_gain, opens),
-            gate_gain_per_case: gate_gain / self.cases.max(1) as f64,
-            reward_error: self.reward_error,
-        }
+        let spearman_pooled = spearman(&delta_q, &self.delta_r);
+        kappas
+            .iter()
+            .map(|&kappa| {
+                let through: Vec<f64> = picked.iter().filter(|(dq, gap, _)| *dq > kappa * gap).map(|(_, _, dr)| *dr).collect();
+                let (opens, opens_good, gate_gain) = (through.len(), through.iter().filter(|dr| **dr > 0.0).count(), through.iter().sum::<f64>());
+                ProbeReport {
+                    cases: self.cases,
+                    variants: self.variants,
+                    spearman_pooled,
+                    spearman_within: mean(within.iter().sum(), within.len()),
+                    oracle_better: frac(oracle_better, self.cases),
+                    oracle_gain: mean(oracle_gain, self.cases),
+                    picks_non_anchor: frac(picks, self.cases),
+                    pick_precision: frac(picks_good, picks),
+                    claimed_gain: mean(claimed, picks),
+                    realized_gain: mean(realized, picks),
+                    disagreement_over_spread: mean(spread_ratio.iter().sum(), spread_ratio.len()),
+                    gate_kappa: kappa,
+                    gate_opens: frac(opens, self.cases),
+                    gate_precision: frac(opens_good, opens),
+                    gate_realized_gain: mean(gate_gain, opens),
+                    gate_gain_per_case: gate_gain / self.cases.max(1) as f64,
+                    reward_error: self.reward_error,
+                }
+            })
+            .collect()
     }
 }
 

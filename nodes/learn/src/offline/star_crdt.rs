@@ -181,7 +181,7 @@ impl OfflineAlgorithm for StarCrdt {
         let mut losses: Losses = vec![("q_loss", q_loss), ("v_loss", v_loss), ("q_mean", q_mean), ("base_loss", base_loss.double_value(&[])), ("r_q", r_q.double_value(&[]))];
 
         if self.variant == Variant::StarCrdt {
-            let (teacher_action, tau, gain) = tch::no_grad(|| {
+            let (teacher_action, tau, (gain, opened)) = tch::no_grad(|| {
                 let a_pi = a_hat.detach();
                 let candidates = candidate_set(&a_pi, a_beta, star.n_r, star.sigma_pi, star.sigma_beta);
                 let critic = &self.critic;
@@ -189,13 +189,17 @@ impl OfflineAlgorithm for StarCrdt {
                 let delta_q = &r.score - &r.anchor_score;
                 let distance_sq = (&r.action - a_beta).square().sum_dim_intlist(-1, false, Kind::Float);
                 let tau_max = star.tau_max_start + (star.tau_max_end - star.tau_max_start) * progress;
-                let gap = twin_gap(&|s, a| critic.q_target.forward(s, a), &w.state, a_beta, &a_pi, &r);
-                let gate = uncertainty_gate(&delta_q, &gap, star.uncertainty_kappa);
+                // The twin gap costs a critic pass; without a gate (κ = 0) nothing reads it.
+                let gate = if star.uncertainty_kappa > 0.0 {
+                    let gap = twin_gap(&|s, a| critic.q_target.forward(s, a), &w.state, a_beta, &a_pi, &r);
+                    uncertainty_gate(&delta_q, &gap, star.uncertainty_kappa)
+                } else {
+                    delta_q.ones_like()
+                };
                 let tau = trust_coefficient(&delta_q, &q_scale, &distance_sq, tau_max, star.beta_tau, star.m_tau, star.sigma_tau) * &gate;
                 let opened = gate.mean(Kind::Float).double_value(&[]);
                 (teacher(a_beta, &r.action, &tau), tau, ((delta_q / &q_scale).mean(Kind::Float).double_value(&[]), opened))
             });
-            let (gain, opened) = gain;
             let teacher_loss = (&a_hat - &teacher_action).square().mean(Kind::Float);
             loss += &teacher_loss * (star.lambda_t * ramp);
             losses.push(("teacher_loss", teacher_loss.double_value(&[])));
