@@ -23,7 +23,7 @@ fn time<F: FnMut()>(repeats: usize, mut f: F) -> f64 {
 }
 
 pub fn transformer_sizes() -> [(&'static str, TransformerConfig); 3] {
-    let base = TransformerConfig { observation_len: 35, action_size: 6, context: 10, d_model: 64, layers: 2, heads: 4, max_timestep: 200, dropout: 0.1 };
+    let base = TransformerConfig { observation_len: 35, action_size: 6, context: 10, d_model: 64, layers: 2, heads: 4, max_timestep: 200, dropout: 0.1, past_actions: true };
     [
         ("smoke", base.clone()),
         ("cpu", TransformerConfig { context: 20, d_model: 128, layers: 3, heads: 1, ..base.clone() }),

@@ -192,6 +192,26 @@ impl LearnedPolicy {
     pub fn sidecar(&self) -> &Sidecar {
         &self.sidecar
     }
+
+    /// The Transformer of a history actor (None for an MLP), for diagnostics on logged windows.
+    pub fn transformer(&self) -> Option<&TransformerActor> {
+        match &self.net {
+            Net::Transformer { net, .. } => Some(net),
+            Net::Mlp(_) => None,
+        }
+    }
+
+    /// An MLP actor's actions on observations already normalized `[.., n]` → `[.., 6]` (None for a
+    /// Transformer, which needs its history).
+    pub fn forward_normalized(&self, obs: &Tensor) -> Option<Tensor> {
+        match &self.net {
+            Net::Mlp(actor) => {
+                let n = *obs.size().last().unwrap_or(&1);
+                Some(actor.forward(&obs.reshape([-1, n])))
+            }
+            Net::Transformer { .. } => None,
+        }
+    }
 }
 
 impl Policy for LearnedPolicy {

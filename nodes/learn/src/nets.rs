@@ -112,6 +112,13 @@ pub struct TransformerConfig {
     /// Largest timestep the embedding knows (the episode horizon).
     pub max_timestep: usize,
     pub dropout: f64,
+    /// Action tokens in the window (checkpoints from before this field had them).
+    #[serde(default = "with_past_actions")]
+    pub past_actions: bool,
+}
+
+fn with_past_actions() -> bool {
+    true
 }
 
 #[derive(Debug)]
@@ -124,8 +131,9 @@ struct Block {
     out: nn::Linear,
 }
 
-/// Return-conditioned causal Transformer: tokens (R̂_t, o_t, a_t) per slot, 3K tokens, action read from
-/// the observation token so that a_t depends on o_t and everything before it, never on what follows.
+/// Return-conditioned causal Transformer: tokens (R̂_t, o_t, a_t) per slot, 3K tokens (or (R̂_t, o_t), 2K,
+/// without past actions), action read from the observation token so that a_t depends on o_t and everything
+/// before it, never on what follows.
 #[derive(Debug)]
 pub struct TransformerActor {
     pub config: TransformerConfig,
@@ -175,22 +183,19 @@ impl TransformerActor {
         let (b, k, _) = obs.size3().expect("obs is [B, K, n]");
         let d = self.config.d_model as i64;
         let time = self.embed_time.forward(&timesteps.clamp(0, self.config.max_timestep as i64));
-        let tokens = Tensor::stack(
-            &[
-                self.embed_rtg.forward(rtg) + &time,
-                self.embed_obs.forward(obs) + &time,
-                self.embed_act.forward(act) + &time,
-            ],
-            2,
-        )
-        .reshape([b, 3 * k, d]);
+        let mut per_slot = vec![self.embed_rtg.forward(rtg) + &time, self.embed_obs.forward(obs) + &time];
+        if self.config.past_actions {
+            per_slot.push(self.embed_act.forward(act) + &time);
+        }
+        let width = per_slot.len() as i64;
+        let tokens = Tensor::stack(&per_slot, 2).reshape([b, width * k, d]);
         let mut x = self.ln_embed.forward(&tokens).dropout(self.config.dropout, train);
         // Attention may look at earlier tokens only, and never at padding. Every token may always see
         // itself, so a padding query still has one key and stays finite (it never reaches a real token).
-        let t = 3 * k;
+        let t = width * k;
         let device = x.device();
         let causal = Tensor::ones([t, t], (Kind::Bool, device)).tril(0).view([1, 1, t, t]);
-        let real_keys = valid.repeat_interleave_self_int(3, Some(1), None).view([b, 1, 1, t]);
+        let real_keys = valid.repeat_interleave_self_int(width, Some(1), None).view([b, 1, 1, t]);
         let itself = Tensor::eye(t, (Kind::Bool, device)).view([1, 1, t, t]);
         let allowed = causal.logical_and(&real_keys).logical_or(&itself);
         let h = self.config.heads as i64;
@@ -204,7 +209,7 @@ impl TransformerActor {
             let mlp = blk.out.forward(&blk.fc.forward(&blk.ln2.forward(&x)).gelu("none"));
             x = &x + mlp.dropout(self.config.dropout, train);
         }
-        let x = self.ln_out.forward(&x).view([b, k, 3, d]);
+        let x = self.ln_out.forward(&x).view([b, k, width, d]);
         // The observation token of each slot (index 1 of the triple) predicts that slot's action.
         self.head.forward(&x.select(2, 1)).tanh()
     }

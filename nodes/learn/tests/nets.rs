@@ -8,7 +8,7 @@ use isac::Policy;
 use tch::{nn, Device, Kind, Tensor};
 
 fn tiny_transformer() -> TransformerConfig {
-    TransformerConfig { observation_len: 35, action_size: 6, context: 5, d_model: 32, layers: 2, heads: 4, max_timestep: 200, dropout: 0.0 }
+    TransformerConfig { observation_len: 35, action_size: 6, context: 5, d_model: 32, layers: 2, heads: 4, max_timestep: 200, dropout: 0.0, past_actions: true }
 }
 
 fn inputs(b: i64, k: i64) -> (Tensor, Tensor, Tensor, Tensor, Tensor) {
@@ -70,6 +70,28 @@ fn a_later_token_never_changes_an_earlier_output() {
     let _ = a3.narrow(1, 2, 1).fill_(-0.9);
     let out = dt.forward(&r, &o, &a3, &t, &valid, false);
     assert!((out.narrow(1, 0, 3) - base.narrow(1, 0, 3)).abs().max().double_value(&[]) < 1e-6);
+}
+
+#[test]
+fn without_past_actions_the_actions_are_not_read_but_the_history_is() {
+    let vs = nn::VarStore::new(Device::Cpu);
+    let dt = TransformerActor::new(&vs.root(), TransformerConfig { past_actions: false, ..tiny_transformer() });
+    let (r, o, act, t, valid) = inputs(2, 5);
+    let base = dt.forward(&r, &o, &act, &t, &valid, false);
+    assert_eq!(base.size(), [2, 5, 6]);
+    let other = dt.forward(&r, &o, &act.neg(), &t, &valid, false);
+    assert!((other - &base).abs().max().double_value(&[]) < 1e-6, "an action token was read");
+    // An earlier observation still reaches the last slot's action.
+    let o2 = o.copy();
+    let _ = o2.narrow(1, 1, 1).fill_(-3.0);
+    let out = dt.forward(&r, &o2, &act, &t, &valid, false);
+    assert!((out.narrow(1, 4, 1) - base.narrow(1, 4, 1)).abs().max().double_value(&[]) > 1e-4);
+    // A checkpoint written before the option existed had action tokens.
+    let json = serde_json::to_value(tiny_transformer()).unwrap();
+    let mut old = json.as_object().unwrap().clone();
+    old.remove("past_actions");
+    let read: TransformerConfig = serde_json::from_value(serde_json::Value::Object(old)).unwrap();
+    assert!(read.past_actions);
 }
 
 #[test]

@@ -2,6 +2,7 @@
 //! algorithm on a bag; `td3` trains the behavior controller online in-process; `eval` runs any policy on
 //! held-out episodes in-process.
 
+mod actor_probe_cmd;
 mod inspect;
 mod capture_cmd;
 mod plot;
@@ -152,6 +153,27 @@ enum Command {
         #[arg(long, default_value_t = 2)]
         threads: usize,
     },
+    /// Do trained actors lean on their window's past actions? Error against the logged action on held-out
+    /// slots with logged, no, or the actor's own past actions in its window.
+    ActorProbe {
+        /// The log (a bag folder) the runs trained on.
+        #[arg(long)]
+        bag: PathBuf,
+        /// Training runs (`trainer train --out`), each probed on its own held-out split.
+        #[arg(long, required = true)]
+        run: Vec<PathBuf>,
+        /// Which checkpoint of each run: `last` or `best`.
+        #[arg(long, default_value = "last", value_parser = ["last", "best"])]
+        checkpoint: String,
+        /// Held-out slots probed.
+        #[arg(long, default_value_t = 1024)]
+        slots: usize,
+        /// Also write the figures as JSON here.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+    },
     /// Print the hyperparameters of a preset (YAML), the starting point of an --algo-config file.
     Config {
         #[arg(long, default_value = "cpu")]
@@ -295,6 +317,10 @@ fn run(cli: Cli, ros: aeris_ros::RosArgs) -> Result<()> {
             let world = world.load()?;
             let args = probe_cmd::ProbeArgs { bag: &bag, world: &world, runs: &run, fit: &fit, config, reward_model, slots, variants, kappas: &kappa, out: out.as_deref() };
             print!("{}", probe_cmd::run(args)?);
+        }
+        Command::ActorProbe { bag, run, checkpoint, slots, out, threads } => {
+            aeris_learn::set_threads(threads);
+            print!("{}", actor_probe_cmd::run(&bag, &run, &checkpoint, slots, out.as_deref())?);
         }
         Command::Config { preset } => print!("{}", serde_yaml::to_string(&aeris_learn::offline::OfflineConfig::preset(&preset)?)?),
         Command::Inspect { bag, keep_incomplete } => print!("{}", inspect::inspect(&bag, keep_incomplete)?),

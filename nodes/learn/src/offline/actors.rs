@@ -40,6 +40,7 @@ impl SequenceActor {
                 heads: t.heads,
                 max_timestep: data.horizon,
                 dropout: t.dropout,
+                past_actions: t.past_actions,
             },
         );
         let opt = nn::AdamW { wd: cfg.dt.weight_decay, ..Default::default() }.build(&vs, cfg.dt.learning_rate)?;

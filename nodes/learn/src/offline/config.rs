@@ -14,12 +14,16 @@ pub struct TransformerSize {
     pub layers: usize,
     pub heads: usize,
     pub dropout: f64,
+    /// Whether each slot of the window carries its action as a token (the paper's (R̂, o, a) triples).
+    /// Without, the actor reads returns-to-go and observations only, so it cannot learn to lean on logged
+    /// past actions that it will not have when it flies (see `trainer actor-probe`).
+    pub past_actions: bool,
 }
 
 impl Default for TransformerSize {
     fn default() -> Self {
         // Table I: context 50, hidden 256, 6 layers, 8 heads.
-        TransformerSize { context: 50, d_model: 256, layers: 6, heads: 8, dropout: 0.1 }
+        TransformerSize { context: 50, d_model: 256, layers: 6, heads: 8, dropout: 0.1, past_actions: true }
     }
 }
 
@@ -281,7 +285,7 @@ impl OfflineConfig {
                 validation_slots: 256,
                 validation_critic_steps: 2_000,
                 critic_hidden: vec![256, 256],
-                transformer: TransformerSize { context: 20, d_model: 128, layers: 3, heads: 4, dropout: 0.1 },
+                transformer: TransformerSize { context: 20, d_model: 128, layers: 3, heads: 4, ..TransformerSize::default() },
                 dt: DtConfig { warmup_steps: 250, ..DtConfig::default() },
                 ..paper
             },
@@ -295,7 +299,7 @@ impl OfflineConfig {
                 validation_critic_steps: 40,
                 critic_hidden: vec![64, 64],
                 actor_hidden: vec![64, 64],
-                transformer: TransformerSize { context: 8, d_model: 32, layers: 1, heads: 2, dropout: 0.1 },
+                transformer: TransformerSize { context: 8, d_model: 32, layers: 1, heads: 2, ..TransformerSize::default() },
                 dt: DtConfig { learning_rate: 1e-3, warmup_steps: 5, ..DtConfig::default() },
                 ..paper
             },

@@ -211,6 +211,11 @@ impl OfflineData {
         self.num_uavs * A
     }
 
+    /// Position of slot `t` in its episode (0 for the first slot).
+    pub fn slot_of(&self, t: usize) -> usize {
+        self.slot[t]
+    }
+
     /// Logged joint action of slot `t` (clipped to the box).
     pub fn joint_action(&self, t: usize) -> &[f32] {
         &self.actions[t * self.num_uavs * A..(t + 1) * self.num_uavs * A]

@@ -3,6 +3,7 @@
 //! one driver ([`train`]) that runs any of them the same way: same log, same gradient-step budget, the same
 //! log-only validation criterion for the best checkpoint, a training curve, resumable state.
 
+pub mod actor_probe;
 pub mod actors;
 pub mod bc;
 pub mod config;

@@ -1,0 +1,52 @@
+//! `trainer actor-probe`: how much a trained actor's predictions lean on its window's past actions
+//! (`aeris_learn::offline::actor_probe`), on each run's own held-out log episodes.
+
+use aeris_bag::dataset::load_dataset;
+use aeris_bag::reader::{Bag, ReadMode};
+use aeris_learn::checkpoint::LearnedPolicy;
+use aeris_learn::offline::actor_probe::{ActorProbe, ActorProbeRow};
+use aeris_learn::offline::{self, OfflineData};
+use anyhow::{Context, Result};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+pub fn run(bag: &Path, runs: &[PathBuf], checkpoint: &str, slots: usize, out: Option<&Path>) -> Result<String> {
+    if runs.is_empty() {
+        anyhow::bail!("nothing to probe: give --run RUN (a `trainer train` folder)");
+    }
+    let opened = Bag::open(bag).with_context(|| format!("opening {}", bag.display()))?;
+    let dataset = load_dataset(&opened, ReadMode::Salvage, false)?;
+    let mut rows: Vec<ActorProbeRow> = Vec::new();
+    let mut baselines = Vec::new();
+    let mut split: Option<((u64, u64), OfflineData, ActorProbe)> = None;
+    for run in runs {
+        let (algorithm, cfg) = offline::read_run(run)?;
+        let key = (cfg.validation_fraction.to_bits(), cfg.seed);
+        if split.as_ref().is_none_or(|(k, ..)| *k != key) {
+            let data = OfflineData::new(&dataset, cfg.validation_fraction, cfg.seed)?;
+            let probe = ActorProbe::new(&data, slots, cfg.seed);
+            baselines = probe.baselines(&data);
+            split = Some((key, data, probe));
+        }
+        let (_, data, probe) = split.as_ref().expect("just built");
+        let path = run.join(format!("{checkpoint}.safetensors"));
+        let policy = LearnedPolicy::load(&path, data.observation_len).with_context(|| format!("loading {}", path.display()))?;
+        let name = format!("{algorithm} ({})", run.display());
+        rows.push(probe.score(&name, &policy, data));
+    }
+    let (_, _, probe) = split.as_ref().expect("at least one run");
+    let mut md = String::new();
+    writeln!(md, "Actor probe on {}: {} held-out slots (each with an earlier slot), {checkpoint} checkpoints; mean squared error per action value against the logged action.\n", bag.display(), probe.slots.len())?;
+    writeln!(md, "| actor | logged past actions | no past actions | own past actions |\n|---|---|---|---|")?;
+    for r in &rows {
+        writeln!(md, "| {} | {:.4} | {:.4} | {:.4} |", r.name, r.logged_history, r.no_action_history, r.own_history)?;
+    }
+    for (name, e) in &baselines {
+        writeln!(md, "| {name} | {e:.4} | | |")?;
+    }
+    if let Some(path) = out {
+        let json = serde_json::json!({ "slots": probe.slots.len(), "checkpoint": checkpoint, "actors": rows, "baselines": baselines });
+        std::fs::write(path, serde_json::to_string_pretty(&json)?).with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(md)
+}
