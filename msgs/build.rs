@@ -75,7 +75,8 @@ fn rust_type(base: &BaseType) -> String {
 }
 
 fn emit(out: &mut String, def: &MsgDef, schema: &str) {
-    let doc: Vec<&str> = def.text.lines().take_while(|l| l.starts_with('#')).map(|l| l.trim_start_matches('#').trim()).collect();
+    let doc: Vec<&str> =
+        def.text.lines().take_while(|l| l.starts_with('#')).map(|l| l.trim_start_matches('#').trim()).collect();
     for line in doc {
         writeln!(out, "/// {line}").unwrap();
     }

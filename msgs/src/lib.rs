@@ -11,13 +11,13 @@ pub mod msgdef;
 include!(concat!(env!("OUT_DIR"), "/generated.rs"));
 
 pub use self::aeris_msgs::msg::{EpisodeSummary, TrainerProgress, UavAction, UavObservation, WorldState};
+pub use self::builtin_interfaces::msg::Duration;
 pub use self::builtin_interfaces::msg::Time;
 pub use self::geometry_msgs::msg::Point;
+pub use self::geometry_msgs::msg::{Pose, Quaternion, Vector3};
 pub use self::rosgraph_msgs::msg::Clock;
 pub use self::std_msgs::msg::{ColorRGBA, Header};
 pub use self::visualization_msgs::msg::{Marker, MarkerArray};
-pub use self::geometry_msgs::msg::{Pose, Quaternion, Vector3};
-pub use self::builtin_interfaces::msg::Duration;
 
 use byteorder::{BigEndian, LittleEndian};
 use serde::{de::DeserializeOwned, Serialize};

@@ -47,7 +47,10 @@ pub enum ArrayKind {
 pub enum BaseType {
     Primitive(Primitive),
     /// A nested message, always package-qualified after parsing.
-    Nested { package: String, name: String },
+    Nested {
+        package: String,
+        name: String,
+    },
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -173,9 +176,8 @@ pub fn parse_msg(package: &str, name: &str, text: &str) -> Result<MsgDef, ParseE
         if line.is_empty() {
             continue;
         }
-        let (type_token, rest) = line
-            .split_once(char::is_whitespace)
-            .ok_or_else(|| err(format!("expected `TYPE NAME`, found `{line}`")))?;
+        let (type_token, rest) =
+            line.split_once(char::is_whitespace).ok_or_else(|| err(format!("expected `TYPE NAME`, found `{line}`")))?;
         let rest = rest.trim();
         if let Some((constant_name, value)) = rest.split_once('=') {
             let ty = parse_base(package, type_token).map_err(err)?;
@@ -208,9 +210,8 @@ fn parse_field_type(package: &str, token: &str) -> Result<FieldType, String> {
     let (base, array) = match token.find('[') {
         None => (token, ArrayKind::Scalar),
         Some(open) => {
-            let inner = token[open + 1..]
-                .strip_suffix(']')
-                .ok_or_else(|| format!("unclosed array bracket in `{token}`"))?;
+            let inner =
+                token[open + 1..].strip_suffix(']').ok_or_else(|| format!("unclosed array bracket in `{token}`"))?;
             let array = if inner.is_empty() {
                 ArrayKind::Unbounded
             } else if let Some(bound) = inner.strip_prefix("<=") {
@@ -292,7 +293,10 @@ mod tests {
             "# c\nuint8 A=3 # x\nstd_msgs/Header header\nfloat32[] xs\nfloat64[4] fixed\nint32[<=5] b\nOther o\n",
         )
         .unwrap();
-        assert_eq!(def.constants, vec![Constant { name: "A".into(), ty: BaseType::Primitive(Primitive::UInt8), value: "3".into() }]);
+        assert_eq!(
+            def.constants,
+            vec![Constant { name: "A".into(), ty: BaseType::Primitive(Primitive::UInt8), value: "3".into() }]
+        );
         let types: Vec<String> = def.fields.iter().map(|f| f.ty.to_string()).collect();
         assert_eq!(types, ["std_msgs/Header", "float32[]", "float64[4]", "int32[<=5]", "p/Other"]);
     }

@@ -42,7 +42,8 @@ fn main() {
     let episodes = if quick { 5 } else { 30 };
     let cfg = isac::WorldConfig::default();
     let mut world = isac::World::new(cfg.clone()).unwrap();
-    let mut policies: Vec<Box<dyn isac::Policy>> = (0..3).map(|_| Box::new(isac::HeuristicPolicy::new(&cfg)) as Box<dyn isac::Policy>).collect();
+    let mut policies: Vec<Box<dyn isac::Policy>> =
+        (0..3).map(|_| Box::new(isac::HeuristicPolicy::new(&cfg)) as Box<dyn isac::Policy>).collect();
     let log = dir.path().join("log");
     let mut w = BagWriter::create(&log, WriterOptions::default()).unwrap();
     record_in_process(&mut w, &mut world, &mut policies, 3, 0..episodes).unwrap();
@@ -59,7 +60,11 @@ fn main() {
     }
     let read_rate = count as f64 / best;
     println!("reader + decode: {count} messages: {read_rate:.0} msg/s");
-    let py = Command::new(venv_python()).arg(workspace_root().join("tests/python/rosbags_peer.py")).args(["time", log.to_str().unwrap()]).output().unwrap();
+    let py = Command::new(venv_python())
+        .arg(workspace_root().join("tests/python/rosbags_peer.py"))
+        .args(["time", log.to_str().unwrap()])
+        .output()
+        .unwrap();
     if py.status.success() {
         let v: serde_json::Value = serde_json::from_slice(&py.stdout).unwrap();
         let py_rate = v["messages"].as_f64().unwrap() / v["seconds"].as_f64().unwrap();
@@ -74,18 +79,20 @@ fn main() {
     let mut recorder = spawn_recorder(domain, &bag_dir, &["--uavs", "6"], &dir.path().join("rec.log")).unwrap();
     let _actors = spawn_actors(domain, 0..6, &[], dir.path());
     let (eps, horizon) = if quick { (2, 200) } else { (10, 200) };
-    let args: Vec<String> = ["--uavs", "6", "--episodes", &eps.to_string(), "--horizon", &horizon.to_string(), "--timeout-ms", "5000"]
-        .iter()
-        .map(|s| s.to_string())
-        .chain(["--ros-args".into(), "-p".into(), "wait_for_recorder:=true".into()])
-        .collect();
+    let args: Vec<String> =
+        ["--uavs", "6", "--episodes", &eps.to_string(), "--horizon", &horizon.to_string(), "--timeout-ms", "5000"]
+            .iter()
+            .map(|s| s.to_string())
+            .chain(["--ros-args".into(), "-p".into(), "wait_for_recorder:=true".into()])
+            .collect();
     let mut world = spawn_world(domain, &args, &dir.path().join("w.log")).unwrap();
     assert!(world.wait_for(Duration::from_secs(600)).unwrap().success());
     Command::new("kill").args(["-INT", &recorder.id().to_string()]).status().unwrap();
     assert!(recorder.wait_for(Duration::from_secs(30)).unwrap().success());
     let (msgs, _) = Bag::open(&bag_dir).unwrap().read_all(ReadMode::Strict).unwrap();
     let expected = eps * horizon * (2 * 6 + 2) + eps;
-    let span = (msgs.iter().map(|m| m.log_time).max().unwrap() - msgs.iter().map(|m| m.log_time).min().unwrap()) as f64 / 1e9;
+    let span =
+        (msgs.iter().map(|m| m.log_time).max().unwrap() - msgs.iter().map(|m| m.log_time).min().unwrap()) as f64 / 1e9;
     println!(
         "recorder, M = 6 fleet at full speed: {} of {expected} messages recorded (lost {}), {:.0} msg/s sustained",
         msgs.len().min(expected as usize),
@@ -97,7 +104,8 @@ fn main() {
     let flood_n: usize = if quick { 20_000 } else { 100_000 };
     let domain = unique_domain();
     let flood_dir = dir.path().join("flood");
-    let mut recorder = spawn_recorder(domain, &flood_dir, &["--topics", "/uav0/action"], &dir.path().join("flood.log")).unwrap();
+    let mut recorder =
+        spawn_recorder(domain, &flood_dir, &["--topics", "/uav0/action"], &dir.path().join("flood.log")).unwrap();
     std::env::set_var("ROS_DOMAIN_ID", domain.to_string());
     let mut node = aeris_ros::RosNode::new("/", "flood", &aeris_ros::RosArgs::default()).unwrap();
     let publisher = node.publisher::<UavAction>("/uav0/action", aeris_ros::qos::ACTION).unwrap();

@@ -21,8 +21,14 @@ fn main() {
         let _actors = spawn_actors(domain, 0..m, &[], dir.path());
         let latency = dir.path().join("latency.txt");
         let args: Vec<String> = [
-            "--uavs", &m.to_string(), "--episodes", &episodes.to_string(), "--horizon", &horizon.to_string(),
-            "--timeout-ms", "5000",
+            "--uavs",
+            &m.to_string(),
+            "--episodes",
+            &episodes.to_string(),
+            "--horizon",
+            &horizon.to_string(),
+            "--timeout-ms",
+            "5000",
         ]
         .iter()
         .map(|s| s.to_string())

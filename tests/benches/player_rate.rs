@@ -17,7 +17,8 @@ fn main() {
         let bag = dir.path().join(format!("bag_r{rate}"));
         let cfg = isac::WorldConfig { horizon, ..Default::default() };
         let mut world = isac::World::new(cfg.clone()).unwrap();
-        let mut policies: Vec<Box<dyn isac::Policy>> = (0..3).map(|_| Box::new(isac::HeuristicPolicy::new(&cfg)) as Box<dyn isac::Policy>).collect();
+        let mut policies: Vec<Box<dyn isac::Policy>> =
+            (0..3).map(|_| Box::new(isac::HeuristicPolicy::new(&cfg)) as Box<dyn isac::Policy>).collect();
         let mut writer = BagWriter::create(&bag, WriterOptions::default()).unwrap();
         record_in_process(&mut writer, &mut world, &mut policies, 1, 0..1).unwrap();
         writer.finish().unwrap();
@@ -28,9 +29,18 @@ fn main() {
             .unwrap();
         let stderr = String::from_utf8_lossy(&out.stderr);
         let line = stderr.lines().find(|l| l.contains("bag span")).unwrap_or_else(|| panic!("player said: {stderr}"));
-        let number = |after: &str| -> f64 { line.split(after).nth(1).and_then(|r| r.split_whitespace().next()).and_then(|v| v.trim_end_matches(',').parse().ok()).unwrap_or(f64::NAN) };
+        let number = |after: &str| -> f64 {
+            line.split(after)
+                .nth(1)
+                .and_then(|r| r.split_whitespace().next())
+                .and_then(|v| v.trim_end_matches(',').parse().ok())
+                .unwrap_or(f64::NAN)
+        };
         let (bag_span, wall_span) = (number("bag span "), number("played in "));
         let achieved = bag_span / wall_span;
-        println!("{rate:>6} {bag_span:>12.3} {wall_span:>12.3} {achieved:>12.4} {:>10.3}", 100.0 * (achieved - rate) / rate);
+        println!(
+            "{rate:>6} {bag_span:>12.3} {wall_span:>12.3} {achieved:>12.4} {:>10.3}",
+            100.0 * (achieved - rate) / rate
+        );
     }
 }

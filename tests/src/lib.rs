@@ -23,7 +23,11 @@ pub fn binary(name: &str) -> PathBuf {
             .current_dir(workspace_root())
             .status()
             .map_err(|e| format!("cannot run cargo: {e}"))?;
-        if status.success() { Ok(()) } else { Err(format!("cargo build failed: {status}")) }
+        if status.success() {
+            Ok(())
+        } else {
+            Err(format!("cargo build failed: {status}"))
+        }
     });
     if let Err(e) = built {
         panic!("{e}");
@@ -97,7 +101,8 @@ impl Drop for ChildGuard {
 pub fn run_to_end(name: &str, args: &[&str], deadline: Duration) -> Result<String> {
     let out_path = std::env::temp_dir().join(format!("aeris-{}-{}.out", name, std::process::id()));
     let out_file = std::fs::File::create(&out_path)?;
-    let mut guard = ChildGuard::spawn(name, Command::new(binary(name)).args(args).stdout(out_file).stderr(Stdio::inherit()))?;
+    let mut guard =
+        ChildGuard::spawn(name, Command::new(binary(name)).args(args).stdout(out_file).stderr(Stdio::inherit()))?;
     let status = guard.wait_for(deadline)?;
     let stdout = std::fs::read_to_string(&out_path)?;
     let _ = std::fs::remove_file(&out_path);
@@ -134,7 +139,9 @@ impl Drop for TempDir {
 /// Reads a JSON-lines metrics file as episode reports.
 pub fn read_reports(path: &Path) -> Result<Vec<isac::EpisodeReport>> {
     let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    text.lines().map(|l| serde_json::from_str(l).with_context(|| format!("bad line in {}: {l}", path.display()))).collect()
+    text.lines()
+        .map(|l| serde_json::from_str(l).with_context(|| format!("bad line in {}: {l}", path.display())))
+        .collect()
 }
 
 /// A ROS domain id of its own for each fleet a test process starts, so parallel runs never cross.
@@ -152,7 +159,13 @@ pub fn fleet_lock() -> std::sync::MutexGuard<'static, ()> {
 }
 
 /// Starts workspace binary `bin` on ROS domain `domain` with `args`, stdout and stderr into `log`.
-pub fn spawn_node<S: AsRef<std::ffi::OsStr>>(name: &str, bin: &str, domain: u16, args: &[S], log: &Path) -> Result<ChildGuard> {
+pub fn spawn_node<S: AsRef<std::ffi::OsStr>>(
+    name: &str,
+    bin: &str,
+    domain: u16,
+    args: &[S],
+    log: &Path,
+) -> Result<ChildGuard> {
     let log = std::fs::File::create(log)?;
     let mut cmd = Command::new(binary(bin));
     cmd.args(args).env("ROS_DOMAIN_ID", domain.to_string()).stdout(log.try_clone()?).stderr(log);
@@ -178,7 +191,10 @@ pub fn spawn_world(domain: u16, args: &[String], log: &Path) -> Result<ChildGuar
 
 /// Starts a recorder writing the bag `out`, with `extra` flags, logging to `log`.
 pub fn spawn_recorder(domain: u16, out: &Path, extra: &[&str], log: &Path) -> Result<ChildGuard> {
-    let args: Vec<&std::ffi::OsStr> = [std::ffi::OsStr::new("--out"), out.as_os_str()].into_iter().chain(extra.iter().map(std::ffi::OsStr::new)).collect();
+    let args: Vec<&std::ffi::OsStr> = [std::ffi::OsStr::new("--out"), out.as_os_str()]
+        .into_iter()
+        .chain(extra.iter().map(std::ffi::OsStr::new))
+        .collect();
     spawn_node("recorder", "recorder", domain, &args, log)
 }
 
@@ -188,7 +204,12 @@ pub fn venv_python() -> PathBuf {
 }
 
 /// The in-process reference: the same world, seed and policies, no DDS.
-pub fn in_process(cfg: &isac::WorldConfig, seed: u64, episodes: u64, make: &dyn Fn(usize) -> Box<dyn isac::Policy>) -> Vec<isac::EpisodeReport> {
+pub fn in_process(
+    cfg: &isac::WorldConfig,
+    seed: u64,
+    episodes: u64,
+    make: &dyn Fn(usize) -> Box<dyn isac::Policy>,
+) -> Vec<isac::EpisodeReport> {
     let mut world = isac::World::new(cfg.clone()).expect("valid config");
     let mut policies: Vec<Box<dyn isac::Policy>> = (0..cfg.num_uavs).map(make).collect();
     isac::rollouts(&mut world, &mut policies, seed, 0..episodes).expect("rollout")

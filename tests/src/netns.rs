@@ -36,7 +36,20 @@ impl TestNetwork {
             ip(&["netns", "add", &ns])?;
             net.hosts.push(ns.clone());
             let (host_end, switch_end) = (format!("v{h}"), format!("p{h}"));
-            ip(&["link", "add", &host_end, "netns", &ns, "type", "veth", "peer", "name", &switch_end, "netns", &switch])?;
+            ip(&[
+                "link",
+                "add",
+                &host_end,
+                "netns",
+                &ns,
+                "type",
+                "veth",
+                "peer",
+                "name",
+                &switch_end,
+                "netns",
+                &switch,
+            ])?;
             ip(&["-n", &switch, "link", "set", &switch_end, "master", "br0"])?;
             ip(&["-n", &switch, "link", "set", &switch_end, "up"])?;
             let address = format!("10.77.{}.{}", n, h + 1);
@@ -64,7 +77,11 @@ impl TestNetwork {
 
     /// Runs `tc` inside host `h` (e.g. `qdisc add dev v1 root netem loss 10%`).
     pub fn tc(&self, h: usize, args: &[&str]) -> Result<()> {
-        let out = Command::new("ip").args(["netns", "exec", &self.hosts[h], "tc"]).args(args).output().context("running tc")?;
+        let out = Command::new("ip")
+            .args(["netns", "exec", &self.hosts[h], "tc"])
+            .args(args)
+            .output()
+            .context("running tc")?;
         if !out.status.success() {
             bail!("tc {} on {}: {}", args.join(" "), self.hosts[h], String::from_utf8_lossy(&out.stderr).trim());
         }
@@ -76,7 +93,8 @@ impl TestNetwork {
     /// `tc` in the switch namespace: on port `pH` it shapes traffic *toward* host H.
     pub fn tc_switch(&self, args: &[&str]) -> Result<()> {
         let switch = format!("{}-sw", self.prefix);
-        let out = Command::new("ip").args(["netns", "exec", &switch, "tc"]).args(args).output().context("running tc")?;
+        let out =
+            Command::new("ip").args(["netns", "exec", &switch, "tc"]).args(args).output().context("running tc")?;
         if !out.status.success() {
             bail!("tc {} on {switch}: {}", args.join(" "), String::from_utf8_lossy(&out.stderr).trim());
         }
@@ -131,7 +149,10 @@ impl HostFleet {
             .map(|u| {
                 let log = std::fs::File::create(dir.path().join(format!("actor{u}.log"))).unwrap();
                 let mut cmd = net.command(u + 1, &crate::binary("actor"));
-                cmd.args(["--ros-args", "-r", &format!("__ns:=/uav{u}")]).env("ROS_DOMAIN_ID", domain.to_string()).stdout(log.try_clone().unwrap()).stderr(log);
+                cmd.args(["--ros-args", "-r", &format!("__ns:=/uav{u}")])
+                    .env("ROS_DOMAIN_ID", domain.to_string())
+                    .stdout(log.try_clone().unwrap())
+                    .stderr(log);
                 crate::ChildGuard::spawn(&format!("actor{u}"), &mut cmd).unwrap()
             })
             .collect();
@@ -145,7 +166,11 @@ impl HostFleet {
         let log_path = self.dir.path().join("world.log");
         let log = std::fs::File::create(&log_path).unwrap();
         let mut cmd = self.net.command(0, &crate::binary("world"));
-        cmd.args(["--metrics", metrics.to_str().unwrap()]).args(args).env("ROS_DOMAIN_ID", domain.to_string()).stdout(log.try_clone().unwrap()).stderr(log);
+        cmd.args(["--metrics", metrics.to_str().unwrap()])
+            .args(args)
+            .env("ROS_DOMAIN_ID", domain.to_string())
+            .stdout(log.try_clone().unwrap())
+            .stderr(log);
         let started = std::time::Instant::now();
         let mut world = crate::ChildGuard::spawn("world", &mut cmd).unwrap();
         let status = world.wait_for(std::time::Duration::from_secs(300)).unwrap();

@@ -51,7 +51,13 @@ pub fn run(domain: u16, stop: std::sync::Arc<std::sync::atomic::AtomicBool>, mod
             let mut slot = 0;
             while !stop.load(std::sync::atomic::Ordering::SeqCst) {
                 let header = Header::default();
-                let _ = actions.publish(UavAction { header, episode: 0, slot, uav_id: 0, action: vec![1.0, 1.0, 1.0, 0.5, -0.5, 0.9] });
+                let _ = actions.publish(UavAction {
+                    header,
+                    episode: 0,
+                    slot,
+                    uav_id: 0,
+                    action: vec![1.0, 1.0, 1.0, 0.5, -0.5, 0.9],
+                });
                 sent += 1;
                 slot = (slot + 1) % horizon;
                 smol::Timer::after(Duration::from_millis(5)).await;
@@ -70,7 +76,13 @@ pub fn run(domain: u16, stop: std::sync::Arc<std::sync::atomic::AtomicBool>, mod
                 continue;
             }
             last = Some((o.episode, o.slot));
-            let base = UavAction { header: Header::default(), episode: o.episode, slot: o.slot, uav_id: 0, action: vec![0.0; 6] };
+            let base = UavAction {
+                header: Header::default(),
+                episode: o.episode,
+                slot: o.slot,
+                uav_id: 0,
+                action: vec![0.0; 6],
+            };
             if let Mode::ValidBetween { first, last } = mode {
                 if (first..=last).contains(&o.slot) {
                     let _ = actions.publish(UavAction { action: vec![1.0, 1.0, 1.0, 0.5, -0.5, 0.9], ..base });

@@ -23,7 +23,14 @@ fn rosbags_decodes_every_message_of_a_bag_recorded_from_a_live_fleet() {
     let bag_dir = dir.path().join("live");
     let out = Command::new(workspace_root().join("launch_scripts/fleet.sh"))
         .args(["--no-build", "--uavs", "3", "--episodes", "2", "--horizon", "100", "--seed", "8", "--compress"])
-        .args(["--domain", &unique_domain().to_string(), "--record", bag_dir.to_str().unwrap(), "--out", dir.path().to_str().unwrap()])
+        .args([
+            "--domain",
+            &unique_domain().to_string(),
+            "--record",
+            bag_dir.to_str().unwrap(),
+            "--out",
+            dir.path().to_str().unwrap(),
+        ])
         .output()
         .unwrap();
     binary("recorder");
@@ -52,7 +59,11 @@ fn rosbags_decodes_every_message_of_a_bag_recorded_from_a_live_fleet() {
             assert_eq!(h.as_str().unwrap(), t.topic_metadata.type_description_hash, "{}", t.topic_metadata.type_name);
         }
     }
-    assert_eq!(rihs.as_object().unwrap().len(), 5, "UavObservation, UavAction, WorldState, EpisodeSummary, TrainerProgress");
+    assert_eq!(
+        rihs.as_object().unwrap().len(),
+        5,
+        "UavObservation, UavAction, WorldState, EpisodeSummary, TrainerProgress"
+    );
 }
 
 #[test]
@@ -65,7 +76,11 @@ fn our_reader_decodes_bags_that_rosbags_wrote_in_every_compression_mode_and_meta
         let expected: Vec<Vec<f32>> = serde_json::from_value(written["written"].clone()).unwrap();
         let bag = Bag::open(&bag_dir).unwrap();
         let meta_version = bag.metadata.as_ref().map(|m| m.rosbag2_bagfile_information.version);
-        assert_eq!(meta_version.map(|v| v.to_string()).as_deref(), Some(version), "metadata.yaml was read, not skipped");
+        assert_eq!(
+            meta_version.map(|v| v.to_string()).as_deref(),
+            Some(version),
+            "metadata.yaml was read, not skipped"
+        );
         let (msgs, report) = bag.read_all(ReadMode::Strict).unwrap();
         assert!(report.is_complete(), "{mode}: {}", report.describe());
         let actions: Vec<aeris_msgs::UavAction> = msgs.iter().map(|m| aeris_msgs::from_cdr(&m.data).unwrap()).collect();
@@ -90,14 +105,26 @@ fn a_recorder_killed_with_sigkill_loses_almost_nothing() {
     let killed_dir = dir.path().join("killed");
     let reference_dir = dir.path().join("reference");
     let mut killed = spawn_recorder(domain, &killed_dir, &["--uavs", "3"], &dir.path().join("killed.log")).unwrap();
-    let mut reference = spawn_recorder(domain, &reference_dir, &["--uavs", "3"], &dir.path().join("reference.log")).unwrap();
+    let mut reference =
+        spawn_recorder(domain, &reference_dir, &["--uavs", "3"], &dir.path().join("reference.log")).unwrap();
     let _actors = spawn_actors(domain, 0..3, &[], dir.path());
     let metrics = dir.path().join("metrics.jsonl");
-    let args: Vec<String> = ["--uavs", "3", "--episodes", "200", "--seed", "2", "--timeout-ms", "5000", "--metrics", metrics.to_str().unwrap()]
-        .iter()
-        .map(|s| s.to_string())
-        .chain(["--ros-args".into(), "-p".into(), "wait_for_recorder:=true".into()])
-        .collect();
+    let args: Vec<String> = [
+        "--uavs",
+        "3",
+        "--episodes",
+        "200",
+        "--seed",
+        "2",
+        "--timeout-ms",
+        "5000",
+        "--metrics",
+        metrics.to_str().unwrap(),
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .chain(["--ros-args".into(), "-p".into(), "wait_for_recorder:=true".into()])
+    .collect();
     let mut world = spawn_world(domain, &args, &dir.path().join("world.log")).unwrap();
     let started = Instant::now();
     std::thread::sleep(Duration::from_secs(12));

@@ -20,10 +20,22 @@ fn a_killed_world_resumes_from_its_last_completed_episode_without_losing_or_dupl
     let metrics = dir.path().join("metrics.jsonl");
     let args = |resume: bool| -> Vec<String> {
         let mut a: Vec<String> = [
-            "--uavs", "3", "--episodes", &episodes.to_string(), "--seed", &seed.to_string(), "--horizon", &horizon.to_string(),
+            "--uavs",
+            "3",
+            "--episodes",
+            &episodes.to_string(),
+            "--seed",
+            &seed.to_string(),
+            "--horizon",
+            &horizon.to_string(),
             // A generous deadline (no fallbacks, so the run is comparable bit for bit) and 60 slots/s,
             // so an episode lasts about a second and the kill lands inside one.
-            "--timeout-ms", "10000", "--real-time-factor", "60", "--metrics", metrics.to_str().unwrap(),
+            "--timeout-ms",
+            "10000",
+            "--real-time-factor",
+            "60",
+            "--metrics",
+            metrics.to_str().unwrap(),
         ]
         .iter()
         .map(|s| s.to_string())
@@ -40,7 +52,12 @@ fn a_killed_world_resumes_from_its_last_completed_episode_without_losing_or_dupl
     while lines() < 2 && started.elapsed() < Duration::from_secs(90) {
         std::thread::sleep(Duration::from_millis(20));
     }
-    assert_eq!(lines(), 2, "two episodes before the crash: {}", std::fs::read_to_string(dir.path().join("world1.log")).unwrap_or_default());
+    assert_eq!(
+        lines(),
+        2,
+        "two episodes before the crash: {}",
+        std::fs::read_to_string(dir.path().join("world1.log")).unwrap_or_default()
+    );
     std::thread::sleep(Duration::from_millis(400)); // into episode 2
     world.kill();
     let killed_at = Instant::now();
@@ -73,6 +90,12 @@ fn a_killed_world_resumes_from_its_last_completed_episode_without_losing_or_dupl
     assert_eq!(dataset.report.restarted_episodes, 1, "the interrupted episode was replayed");
     assert!(dataset.episodes.iter().all(|e| e.complete && e.len() == horizon));
     for (e, r) in dataset.episodes.iter().zip(&reference) {
-        assert!((e.episode_return() - r.episode_return).abs() < 1e-9, "episode {}: {} vs {}", e.episode, e.episode_return(), r.episode_return);
+        assert!(
+            (e.episode_return() - r.episode_return).abs() < 1e-9,
+            "episode {}: {} vs {}",
+            e.episode,
+            e.episode_return(),
+            r.episode_return
+        );
     }
 }

@@ -9,11 +9,27 @@ fn heuristic(cfg: &WorldConfig) -> impl Fn(usize) -> Box<dyn Policy> + '_ {
     move |_| Box::new(HeuristicPolicy::new(cfg))
 }
 
-fn world_args(uavs: usize, episodes: u64, seed: u64, horizon: usize, timeout_ms: u64, metrics: &std::path::Path) -> Vec<String> {
+fn world_args(
+    uavs: usize,
+    episodes: u64,
+    seed: u64,
+    horizon: usize,
+    timeout_ms: u64,
+    metrics: &std::path::Path,
+) -> Vec<String> {
     [
-        "--uavs", &uavs.to_string(), "--episodes", &episodes.to_string(), "--seed", &seed.to_string(),
-        "--horizon", &horizon.to_string(), "--timeout-ms", &timeout_ms.to_string(),
-        "--metrics", metrics.to_str().unwrap(),
+        "--uavs",
+        &uavs.to_string(),
+        "--episodes",
+        &episodes.to_string(),
+        "--seed",
+        &seed.to_string(),
+        "--horizon",
+        &horizon.to_string(),
+        "--timeout-ms",
+        &timeout_ms.to_string(),
+        "--metrics",
+        metrics.to_str().unwrap(),
     ]
     .iter()
     .map(|s| s.to_string())
@@ -116,7 +132,8 @@ fn run_with_rogue(real_actor0: bool, mode: rogue::Mode) -> (Vec<isac::EpisodeRep
     };
     let metrics = dir.path().join("metrics.jsonl");
     let timeout = if real_actor0 { 10_000 } else { 100 };
-    let mut world = spawn_world(domain, &world_args(3, 1, 21, 80, timeout, &metrics), &dir.path().join("world.log")).unwrap();
+    let mut world =
+        spawn_world(domain, &world_args(3, 1, 21, 80, timeout, &metrics), &dir.path().join("world.log")).unwrap();
     let status = world.wait_for(Duration::from_secs(120)).unwrap();
     stop.store(true, std::sync::atomic::Ordering::SeqCst);
     let sent = rogue.join().unwrap();
@@ -131,10 +148,16 @@ fn garbage_and_nan_actions_from_a_rogue_are_rejected_and_counted() {
     let (reports, sent, log) = run_with_rogue(false, rogue::Mode::Garbage);
     let r = &reports[0];
     println!("{}", isac::format_table(&reports));
-    println!("rogue sent {sent}; fallbacks: non-finite {}, malformed {}, timeout {}; rejected: non-finite {}, malformed {}",
-        r.fallback_non_finite, r.fallback_malformed, r.fallback_timeout, r.rejected_non_finite, r.rejected_malformed);
+    println!(
+        "rogue sent {sent}; fallbacks: non-finite {}, malformed {}, timeout {}; rejected: non-finite {}, malformed {}",
+        r.fallback_non_finite, r.fallback_malformed, r.fallback_timeout, r.rejected_non_finite, r.rejected_malformed
+    );
     assert_eq!(r.slots, 80);
-    assert_eq!(r.fallback_non_finite + r.fallback_malformed + r.fallback_timeout, 80, "UAV 0 fell back every slot\n{log}");
+    assert_eq!(
+        r.fallback_non_finite + r.fallback_malformed + r.fallback_timeout,
+        80,
+        "UAV 0 fell back every slot\n{log}"
+    );
     assert!(r.fallback_non_finite >= 10 && r.fallback_malformed >= 20, "{r:?}\n{log}");
     assert!(r.rejected_non_finite >= 10 && r.rejected_malformed >= 20, "{r:?}");
     assert!(log.contains("rejected action") || log.contains("undecodable"), "the world logs what it rejected\n{log}");
@@ -148,7 +171,10 @@ fn a_rogue_beside_the_real_actor_changes_nothing() {
     let cfg = WorldConfig { num_uavs: 3, horizon: 80, ..Default::default() };
     let reference = in_process(&cfg, 21, 1, &heuristic(&cfg));
     let r = &reports[0];
-    println!("rogue sent {sent}; rejected non-finite {}, malformed {}, impostor {}", r.rejected_non_finite, r.rejected_malformed, r.rejected_impostor);
+    println!(
+        "rogue sent {sent}; rejected non-finite {}, malformed {}, impostor {}",
+        r.rejected_non_finite, r.rejected_malformed, r.rejected_impostor
+    );
     assert!(sent >= 40, "the rogue took part ({sent} messages)");
     assert!(r.rejected_non_finite + r.rejected_malformed + r.rejected_impostor > 0, "{r:?}");
     assert_eq!(strip_rejections(r.clone()), strip_rejections(reference[0].clone()), "{log}");
@@ -202,7 +228,8 @@ fn cyclone_dds_peer_reads_observations_acts_for_a_uav_and_sees_the_nodes() {
     )
     .unwrap();
     let metrics = dir.path().join("metrics.jsonl");
-    let mut world = spawn_world(domain, &world_args(3, 1, 31, horizon, 10_000, &metrics), &dir.path().join("world.log")).unwrap();
+    let mut world =
+        spawn_world(domain, &world_args(3, 1, 31, horizon, 10_000, &metrics), &dir.path().join("world.log")).unwrap();
     let status = world.wait_for(Duration::from_secs(120)).unwrap();
     let log = std::fs::read_to_string(dir.path().join("world.log")).unwrap_or_default();
     assert!(status.success(), "world failed: {log}");
@@ -222,15 +249,24 @@ fn cyclone_dds_peer_reads_observations_acts_for_a_uav_and_sees_the_nodes() {
     // The Cyclone peer's hover actions were accepted in place of an actor: no fallback for UAV 0, and the
     // episode equals the in-process run with a hovering UAV 0.
     let reports = read_reports(&metrics).unwrap();
-    assert_eq!(reports[0].fallback_timeout + reports[0].fallback_malformed + reports[0].fallback_non_finite, 0, "{log}");
+    assert_eq!(
+        reports[0].fallback_timeout + reports[0].fallback_malformed + reports[0].fallback_non_finite,
+        0,
+        "{log}"
+    );
     struct Hover;
     impl Policy for Hover {
-        fn name(&self) -> &str { "hover" }
+        fn name(&self) -> &str {
+            "hover"
+        }
         fn reset(&mut self) {}
-        fn act(&mut self, _: &[f32]) -> Result<isac::Action, isac::PolicyError> { Ok([0.0; 6]) }
+        fn act(&mut self, _: &[f32]) -> Result<isac::Action, isac::PolicyError> {
+            Ok([0.0; 6])
+        }
     }
     let cfg = WorldConfig { num_uavs: 3, horizon, ..Default::default() };
-    let reference = in_process(&cfg, 31, 1, &|u| if u == 0 { Box::new(Hover) } else { Box::new(HeuristicPolicy::new(&cfg)) });
+    let reference =
+        in_process(&cfg, 31, 1, &|u| if u == 0 { Box::new(Hover) } else { Box::new(HeuristicPolicy::new(&cfg)) });
     assert_eq!(reports, reference);
 }
 

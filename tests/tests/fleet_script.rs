@@ -17,9 +17,22 @@ fn fleet_script_runs_a_fleet_from_a_params_file_and_prints_the_table() {
     let domain = unique_domain().to_string();
     let params = workspace_root().join("launch_scripts/config/fleet.yaml");
     let out = fleet_sh(&[
-        "--uavs", "3", "--episodes", "2", "--horizon", "50", "--seed", "4", "--domain", &domain,
-        "--params-file", params.to_str().unwrap(), "--out", dir.path().to_str().unwrap(),
-        "--overlay-dir", workspace_root().join("launch_scripts/config/overlay").to_str().unwrap(),
+        "--uavs",
+        "3",
+        "--episodes",
+        "2",
+        "--horizon",
+        "50",
+        "--seed",
+        "4",
+        "--domain",
+        &domain,
+        "--params-file",
+        params.to_str().unwrap(),
+        "--out",
+        dir.path().to_str().unwrap(),
+        "--overlay-dir",
+        workspace_root().join("launch_scripts/config/overlay").to_str().unwrap(),
     ]);
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
@@ -36,7 +49,18 @@ fn fleet_script_fails_when_a_node_fails() {
     let _lock = fleet_lock();
     let dir = TempDir::new("fleetsh-fail").unwrap();
     let domain = unique_domain().to_string();
-    let out = fleet_sh(&["--uavs", "2", "--episodes", "1", "--policy", "no-such-policy", "--domain", &domain, "--out", dir.path().to_str().unwrap()]);
+    let out = fleet_sh(&[
+        "--uavs",
+        "2",
+        "--episodes",
+        "1",
+        "--policy",
+        "no-such-policy",
+        "--domain",
+        &domain,
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{stderr}");
     assert!(stderr.contains("exited early"), "{stderr}");

@@ -16,10 +16,21 @@ fn run_world(f: &HostFleet, domain: u16, args: &[String]) -> (Vec<isac::EpisodeR
 }
 
 fn args(uavs: usize, episodes: u64, horizon: usize, timeout_ms: u64) -> Vec<String> {
-    ["--uavs", &uavs.to_string(), "--episodes", &episodes.to_string(), "--seed", "21", "--horizon", &horizon.to_string(), "--timeout-ms", &timeout_ms.to_string()]
-        .iter()
-        .map(|s| s.to_string())
-        .collect()
+    [
+        "--uavs",
+        &uavs.to_string(),
+        "--episodes",
+        &episodes.to_string(),
+        "--seed",
+        "21",
+        "--horizon",
+        &horizon.to_string(),
+        "--timeout-ms",
+        &timeout_ms.to_string(),
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect()
 }
 
 #[test]
@@ -30,7 +41,10 @@ fn a_fleet_across_hosts_flies_exactly_as_in_process() {
     let (reports, seconds, _) = run_world(&f, domain, &args(3, 2, 100, 5000));
     let cfg = isac::WorldConfig { horizon: 100, ..Default::default() };
     let reference = in_process(&cfg, 21, 2, &|_| Box::new(isac::HeuristicPolicy::new(&cfg)));
-    println!("3 actors on 3 hosts, world on a fourth: 200 slots in {seconds:.1} s, fallbacks {}", reports.iter().map(|r| r.fallback_timeout).sum::<u64>());
+    println!(
+        "3 actors on 3 hosts, world on a fourth: 200 slots in {seconds:.1} s, fallbacks {}",
+        reports.iter().map(|r| r.fallback_timeout).sum::<u64>()
+    );
     assert_eq!(reports, reference);
 }
 
@@ -66,11 +80,18 @@ fn fifty_ms_delay_with_jitter_slows_the_slot_and_loses_nothing() {
     }
     let (reports, seconds, _) = run_world(&f, domain, &args(3, 1, 40, 2000));
     let fallbacks: u64 = reports.iter().map(|r| r.fallback_timeout).sum();
-    println!("50 ms ± 10 ms each way on the actor links: 40 slots in {seconds:.1} s ({:.0} ms/slot), {fallbacks} fallbacks", 1000.0 * seconds / 40.0);
+    println!(
+        "50 ms ± 10 ms each way on the actor links: 40 slots in {seconds:.1} s ({:.0} ms/slot), {fallbacks} fallbacks",
+        1000.0 * seconds / 40.0
+    );
     assert_eq!(reports[0].slots, 40);
     assert_eq!(fallbacks, 0);
     let cfg = isac::WorldConfig { horizon: 40, ..Default::default() };
-    assert_eq!(reports, in_process(&cfg, 21, 1, &|_| Box::new(isac::HeuristicPolicy::new(&cfg))), "delay changes timing, not the flight");
+    assert_eq!(
+        reports,
+        in_process(&cfg, 21, 1, &|_| Box::new(isac::HeuristicPolicy::new(&cfg))),
+        "delay changes timing, not the flight"
+    );
 }
 
 #[test]
@@ -81,7 +102,10 @@ fn a_partitioned_actor_falls_back_then_rejoins() {
     let bag = f.dir.path().join("bag");
     let log = std::fs::File::create(f.dir.path().join("recorder.log")).unwrap();
     let mut rec = f.net.command(0, &binary("recorder"));
-    rec.args(["--out", bag.to_str().unwrap(), "--uavs", "3"]).env("ROS_DOMAIN_ID", domain.to_string()).stdout(log.try_clone().unwrap()).stderr(log);
+    rec.args(["--out", bag.to_str().unwrap(), "--uavs", "3"])
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .stdout(log.try_clone().unwrap())
+        .stderr(log);
     let mut recorder = ChildGuard::spawn("recorder", &mut rec).unwrap();
     // 10 slots per second for 15 s; UAV 1's host is cut off from 4 s to 9 s.
     let mut world_args = args(3, 1, 150, 300);
@@ -105,14 +129,26 @@ fn a_partitioned_actor_falls_back_then_rejoins() {
     std::thread::sleep(Duration::from_millis(500));
     recorder.interrupt_and_wait(Duration::from_secs(20)).unwrap();
     let ds = aeris_bag::load_dataset(&aeris_bag::Bag::open(&bag).unwrap(), aeris_bag::ReadMode::Strict, false).unwrap();
-    assert_eq!(ds.episodes.len(), 1, "the episode completed and no slot is missing from the bag: {:?}", ds.report.incomplete);
+    assert_eq!(
+        ds.episodes.len(),
+        1,
+        "the episode completed and no slot is missing from the bag: {:?}",
+        ds.report.incomplete
+    );
     let (msgs, _) = aeris_bag::Bag::open(&bag).unwrap().read_all(aeris_bag::ReadMode::Strict).unwrap();
     let ns = |t: std::time::SystemTime| t.duration_since(std::time::UNIX_EPOCH).unwrap().as_nanos() as u64;
-    let states: Vec<(u64, aeris_msgs::WorldState)> = msgs.iter().filter(|m| m.topic == "/world/state").map(|m| (m.log_time, aeris_msgs::from_cdr(&m.data).unwrap())).collect();
+    let states: Vec<(u64, aeris_msgs::WorldState)> = msgs
+        .iter()
+        .filter(|m| m.topic == "/world/state")
+        .map(|m| (m.log_time, aeris_msgs::from_cdr(&m.data).unwrap()))
+        .collect();
     let fell_back = |s: &aeris_msgs::WorldState| s.action_status[1] != 0;
     let during: usize = states.iter().filter(|(_, s)| fell_back(s)).count();
     let others: usize = states.iter().filter(|(_, s)| s.action_status[0] != 0 || s.action_status[2] != 0).count();
-    let rejoined = states.iter().find(|(t, s)| *t > ns(partition_end) && !fell_back(s)).map(|(t, _)| (*t - ns(partition_end)) as f64 / 1e9);
+    let rejoined = states
+        .iter()
+        .find(|(t, s)| *t > ns(partition_end) && !fell_back(s))
+        .map(|(t, _)| (*t - ns(partition_end)) as f64 / 1e9);
     let last_fallback = states.iter().filter(|(_, s)| fell_back(s)).map(|(t, _)| *t).max().unwrap_or(0);
     println!(
         "partition of UAV 1 for 5 s: {} slots, {during} fallbacks for UAV 1, {others} for the others; UAV 1 acting again {:.2} s after the link came back; \

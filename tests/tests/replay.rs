@@ -29,15 +29,31 @@ fn record_play_record_gives_the_same_messages_and_rosbags_reads_the_markers() {
 
     // 1. A live fleet, recorded with its markers.
     let domain = unique_domain();
-    let mut recorder = spawn_recorder(domain, &first, &["--uavs", "3", "--markers"], &dir.path().join("rec1.log")).unwrap();
+    let mut recorder =
+        spawn_recorder(domain, &first, &["--uavs", "3", "--markers"], &dir.path().join("rec1.log")).unwrap();
     let _actors = spawn_actors(domain, 0..3, &[], dir.path());
-    let args: Vec<String> = ["--uavs", "3", "--episodes", &episodes.to_string(), "--horizon", &horizon.to_string(), "--seed", "4", "--timeout-ms", "5000"]
-        .iter()
-        .map(|s| s.to_string())
-        .chain(["--ros-args".into(), "-p".into(), "wait_for_recorder:=true".into()])
-        .collect();
+    let args: Vec<String> = [
+        "--uavs",
+        "3",
+        "--episodes",
+        &episodes.to_string(),
+        "--horizon",
+        &horizon.to_string(),
+        "--seed",
+        "4",
+        "--timeout-ms",
+        "5000",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .chain(["--ros-args".into(), "-p".into(), "wait_for_recorder:=true".into()])
+    .collect();
     let mut world = spawn_world(domain, &args, &dir.path().join("world.log")).unwrap();
-    assert!(world.wait_for(Duration::from_secs(120)).unwrap().success(), "{}", std::fs::read_to_string(dir.path().join("world.log")).unwrap_or_default());
+    assert!(
+        world.wait_for(Duration::from_secs(120)).unwrap().success(),
+        "{}",
+        std::fs::read_to_string(dir.path().join("world.log")).unwrap_or_default()
+    );
     std::thread::sleep(Duration::from_millis(500));
     recorder.interrupt_and_wait(Duration::from_secs(20)).unwrap();
     let recorded = by_topic(&first);
@@ -46,18 +62,37 @@ fn record_play_record_gives_the_same_messages_and_rosbags_reads_the_markers() {
 
     // 2. Play it on a fresh domain while a second recorder listens.
     let domain = unique_domain();
-    let mut recorder = spawn_recorder(domain, &second, &["--uavs", "3", "--markers"], &dir.path().join("rec2.log")).unwrap();
+    let mut recorder =
+        spawn_recorder(domain, &second, &["--uavs", "3", "--markers"], &dir.path().join("rec2.log")).unwrap();
     // ... and the trainer builds its dataset from the same live topics.
     let third = dir.path().join("captured");
     let capture_log = dir.path().join("capture.log");
-    let mut capture = spawn_node("capture", "trainer", domain, &["capture", "--out", third.to_str().unwrap(), "--uavs", "3", "--episodes", &episodes.to_string()], &capture_log).unwrap();
+    let mut capture = spawn_node(
+        "capture",
+        "trainer",
+        domain,
+        &["capture", "--out", third.to_str().unwrap(), "--uavs", "3", "--episodes", &episodes.to_string()],
+        &capture_log,
+    )
+    .unwrap();
     std::thread::sleep(Duration::from_secs(2));
-    let mut player = spawn_node("player", "player", domain, &[first.to_str().unwrap(), "--delay-s", "2"], &dir.path().join("player.log")).unwrap();
+    let mut player = spawn_node(
+        "player",
+        "player",
+        domain,
+        &[first.to_str().unwrap(), "--delay-s", "2"],
+        &dir.path().join("player.log"),
+    )
+    .unwrap();
     let played = player.wait_for(Duration::from_secs(120)).unwrap();
     assert!(played.success(), "{}", std::fs::read_to_string(dir.path().join("player.log")).unwrap_or_default());
     std::thread::sleep(Duration::from_millis(500));
     recorder.interrupt_and_wait(Duration::from_secs(20)).unwrap();
-    assert!(capture.wait_for(Duration::from_secs(60)).unwrap().success(), "{}", std::fs::read_to_string(&capture_log).unwrap_or_default());
+    assert!(
+        capture.wait_for(Duration::from_secs(60)).unwrap().success(),
+        "{}",
+        std::fs::read_to_string(&capture_log).unwrap_or_default()
+    );
     let replayed = by_topic(&second);
     // The dataset built live equals the one read from the recorded file.
     let from_file = load_dataset(&Bag::open(&first).unwrap(), ReadMode::Strict, false).unwrap();
@@ -74,7 +109,11 @@ fn record_play_record_gives_the_same_messages_and_rosbags_reads_the_markers() {
 
     // 3. An independent reader decodes the markers with ROS 2 Jazzy's own types.
     let py = venv_python();
-    let out = Command::new(py).arg(workspace_root().join("tests/python/rosbags_peer.py")).args(["markers", first.to_str().unwrap()]).output().unwrap();
+    let out = Command::new(py)
+        .arg(workspace_root().join("tests/python/rosbags_peer.py"))
+        .args(["markers", first.to_str().unwrap()])
+        .output()
+        .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let theirs: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let per_message: Vec<usize> = serde_json::from_value(theirs["per_message"].clone()).unwrap();
@@ -83,13 +122,28 @@ fn record_play_record_gives_the_same_messages_and_rosbags_reads_the_markers() {
     let per_ns: BTreeMap<String, usize> = serde_json::from_value(theirs["per_namespace_type"].clone()).unwrap();
     let slots = episodes * horizon;
     // SPHERE 2, CYLINDER 3, CUBE 1, LINE_LIST 5, ARROW 0.
-    let expected: BTreeMap<String, usize> =
-        [("uavs:2", 3 * slots), ("users:3", 6 * slots), ("targets:1", 3 * slots), ("association:5", slots), ("beams:0", 6 * slots), ("safety:2", 3 * slots)]
-            .into_iter()
-            .map(|(k, v)| (k.to_string(), v))
-            .collect();
+    let expected: BTreeMap<String, usize> = [
+        ("uavs:2", 3 * slots),
+        ("users:3", 6 * slots),
+        ("targets:1", 3 * slots),
+        ("association:5", slots),
+        ("beams:0", 6 * slots),
+        ("safety:2", 3 * slots),
+    ]
+    .into_iter()
+    .map(|(k, v)| (k.to_string(), v))
+    .collect();
     assert_eq!(per_ns, expected);
     let meta = Bag::open(&first).unwrap().metadata.unwrap();
-    let stored = meta.rosbag2_bagfile_information.topics_with_message_count.iter().find(|t| t.topic_metadata.name == "/world/markers").unwrap();
-    assert_eq!(theirs["jazzy_hash"].as_str().unwrap(), stored.topic_metadata.type_description_hash, "the bag's type hash is Jazzy's");
+    let stored = meta
+        .rosbag2_bagfile_information
+        .topics_with_message_count
+        .iter()
+        .find(|t| t.topic_metadata.name == "/world/markers")
+        .unwrap();
+    assert_eq!(
+        theirs["jazzy_hash"].as_str().unwrap(),
+        stored.topic_metadata.type_description_hash,
+        "the bag's type hash is Jazzy's"
+    );
 }

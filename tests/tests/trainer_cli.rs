@@ -17,20 +17,53 @@ fn train_on_a_bag_publishes_progress_and_leaves_checkpoints_and_curve() {
     let out = dir.path().join("run_dt");
     let domain = unique_domain();
     let echo_log = dir.path().join("echo.log");
-    let mut echo = spawn_node("echo", "aeris-topic", domain, &["echo", "/trainer/progress", "--count", "2", "--timeout-s", "60"], &echo_log).unwrap();
+    let mut echo = spawn_node(
+        "echo",
+        "aeris-topic",
+        domain,
+        &["echo", "/trainer/progress", "--count", "2", "--timeout-s", "60"],
+        &echo_log,
+    )
+    .unwrap();
     // Give the echo's reader a moment to be discovered (the topic is volatile: early samples are not kept).
     std::thread::sleep(Duration::from_secs(2));
-    let args = ["train", "--algo", "dt", "--bag", &sample_bag(), "--preset", "smoke", "--seed", "3", "--out", out.to_str().unwrap(), "--threads", "1"];
+    let args = [
+        "train",
+        "--algo",
+        "dt",
+        "--bag",
+        &sample_bag(),
+        "--preset",
+        "smoke",
+        "--seed",
+        "3",
+        "--out",
+        out.to_str().unwrap(),
+        "--threads",
+        "1",
+    ];
     let log = dir.path().join("trainer.log");
     let mut trainer = spawn_node("trainer", "trainer", domain, &args, &log).unwrap();
     let status = trainer.wait_for(Duration::from_secs(120)).unwrap();
     let text = std::fs::read_to_string(&log).unwrap_or_default();
     assert!(status.success(), "{text}");
     assert!(text.contains("dt: 60 gradient steps (60 this run)"), "{text}");
-    let echoed = echo.wait_for(Duration::from_secs(60)).map(|_| std::fs::read_to_string(&echo_log).unwrap_or_default()).unwrap();
-    assert!(echoed.contains("algorithm: dt") && echoed.contains("total_steps: 60") && echoed.contains("loss_names:"), "{echoed}");
+    let echoed =
+        echo.wait_for(Duration::from_secs(60)).map(|_| std::fs::read_to_string(&echo_log).unwrap_or_default()).unwrap();
+    assert!(
+        echoed.contains("algorithm: dt") && echoed.contains("total_steps: 60") && echoed.contains("loss_names:"),
+        "{echoed}"
+    );
 
-    for file in ["best.safetensors", "best.json", "last.safetensors", "curve.csv", "curve.png", "summary.json", "state/run.json"] {
+    for file in [
+        "best.safetensors",
+        "best.json",
+        "last.safetensors",
+        "curve.csv",
+        "curve.png",
+        "summary.json",
+        "state/run.json",
+    ] {
         assert!(out.join(file).exists(), "{file} missing");
     }
     let csv = std::fs::read_to_string(out.join("curve.csv")).unwrap();
@@ -60,9 +93,15 @@ fn bad_input_is_a_clear_error() {
     fails_with(&["train", "--algo", "bc", "--bag", &bag, "--preset", "huge", "--out", out_s], "unknown preset `huge`");
     let cfg = dir.path().join("algo.yaml");
     std::fs::write(&cfg, "star_crdt:\n  lambda_qq: 0.3\n").unwrap();
-    fails_with(&["train", "--algo", "bc", "--bag", &bag, "--algo-config", cfg.to_str().unwrap(), "--out", out_s], "unknown field `lambda_qq`");
+    fails_with(
+        &["train", "--algo", "bc", "--bag", &bag, "--algo-config", cfg.to_str().unwrap(), "--out", out_s],
+        "unknown field `lambda_qq`",
+    );
     std::fs::write(&cfg, "transformer:\n  d_model: 30\n  heads: 4\n").unwrap();
-    fails_with(&["train", "--algo", "dt", "--bag", &bag, "--algo-config", cfg.to_str().unwrap(), "--out", out_s], "must be a multiple of transformer.heads");
+    fails_with(
+        &["train", "--algo", "dt", "--bag", &bag, "--algo-config", cfg.to_str().unwrap(), "--out", out_s],
+        "must be a multiple of transformer.heads",
+    );
     // A bag cut in half: strict reading refuses it and says so.
     let cut = dir.path().join("cut.mcap");
     let whole = std::fs::read(workspace_root().join("bags/sample_heuristic_m3/sample_heuristic_m3_0.mcap")).unwrap();

@@ -27,10 +27,15 @@ pub struct ActorNodeParams {
 
 impl Default for ActorNodeParams {
     fn default() -> Self {
-        ActorNodeParams { uav_id: None, policy: "heuristic".into(), world: WorldConfig::default(), action_noise_std: 0.0, noise_seed: 0 }
+        ActorNodeParams {
+            uav_id: None,
+            policy: "heuristic".into(),
+            world: WorldConfig::default(),
+            action_noise_std: 0.0,
+            noise_seed: 0,
+        }
     }
 }
-
 
 /// Per-episode memory of what this UAV answered, so a repeated observation gets the same action and the
 /// policy steps exactly once per slot.
@@ -77,7 +82,11 @@ pub fn run(params: ActorNodeParams, ros: &RosArgs) -> Result<()> {
     aeris_learn::set_threads(1);
     let mut policy = aeris_learn::policy_from_spec(&params.policy, &params.world)?;
     if params.action_noise_std > 0.0 {
-        policy = Box::new(isac::NoisyPolicy::new(policy, params.action_noise_std, params.noise_seed.wrapping_add(uav_id as u64)));
+        policy = Box::new(isac::NoisyPolicy::new(
+            policy,
+            params.action_noise_std,
+            params.noise_seed.wrapping_add(uav_id as u64),
+        ));
     }
     let observations = node.subscription::<UavObservation>("observation", qos::OBSERVATION)?;
     let actions = node.publisher::<UavAction>("action", qos::ACTION)?;
@@ -111,7 +120,9 @@ pub fn run(params: ActorNodeParams, ros: &RosArgs) -> Result<()> {
             // A new world publisher is a restarted world (failover): it replays its interrupted episode
             // from slot 0, which must not read as stale.
             if world_publisher.replace(publisher).is_some_and(|previous| previous != publisher) {
-                tracing::info!("UAV {uav_id}: observations from a new world publisher (restarted world): starting over");
+                tracing::info!(
+                    "UAV {uav_id}: observations from a new world publisher (restarted world): starting over"
+                );
                 memory = SlotMemory::default();
             }
             if obs.uav_id != uav_id {
@@ -119,7 +130,13 @@ pub fn run(params: ActorNodeParams, ros: &RosArgs) -> Result<()> {
                 continue;
             }
             if obs.layout_version != UavObservation::LAYOUT_VERSION {
-                log.warn(|| format!("observation layout {} but this actor reads layout {}: ignored", obs.layout_version, UavObservation::LAYOUT_VERSION));
+                log.warn(|| {
+                    format!(
+                        "observation layout {} but this actor reads layout {}: ignored",
+                        obs.layout_version,
+                        UavObservation::LAYOUT_VERSION
+                    )
+                });
                 continue;
             }
             let action = match memory.decide(obs.episode, obs.slot) {
@@ -141,7 +158,13 @@ pub fn run(params: ActorNodeParams, ros: &RosArgs) -> Result<()> {
                     }
                 }
             };
-            let msg = UavAction { header: Header { ..obs.header.clone() }, episode: obs.episode, slot: obs.slot, uav_id, action: action.to_vec() };
+            let msg = UavAction {
+                header: Header { ..obs.header.clone() },
+                episode: obs.episode,
+                slot: obs.slot,
+                uav_id,
+                action: action.to_vec(),
+            };
             if let Err(e) = actions.publish(msg) {
                 log.warn(|| format!("publishing action failed: {e:?}"));
             }

@@ -197,7 +197,11 @@ impl DatasetBuilder {
             let ends = slots.last().is_some_and(|s| s.done);
             let mut ep = Episode { episode: e, num_uavs: m, complete: contiguous && ends, ..Default::default() };
             if !ep.complete {
-                let why = if !contiguous { "slots missing".to_string() } else { "no final slot (cut before done)".to_string() };
+                let why = if !contiguous {
+                    "slots missing".to_string()
+                } else {
+                    "no final slot (cut before done)".to_string()
+                };
                 report.incomplete.push((e, slots.len(), why));
                 if !keep_incomplete {
                     continue;
@@ -214,7 +218,10 @@ impl DatasetBuilder {
             for s in &slots {
                 let start = state_len - m * obs_len;
                 if s.global_state.len() != state_len {
-                    return Err(BagError::Unsupported(format!("episode {e} slot {}: global state changes length", s.slot)));
+                    return Err(BagError::Unsupported(format!(
+                        "episode {e} slot {}: global state changes length",
+                        s.slot
+                    )));
                 }
                 for uav in 0..m {
                     let obs = match observations.remove(&(e, s.slot, uav)) {

@@ -6,8 +6,8 @@ pub mod reader;
 pub mod rihs;
 pub mod writer;
 
-pub use dataset::{load_dataset, Dataset, DatasetReport, Episode};
 pub use aeris_msgs::EpisodeSummary;
+pub use dataset::{load_dataset, Dataset, DatasetReport, Episode};
 pub use reader::{Bag, RawMessage, ReadMode, ReadReport};
 pub use writer::{BagWriter, TopicId, TopicSpec, WriterOptions};
 
@@ -37,8 +37,12 @@ pub fn aeris_topic_spec(topic: &str) -> Option<TopicSpec> {
         "/world/episode" => TopicSpec::of::<EpisodeSummary>(topic, QosProfile::reliable(depth, true)),
         "/clock" => TopicSpec::of::<Clock>(topic, QosProfile::reliable(depth, false)),
         "/world/markers" => TopicSpec::of::<MarkerArray>(topic, QosProfile::reliable(depth, false)),
-        t if t.starts_with("/uav") && t.ends_with("/observation") => TopicSpec::of::<UavObservation>(topic, QosProfile::reliable(depth, true)),
-        t if t.starts_with("/uav") && t.ends_with("/action") => TopicSpec::of::<UavAction>(topic, QosProfile::reliable(depth, false)),
+        t if t.starts_with("/uav") && t.ends_with("/observation") => {
+            TopicSpec::of::<UavObservation>(topic, QosProfile::reliable(depth, true))
+        }
+        t if t.starts_with("/uav") && t.ends_with("/action") => {
+            TopicSpec::of::<UavAction>(topic, QosProfile::reliable(depth, false))
+        }
         _ => return None,
     })
 }
@@ -78,7 +82,13 @@ pub fn record_in_process(
                 let t = obs.header.stamp.as_nanos() as u64;
                 writer.write(obs_topics[uav], t, t, &to_cdr(&obs)?)?;
                 let action = p.act(&obs.features)?;
-                let msg = UavAction { header: obs.header.clone(), episode: obs.episode, slot: obs.slot, uav_id: uav as u32, action: action.to_vec() };
+                let msg = UavAction {
+                    header: obs.header.clone(),
+                    episode: obs.episode,
+                    slot: obs.slot,
+                    uav_id: uav as u32,
+                    action: action.to_vec(),
+                };
                 writer.write(act_topics[uav], t, t, &to_cdr(&msg)?)?;
                 joint.push(action);
             }

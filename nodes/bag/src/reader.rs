@@ -105,7 +105,8 @@ impl Bag {
     pub fn open(path: &Path) -> Result<Bag, BagError> {
         let meta = std::fs::metadata(path).map_err(io_err(path))?;
         if meta.is_file() {
-            let compression = if path.extension().is_some_and(|e| e == "zstd") { Compression::File } else { Compression::None };
+            let compression =
+                if path.extension().is_some_and(|e| e == "zstd") { Compression::File } else { Compression::None };
             return Ok(Bag {
                 path: path.to_path_buf(),
                 metadata: None,
@@ -126,14 +127,18 @@ impl Bag {
             Some(m) => {
                 let info = &m.rosbag2_bagfile_information;
                 if info.storage_identifier != "mcap" {
-                    return Err(BagError::Unsupported(format!("storage `{}` (only mcap is read)", info.storage_identifier)));
+                    return Err(BagError::Unsupported(format!(
+                        "storage `{}` (only mcap is read)",
+                        info.storage_identifier
+                    )));
                 }
-                let compression = match (info.compression_format.as_str(), info.compression_mode.to_ascii_lowercase().as_str()) {
-                    ("", _) | (_, "") | (_, "none") => Compression::None,
-                    ("zstd", "file") => Compression::File,
-                    ("zstd", "message") => Compression::Message,
-                    (f, m) => return Err(BagError::Unsupported(format!("compression {f}/{m}"))),
-                };
+                let compression =
+                    match (info.compression_format.as_str(), info.compression_mode.to_ascii_lowercase().as_str()) {
+                        ("", _) | (_, "") | (_, "none") => Compression::None,
+                        ("zstd", "file") => Compression::File,
+                        ("zstd", "message") => Compression::Message,
+                        (f, m) => return Err(BagError::Unsupported(format!("compression {f}/{m}"))),
+                    };
                 (info.relative_file_paths.iter().map(|p| path.join(p)).collect(), compression)
             }
             None => {
@@ -143,7 +148,11 @@ impl Bag {
                     .filter(|p| p.to_string_lossy().ends_with(".mcap") || p.to_string_lossy().ends_with(".mcap.zstd"))
                     .collect();
                 files.sort();
-                let compression = if files.iter().any(|p| p.extension().is_some_and(|e| e == "zstd")) { Compression::File } else { Compression::None };
+                let compression = if files.iter().any(|p| p.extension().is_some_and(|e| e == "zstd")) {
+                    Compression::File
+                } else {
+                    Compression::None
+                };
                 (files, compression)
             }
         };
@@ -178,12 +187,18 @@ impl Bag {
             }
             Err(e) => return Err(io_err(path)(e)),
         };
-        let (bytes, decompress_problem) = if self.compression == Compression::File || path.extension().is_some_and(|e| e == "zstd") {
-            decompress_capped(&raw)
-        } else {
-            (raw, None)
+        let (bytes, decompress_problem) =
+            if self.compression == Compression::File || path.extension().is_some_and(|e| e == "zstd") {
+                decompress_capped(&raw)
+            } else {
+                (raw, None)
+            };
+        let corrupt = |offset: u64, messages: usize, why: String| BagError::Corrupt {
+            path: path.display().to_string(),
+            offset,
+            messages,
+            reason: why,
         };
-        let corrupt = |offset: u64, messages: usize, why: String| BagError::Corrupt { path: path.display().to_string(), offset, messages, reason: why };
         if let (Some(why), ReadMode::Strict) = (&decompress_problem, mode) {
             return Err(corrupt(0, 0, why.clone()));
         }

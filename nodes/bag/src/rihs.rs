@@ -69,7 +69,11 @@ fn field_json(name: &str, type_id: usize, capacity: usize, nested: &str) -> Stri
 }
 
 /// `RIHS01_<hex>` of `package/msg/name`, looking definitions up with `lookup`.
-pub fn type_hash(package: &str, name: &str, lookup: &dyn Fn(&str, &str) -> Option<MsgDef>) -> Result<String, HashError> {
+pub fn type_hash(
+    package: &str,
+    name: &str,
+    lookup: &dyn Fn(&str, &str) -> Option<MsgDef>,
+) -> Result<String, HashError> {
     let top = lookup(package, name).ok_or_else(|| HashError::UnknownType(ros_name(package, name)))?;
     let mut referenced: BTreeMap<String, MsgDef> = BTreeMap::new();
     let mut pending = aeris_msgs::msgdef::nested_types(&top);
@@ -83,7 +87,11 @@ pub fn type_hash(package: &str, name: &str, lookup: &dyn Fn(&str, &str) -> Optio
         referenced.insert(key, def);
     }
     let refs: Vec<String> = referenced.values().map(describe).collect();
-    let json = format!("{{\"type_description\": {}, \"referenced_type_descriptions\": [{}]}}", describe(&top), refs.join(", "));
+    let json = format!(
+        "{{\"type_description\": {}, \"referenced_type_descriptions\": [{}]}}",
+        describe(&top),
+        refs.join(", ")
+    );
     let digest = Sha256::digest(json.as_bytes());
     Ok(format!("RIHS01_{}", digest.iter().map(|b| format!("{b:02x}")).collect::<String>()))
 }
@@ -103,14 +111,29 @@ mod tests {
         // checks the AERIS types against it too).
         let cases = [
             (hash_of::<aeris_msgs::Time>(), "RIHS01_b106235e25a4c5ed35098aa0a61a3ee9c9b18d197f398b0e4206cea9acf9c197"),
-            (hash_of::<aeris_msgs::Header>(), "RIHS01_f49fb3ae2cf070f793645ff749683ac6b06203e41c891e17701b1cb597ce6a01"),
+            (
+                hash_of::<aeris_msgs::Header>(),
+                "RIHS01_f49fb3ae2cf070f793645ff749683ac6b06203e41c891e17701b1cb597ce6a01",
+            ),
             (hash_of::<aeris_msgs::Point>(), "RIHS01_6963084842a9b04494d6b2941d11444708d892da2f4b09843b9c43f42a7f6881"),
             (hash_of::<aeris_msgs::Clock>(), "RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564"),
-            (hash_of::<aeris_msgs::Quaternion>(), "RIHS01_8a765f66778c8ff7c8ab94afcc590a2ed5325a1d9a076ffff38fbce36f458684"),
+            (
+                hash_of::<aeris_msgs::Quaternion>(),
+                "RIHS01_8a765f66778c8ff7c8ab94afcc590a2ed5325a1d9a076ffff38fbce36f458684",
+            ),
             (hash_of::<aeris_msgs::Pose>(), "RIHS01_d501954e9476cea2996984e812054b68026ae0bfae789d9a10b23daf35cc90fa"),
-            (hash_of::<aeris_msgs::ColorRGBA>(), "RIHS01_77a7a5b9ae477306097665106e0413ba74440245b1f3d0c6d6405fe5c7813fe8"),
-            (hash_of::<aeris_msgs::Marker>(), "RIHS01_45b13ccf791f225962bf74e746f9644518855d783a6f42ba0cc14fde2b4f3ce0"),
-            (hash_of::<aeris_msgs::MarkerArray>(), "RIHS01_86cb8800b6fb05b5eff1abd7a56f62a5641d3ae9a1c29e78e67e704f1d067dcf"),
+            (
+                hash_of::<aeris_msgs::ColorRGBA>(),
+                "RIHS01_77a7a5b9ae477306097665106e0413ba74440245b1f3d0c6d6405fe5c7813fe8",
+            ),
+            (
+                hash_of::<aeris_msgs::Marker>(),
+                "RIHS01_45b13ccf791f225962bf74e746f9644518855d783a6f42ba0cc14fde2b4f3ce0",
+            ),
+            (
+                hash_of::<aeris_msgs::MarkerArray>(),
+                "RIHS01_86cb8800b6fb05b5eff1abd7a56f62a5641d3ae9a1c29e78e67e704f1d067dcf",
+            ),
         ];
         for (got, want) in cases {
             assert_eq!(got, want);

@@ -2,7 +2,9 @@
 //! (profile `ros2`, `ros2msg` schemas, `cdr` channels with QoS and type-hash metadata). Chunks are closed
 //! every `flush_every` messages or `flush_interval`, so a writer killed with SIGKILL loses at most that.
 
-use crate::metadata::{qos_text, BagInfo, FileInfo, Metadata, Nanoseconds, QosField, QosProfile, StartingTime, TopicInfo, TopicMetadata};
+use crate::metadata::{
+    qos_text, BagInfo, FileInfo, Metadata, Nanoseconds, QosField, QosProfile, StartingTime, TopicInfo, TopicMetadata,
+};
 use crate::BagError;
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -139,7 +141,10 @@ impl BagWriter {
             if self.topics[i].spec.type_name != spec.type_name {
                 return Err(BagError::Write {
                     path: self.dir.display().to_string(),
-                    reason: format!("topic {} added as {} and as {}", spec.name, self.topics[i].spec.type_name, spec.type_name),
+                    reason: format!(
+                        "topic {} added as {} and as {}",
+                        spec.name, self.topics[i].spec.type_name, spec.type_name
+                    ),
                 });
             }
             return Ok(TopicId(i));
@@ -155,7 +160,8 @@ impl BagWriter {
         let path = self.current_path();
         let writer = self.writer.as_mut().expect("open while writing");
         let spec = &self.topics[id.0].spec;
-        let schema = writer.add_schema(&spec.type_name, "ros2msg", spec.schema_text.as_bytes()).map_err(mcap_err(&path))?;
+        let schema =
+            writer.add_schema(&spec.type_name, "ros2msg", spec.schema_text.as_bytes()).map_err(mcap_err(&path))?;
         let metadata = BTreeMap::from([
             ("offered_qos_profiles".to_string(), qos_text(&spec.qos)),
             ("topic_type_hash".to_string(), spec.type_hash.clone()),
@@ -278,7 +284,8 @@ impl BagWriter {
         self.close_file()?;
         let info = self.info();
         let path = self.dir.join("metadata.yaml");
-        let text = serde_yaml::to_string(&info).map_err(|e| BagError::Write { path: path.display().to_string(), reason: e.to_string() })?;
+        let text = serde_yaml::to_string(&info)
+            .map_err(|e| BagError::Write { path: path.display().to_string(), reason: e.to_string() })?;
         std::fs::write(&path, text).map_err(|e| BagError::Io { path: path.display().to_string(), source: e })?;
         Ok(info)
     }

@@ -10,7 +10,8 @@ fn sample(compress: bool) -> Vec<u8> {
     let _ = std::fs::remove_dir_all(&dir);
     let cfg = WorldConfig { horizon: 30, ..Default::default() };
     let mut world = World::new(cfg.clone()).unwrap();
-    let mut policies: Vec<Box<dyn Policy>> = (0..3).map(|_| Box::new(HeuristicPolicy::new(&cfg)) as Box<dyn Policy>).collect();
+    let mut policies: Vec<Box<dyn Policy>> =
+        (0..3).map(|_| Box::new(HeuristicPolicy::new(&cfg)) as Box<dyn Policy>).collect();
     let mut w = BagWriter::create(&dir, WriterOptions { compress, flush_every: 100, ..Default::default() }).unwrap();
     record_in_process(&mut w, &mut world, &mut policies, 1, 0..1).unwrap();
     w.finish().unwrap();

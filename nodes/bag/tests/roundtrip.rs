@@ -13,7 +13,8 @@ fn make_bag(label: &str, options: WriterOptions, episodes: u64) -> (std::path::P
     let dir = temp(label);
     let cfg = WorldConfig { horizon: 40, ..Default::default() };
     let mut world = World::new(cfg.clone()).unwrap();
-    let mut policies: Vec<Box<dyn Policy>> = (0..3).map(|_| Box::new(HeuristicPolicy::new(&cfg)) as Box<dyn Policy>).collect();
+    let mut policies: Vec<Box<dyn Policy>> =
+        (0..3).map(|_| Box::new(HeuristicPolicy::new(&cfg)) as Box<dyn Policy>).collect();
     let mut w = BagWriter::create(&dir, options).unwrap();
     let reports = record_in_process(&mut w, &mut world, &mut policies, 5, 0..episodes).unwrap();
     w.finish().unwrap();
@@ -31,7 +32,9 @@ fn dataset_from_a_bag_holds_what_the_world_computed() {
     assert_eq!(ds.episodes.len(), 3);
     assert_eq!(ds.transitions(), 120);
     assert_eq!((ds.num_uavs, ds.observation_len), (3, 35));
-    assert!(ds.report.incomplete.is_empty() && ds.report.duplicate_states == 0 && ds.report.observations_from_state == 0);
+    assert!(
+        ds.report.incomplete.is_empty() && ds.report.duplicate_states == 0 && ds.report.observations_from_state == 0
+    );
     for (ep, report) in ds.episodes.iter().zip(&reports) {
         assert!((ep.episode_return() - report.episode_return).abs() < 1e-9);
         assert!(ep.done(39) && !ep.done(38));
@@ -51,7 +54,8 @@ fn dataset_from_a_bag_holds_what_the_world_computed() {
 #[test]
 fn compressed_and_split_bags_read_back_the_same() {
     let (plain, _) = make_bag("plain", WriterOptions::default(), 2);
-    let (packed, _) = make_bag("packed", WriterOptions { compress: true, split_bytes: Some(40_000), ..Default::default() }, 2);
+    let (packed, _) =
+        make_bag("packed", WriterOptions { compress: true, split_bytes: Some(40_000), ..Default::default() }, 2);
     let a = Bag::open(&plain).unwrap().read_all(ReadMode::Strict).unwrap().0;
     let bag = Bag::open(&packed).unwrap();
     assert!(bag.files.len() > 1, "split into {} files", bag.files.len());

@@ -8,10 +8,12 @@ use std::hint::black_box;
 use std::time::Instant;
 
 fn actions(m: usize) -> Vec<[f32; 6]> {
-    (0..m).map(|u| {
-        let t = u as f32 * 0.7;
-        [t.sin(), t.cos(), 0.1, 0.2 * t.sin(), -0.3, 0.1]
-    }).collect()
+    (0..m)
+        .map(|u| {
+            let t = u as f32 * 0.7;
+            [t.sin(), t.cos(), 0.1, 0.2 * t.sin(), -0.3, 0.1]
+        })
+        .collect()
 }
 
 fn median(mut xs: Vec<f64>) -> f64 {

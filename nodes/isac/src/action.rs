@@ -59,7 +59,10 @@ mod tests {
 
     #[test]
     fn clamps_and_rejects() {
-        assert_eq!(resolve_action(&[2.0, -3.0, 0.5, 0.0, 1.0, -1.0]), ([1.0, -1.0, 0.5, 0.0, 1.0, -1.0], ActionStatus::Accepted));
+        assert_eq!(
+            resolve_action(&[2.0, -3.0, 0.5, 0.0, 1.0, -1.0]),
+            ([1.0, -1.0, 0.5, 0.0, 1.0, -1.0], ActionStatus::Accepted)
+        );
         assert_eq!(resolve_action(&[0.0; 5]), (FALLBACK_ACTION, ActionStatus::Malformed));
         assert_eq!(resolve_action(&[0.0, f32::NAN, 0.0, 0.0, 0.0, 0.0]).1, ActionStatus::NonFinite);
         assert_eq!(resolve_action(&[0.0, 0.0, 0.0, 0.0, 0.0, f32::INFINITY]).1, ActionStatus::NonFinite);

@@ -158,7 +158,8 @@ impl WorldConfig {
     }
 
     pub fn from_yaml_str(text: &str) -> Result<Self, ConfigError> {
-        let cfg: WorldConfig = if text.trim().is_empty() { WorldConfig::default() } else { serde_yaml::from_str(text)? };
+        let cfg: WorldConfig =
+            if text.trim().is_empty() { WorldConfig::default() } else { serde_yaml::from_str(text)? };
         cfg.validate()?;
         Ok(cfg)
     }
@@ -267,7 +268,10 @@ impl WorldConfig {
             return invalid("altitude_min", format!("must be a positive height in metres, got {}", self.altitude_min));
         }
         if !(self.altitude_max.is_finite() && self.altitude_max > self.altitude_min) {
-            return invalid("altitude_max", format!("must be above altitude_min ({}), got {}", self.altitude_min, self.altitude_max));
+            return invalid(
+                "altitude_max",
+                format!("must be above altitude_min ({}), got {}", self.altitude_min, self.altitude_max),
+            );
         }
         if self.horizon == 0 {
             return invalid("horizon", "must be at least 1 slot");

@@ -4,7 +4,9 @@
 use crate::action::ActionStatus;
 use crate::config::WorldConfig;
 use crate::world::{StepOutcome, World};
-use aeris_msgs::{ColorRGBA, Header, Marker, MarkerArray, Point, Pose, Quaternion, Time, UavObservation, Vector3, WorldState};
+use aeris_msgs::{
+    ColorRGBA, Header, Marker, MarkerArray, Point, Pose, Quaternion, Time, UavObservation, Vector3, WorldState,
+};
 
 /// Simulation time of slot `slot` of episode `episode`: episodes follow each other on one time line.
 pub fn stamp(cfg: &WorldConfig, episode: u64, slot: usize) -> Header {
@@ -96,7 +98,8 @@ pub fn scene_markers(world: &World, episode: u64) -> MarkerArray {
     for (i, t) in targets.iter().enumerate() {
         out.push(marker("targets", i, Marker::CUBE, p(t[0], t[1], 1.0), (5.0, 5.0, 2.0), color(0.9, 0.5, 0.0, 1.0)));
     }
-    let mut links = marker("association", 0, Marker::LINE_LIST, p(0.0, 0.0, 0.0), (0.5, 0.0, 0.0), color(0.6, 0.6, 0.6, 0.8));
+    let mut links =
+        marker("association", 0, Marker::LINE_LIST, p(0.0, 0.0, 0.0), (0.5, 0.0, 0.0), color(0.6, 0.6, 0.6, 0.8));
     for (uav, q) in uavs.iter().enumerate() {
         for &u in world.served_users(uav) {
             links.points.extend([p(q.x, q.y, q.z), p(users[u][0], users[u][1], 1.0)]);

@@ -36,7 +36,11 @@ pub struct HeuristicPolicy {
 
 impl HeuristicPolicy {
     pub fn new(cfg: &WorldConfig) -> Self {
-        HeuristicPolicy { layout: cfg.observation_layout(), scale: cfg.area_x, max_displacement: cfg.uav_max_displacement }
+        HeuristicPolicy {
+            layout: cfg.observation_layout(),
+            scale: cfg.area_x,
+            max_displacement: cfg.uav_max_displacement,
+        }
     }
 }
 

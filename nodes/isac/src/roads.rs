@@ -16,10 +16,7 @@ pub enum RoadError {
         source: std::io::Error,
     },
     #[error("bad road scene {path}: {source}")]
-    Parse {
-        path: String,
-        source: serde_yaml::Error,
-    },
+    Parse { path: String, source: serde_yaml::Error },
     #[error("bad road graph: {0}")]
     Invalid(String),
 }
@@ -87,14 +84,24 @@ impl RoadGraph {
         let mut incident = vec![Vec::new(); data.nodes.len()];
         for (i, edge) in data.edges.iter().enumerate() {
             if edge.from >= data.nodes.len() || edge.to >= data.nodes.len() {
-                return invalid(format!("edge {i} joins node {} and {}, but there are {} nodes", edge.from, edge.to, data.nodes.len()));
+                return invalid(format!(
+                    "edge {i} joins node {} and {}, but there are {} nodes",
+                    edge.from,
+                    edge.to,
+                    data.nodes.len()
+                ));
             }
             if edge.points.len() < 2 || edge.points.iter().any(|p| !(p[0].is_finite() && p[1].is_finite())) {
                 return invalid(format!("edge {i} needs at least two finite points"));
             }
             const SNAP: f64 = 1e-3;
-            if distance(edge.points[0], data.nodes[edge.from]) > SNAP || distance(edge.points[edge.points.len() - 1], data.nodes[edge.to]) > SNAP {
-                return invalid(format!("edge {i}'s polyline does not run from node {} to node {}", edge.from, edge.to));
+            if distance(edge.points[0], data.nodes[edge.from]) > SNAP
+                || distance(edge.points[edge.points.len() - 1], data.nodes[edge.to]) > SNAP
+            {
+                return invalid(format!(
+                    "edge {i}'s polyline does not run from node {} to node {}",
+                    edge.from, edge.to
+                ));
             }
             let mut arc = Vec::with_capacity(edge.points.len());
             let mut total = 0.0;
@@ -257,7 +264,14 @@ impl RoadPosition {
 
     /// [`walk`](Self::walk), calling `entered` with every edge turned onto (a fast walker can cross a short
     /// edge within one slot).
-    pub fn walk_entering<R: Rng>(&mut self, graph: &RoadGraph, max_speed: f64, speed_sigma: f64, rng: &mut R, entered: &mut dyn FnMut(usize)) {
+    pub fn walk_entering<R: Rng>(
+        &mut self,
+        graph: &RoadGraph,
+        max_speed: f64,
+        speed_sigma: f64,
+        rng: &mut R,
+        entered: &mut dyn FnMut(usize),
+    ) {
         let noise: f64 = StandardNormal.sample(rng);
         self.speed = (self.speed + speed_sigma * noise).clamp(0.0, max_speed);
         let mut remaining = self.speed;
@@ -320,7 +334,8 @@ pub struct RoadScene {
 
 impl RoadScene {
     pub fn from_yaml_file(path: &Path) -> Result<RoadScene, RoadError> {
-        let text = std::fs::read_to_string(path).map_err(|source| RoadError::Read { path: path.display().to_string(), source })?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| RoadError::Read { path: path.display().to_string(), source })?;
         Self::from_yaml_str(&text).map_err(|e| match e {
             RoadError::Parse { source, .. } => RoadError::Parse { path: path.display().to_string(), source },
             other => other,
@@ -328,7 +343,8 @@ impl RoadScene {
     }
 
     pub fn from_yaml_str(text: &str) -> Result<RoadScene, RoadError> {
-        let scene: RoadScene = serde_yaml::from_str(text).map_err(|source| RoadError::Parse { path: "<text>".into(), source })?;
+        let scene: RoadScene =
+            serde_yaml::from_str(text).map_err(|source| RoadError::Parse { path: "<text>".into(), source })?;
         let (lo, hi) = scene.graph.bounds();
         const SLACK: f64 = 1e-6;
         if lo[0] < -SLACK || lo[1] < -SLACK || hi[0] > scene.area_x + SLACK || hi[1] > scene.area_y + SLACK {
@@ -410,7 +426,12 @@ pub mod synthetic {
         for (segment, ts) in segments.iter().zip(&mut cuts) {
             ts.sort_by(f64::total_cmp);
             ts.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
-            let at = |t: f64| [segment[0][0] + t * (segment[1][0] - segment[0][0]), segment[0][1] + t * (segment[1][1] - segment[0][1])];
+            let at = |t: f64| {
+                [
+                    segment[0][0] + t * (segment[1][0] - segment[0][0]),
+                    segment[0][1] + t * (segment[1][1] - segment[0][1]),
+                ]
+            };
             for pair in ts.windows(2) {
                 let (a, b) = (at(pair[0]), at(pair[1]));
                 if distance(a, b) < 1e-6 {
@@ -438,7 +459,10 @@ pub mod synthetic {
                 return false;
             }
             let t = (*budget / length).min(1.0);
-            let end = [segment[0][0] + t * (segment[1][0] - segment[0][0]), segment[0][1] + t * (segment[1][1] - segment[0][1])];
+            let end = [
+                segment[0][0] + t * (segment[1][0] - segment[0][0]),
+                segment[0][1] + t * (segment[1][1] - segment[0][1]),
+            ];
             segments.push([segment[0], end]);
             *budget -= length * t;
             true
@@ -503,7 +527,8 @@ mod tests {
             e.points.windows(2).any(|s| {
                 let (a, b) = (s[0], s[1]);
                 let ab = [b[0] - a[0], b[1] - a[1]];
-                let t = (((p[0] - a[0]) * ab[0] + (p[1] - a[1]) * ab[1]) / (ab[0] * ab[0] + ab[1] * ab[1])).clamp(0.0, 1.0);
+                let t =
+                    (((p[0] - a[0]) * ab[0] + (p[1] - a[1]) * ab[1]) / (ab[0] * ab[0] + ab[1] * ab[1])).clamp(0.0, 1.0);
                 distance(p, [a[0] + t * ab[0], a[1] + t * ab[1]]) < 1e-6
             })
         })
@@ -534,7 +559,10 @@ mod tests {
 
     #[test]
     fn bad_graphs_and_scenes_are_named() {
-        let err = RoadGraph::new(RoadGraphData { nodes: vec![[0.0, 0.0]], edges: vec![RoadEdge { from: 0, to: 3, points: vec![[0.0, 0.0], [1.0, 0.0]] }] });
+        let err = RoadGraph::new(RoadGraphData {
+            nodes: vec![[0.0, 0.0]],
+            edges: vec![RoadEdge { from: 0, to: 3, points: vec![[0.0, 0.0], [1.0, 0.0]] }],
+        });
         assert!(err.unwrap_err().to_string().contains("edge 0 joins node 0 and 3"));
         let err = RoadGraph::new(RoadGraphData { nodes: vec![], edges: vec![] });
         assert!(err.unwrap_err().to_string().contains("no edges"));

@@ -62,7 +62,12 @@ struct Association {
 
 impl Association {
     fn new(uavs: usize, entities: usize, cap: usize) -> Self {
-        Association { cap, server: vec![usize::MAX; entities], served: vec![usize::MAX; uavs * cap], count: vec![0; uavs] }
+        Association {
+            cap,
+            server: vec![usize::MAX; entities],
+            served: vec![usize::MAX; uavs * cap],
+            count: vec![0; uavs],
+        }
     }
 
     fn of(&self, uav: usize) -> &[usize] {
@@ -400,7 +405,8 @@ impl World {
                 }
             }
         }
-        out.reward = cfg.reward.rate * out.sum_rate + cfg.reward.pass * out.sensing_passes as f64
+        out.reward = cfg.reward.rate * out.sum_rate
+            + cfg.reward.pass * out.sensing_passes as f64
             + cfg.reward.margin * out.margin_sum
             - cfg.reward.violation * out.sensing_violations as f64
             - cfg.reward.collision * out.collision_pairs as f64;
@@ -562,10 +568,15 @@ impl World {
         let uavs = (0..m)
             .map(|u| {
                 let v = &state[3 * u..3 * u + 3];
-                Vector3::new(v[0] as f64 * cfg.area_x, v[1] as f64 * cfg.area_y, cfg.altitude_min + v[2] as f64 * z_span)
+                Vector3::new(
+                    v[0] as f64 * cfg.area_x,
+                    v[1] as f64 * cfg.area_y,
+                    cfg.altitude_min + v[2] as f64 * z_span,
+                )
             })
             .collect();
-        let ground = |i: usize| [state[3 * m + 2 * i] as f64 * cfg.area_x, state[3 * m + 2 * i + 1] as f64 * cfg.area_y];
+        let ground =
+            |i: usize| [state[3 * m + 2 * i] as f64 * cfg.area_x, state[3 * m + 2 * i + 1] as f64 * cfg.area_y];
         Some(SlotPositions { uavs, users: (0..k).map(ground).collect(), targets: (k..k + l).map(ground).collect() })
     }
 }

@@ -196,7 +196,8 @@ fn a_logged_slot_is_priced_again_from_its_next_state() {
     let mut policy = crate::HeuristicPolicy::new(&cfg);
     let mut worst = 0.0f64;
     for slot in 0..60 {
-        let mut actions: Vec<Action> = (0..cfg.num_uavs).map(|u| crate::Policy::act(&mut policy, &w.observation(u)).unwrap()).collect();
+        let mut actions: Vec<Action> =
+            (0..cfg.num_uavs).map(|u| crate::Policy::act(&mut policy, &w.observation(u)).unwrap()).collect();
         // Beams off the users too, so the check is not only about steering straight at them.
         actions[slot % cfg.num_uavs][3] = 0.6;
         let out = w.step(&actions).unwrap();
@@ -206,7 +207,11 @@ fn a_logged_slot_is_priced_again_from_its_next_state() {
         }
         scratch.place(&positions);
         let again = scratch.slot_reward(&out.applied);
-        assert_eq!((again.sensing_passes, again.collision_pairs), (out.sensing_passes, out.collision_pairs), "slot {slot}");
+        assert_eq!(
+            (again.sensing_passes, again.collision_pairs),
+            (out.sensing_passes, out.collision_pairs),
+            "slot {slot}"
+        );
         worst = worst.max((again.reward - out.reward).abs() / out.reward.abs().max(1.0));
     }
     assert!(worst < 1e-4, "relative reward error {worst}");

@@ -7,8 +7,10 @@ use isac::{episode_seed, format_table, rollout, HeuristicPolicy, Policy, World, 
 fn heuristic_at_three_uavs_lands_in_the_calibration_band() {
     let cfg = WorldConfig::default();
     let mut world = World::new(cfg.clone()).unwrap();
-    let mut policies: Vec<Box<dyn Policy>> = (0..3).map(|_| Box::new(HeuristicPolicy::new(&cfg)) as Box<dyn Policy>).collect();
-    let reports: Vec<_> = (0..20).map(|e| rollout(&mut world, &mut policies, e, episode_seed(2026, e)).unwrap()).collect();
+    let mut policies: Vec<Box<dyn Policy>> =
+        (0..3).map(|_| Box::new(HeuristicPolicy::new(&cfg)) as Box<dyn Policy>).collect();
+    let reports: Vec<_> =
+        (0..20).map(|e| rollout(&mut world, &mut policies, e, episode_seed(2026, e)).unwrap()).collect();
     println!("{}", format_table(&reports));
     let mean = isac::metrics::mean_report(&reports).unwrap();
     let (comm, pass) = (mean[1], mean[2]);

@@ -3,10 +3,12 @@
 use isac::{episode_seed, rollout, BatchedWorld, HeuristicPolicy, Policy, World, WorldConfig};
 
 fn sweep_actions(slot: usize, m: usize) -> Vec<[f32; 6]> {
-    (0..m).map(|u| {
-        let t = (slot * 7 + u * 3) as f32 * 0.13;
-        [t.sin(), t.cos(), (t * 0.5).sin(), (t * 1.7).cos(), -(t * 0.3).sin(), (t * 2.3).sin()]
-    }).collect()
+    (0..m)
+        .map(|u| {
+            let t = (slot * 7 + u * 3) as f32 * 0.13;
+            [t.sin(), t.cos(), (t * 0.5).sin(), (t * 1.7).cos(), -(t * 0.3).sin(), (t * 2.3).sin()]
+        })
+        .collect()
 }
 
 fn trace(cfg: &WorldConfig, seed: u64) -> Vec<u64> {
@@ -37,7 +39,8 @@ fn rollouts_repeat_exactly() {
     let cfg = WorldConfig { horizon: 80, ..Default::default() };
     let run = || {
         let mut w = World::new(cfg.clone()).unwrap();
-        let mut policies: Vec<Box<dyn Policy>> = (0..3).map(|_| Box::new(HeuristicPolicy::new(&cfg)) as Box<dyn Policy>).collect();
+        let mut policies: Vec<Box<dyn Policy>> =
+            (0..3).map(|_| Box::new(HeuristicPolicy::new(&cfg)) as Box<dyn Policy>).collect();
         (0..3).map(|e| rollout(&mut w, &mut policies, e, episode_seed(9, e)).unwrap()).collect::<Vec<_>>()
     };
     assert_eq!(run(), run());
@@ -49,11 +52,14 @@ fn batched_stepping_equals_single_episodes() {
     let seeds: Vec<u64> = (0..5).map(|e| episode_seed(1, e)).collect();
     let mut batch = BatchedWorld::new(cfg.clone(), seeds.len()).unwrap();
     batch.reset(&seeds);
-    let mut singles: Vec<World> = seeds.iter().map(|&s| {
-        let mut w = World::new(cfg.clone()).unwrap();
-        w.reset(s);
-        w
-    }).collect();
+    let mut singles: Vec<World> = seeds
+        .iter()
+        .map(|&s| {
+            let mut w = World::new(cfg.clone()).unwrap();
+            w.reset(s);
+            w
+        })
+        .collect();
     let n = singles[0].observation_len();
     let mut batch_obs = vec![0.0f32; seeds.len() * 4 * n];
     for slot in 0..30 {

@@ -26,7 +26,13 @@ fn off_road(graph: &RoadGraph, p: [f64; 2]) -> f64 {
 }
 
 fn road_world(scene: &str, uavs: usize) -> World {
-    World::new(WorldConfig { num_uavs: uavs, mobility: Mobility::Road, road_scene: Some(scene_path(scene)), ..Default::default() }).unwrap()
+    World::new(WorldConfig {
+        num_uavs: uavs,
+        mobility: Mobility::Road,
+        road_scene: Some(scene_path(scene)),
+        ..Default::default()
+    })
+    .unwrap()
 }
 
 #[test]
@@ -35,7 +41,12 @@ fn users_and_targets_stay_on_the_roads_within_speed() {
         let mut world = road_world(scene, 3);
         let graph = world.roads().unwrap().clone();
         let v_max = world.config().ground_max_speed;
-        let mut policies: Vec<Box<dyn Policy>> = (0..3).map(|u| { let _ = u; Box::new(HeuristicPolicy::new(world.config())) as Box<dyn Policy> }).collect();
+        let mut policies: Vec<Box<dyn Policy>> = (0..3)
+            .map(|u| {
+                let _ = u;
+                Box::new(HeuristicPolicy::new(world.config())) as Box<dyn Policy>
+            })
+            .collect();
         let mut obs = vec![0.0; world.observation_len()];
         let (mut worst_off, mut fastest) = (0.0f64, 0.0f64);
         for episode in 0..2 {
@@ -99,10 +110,16 @@ fn road_worlds_are_deterministic_and_bad_scenes_are_named() {
     }
     assert_eq!(a.user_positions().collect::<Vec<_>>(), b.user_positions().collect::<Vec<_>>());
 
-    let missing = WorldConfig { mobility: Mobility::Road, road_scene: Some("no/such/scene.yaml".into()), ..Default::default() };
+    let missing =
+        WorldConfig { mobility: Mobility::Road, road_scene: Some("no/such/scene.yaml".into()), ..Default::default() };
     let err = World::new(missing).unwrap_err().to_string();
     assert!(err.contains("no/such/scene.yaml"), "{err}");
-    let small = WorldConfig { mobility: Mobility::Road, road_scene: Some(scene_path("kotka_sparse.yaml")), area_x: 300.0, ..Default::default() };
+    let small = WorldConfig {
+        mobility: Mobility::Road,
+        road_scene: Some(scene_path("kotka_sparse.yaml")),
+        area_x: 300.0,
+        ..Default::default()
+    };
     let err = World::new(small).unwrap_err().to_string();
     assert!(err.contains("covers 500 m × 500 m but the world's area is 300 m × 500 m"), "{err}");
 }

@@ -19,7 +19,8 @@ fn main() {
     let presets: Vec<String> = value("--preset").map_or_else(|| vec!["cpu".into(), "paper".into()], |p| vec![p]);
     aeris_learn::set_threads(threads);
     let bag = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../bags/sample_heuristic_m3");
-    let dataset = load_dataset(&Bag::open(&bag).expect("sample bag"), ReadMode::Strict, false).expect("sample bag reads");
+    let dataset =
+        load_dataset(&Bag::open(&bag).expect("sample bag"), ReadMode::Strict, false).expect("sample bag reads");
     println!("offline gradient steps on {} ({} threads, M = {})", bag.display(), threads, dataset.num_uavs);
     println!("{:<7} {:<10} {:>10} {:>12}", "preset", "algorithm", "ms/step", "steps/s");
     for preset in presets {
@@ -46,6 +47,10 @@ fn main() {
             per_step.insert(name, s);
             println!("{:<7} {:<10} {:>10.1} {:>12.2}", preset, name, s * 1e3, 1.0 / s);
         }
-        println!("{:<7} STAR-CRDT / CRDT cost per step: {:.2}x (goal <= 1.5x)", preset, per_step["star_crdt"] / per_step["crdt"]);
+        println!(
+            "{:<7} STAR-CRDT / CRDT cost per step: {:.2}x (goal <= 1.5x)",
+            preset,
+            per_step["star_crdt"] / per_step["crdt"]
+        );
     }
 }

@@ -15,15 +15,29 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 fn time<F: FnMut()>(repeats: usize, mut f: F) -> f64 {
     f(); // warm-up
-    median((0..repeats).map(|_| {
-        let t = Instant::now();
-        f();
-        t.elapsed().as_secs_f64()
-    }).collect())
+    median(
+        (0..repeats)
+            .map(|_| {
+                let t = Instant::now();
+                f();
+                t.elapsed().as_secs_f64()
+            })
+            .collect(),
+    )
 }
 
 pub fn transformer_sizes() -> [(&'static str, TransformerConfig); 3] {
-    let base = TransformerConfig { observation_len: 35, action_size: 6, context: 10, d_model: 64, layers: 2, heads: 4, max_timestep: 200, dropout: 0.1, past_actions: true };
+    let base = TransformerConfig {
+        observation_len: 35,
+        action_size: 6,
+        context: 10,
+        d_model: 64,
+        layers: 2,
+        heads: 4,
+        max_timestep: 200,
+        dropout: 0.1,
+        past_actions: true,
+    };
     [
         ("smoke", base.clone()),
         ("cpu", TransformerConfig { context: 20, d_model: 128, layers: 3, heads: 1, ..base.clone() }),
@@ -34,7 +48,8 @@ pub fn transformer_sizes() -> [(&'static str, TransformerConfig); 3] {
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let quick = args.iter().any(|a| a == "--quick");
-    let threads: i32 = args.iter().position(|a| a == "--threads").and_then(|i| args.get(i + 1)?.parse().ok()).unwrap_or(2);
+    let threads: i32 =
+        args.iter().position(|a| a == "--threads").and_then(|i| args.get(i + 1)?.parse().ok()).unwrap_or(2);
     let repeats = if quick { 3 } else { 7 };
     tch::manual_seed(0);
     println!("{:<34} {:>14} {:>16}", "network (size)", "train step ms", "inference ms b1");
@@ -61,12 +76,18 @@ fn main() {
                 let _ = net.forward(&one(&rtg), &one(&obs), &one(&act), &one(&ts), &one(&valid), false);
             });
         });
-        println!("{:<34} {:>14.2} {:>16.3}", format!("transformer {name} (d{} L{} H{} K{})", cfg.d_model, cfg.layers, cfg.heads, cfg.context), step * 1e3, infer * 1e3);
+        println!(
+            "{:<34} {:>14.2} {:>16.3}",
+            format!("transformer {name} (d{} L{} H{} K{})", cfg.d_model, cfg.layers, cfg.heads, cfg.context),
+            step * 1e3,
+            infer * 1e3
+        );
     }
     for (name, hidden) in [("mlp actor 256-256", vec![256usize, 256]), ("mlp actor 512-512", vec![512, 512])] {
         tch::set_num_threads(threads);
         let vs = nn::VarStore::new(Device::Cpu);
-        let actor = MlpActor::new(&vs.root(), MlpConfig { observation_len: 35, action_size: 6, hidden: hidden.clone() });
+        let actor =
+            MlpActor::new(&vs.root(), MlpConfig { observation_len: 35, action_size: 6, hidden: hidden.clone() });
         let mut opt = nn::Adam::default().build(&vs, 3e-4).unwrap();
         let obs = Tensor::randn([256, 35], (Kind::Float, Device::Cpu));
         let target = Tensor::randn([256, 6], (Kind::Float, Device::Cpu)).tanh();

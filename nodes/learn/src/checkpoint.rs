@@ -79,7 +79,12 @@ pub struct Sidecar {
 
 impl Sidecar {
     /// The sidecar of an actor with this architecture, for the current observation layout.
-    pub fn new(architecture: Architecture, normalization: Normalization, algorithm: &str, training: serde_json::Value) -> Self {
+    pub fn new(
+        architecture: Architecture,
+        normalization: Normalization,
+        algorithm: &str,
+        training: serde_json::Value,
+    ) -> Self {
         let (observation_len, action_size) = match &architecture {
             Architecture::MlpActor(c) => (c.observation_len, c.action_size),
             Architecture::TransformerActor { config, .. } => (config.observation_len, config.action_size),
@@ -110,27 +115,42 @@ pub fn checkpoint_paths(path: &Path) -> (PathBuf, PathBuf) {
 pub fn save(vs: &nn::VarStore, sidecar: &Sidecar, path: &Path) -> Result<PathBuf, LearnError> {
     let (weights, meta) = checkpoint_paths(path);
     if let Some(dir) = weights.parent() {
-        std::fs::create_dir_all(dir).map_err(|e| LearnError::Checkpoint { path: dir.display().to_string(), reason: e.to_string() })?;
+        std::fs::create_dir_all(dir)
+            .map_err(|e| LearnError::Checkpoint { path: dir.display().to_string(), reason: e.to_string() })?;
     }
-    vs.save(&weights).map_err(|e| LearnError::Checkpoint { path: weights.display().to_string(), reason: e.to_string() })?;
+    vs.save(&weights)
+        .map_err(|e| LearnError::Checkpoint { path: weights.display().to_string(), reason: e.to_string() })?;
     let text = serde_json::to_string_pretty(sidecar).expect("sidecar serializes");
-    std::fs::write(&meta, text).map_err(|e| LearnError::Checkpoint { path: meta.display().to_string(), reason: e.to_string() })?;
+    std::fs::write(&meta, text)
+        .map_err(|e| LearnError::Checkpoint { path: meta.display().to_string(), reason: e.to_string() })?;
     Ok(weights)
 }
 
 pub fn read_sidecar(path: &Path) -> Result<Sidecar, LearnError> {
     let (_, meta) = checkpoint_paths(path);
-    let text = std::fs::read_to_string(&meta).map_err(|e| LearnError::Checkpoint { path: meta.display().to_string(), reason: format!("no sidecar: {e}") })?;
-    let sidecar: Sidecar = serde_json::from_str(&text).map_err(|e| LearnError::Checkpoint { path: meta.display().to_string(), reason: e.to_string() })?;
+    let text = std::fs::read_to_string(&meta)
+        .map_err(|e| LearnError::Checkpoint { path: meta.display().to_string(), reason: format!("no sidecar: {e}") })?;
+    let sidecar: Sidecar = serde_json::from_str(&text)
+        .map_err(|e| LearnError::Checkpoint { path: meta.display().to_string(), reason: e.to_string() })?;
     if sidecar.format != FORMAT {
-        return Err(LearnError::Checkpoint { path: meta.display().to_string(), reason: format!("format `{}`, expected `{FORMAT}`", sidecar.format) });
+        return Err(LearnError::Checkpoint {
+            path: meta.display().to_string(),
+            reason: format!("format `{}`, expected `{FORMAT}`", sidecar.format),
+        });
     }
     Ok(sidecar)
 }
 
 enum Net {
     Mlp(MlpActor),
-    Transformer { net: Box<TransformerActor>, return_scale: f64, target_return: f64, history: VecDeque<Step>, slot: usize, rtg: f64 },
+    Transformer {
+        net: Box<TransformerActor>,
+        return_scale: f64,
+        target_return: f64,
+        history: VecDeque<Step>,
+        slot: usize,
+        rtg: f64,
+    },
 }
 
 struct Step {
@@ -157,13 +177,28 @@ impl LearnedPolicy {
         let (weights, _) = checkpoint_paths(path);
         let here = weights.display().to_string();
         if sidecar.layout_version != LAYOUT_VERSION {
-            return Err(LearnError::Mismatch { path: here, reason: format!("observation layout {} but this build reads layout {LAYOUT_VERSION}", sidecar.layout_version) });
+            return Err(LearnError::Mismatch {
+                path: here,
+                reason: format!(
+                    "observation layout {} but this build reads layout {LAYOUT_VERSION}",
+                    sidecar.layout_version
+                ),
+            });
         }
         if sidecar.observation_len != observation_len {
-            return Err(LearnError::Mismatch { path: here, reason: format!("made for {} observation features, this world has {observation_len}", sidecar.observation_len) });
+            return Err(LearnError::Mismatch {
+                path: here,
+                reason: format!(
+                    "made for {} observation features, this world has {observation_len}",
+                    sidecar.observation_len
+                ),
+            });
         }
         if sidecar.action_size != ACTION_SIZE {
-            return Err(LearnError::Mismatch { path: here, reason: format!("action size {}, the world takes {ACTION_SIZE}", sidecar.action_size) });
+            return Err(LearnError::Mismatch {
+                path: here,
+                reason: format!("action size {}, the world takes {ACTION_SIZE}", sidecar.action_size),
+            });
         }
         let mut vs = nn::VarStore::new(Device::Cpu);
         let net = match &sidecar.architecture {
@@ -177,10 +212,17 @@ impl LearnedPolicy {
                 rtg: *target_return,
             },
         };
-        vs.load(&weights).map_err(|e| LearnError::Checkpoint { path: here.clone(), reason: format!("weights do not fit the sidecar's architecture: {e}") })?;
+        vs.load(&weights).map_err(|e| LearnError::Checkpoint {
+            path: here.clone(),
+            reason: format!("weights do not fit the sidecar's architecture: {e}"),
+        })?;
         vs.freeze();
         Ok(LearnedPolicy {
-            name: format!("{} ({})", sidecar.algorithm, weights.file_name().map_or_else(String::new, |n| n.to_string_lossy().into_owned())),
+            name: format!(
+                "{} ({})",
+                sidecar.algorithm,
+                weights.file_name().map_or_else(String::new, |n| n.to_string_lossy().into_owned())
+            ),
             // The previous local reward is the last feature of every layout (aeris_msgs::layout).
             reward_index: observation_len - 1,
             sidecar,
@@ -241,7 +283,12 @@ impl Policy for LearnedPolicy {
                     *rtg -= observation[self.reward_index] as f64;
                 }
                 let k = net.config.context;
-                history.push_back(Step { rtg: (*rtg / *return_scale) as f32, obs: Vec::<f32>::try_from(obs.view([-1])).unwrap_or_default(), act: [0.0; 6], t: *slot as i64 });
+                history.push_back(Step {
+                    rtg: (*rtg / *return_scale) as f32,
+                    obs: Vec::<f32>::try_from(obs.view([-1])).unwrap_or_default(),
+                    act: [0.0; 6],
+                    t: *slot as i64,
+                });
                 while history.len() > k {
                     history.pop_front();
                 }

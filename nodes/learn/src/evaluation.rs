@@ -33,7 +33,9 @@ impl JointActionSupport {
     pub fn new(joint_actions: &[Vec<f32>], k: usize, percentile: f64) -> Result<Self, LearnError> {
         let n = joint_actions.len();
         if k == 0 || n <= k {
-            return Err(LearnError::Other(format!("a {k}-NN support test needs more than {k} logged joint actions, the log has {n}")));
+            return Err(LearnError::Other(format!(
+                "a {k}-NN support test needs more than {k} logged joint actions, the log has {n}"
+            )));
         }
         if !(0.0..=100.0).contains(&percentile) {
             return Err(LearnError::Other(format!("support percentile must be in [0, 100], got {percentile}")));
@@ -74,10 +76,14 @@ impl JointActionSupport {
     pub fn test(&self, joint_actions: &[f32]) -> Result<SupportSummary, LearnError> {
         let dim = self.dim();
         if joint_actions.is_empty() || !joint_actions.len().is_multiple_of(dim) {
-            return Err(LearnError::Other(format!("{} values are not whole joint actions of {dim}", joint_actions.len())));
+            return Err(LearnError::Other(format!(
+                "{} values are not whole joint actions of {dim}",
+                joint_actions.len()
+            )));
         }
         let q = (joint_actions.len() / dim) as i64;
-        let d = self.kth_distance(&Tensor::from_slice(joint_actions).view([q, dim as i64]).to_device(Device::Cpu), self.k);
+        let d =
+            self.kth_distance(&Tensor::from_slice(joint_actions).view([q, dim as i64]).to_device(Device::Cpu), self.k);
         let outside = d.gt(self.threshold).to_kind(Kind::Float).mean(Kind::Float).double_value(&[]);
         Ok(SupportSummary {
             k: self.k,
@@ -105,7 +111,13 @@ pub struct Evaluation {
 
 /// Runs `policy` (one instance per UAV) on episodes `0..episodes` of run seed `run_seed`; with `support`,
 /// also tests every applied joint action against the log.
-pub fn evaluate(world: &WorldConfig, policy: &str, episodes: u64, run_seed: u64, support: Option<&JointActionSupport>) -> Result<Evaluation, LearnError> {
+pub fn evaluate(
+    world: &WorldConfig,
+    policy: &str,
+    episodes: u64,
+    run_seed: u64,
+    support: Option<&JointActionSupport>,
+) -> Result<Evaluation, LearnError> {
     let started = std::time::Instant::now();
     let m = world.num_uavs;
     let mut w = World::new(world.clone())?;
@@ -119,5 +131,12 @@ pub fn evaluate(world: &WorldConfig, policy: &str, episodes: u64, run_seed: u64,
     })
     .map_err(|e| LearnError::Other(e.to_string()))?;
     let support = support.map(|s| s.test(&applied)).transpose()?;
-    Ok(Evaluation { policy: policy.to_string(), num_uavs: m, run_seed, episodes: reports, support, seconds: started.elapsed().as_secs_f64() })
+    Ok(Evaluation {
+        policy: policy.to_string(),
+        num_uavs: m,
+        run_seed,
+        episodes: reports,
+        support,
+        seconds: started.elapsed().as_secs_f64(),
+    })
 }

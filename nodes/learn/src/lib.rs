@@ -29,7 +29,11 @@ pub enum LearnError {
 
 /// CPU unless `cuda` is asked for and present.
 pub fn device(cuda: bool) -> tch::Device {
-    if cuda && tch::Cuda::is_available() { tch::Device::Cuda(0) } else { tch::Device::Cpu }
+    if cuda && tch::Cuda::is_available() {
+        tch::Device::Cuda(0)
+    } else {
+        tch::Device::Cpu
+    }
 }
 
 /// Intra-op threads of libtorch for this process (one per actor node: they share the cores).
@@ -69,7 +73,10 @@ pub fn policy_from_spec(spec: &str, world: &isac::WorldConfig) -> Result<Box<dyn
             let p = std::path::Path::new(path);
             let (weights, _) = checkpoint::checkpoint_paths(p);
             if !weights.exists() {
-                return Err(LearnError::Other(format!("unknown policy `{spec}`: not `heuristic` and no checkpoint {} exists", weights.display())));
+                return Err(LearnError::Other(format!(
+                    "unknown policy `{spec}`: not `heuristic` and no checkpoint {} exists",
+                    weights.display()
+                )));
             }
             Ok(Box::new(LearnedPolicy::load(p, world.observation_layout().len())?))
         }
@@ -78,7 +85,11 @@ pub fn policy_from_spec(spec: &str, world: &isac::WorldConfig) -> Result<Box<dyn
 
 /// `base` with the keys of a YAML (or JSON) document laid over it, nested sections merged key by key;
 /// unknown keys are errors naming them (the config structs deny them). `what` names the file in errors.
-pub fn overlay<T: serde::Serialize + serde::de::DeserializeOwned>(base: &T, text: &str, what: &str) -> Result<T, LearnError> {
+pub fn overlay<T: serde::Serialize + serde::de::DeserializeOwned>(
+    base: &T,
+    text: &str,
+    what: &str,
+) -> Result<T, LearnError> {
     fn merge(base: &mut serde_json::Value, over: serde_json::Value) {
         match (base, over) {
             (serde_json::Value::Object(b), serde_json::Value::Object(o)) => {

@@ -15,7 +15,11 @@ impl Mlp {
         let mut sizes = vec![input as i64];
         sizes.extend(hidden.iter().map(|&h| h as i64));
         sizes.push(output as i64);
-        let layers = sizes.windows(2).enumerate().map(|(i, w)| nn::linear(p / format!("l{i}"), w[0], w[1], Default::default())).collect();
+        let layers = sizes
+            .windows(2)
+            .enumerate()
+            .map(|(i, w)| nn::linear(p / format!("l{i}"), w[0], w[1], Default::default()))
+            .collect();
         Mlp { layers }
     }
 
@@ -68,7 +72,10 @@ pub struct TwinCritic {
 
 impl TwinCritic {
     pub fn new(p: &nn::Path, state_len: usize, action_len: usize, hidden: &[usize]) -> Self {
-        TwinCritic { q1: Mlp::new(&(p / "q1"), state_len + action_len, hidden, 1), q2: Mlp::new(&(p / "q2"), state_len + action_len, hidden, 1) }
+        TwinCritic {
+            q1: Mlp::new(&(p / "q1"), state_len + action_len, hidden, 1),
+            q2: Mlp::new(&(p / "q2"), state_len + action_len, hidden, 1),
+        }
     }
 
     /// (Q1, Q2), each `[B]`.
@@ -179,7 +186,15 @@ impl TransformerActor {
 
     /// `rtg [B,K,1]`, `obs [B,K,n]`, `act [B,K,6]`, `timesteps [B,K]` (int64), `valid [B,K]` (bool, false for
     /// left padding) → predicted actions `[B,K,6]` in (−1, 1).
-    pub fn forward(&self, rtg: &Tensor, obs: &Tensor, act: &Tensor, timesteps: &Tensor, valid: &Tensor, train: bool) -> Tensor {
+    pub fn forward(
+        &self,
+        rtg: &Tensor,
+        obs: &Tensor,
+        act: &Tensor,
+        timesteps: &Tensor,
+        valid: &Tensor,
+        train: bool,
+    ) -> Tensor {
         let (b, k, _) = obs.size3().expect("obs is [B, K, n]");
         let d = self.config.d_model as i64;
         let time = self.embed_time.forward(&timesteps.clamp(0, self.config.max_timestep as i64));
@@ -202,9 +217,18 @@ impl TransformerActor {
         let p = if train { self.config.dropout } else { 0.0 };
         for blk in &self.blocks {
             let qkv = blk.qkv.forward(&blk.ln1.forward(&x)).view([b, t, 3, h, d / h]).permute([2, 0, 3, 1, 4]);
-            let attended = Tensor::scaled_dot_product_attention(&qkv.get(0), &qkv.get(1), &qkv.get(2), Some(&allowed), p, false, None, false)
-                .permute([0, 2, 1, 3])
-                .reshape([b, t, d]);
+            let attended = Tensor::scaled_dot_product_attention(
+                &qkv.get(0),
+                &qkv.get(1),
+                &qkv.get(2),
+                Some(&allowed),
+                p,
+                false,
+                None,
+                false,
+            )
+            .permute([0, 2, 1, 3])
+            .reshape([b, t, d]);
             x = &x + blk.proj.forward(&attended).dropout(self.config.dropout, train);
             let mlp = blk.out.forward(&blk.fc.forward(&blk.ln2.forward(&x)).gelu("none"));
             x = &x + mlp.dropout(self.config.dropout, train);

@@ -106,9 +106,16 @@ impl Td3Config {
             }
         }
         if let Some((stage, _)) = RESERVED_RUN_SEEDS.iter().find(|(_, s)| *s == self.seed) {
-            return Err(LearnError::Other(format!("TD3 config: `seed` {} is the {stage} run seed; pick another", self.seed)));
+            return Err(LearnError::Other(format!(
+                "TD3 config: `seed` {} is the {stage} run seed; pick another",
+                self.seed
+            )));
         }
-        if !(self.exploration_noise.is_finite() && self.exploration_noise >= 0.0 && self.target_noise.is_finite() && self.target_noise >= 0.0) {
+        if !(self.exploration_noise.is_finite()
+            && self.exploration_noise >= 0.0
+            && self.target_noise.is_finite()
+            && self.target_noise >= 0.0)
+        {
             return Err(LearnError::Other("TD3 config: noise levels must be finite and non-negative".into()));
         }
         Ok(())
@@ -119,11 +126,30 @@ impl Td3Config {
     pub fn preset(name: &str) -> Result<Self, LearnError> {
         let base = Td3Config::default();
         Ok(match name {
-            "smoke" => Td3Config { total_slots: 8_000, warmup_slots: 2_000, checkpoint_every: 2_000, eval_episodes: 2, batch_size: 128, ..base },
+            "smoke" => Td3Config {
+                total_slots: 8_000,
+                warmup_slots: 2_000,
+                checkpoint_every: 2_000,
+                eval_episodes: 2,
+                batch_size: 128,
+                ..base
+            },
             // To a plateau: 1M slots, 250k gradient updates, about half an hour on this 2-core machine
             // (60k slots stopped while the return was still climbing steeply, far below the heuristic).
-            "cpu" => Td3Config { total_slots: 1_000_000, updates_per_step: 2, checkpoint_every: 50_000, eval_episodes: 10, ..base },
-            "paper" => Td3Config { total_slots: 1_000_000, warmup_slots: 25_000, checkpoint_every: 50_000, eval_episodes: 10, ..base },
+            "cpu" => Td3Config {
+                total_slots: 1_000_000,
+                updates_per_step: 2,
+                checkpoint_every: 50_000,
+                eval_episodes: 10,
+                ..base
+            },
+            "paper" => Td3Config {
+                total_slots: 1_000_000,
+                warmup_slots: 25_000,
+                checkpoint_every: 50_000,
+                eval_episodes: 10,
+                ..base
+            },
             other => return Err(LearnError::Other(format!("unknown preset `{other}` (smoke, cpu, paper)"))),
         })
     }
@@ -185,14 +211,29 @@ impl Agent {
         critic_target_vs.copy(&critic_vs)?;
         let actor_opt = nn::Adam::default().build(&actor_vs, cfg.learning_rate)?;
         let critic_opt = nn::Adam::default().build(&critic_vs, cfg.learning_rate)?;
-        Ok(Agent { actor_vs, actor, actor_target_vs, actor_target, critic_vs, critic, critic_target_vs, critic_target, actor_opt, critic_opt })
+        Ok(Agent {
+            actor_vs,
+            actor,
+            actor_target_vs,
+            actor_target,
+            critic_vs,
+            critic,
+            critic_target_vs,
+            critic_target,
+            actor_opt,
+            critic_opt,
+        })
     }
 }
 
 /// Sidecar of a TD3 actor checkpoint.
 fn sidecar(cfg: &Td3Config, obs_len: usize) -> Sidecar {
     Sidecar::new(
-        Architecture::MlpActor(MlpConfig { observation_len: obs_len, action_size: ACTION_SIZE, hidden: cfg.hidden.clone() }),
+        Architecture::MlpActor(MlpConfig {
+            observation_len: obs_len,
+            action_size: ACTION_SIZE,
+            hidden: cfg.hidden.clone(),
+        }),
         // TD3 acts on raw observations (they are already scaled to about unit range).
         Normalization::identity(obs_len),
         "td3",
@@ -202,10 +243,15 @@ fn sidecar(cfg: &Td3Config, obs_len: usize) -> Sidecar {
 
 /// `policy` on the first `episodes` TD3 validation episodes of `world` (run seed
 /// [`TD3_VALIDATION_RUN_SEED`]: disjoint from the log's and the held-out evaluation's).
-pub fn validate(world_cfg: &WorldConfig, make: &dyn Fn() -> Box<dyn Policy>, episodes: usize) -> Result<Vec<isac::EpisodeReport>, LearnError> {
+pub fn validate(
+    world_cfg: &WorldConfig,
+    make: &dyn Fn() -> Box<dyn Policy>,
+    episodes: usize,
+) -> Result<Vec<isac::EpisodeReport>, LearnError> {
     let mut world = World::new(world_cfg.clone())?;
     let mut policies: Vec<Box<dyn Policy>> = (0..world_cfg.num_uavs).map(|_| make()).collect();
-    isac::rollouts(&mut world, &mut policies, TD3_VALIDATION_RUN_SEED, 0..episodes as u64).map_err(|err| LearnError::Other(err.to_string()))
+    isac::rollouts(&mut world, &mut policies, TD3_VALIDATION_RUN_SEED, 0..episodes as u64)
+        .map_err(|err| LearnError::Other(err.to_string()))
 }
 
 /// Trains TD3; `progress` is called after every batched step with the latest curve point.
@@ -252,7 +298,9 @@ pub fn train(
         batch.observations_into(&mut obs);
         if slots < cfg.warmup_slots {
             for (i, a) in joint.iter_mut().enumerate() {
-                *a = heuristic.act(&obs[i * obs_len..(i + 1) * obs_len]).map_err(|err| LearnError::Other(err.to_string()))?;
+                *a = heuristic
+                    .act(&obs[i * obs_len..(i + 1) * obs_len])
+                    .map_err(|err| LearnError::Other(err.to_string()))?;
                 for v in a.iter_mut() {
                     *v = (*v + warm_noise.sample(&mut rng) as f32).clamp(-1.0, 1.0);
                 }
@@ -291,12 +339,22 @@ pub fn train(
         if slots >= cfg.warmup_slots && replay.len() >= cfg.batch_size {
             for _ in 0..cfg.updates_per_step {
                 let b = replay.sample(&mut rng, cfg.batch_size);
-                let (s, a, r, s2) = (b.state.to_device(device), b.action.to_device(device), b.reward.to_device(device), b.next_state.to_device(device));
+                let (s, a, r, s2) = (
+                    b.state.to_device(device),
+                    b.action.to_device(device),
+                    b.reward.to_device(device),
+                    b.next_state.to_device(device),
+                );
                 let d = b.done.to_device(device);
                 let bsz = cfg.batch_size as i64;
                 let target = tch::no_grad(|| {
                     let o2 = local_observations(&s2, m as i64, obs_len as i64);
-                    let a2 = crate::smoothed_target_action(&agent.actor_target.forward(&o2), cfg.target_noise, cfg.noise_clip).reshape([bsz, -1]);
+                    let a2 = crate::smoothed_target_action(
+                        &agent.actor_target.forward(&o2),
+                        cfg.target_noise,
+                        cfg.noise_clip,
+                    )
+                    .reshape([bsz, -1]);
                     let q2 = agent.critic_target.min_q(&s2, &a2);
                     &r + (1.0 - &d) * cfg.gamma * q2
                 });
@@ -323,7 +381,11 @@ pub fn train(
         let mut point = CurvePoint {
             slots,
             gradient_steps,
-            train_return: if finished.is_empty() { f64::NAN } else { finished.iter().sum::<f64>() / finished.len() as f64 },
+            train_return: if finished.is_empty() {
+                f64::NAN
+            } else {
+                finished.iter().sum::<f64>() / finished.len() as f64
+            },
             eval_return: None,
             critic_loss,
             actor_loss,
@@ -333,7 +395,11 @@ pub fn train(
         if at_checkpoint && slots >= cfg.warmup_slots {
             let path = ckpt_dir.join(format!("td3_slot{slots:08}"));
             let weights = checkpoint::save(&agent.actor_vs, &sidecar(cfg, obs_len), &path)?;
-            let reports = validate(world_cfg, &|| Box::new(LearnedPolicy::load(&weights, obs_len).expect("just saved")), cfg.eval_episodes)?;
+            let reports = validate(
+                world_cfg,
+                &|| Box::new(LearnedPolicy::load(&weights, obs_len).expect("just saved")),
+                cfg.eval_episodes,
+            )?;
             let eval = reports.iter().map(|r| r.episode_return).sum::<f64>() / reports.len().max(1) as f64;
             point.eval_return = Some(eval);
             if best.as_ref().is_none_or(|(b, _)| eval > *b) {
@@ -344,7 +410,9 @@ pub fn train(
         }
         progress(&point);
     }
-    let last = checkpoints.last().map(|(_, p)| p.clone()).ok_or_else(|| LearnError::Other("training ended before the first checkpoint (total_slots <= warmup_slots?)".into()))?;
+    let last = checkpoints.last().map(|(_, p)| p.clone()).ok_or_else(|| {
+        LearnError::Other("training ended before the first checkpoint (total_slots <= warmup_slots?)".into())
+    })?;
     let best = best.map(|(_, p)| p).unwrap_or_else(|| last.clone());
     Ok(Td3Outcome { curve, checkpoints, best, last })
 }

@@ -8,7 +8,17 @@ use isac::Policy;
 use tch::{nn, Device, Kind, Tensor};
 
 fn tiny_transformer() -> TransformerConfig {
-    TransformerConfig { observation_len: 35, action_size: 6, context: 5, d_model: 32, layers: 2, heads: 4, max_timestep: 200, dropout: 0.0, past_actions: true }
+    TransformerConfig {
+        observation_len: 35,
+        action_size: 6,
+        context: 5,
+        d_model: 32,
+        layers: 2,
+        heads: 4,
+        max_timestep: 200,
+        dropout: 0.0,
+        past_actions: true,
+    }
 }
 
 fn inputs(b: i64, k: i64) -> (Tensor, Tensor, Tensor, Tensor, Tensor) {
@@ -37,7 +47,10 @@ fn shapes_of_every_network() {
     assert_eq!(a.size(), [7, 6]);
     assert!(a.abs().max().double_value(&[]) < 1.0);
     let critic = TwinCritic::new(&vs.root(), 159, 18, &[32, 32]);
-    let (q1, q2) = critic.forward(&Tensor::randn([4, 159], (Kind::Float, Device::Cpu)), &Tensor::randn([4, 18], (Kind::Float, Device::Cpu)));
+    let (q1, q2) = critic.forward(
+        &Tensor::randn([4, 159], (Kind::Float, Device::Cpu)),
+        &Tensor::randn([4, 18], (Kind::Float, Device::Cpu)),
+    );
     assert_eq!((q1.size(), q2.size()), (vec![4], vec![4]));
     let v = ValueNet::new(&vs.root(), 159, &[32]);
     assert_eq!(v.forward(&Tensor::randn([4, 159], (Kind::Float, Device::Cpu))).size(), [4]);
@@ -114,7 +127,12 @@ fn save_mlp(dir: &std::path::Path, hidden: Vec<usize>) -> std::path::PathBuf {
     let vs = nn::VarStore::new(Device::Cpu);
     let config = MlpConfig { observation_len: 35, action_size: 6, hidden };
     let _actor = MlpActor::new(&vs.root(), config.clone());
-    let sidecar = Sidecar::new(Architecture::MlpActor(config), Normalization { mean: vec![0.1; 35], std: vec![2.0; 35] }, "test", serde_json::json!({}));
+    let sidecar = Sidecar::new(
+        Architecture::MlpActor(config),
+        Normalization { mean: vec![0.1; 35], std: vec![2.0; 35] },
+        "test",
+        serde_json::json!({}),
+    );
     checkpoint::save(&vs, &sidecar, &dir.join("actor")).unwrap()
 }
 
@@ -130,7 +148,12 @@ fn save_then_load_gives_identical_actions() {
     // The Transformer too, through its history.
     let vs = nn::VarStore::new(Device::Cpu);
     let _dt = TransformerActor::new(&vs.root(), tiny_transformer());
-    let sidecar = Sidecar::new(Architecture::TransformerActor { config: tiny_transformer(), return_scale: 100.0, target_return: 500.0 }, Normalization::identity(35), "test", serde_json::json!({}));
+    let sidecar = Sidecar::new(
+        Architecture::TransformerActor { config: tiny_transformer(), return_scale: 100.0, target_return: 500.0 },
+        Normalization::identity(35),
+        "test",
+        serde_json::json!({}),
+    );
     let path = checkpoint::save(&vs, &sidecar, &dir.join("dt.safetensors")).unwrap();
     let mut a = LearnedPolicy::load(&path, 35).unwrap();
     let mut b = LearnedPolicy::load(&path, 35).unwrap();

@@ -22,7 +22,12 @@ fn temp_dir(name: &str) -> PathBuf {
 }
 
 fn config(steps: usize) -> OfflineConfig {
-    OfflineConfig { gradient_steps: steps, validate_every: 50, checkpoint_every: 100, ..OfflineConfig::preset("smoke").unwrap() }
+    OfflineConfig {
+        gradient_steps: steps,
+        validate_every: 50,
+        checkpoint_every: 100,
+        ..OfflineConfig::preset("smoke").unwrap()
+    }
 }
 
 #[test]
@@ -37,7 +42,10 @@ fn every_algorithm_lowers_its_losses_and_writes_a_checkpoint_the_actor_loads() {
     for name in ALGORITHMS {
         let out = temp_dir(name);
         let mut history: Vec<BTreeMap<&'static str, f64>> = Vec::new();
-        let outcome = offline::train(&data, name, &cfg, &out, Device::Cpu, &mut |p| history.push(p.losses.iter().cloned().collect())).unwrap();
+        let outcome = offline::train(&data, name, &cfg, &out, Device::Cpu, &mut |p| {
+            history.push(p.losses.iter().cloned().collect())
+        })
+        .unwrap();
         assert_eq!(outcome.steps_run, 300);
         let falling = offline::build(name, &cfg, &data, Device::Cpu).unwrap().falling_losses();
         for loss in falling {
@@ -52,13 +60,18 @@ fn every_algorithm_lowers_its_losses_and_writes_a_checkpoint_the_actor_loads() {
         }
         // The checkpoint loads through the same function the actor node uses, and flies.
         for ckpt in [&outcome.best, &outcome.last] {
-            let mut policies: Vec<Box<dyn isac::Policy>> = (0..3).map(|_| aeris_learn::policy_from_spec(ckpt.to_str().unwrap(), &world).unwrap()).collect();
+            let mut policies: Vec<Box<dyn isac::Policy>> =
+                (0..3).map(|_| aeris_learn::policy_from_spec(ckpt.to_str().unwrap(), &world).unwrap()).collect();
             let mut w = isac::World::new(world.clone()).unwrap();
             let reports = isac::rollouts(&mut w, &mut policies, 5, 0..1).unwrap();
             assert!(reports[0].episode_return.is_finite(), "{name}: {}", ckpt.display());
         }
         assert_eq!(aeris_learn::checkpoint::read_sidecar(&outcome.best).unwrap().algorithm, name);
-        assert!(outcome.curve.len() == 6 && outcome.curve.iter().all(|p| p.validation_score.is_finite()), "{name}: {:?}", outcome.curve);
+        assert!(
+            outcome.curve.len() == 6 && outcome.curve.iter().all(|p| p.validation_score.is_finite()),
+            "{name}: {:?}",
+            outcome.curve
+        );
         let _ = std::fs::remove_dir_all(&out);
     }
     assert!(failures.is_empty(), "{failures:#?}");
@@ -73,7 +86,8 @@ fn an_interrupted_run_resumes_from_its_last_state_and_a_finished_one_is_not_redo
     let short = OfflineConfig { gradient_steps: 100, ..config(100) };
     offline::train(&data, "star_crdt", &short, &out, Device::Cpu, &mut |_| {}).unwrap();
     // A different config in the same folder is refused, naming the folder.
-    let err = offline::train(&data, "star_crdt", &config(200), &out, Device::Cpu, &mut |_| {}).err().expect("config changed");
+    let err =
+        offline::train(&data, "star_crdt", &config(200), &out, Device::Cpu, &mut |_| {}).err().expect("config changed");
     assert!(err.to_string().contains(&out.display().to_string()), "{err}");
     let _ = std::fs::remove_dir_all(&out);
 
@@ -155,9 +169,17 @@ fn star_crdt_moves_toward_the_known_best_action_while_bc_stays_at_the_behavior_m
         }
         let actions = algo.act(&data, &slots);
         let mean = actions.mean_dim(0, true, Kind::Float);
-        let to_best = (&actions - &target).square().sum_dim_intlist(-1, false, Kind::Float).sqrt().mean(Kind::Float).double_value(&[]);
+        let to_best = (&actions - &target)
+            .square()
+            .sum_dim_intlist(-1, false, Kind::Float)
+            .sqrt()
+            .mean(Kind::Float)
+            .double_value(&[]);
         let mean_norm = mean.square().sum(Kind::Float).sqrt().double_value(&[]);
-        println!("{name:>10}: mean distance to a_opt {to_best:.3}, |mean action| {mean_norm:.3}, mean {:?}", Vec::<f32>::try_from(mean.view([-1])).unwrap());
+        println!(
+            "{name:>10}: mean distance to a_opt {to_best:.3}, |mean action| {mean_norm:.3}, mean {:?}",
+            Vec::<f32>::try_from(mean.view([-1])).unwrap()
+        );
         distance.insert(name, (to_best, mean_norm));
         let _ = std::fs::remove_dir_all(&out);
     }

@@ -2,7 +2,9 @@
 //! trust coefficient, the uncertainty gate and teacher.
 
 use aeris_learn::nets::TwinCritic;
-use aeris_learn::offline::star_crdt::{candidate_set, rectify, teacher, trust_coefficient, twin_gap, uncertainty_gate, ANCHOR};
+use aeris_learn::offline::star_crdt::{
+    candidate_set, rectify, teacher, trust_coefficient, twin_gap, uncertainty_gate, ANCHOR,
+};
 use tch::{nn, Device, Kind, Tensor};
 
 const B: i64 = 5;
@@ -72,7 +74,10 @@ fn rectified_action_maximizes_the_critic_over_both_contexts() {
             }
             let got = r.score.get(b).get(i).double_value(&[]);
             assert!((got - best.0).abs() < 1e-4, "sample {b} UAV {i}: score {got}, brute-force max {}", best.0);
-            assert!(r.action.get(b).get(i).allclose(&candidates.get(b).get(i).get(best.1), 1e-6, 1e-6, false), "a* is the argmax candidate");
+            assert!(
+                r.action.get(b).get(i).allclose(&candidates.get(b).get(i).get(best.1), 1e-6, 1e-6, false),
+                "a* is the argmax candidate"
+            );
         }
     }
     // When the actor's joint action sits at the critic's optimum and the logged one far from it, every
@@ -109,7 +114,10 @@ fn lemma_1_the_gain_over_the_anchor_is_never_negative() {
 #[test]
 fn trust_is_zero_below_the_margin_bounded_by_tau_max_and_falls_with_distance() {
     let scale = Tensor::from(10.0f32);
-    let t = |dq: f32, d2: f32| trust_coefficient(&Tensor::from_slice(&[dq]), &scale, &Tensor::from_slice(&[d2]), 0.4, 200.0, 0.002, 0.5).double_value(&[0]);
+    let t = |dq: f32, d2: f32| {
+        trust_coefficient(&Tensor::from_slice(&[dq]), &scale, &Tensor::from_slice(&[d2]), 0.4, 200.0, 0.002, 0.5)
+            .double_value(&[0])
+    };
     // ΔQ/|Q| = 0.001 < m_τ = 0.002: no trust, whatever the distance.
     assert_eq!(t(0.01, 0.0), 0.0);
     assert_eq!(t(0.0, 0.3), 0.0);
@@ -160,7 +168,11 @@ fn the_twin_gap_is_read_at_the_pick_in_its_own_context() {
             let joint = context.get(b).copy();
             joint.get(i).copy_(&r.action.get(b).get(i));
             let want = joint.abs().sum(Kind::Float).double_value(&[]);
-            assert!((gap.double_value(&[b, i]) - want).abs() < 1e-4, "case ({b}, {i}): gap {} want {want}", gap.double_value(&[b, i]));
+            assert!(
+                (gap.double_value(&[b, i]) - want).abs() < 1e-4,
+                "case ({b}, {i}): gap {} want {want}",
+                gap.double_value(&[b, i])
+            );
         }
     }
 }

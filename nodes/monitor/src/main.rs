@@ -2,14 +2,18 @@
 //! YAML documents in the style of `ros2 topic echo`.
 
 use aeris_msgs::{Clock, EpisodeSummary, RosMessage, TrainerProgress, UavAction, UavObservation, WorldState};
-use aeris_ros::{qos, parse_command_line, RosNode, Shutdown};
+use aeris_ros::{parse_command_line, qos, RosNode, Shutdown};
 use anyhow::{bail, Result};
 use clap::{Parser, Subcommand};
 use futures::StreamExt;
 use std::time::{Duration, Instant};
 
 #[derive(Parser, Debug)]
-#[command(name = "aeris-topic", version, about = "List and echo ROS 2 topics of an AERIS fleet (domain from ROS_DOMAIN_ID)")]
+#[command(
+    name = "aeris-topic",
+    version,
+    about = "List and echo ROS 2 topics of an AERIS fleet (domain from ROS_DOMAIN_ID)"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -84,7 +88,12 @@ fn run() -> Result<()> {
     }
 }
 
-fn echo<M: RosMessage + 'static>(node: &mut RosNode, topic: &str, count: Option<usize>, timeout: Option<Duration>) -> Result<()> {
+fn echo<M: RosMessage + 'static>(
+    node: &mut RosNode,
+    topic: &str,
+    count: Option<usize>,
+    timeout: Option<Duration>,
+) -> Result<()> {
     // A volatile reader matches both volatile and latched writers.
     let sub = node.subscription::<M>(topic, qos::reliable_volatile())?;
     let spinner = node.spinner()?;

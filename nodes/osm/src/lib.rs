@@ -40,7 +40,13 @@ pub fn source_of(path: &std::path::Path) -> Result<String, OsmError> {
 
 /// The scene of `window`: the cut's largest connected component (what entities walk on), the density of
 /// every road in the window, the source and the ODbL attribution.
-pub fn build_scene(data: &OsmData, source: String, window: &Window, name: &str, command: String) -> Result<(isac::roads::RoadScene, Cut), OsmError> {
+pub fn build_scene(
+    data: &OsmData,
+    source: String,
+    window: &Window,
+    name: &str,
+    command: String,
+) -> Result<(isac::roads::RoadScene, Cut), OsmError> {
     let cut = cut(data, window)?;
     // Centimetres are plenty for ground mobility and keep the scene files small (unless rounding would
     // shrink an edge to nothing: then the metres stay as cut).
@@ -51,7 +57,11 @@ pub fn build_scene(data: &OsmData, source: String, window: &Window, name: &str, 
         edges: largest
             .edges()
             .iter()
-            .map(|e| isac::roads::RoadEdge { from: e.from, to: e.to, points: e.points.iter().copied().map(round).collect() })
+            .map(|e| isac::roads::RoadEdge {
+                from: e.from,
+                to: e.to,
+                points: e.points.iter().copied().map(round).collect(),
+            })
             .collect(),
     })
     .unwrap_or(largest);

@@ -132,7 +132,10 @@ fn run(cli: Cli) -> Result<String> {
             let mut lines = Vec::new();
             for (target, matches) in density.iter().zip(search(&data, size, step, &density, top)) {
                 for m in matches {
-                    lines.push(format!("target {target:6.1}  found {:6.2} km/km²  --lat {:.7} --lon {:.7}", m.density_km_per_km2, m.window.lat, m.window.lon));
+                    lines.push(format!(
+                        "target {target:6.1}  found {:6.2} km/km²  --lat {:.7} --lon {:.7}",
+                        m.density_km_per_km2, m.window.lat, m.window.lon
+                    ));
                 }
             }
             if lines.is_empty() {
@@ -158,7 +161,13 @@ fn run(cli: Cli) -> Result<String> {
         Command::Synth { layout, density, size, out } => {
             let scene = synthetic::scene(layout, density, size, size)?;
             write_scene(&scene, &out)?;
-            Ok(format!("{}: {:.2} km/km², {} edges -> {}", scene.name, scene.density_km_per_km2, scene.graph.edges().len(), out.display()))
+            Ok(format!(
+                "{}: {:.2} km/km², {} edges -> {}",
+                scene.name,
+                scene.density_km_per_km2,
+                scene.graph.edges().len(),
+                out.display()
+            ))
         }
     }
 }

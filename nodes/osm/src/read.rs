@@ -39,8 +39,22 @@ impl Default for RoadFilter {
         // come out with footways and service roads included); what is not built, not open, or not a line
         // one travels along is left out.
         let excluded = [
-            "proposed", "construction", "abandoned", "disused", "razed", "planned", "platform", "bus_stop", "elevator",
-            "emergency_bay", "rest_area", "services", "raceway", "escape", "no", "none",
+            "proposed",
+            "construction",
+            "abandoned",
+            "disused",
+            "razed",
+            "planned",
+            "platform",
+            "bus_stop",
+            "elevator",
+            "emergency_bay",
+            "rest_area",
+            "services",
+            "raceway",
+            "escape",
+            "no",
+            "none",
         ];
         RoadFilter { excluded: excluded.iter().map(|s| s.to_string()).collect() }
     }
@@ -149,27 +163,33 @@ fn read_pbf(path: &Path, shown: &str, filter: &RoadFilter) -> Result<OsmData, Os
     let pbf = |e: osmpbf::Error| OsmError::Pbf { path: shown.into(), message: e.to_string() };
     // Two passes keep memory to the road nodes: ways first, then the coordinates of what they reference.
     let mut data = OsmData::default();
-    osmpbf::ElementReader::from_path(path).map_err(pbf)?.for_each(|element| {
-        if let osmpbf::Element::Way(way) = element {
-            if let Some(highway) = filter.keeps(way.tags()) {
-                data.ways.push(OsmWay { id: way.id(), highway, refs: way.refs().collect() });
+    osmpbf::ElementReader::from_path(path)
+        .map_err(pbf)?
+        .for_each(|element| {
+            if let osmpbf::Element::Way(way) = element {
+                if let Some(highway) = filter.keeps(way.tags()) {
+                    data.ways.push(OsmWay { id: way.id(), highway, refs: way.refs().collect() });
+                }
             }
-        }
-    }).map_err(pbf)?;
+        })
+        .map_err(pbf)?;
     if data.ways.is_empty() {
         return Err(OsmError::NoRoads { path: shown.into() });
     }
     let needed: HashSet<i64> = data.ways.iter().flat_map(|w| w.refs.iter().copied()).collect();
-    osmpbf::ElementReader::from_path(path).map_err(pbf)?.for_each(|element| {
-        let (id, lat, lon) = match element {
-            osmpbf::Element::Node(n) => (n.id(), n.lat(), n.lon()),
-            osmpbf::Element::DenseNode(n) => (n.id(), n.lat(), n.lon()),
-            _ => return,
-        };
-        if needed.contains(&id) {
-            data.nodes.insert(id, [lat, lon]);
-        }
-    }).map_err(pbf)?;
+    osmpbf::ElementReader::from_path(path)
+        .map_err(pbf)?
+        .for_each(|element| {
+            let (id, lat, lon) = match element {
+                osmpbf::Element::Node(n) => (n.id(), n.lat(), n.lon()),
+                osmpbf::Element::DenseNode(n) => (n.id(), n.lat(), n.lon()),
+                _ => return,
+            };
+            if needed.contains(&id) {
+                data.nodes.insert(id, [lat, lon]);
+            }
+        })
+        .map_err(pbf)?;
     let header = pbf_header_bounds(path, shown)?;
     data.finish(shown, header)
 }
@@ -207,17 +227,22 @@ fn read_xml<R: BufRead>(reader: R, shown: &str, filter: &RoadFilter) -> Result<O
                 let attrs = attributes(e).map_err(fail)?;
                 let get = |key: &str| attrs.iter().find(|(k, _)| k == key).map(|(_, v)| v.as_str());
                 let number = |key: &str| -> Result<f64, OsmError> {
-                    let value = get(key).ok_or_else(|| fail(format!("<{}> without `{key}`", String::from_utf8_lossy(e.name().as_ref()))))?;
+                    let value = get(key).ok_or_else(|| {
+                        fail(format!("<{}> without `{key}`", String::from_utf8_lossy(e.name().as_ref())))
+                    })?;
                     value.parse::<f64>().map_err(|_| fail(format!("`{key}` is not a number: {value:?}")))
                 };
                 let integer = |key: &str| -> Result<i64, OsmError> {
-                    let value = get(key).ok_or_else(|| fail(format!("<{}> without `{key}`", String::from_utf8_lossy(e.name().as_ref()))))?;
+                    let value = get(key).ok_or_else(|| {
+                        fail(format!("<{}> without `{key}`", String::from_utf8_lossy(e.name().as_ref())))
+                    })?;
                     value.parse::<i64>().map_err(|_| fail(format!("`{key}` is not an integer id: {value:?}")))
                 };
                 match e.name().as_ref() {
                     b"osm" => saw_osm = true,
                     b"bounds" => {
-                        header_bounds = Some([number("minlat")?, number("minlon")?, number("maxlat")?, number("maxlon")?]);
+                        header_bounds =
+                            Some([number("minlat")?, number("minlon")?, number("maxlat")?, number("maxlon")?]);
                     }
                     b"node" => {
                         let (lat, lon) = (number("lat")?, number("lon")?);

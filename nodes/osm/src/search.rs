@@ -22,7 +22,8 @@ pub fn search(data: &OsmData, size_m: f64, step_m: f64, targets: &[f64], top: us
     // Segments binned by every window-sized cell their bounding box touches: a window meets at most 2×2
     // cells, so it only clips the segments binned there (each once).
     let cell = size_m;
-    let segments: Vec<([f64; 2], [f64; 2])> = data.segments().map(|(a, b)| (projection.project(a), projection.project(b))).collect();
+    let segments: Vec<([f64; 2], [f64; 2])> =
+        data.segments().map(|(a, b)| (projection.project(a), projection.project(b))).collect();
     let mut bins: HashMap<(i64, i64), Vec<usize>> = HashMap::new();
     let cell_of = |v: f64| (v / cell).floor() as i64;
     for (i, (a, b)) in segments.iter().enumerate() {
@@ -48,7 +49,8 @@ pub fn search(data: &OsmData, size_m: f64, step_m: f64, targets: &[f64], top: us
             .iter()
             .filter_map(|&i| {
                 let (a, b) = segments[i];
-                let (t0, t1) = clip([a[0] - origin[0], a[1] - origin[1]], [b[0] - origin[0], b[1] - origin[1]], size_m)?;
+                let (t0, t1) =
+                    clip([a[0] - origin[0], a[1] - origin[1]], [b[0] - origin[0], b[1] - origin[1]], size_m)?;
                 Some((t1 - t0) * (b[0] - a[0]).hypot(b[1] - a[1]))
             })
             .sum();

@@ -97,7 +97,10 @@ enum Vertex {
 pub fn cut(data: &OsmData, window: &Window) -> Result<Cut, OsmError> {
     let [min_lat, min_lon, max_lat, max_lon] = data.bounds;
     if !(window.size_m.is_finite() && window.size_m > 0.0) {
-        return Err(OsmError::Window(format!("window size must be a positive number of metres, got {}", window.size_m)));
+        return Err(OsmError::Window(format!(
+            "window size must be a positive number of metres, got {}",
+            window.size_m
+        )));
     }
     if !(min_lat..=max_lat).contains(&window.lat) || !(min_lon..=max_lon).contains(&window.lon) {
         return Err(OsmError::Window(format!(

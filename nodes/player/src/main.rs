@@ -7,10 +7,12 @@
 
 use aeris_bag::metadata::{QosField, QosProfile as BagQos};
 use aeris_bag::reader::{Bag, RawMessage, ReadMode};
-use aeris_msgs::{from_cdr, Clock, EpisodeSummary, MarkerArray, RosMessage, TrainerProgress, UavAction, UavObservation, WorldState};
+use aeris_msgs::{
+    from_cdr, Clock, EpisodeSummary, MarkerArray, RosMessage, TrainerProgress, UavAction, UavObservation, WorldState,
+};
 use aeris_ros::ros2_client::qos::{Durability, History};
 use aeris_ros::ros2_client::{Publisher, QosProfile};
-use aeris_ros::{qos, parse_command_line, RosNode, Shutdown};
+use aeris_ros::{parse_command_line, qos, RosNode, Shutdown};
 use anyhow::{bail, Context, Result};
 use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -63,14 +65,21 @@ struct Typed<M: RosMessage> {
 
 impl<M: RosMessage> Replay for Typed<M> {
     fn publish(&self, data: &[u8]) -> Result<()> {
-        let msg: M = from_cdr(data).with_context(|| format!("{}: a message that does not decode as {}", self.topic, M::type_name()))?;
+        let msg: M = from_cdr(data)
+            .with_context(|| format!("{}: a message that does not decode as {}", self.topic, M::type_name()))?;
         self.publisher.publish(msg).map_err(|e| anyhow::anyhow!("{}: publish failed: {e:?}", self.topic))
     }
 }
 
 /// The recorded QoS of a topic (metadata v9 list or v8 YAML text), else the AERIS contract.
 fn recorded_qos(bag: &Bag, topic: &str) -> QosProfile {
-    let offered = bag.metadata.as_ref().and_then(|m| m.rosbag2_bagfile_information.topics_with_message_count.iter().find(|t| t.topic_metadata.name == topic)).map(|t| &t.topic_metadata.offered_qos_profiles);
+    let offered = bag
+        .metadata
+        .as_ref()
+        .and_then(|m| {
+            m.rosbag2_bagfile_information.topics_with_message_count.iter().find(|t| t.topic_metadata.name == topic)
+        })
+        .map(|t| &t.topic_metadata.offered_qos_profiles);
     let first: Option<BagQos> = match offered {
         Some(QosField::List(list)) => list.first().and_then(|v| serde_yaml::from_value(v.clone()).ok()),
         Some(QosField::Text(text)) => serde_yaml::from_str::<Vec<BagQos>>(text).ok().and_then(|v| v.into_iter().next()),
@@ -78,9 +87,18 @@ fn recorded_qos(bag: &Bag, topic: &str) -> QosProfile {
     };
     match first {
         Some(q) => {
-            let base = if q.reliability == "best_effort" { QosProfile::publisher_default().reliability_best_effort() } else { qos::reliable_volatile() };
-            let durability = if q.durability == "transient_local" { Durability::TransientLocal } else { Durability::Volatile };
-            let history = if q.history == "keep_all" { History::KeepAll } else { History::KeepLast { depth: q.depth.max(1) as usize } };
+            let base = if q.reliability == "best_effort" {
+                QosProfile::publisher_default().reliability_best_effort()
+            } else {
+                qos::reliable_volatile()
+            };
+            let durability =
+                if q.durability == "transient_local" { Durability::TransientLocal } else { Durability::Volatile };
+            let history = if q.history == "keep_all" {
+                History::KeepAll
+            } else {
+                History::KeepLast { depth: q.depth.max(1) as usize }
+            };
             base.durability(durability).history(history)
         }
         None => match topic {
@@ -125,7 +143,10 @@ fn run() -> Result<()> {
     if !report.is_complete() {
         eprintln!("player: {}", report.describe());
     }
-    messages.retain(|m| (flags.topics.is_empty() || flags.topics.contains(&m.topic)) && filter.as_ref().is_none_or(|r| r.is_match(&m.topic)));
+    messages.retain(|m| {
+        (flags.topics.is_empty() || flags.topics.contains(&m.topic))
+            && filter.as_ref().is_none_or(|r| r.is_match(&m.topic))
+    });
     messages.sort_by_key(|m| m.log_time);
     if messages.is_empty() {
         bail!("{}: no messages to play (check --topics / --regex)", flags.bag.display());
@@ -171,7 +192,10 @@ fn run() -> Result<()> {
 
     let playable: Vec<&RawMessage> = messages.iter().filter(|m| publishers.contains_key(&m.topic)).collect();
     let bar = ProgressBar::new(playable.len() as u64);
-    bar.set_style(ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} messages {msg}").unwrap_or_else(|_| ProgressStyle::default_bar()));
+    bar.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} messages {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
     let t0 = playable.first().map_or(0, |m| m.log_time);
     let mut published = 0u64;
     let (mut first_sent, mut last_sent) = (None, None);
@@ -196,7 +220,10 @@ fn run() -> Result<()> {
                 std::thread::sleep(wait);
             }
             if let Some(c) = &clock {
-                let stamp = aeris_msgs::Time { sec: (m.log_time / 1_000_000_000) as i32, nanosec: (m.log_time % 1_000_000_000) as u32 };
+                let stamp = aeris_msgs::Time {
+                    sec: (m.log_time / 1_000_000_000) as i32,
+                    nanosec: (m.log_time % 1_000_000_000) as u32,
+                };
                 if let Err(e) = c.publish(Clock { clock: stamp }) {
                     tracing::warn!("publishing /clock failed: {e:?}");
                 }

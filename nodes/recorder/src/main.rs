@@ -7,7 +7,7 @@ use aeris_bag::{aeris_topic_spec, BagWriter, TopicId, WriterOptions};
 use aeris_msgs::{to_cdr, Clock, EpisodeSummary, MarkerArray, RosMessage, UavAction, UavObservation, WorldState};
 use aeris_ros::ros2_client::qos::{Durability, History};
 use aeris_ros::ros2_client::Subscription;
-use aeris_ros::{qos, parse_command_line, RosNode, Shutdown};
+use aeris_ros::{parse_command_line, qos, RosNode, Shutdown};
 use anyhow::{Context, Result};
 use clap::Parser;
 use std::path::PathBuf;
@@ -63,7 +63,8 @@ impl<M: RosMessage + 'static> Recorded for Recording<M> {
     fn drain(&self, bag: &mut BagWriter) -> Result<usize> {
         let mut n = 0;
         while let Ok(Some((msg, info))) = self.sub.take() {
-            let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64);
+            let now =
+                std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64);
             let received = info.received_timestamp().map_or(now, |t| t.to_nanos().max(0) as u64);
             let published = info.source_timestamp().map_or(received, |t| t.to_nanos().max(0) as u64);
             bag.write(self.id, received, published, &to_cdr(&msg)?)?;
@@ -153,13 +154,21 @@ fn run() -> Result<()> {
             }
             if discover && last_discovery.elapsed() >= Duration::from_millis(200) {
                 last_discovery = Instant::now();
-                let mut seen: Vec<String> = node.context.discovered_topics().into_iter().filter_map(|t| t.name.strip_prefix("rt").map(String::from)).collect();
+                let mut seen: Vec<String> = node
+                    .context
+                    .discovered_topics()
+                    .into_iter()
+                    .filter_map(|t| t.name.strip_prefix("rt").map(String::from))
+                    .collect();
                 seen.sort();
                 seen.dedup();
                 for t in seen {
                     // The scene markers are most of a bag's bytes and no training input: only on request.
                     let unwanted_markers = t == "/world/markers" && !flags.markers;
-                    if unwanted_markers || recorded.iter().any(|r| r.topic() == t) || !filter.as_ref().is_none_or(|f| f.is_match(&t)) {
+                    if unwanted_markers
+                        || recorded.iter().any(|r| r.topic() == t)
+                        || !filter.as_ref().is_none_or(|f| f.is_match(&t))
+                    {
                         continue;
                     }
                     if let Some(r) = subscribe(&mut node, &mut bag, &t)? {

@@ -111,8 +111,23 @@ mod tests {
     #[test]
     fn splits_own_and_ros_arguments() {
         let (own, ros) = split(&[
-            "--policy", "heuristic", "--ros-args", "-r", "__ns:=/uav2", "-r", "__node:=pilot", "-p", "uav_id:=2",
-            "-p", "world.reward.collision:=5.5", "--params-file", "fleet.yaml", "-r", "/a:=/b", "--", "--verbose",
+            "--policy",
+            "heuristic",
+            "--ros-args",
+            "-r",
+            "__ns:=/uav2",
+            "-r",
+            "__node:=pilot",
+            "-p",
+            "uav_id:=2",
+            "-p",
+            "world.reward.collision:=5.5",
+            "--params-file",
+            "fleet.yaml",
+            "-r",
+            "/a:=/b",
+            "--",
+            "--verbose",
         ])
         .unwrap();
         assert_eq!(own, ["--policy", "heuristic", "--verbose"]);

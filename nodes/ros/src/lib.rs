@@ -10,7 +10,9 @@ pub use ros2_client;
 
 use aeris_msgs::RosMessage;
 use ros2_client::qos::{Durability, History, WhenFull};
-use ros2_client::{Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, Subscription};
+use ros2_client::{
+    Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, Subscription,
+};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::OnceLock;
 use std::time::Duration;
@@ -50,7 +52,14 @@ pub mod security {
             Err(_) => "ROS_SECURITY_ENABLE=true but ROS_SECURITY_KEYSTORE is not set".to_string(),
             Ok(keystore) => {
                 let dir = PathBuf::from(keystore).join("enclaves").join(enclave.trim_start_matches('/'));
-                const FILES: [&str; 6] = ["identity_ca.cert.pem", "cert.pem", "key.pem", "permissions_ca.cert.pem", "governance.p7s", "permissions.p7s"];
+                const FILES: [&str; 6] = [
+                    "identity_ca.cert.pem",
+                    "cert.pem",
+                    "key.pem",
+                    "permissions_ca.cert.pem",
+                    "governance.p7s",
+                    "permissions.p7s",
+                ];
                 match FILES.iter().find(|f| !dir.join(f).is_file()) {
                     None => return Ok(Some(dir)),
                     Some(f) => format!("enclave {enclave}: {} is missing", dir.join(f).display()),
@@ -168,9 +177,14 @@ impl RosNode {
         self.remaps.remap(&absolute)
     }
 
-    fn topic<M: RosMessage>(&mut self, topic: &str, qos: &QosProfile) -> Result<ros2_client::dds::rustdds::Topic, RosError> {
+    fn topic<M: RosMessage>(
+        &mut self,
+        topic: &str,
+        qos: &QosProfile,
+    ) -> Result<ros2_client::dds::rustdds::Topic, RosError> {
         let resolved = self.resolve_topic(topic);
-        let name = Name::parse(&resolved).map_err(|e| RosError::Name { name: resolved.clone(), reason: format!("{e:?}") })?;
+        let name =
+            Name::parse(&resolved).map_err(|e| RosError::Name { name: resolved.clone(), reason: format!("{e:?}") })?;
         self.node
             .create_topic(&name, MessageTypeName::new(M::PACKAGE, M::NAME), qos)
             .map_err(|e| RosError::Dds(format!("topic {resolved}: {e:?}")))
@@ -181,7 +195,11 @@ impl RosNode {
         self.node.create_publisher(&t, Some(qos)).map_err(|e| RosError::Dds(format!("publisher {topic}: {e:?}")))
     }
 
-    pub fn subscription<M: RosMessage + 'static>(&mut self, topic: &str, qos: QosProfile) -> Result<Subscription<M>, RosError> {
+    pub fn subscription<M: RosMessage + 'static>(
+        &mut self,
+        topic: &str,
+        qos: QosProfile,
+    ) -> Result<Subscription<M>, RosError> {
         let t = self.topic::<M>(topic, &qos)?;
         self.node.create_subscription(&t, Some(qos)).map_err(|e| RosError::Dds(format!("subscription {topic}: {e:?}")))
     }

@@ -63,13 +63,22 @@ pub fn params_from_file(path: &Path, fqn: &str) -> Result<Value, ParamsError> {
         .map_err(|e| ParamsError::Format { path: path.display().to_string(), reason: e.to_string() })?;
     let format_err = |reason: String| ParamsError::Format { path: path.display().to_string(), reason };
     let Value::Mapping(sections) = doc else {
-        return if doc.is_null() { Ok(Value::Mapping(Mapping::new())) } else { Err(format_err("top level must be a mapping of node names".into())) };
+        return if doc.is_null() {
+            Ok(Value::Mapping(Mapping::new()))
+        } else {
+            Err(format_err("top level must be a mapping of node names".into()))
+        };
     };
     let (namespace, base_name) = fqn.rsplit_once('/').unwrap_or(("", fqn));
     let specificity = |key: &str| -> Option<u8> {
         match key {
             "/**" | "**" => Some(0),
-            k if k.strip_suffix("/**").is_some_and(|ns| !ns.is_empty() && (namespace == ns || namespace.starts_with(&format!("{ns}/")))) => Some(1),
+            k if k
+                .strip_suffix("/**")
+                .is_some_and(|ns| !ns.is_empty() && (namespace == ns || namespace.starts_with(&format!("{ns}/")))) =>
+            {
+                Some(1)
+            }
             k if k == base_name => Some(2),
             k if k == fqn || k.trim_start_matches('/') == fqn.trim_start_matches('/') => Some(3),
             _ => None,
@@ -110,7 +119,8 @@ pub fn params_from_file(path: &Path, fqn: &str) -> Result<Value, ParamsError> {
 pub fn base_with_world_file(path: Option<&Path>) -> Result<Value, ParamsError> {
     let mut base = Value::Null;
     if let Some(path) = path {
-        let text = std::fs::read_to_string(path).map_err(|source| ParamsError::Read { path: path.display().to_string(), source })?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| ParamsError::Read { path: path.display().to_string(), source })?;
         let world: Value = serde_yaml::from_str(&text)
             .map_err(|e| ParamsError::Format { path: path.display().to_string(), reason: e.to_string() })?;
         set_param(&mut base, "world", world);
@@ -135,10 +145,8 @@ pub fn resolve<T: DeserializeOwned>(
     if base.is_null() {
         base = Value::Mapping(Mapping::new());
     }
-    serde_path_to_error::deserialize(base).map_err(|e| ParamsError::Invalid {
-        path: e.path().to_string(),
-        reason: e.inner().to_string(),
-    })
+    serde_path_to_error::deserialize(base)
+        .map_err(|e| ParamsError::Invalid { path: e.path().to_string(), reason: e.inner().to_string() })
 }
 
 #[cfg(test)]
@@ -171,7 +179,11 @@ mod tests {
             "/uav1/actor:\n  ros__parameters:\n    uav_id: 1\n    inner.b: 2.5\n/**:\n  ros__parameters:\n    name: base\n    inner:\n      a: 7\n      b: 1.0\n/uav0/actor:\n  ros__parameters:\n    uav_id: 9\n",
         )
         .unwrap();
-        let ros = RosArgs { params_files: vec![file.clone()], params: vec![("inner.a".into(), Value::from(8))], ..Default::default() };
+        let ros = RosArgs {
+            params_files: vec![file.clone()],
+            params: vec![("inner.a".into(), Value::from(8))],
+            ..Default::default()
+        };
         let p: Params = resolve(Value::Null, &ros, "/uav1/actor", &[]).unwrap();
         assert_eq!(p, Params { uav_id: 1, name: "base".into(), inner: Inner { a: 8, b: 2.5 } });
         let p: Params = resolve(Value::Null, &ros, "/uav1/actor", &[("name".into(), Value::from("cli"))]).unwrap();

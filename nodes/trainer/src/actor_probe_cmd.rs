@@ -30,7 +30,8 @@ pub fn run(bag: &Path, runs: &[PathBuf], checkpoint: &str, slots: usize, out: Op
         }
         let (_, data, probe) = split.as_ref().expect("just built");
         let path = run.join(format!("{checkpoint}.safetensors"));
-        let policy = LearnedPolicy::load(&path, data.observation_len).with_context(|| format!("loading {}", path.display()))?;
+        let policy =
+            LearnedPolicy::load(&path, data.observation_len).with_context(|| format!("loading {}", path.display()))?;
         let name = format!("{algorithm} ({})", run.display());
         rows.push(probe.score(&name, &policy, data));
     }
@@ -46,7 +47,8 @@ pub fn run(bag: &Path, runs: &[PathBuf], checkpoint: &str, slots: usize, out: Op
     }
     if let Some(path) = out {
         let json = serde_json::json!({ "slots": probe.slots.len(), "checkpoint": checkpoint, "actors": rows, "baselines": baselines });
-        std::fs::write(path, serde_json::to_string_pretty(&json)?).with_context(|| format!("writing {}", path.display()))?;
+        std::fs::write(path, serde_json::to_string_pretty(&json)?)
+            .with_context(|| format!("writing {}", path.display()))?;
     }
     Ok(md)
 }

@@ -14,7 +14,8 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 /// Deep reader queues, volatile so they match latched and volatile writers alike.
-const CAPTURE_QOS: aeris_ros::ros2_client::QosProfile = qos::reliable_volatile().durability(Durability::Volatile).history(History::KeepLast { depth: 1000 });
+const CAPTURE_QOS: aeris_ros::ros2_client::QosProfile =
+    qos::reliable_volatile().durability(Durability::Volatile).history(History::KeepLast { depth: 1000 });
 
 trait Source {
     /// Takes every message waiting: (topic, CDR bytes, receive time ns).
@@ -46,8 +47,12 @@ fn topic<M: RosMessage + 'static>(node: &mut RosNode, bag: &mut BagWriter, name:
 pub fn run(out: &Path, uavs: usize, episodes: Option<usize>, idle_timeout_s: f64, ros: &RosArgs) -> Result<String> {
     Shutdown::install()?;
     let mut node = RosNode::new("/", "trainer_capture", ros)?;
-    let mut bag = BagWriter::create(out, WriterOptions::default()).with_context(|| format!("creating {}", out.display()))?;
-    let mut sources = vec![topic::<WorldState>(&mut node, &mut bag, "/world/state")?, topic::<EpisodeSummary>(&mut node, &mut bag, "/world/episode")?];
+    let mut bag =
+        BagWriter::create(out, WriterOptions::default()).with_context(|| format!("creating {}", out.display()))?;
+    let mut sources = vec![
+        topic::<WorldState>(&mut node, &mut bag, "/world/state")?,
+        topic::<EpisodeSummary>(&mut node, &mut bag, "/world/episode")?,
+    ];
     for u in 0..uavs {
         sources.push(topic::<UavObservation>(&mut node, &mut bag, &format!("/uav{u}/observation"))?);
     }
@@ -65,7 +70,8 @@ pub fn run(out: &Path, uavs: usize, episodes: Option<usize>, idle_timeout_s: f64
             s.drain(&mut batch);
         }
         for (id, name, bytes) in &batch {
-            let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default().as_nanos() as u64;
+            let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default().as_nanos()
+                as u64;
             bag.write(*id, now, now, bytes)?;
             builder.push(name, bytes);
         }

@@ -27,12 +27,24 @@ pub fn inspect(path: &Path, keep_incomplete: bool) -> Result<String> {
     for (topic, count) in &r.topic_counts {
         writeln!(s, "  {topic:<24} {count:>8}")?;
     }
-    writeln!(s, "episodes: {} complete, {} incomplete ({})", ds.episodes.iter().filter(|e| e.complete).count(), r.incomplete.len(),
-        if keep_incomplete { "kept" } else { "dropped" })?;
+    writeln!(
+        s,
+        "episodes: {} complete, {} incomplete ({})",
+        ds.episodes.iter().filter(|e| e.complete).count(),
+        r.incomplete.len(),
+        if keep_incomplete { "kept" } else { "dropped" }
+    )?;
     for (e, slots, why) in &r.incomplete {
         writeln!(s, "  episode {e}: {slots} slots, {why}")?;
     }
-    writeln!(s, "transitions: {} (M = {}, observation {} values, global state {} values)", ds.transitions(), ds.num_uavs, ds.observation_len, ds.state_len)?;
+    writeln!(
+        s,
+        "transitions: {} (M = {}, observation {} values, global state {} values)",
+        ds.transitions(),
+        ds.num_uavs,
+        ds.observation_len,
+        ds.state_len
+    )?;
     writeln!(s, "dataset digest: {}", ds.digest())?;
     let returns: Vec<f64> = ds.episodes.iter().map(|e| e.episode_return()).collect();
     let (mean, min, max) = stats(&returns);
@@ -51,11 +63,16 @@ pub fn inspect(path: &Path, keep_incomplete: bool) -> Result<String> {
         ] {
             writeln!(s, "  {name:<20} {mean:>9.3} {min:>9.3} {max:>9.3}")?;
         }
-        let fallbacks: u64 = r.summaries.iter().map(|x| (x.fallback_timeout + x.fallback_malformed + x.fallback_non_finite) as u64).sum();
+        let fallbacks: u64 = r
+            .summaries
+            .iter()
+            .map(|x| (x.fallback_timeout + x.fallback_malformed + x.fallback_non_finite) as u64)
+            .sum();
         writeln!(s, "fallback actions: {fallbacks}")?;
     }
     s.push_str(&action_statistics(&ds));
-    let fallback_slots: usize = ds.episodes.iter().flat_map(|e| e.action_status.iter()).flatten().filter(|c| **c != 0).count();
+    let fallback_slots: usize =
+        ds.episodes.iter().flat_map(|e| e.action_status.iter()).flatten().filter(|c| **c != 0).count();
     writeln!(s, "logged fallback actions in states: {fallback_slots}")?;
     writeln!(s, "gaps and duplicates: {} duplicate states, {} episodes replayed by a restarted world (cut-off copy dropped), {} observations missing (taken from the state), {} undecodable messages",
         r.duplicate_states, r.restarted_episodes, r.observations_from_state, r.undecodable)?;
@@ -67,7 +84,13 @@ pub fn inspect(path: &Path, keep_incomplete: bool) -> Result<String> {
 /// flat out or steers its beams off the users shows before anyone trains on it.
 fn action_statistics(ds: &aeris_bag::dataset::Dataset) -> String {
     const NAMES: [&str; 6] = ["dx", "dy", "dz", "δ₁", "δ₂", "ρ"];
-    let actions: Vec<&[f32]> = ds.episodes.iter().flat_map(|e| e.joint_actions.iter()).flat_map(|a| a.chunks(6)).filter(|a| a.len() == 6).collect();
+    let actions: Vec<&[f32]> = ds
+        .episodes
+        .iter()
+        .flat_map(|e| e.joint_actions.iter())
+        .flat_map(|a| a.chunks(6))
+        .filter(|a| a.len() == 6)
+        .collect();
     let mut s = String::new();
     if actions.is_empty() {
         return s;
@@ -80,10 +103,16 @@ fn action_statistics(ds: &aeris_bag::dataset::Dataset) -> String {
         let saturated = actions.iter().filter(|a| a[d].abs() >= 0.999).count() as f64 / n;
         let _ = writeln!(s, "  {name:<4} {mean:>8.3} {std:>8.3} {:>7.1}%", 100.0 * saturated);
     }
-    let speeds: Vec<f64> = actions.iter().map(|a| (a[..3].iter().map(|v| (*v as f64).powi(2)).sum::<f64>()).sqrt().min(1.0)).collect();
+    let speeds: Vec<f64> =
+        actions.iter().map(|a| (a[..3].iter().map(|v| (*v as f64).powi(2)).sum::<f64>()).sqrt().min(1.0)).collect();
     let mean = speeds.iter().sum::<f64>() / n;
     let full = speeds.iter().filter(|v| **v >= 0.99).count() as f64 / n;
     let hover = speeds.iter().filter(|v| **v <= 0.05).count() as f64 / n;
-    let _ = writeln!(s, "speed (‖(dx, dy, dz)‖, 1 = V_max): mean {mean:.3}, at full speed {:.1}%, hovering (≤ 0.05) {:.1}%", 100.0 * full, 100.0 * hover);
+    let _ = writeln!(
+        s,
+        "speed (‖(dx, dy, dz)‖, 1 = V_max): mean {mean:.3}, at full speed {:.1}%, hovering (≤ 0.05) {:.1}%",
+        100.0 * full,
+        100.0 * hover
+    );
     s
 }

@@ -3,8 +3,8 @@
 //! held-out episodes in-process.
 
 mod actor_probe_cmd;
-mod inspect;
 mod capture_cmd;
+mod inspect;
 mod plot;
 mod probe_cmd;
 mod report;
@@ -299,30 +299,86 @@ fn main() {
 
 fn run(cli: Cli, ros: aeris_ros::RosArgs) -> Result<()> {
     match cli.command {
-        Command::Train { algorithm, bag, preset, algo_config, seed, out, threads, cuda, salvage, keep_incomplete, no_ros } => {
-            let overlay = algo_config.as_ref().map(|p| std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))).transpose()?;
+        Command::Train {
+            algorithm,
+            bag,
+            preset,
+            algo_config,
+            seed,
+            out,
+            threads,
+            cuda,
+            salvage,
+            keep_incomplete,
+            no_ros,
+        } => {
+            let overlay = algo_config
+                .as_ref()
+                .map(|p| std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display())))
+                .transpose()?;
             let mut config = aeris_learn::offline::OfflineConfig::preset_with_overlay(&preset, overlay.as_deref())
                 .with_context(|| algo_config.as_ref().map_or("preset".into(), |p| p.display().to_string()))?;
             config.seed = seed;
             aeris_learn::set_threads(threads);
-            let args = train_cmd::TrainArgs { algorithm: &algorithm, bag: &bag, config, out: &out, cuda, salvage, keep_incomplete, ros: (!no_ros).then_some(ros) };
+            let args = train_cmd::TrainArgs {
+                algorithm: &algorithm,
+                bag: &bag,
+                config,
+                out: &out,
+                cuda,
+                salvage,
+                keep_incomplete,
+                ros: (!no_ros).then_some(ros),
+            };
             println!("{}", train_cmd::run(args)?);
         }
-        Command::Capture { out, uavs, episodes, idle_timeout_s } => println!("{}", capture_cmd::run(&out, uavs, episodes, idle_timeout_s, &ros)?),
-        Command::CriticProbe { world, bag, run, fit, reward_model, preset, algo_config, seed, slots, variants, kappa, out, threads } => {
-            let overlay = algo_config.as_ref().map(|p| std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))).transpose()?;
+        Command::Capture { out, uavs, episodes, idle_timeout_s } => {
+            println!("{}", capture_cmd::run(&out, uavs, episodes, idle_timeout_s, &ros)?)
+        }
+        Command::CriticProbe {
+            world,
+            bag,
+            run,
+            fit,
+            reward_model,
+            preset,
+            algo_config,
+            seed,
+            slots,
+            variants,
+            kappa,
+            out,
+            threads,
+        } => {
+            let overlay = algo_config
+                .as_ref()
+                .map(|p| std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display())))
+                .transpose()?;
             let mut config = aeris_learn::offline::OfflineConfig::preset_with_overlay(&preset, overlay.as_deref())?;
             config.seed = seed;
             aeris_learn::set_threads(threads);
             let world = world.load()?;
-            let args = probe_cmd::ProbeArgs { bag: &bag, world: &world, runs: &run, fit: &fit, config, reward_model, slots, variants, kappas: &kappa, out: out.as_deref() };
+            let args = probe_cmd::ProbeArgs {
+                bag: &bag,
+                world: &world,
+                runs: &run,
+                fit: &fit,
+                config,
+                reward_model,
+                slots,
+                variants,
+                kappas: &kappa,
+                out: out.as_deref(),
+            };
             print!("{}", probe_cmd::run(args)?);
         }
         Command::ActorProbe { bag, run, checkpoint, slots, out, threads } => {
             aeris_learn::set_threads(threads);
             print!("{}", actor_probe_cmd::run(&bag, &run, &checkpoint, slots, out.as_deref())?);
         }
-        Command::Config { preset } => print!("{}", serde_yaml::to_string(&aeris_learn::offline::OfflineConfig::preset(&preset)?)?),
+        Command::Config { preset } => {
+            print!("{}", serde_yaml::to_string(&aeris_learn::offline::OfflineConfig::preset(&preset)?)?)
+        }
         Command::Inspect { bag, keep_incomplete } => print!("{}", inspect::inspect(&bag, keep_incomplete)?),
         Command::Td3 { world, preset, td3_config, seed, out, threads, cuda } => {
             let world = world.load()?;
@@ -341,9 +397,11 @@ fn run(cli: Cli, ros: aeris_ros::RosArgs) -> Result<()> {
             let cfg = world.load()?;
             let support = match support_bag {
                 Some(bag) => {
-                    let opened = aeris_bag::reader::Bag::open(&bag).with_context(|| format!("opening {}", bag.display()))?;
+                    let opened =
+                        aeris_bag::reader::Bag::open(&bag).with_context(|| format!("opening {}", bag.display()))?;
                     let data = aeris_bag::dataset::load_dataset(&opened, aeris_bag::reader::ReadMode::Salvage, false)?;
-                    let actions: Vec<Vec<f32>> = data.episodes.iter().flat_map(|e| e.joint_actions.iter().cloned()).collect();
+                    let actions: Vec<Vec<f32>> =
+                        data.episodes.iter().flat_map(|e| e.joint_actions.iter().cloned()).collect();
                     Some(aeris_learn::evaluation::JointActionSupport::new(&actions, support_k, support_percentile)?)
                 }
                 None => None,
@@ -356,10 +414,16 @@ fn run(cli: Cli, ros: aeris_ros::RosArgs) -> Result<()> {
             let tmp = out.with_extension("tmp");
             std::fs::write(&tmp, serde_json::to_string_pretty(&evaluation)?)?;
             std::fs::rename(&tmp, &out)?;
-            println!("policy {policy}, M = {}, {} episodes, seed {seed}, {:.0} s", cfg.num_uavs, episodes, evaluation.seconds);
+            println!(
+                "policy {policy}, M = {}, {} episodes, seed {seed}, {:.0} s",
+                cfg.num_uavs, episodes, evaluation.seconds
+            );
             print!("{}", isac::format_table(&evaluation.episodes));
             if let Some(s) = &evaluation.support {
-                println!("joint-action OOD ratio {:.4} ({}-NN, threshold {:.4} = p{} of the log's own)", s.ood_ratio, s.k, s.threshold, s.percentile);
+                println!(
+                    "joint-action OOD ratio {:.4} ({}-NN, threshold {:.4} = p{} of the log's own)",
+                    s.ood_ratio, s.k, s.threshold, s.percentile
+                );
             }
         }
         Command::Trajectory { world, policy, seed, episode, out } => {
@@ -381,10 +445,13 @@ fn run(cli: Cli, ros: aeris_ros::RosArgs) -> Result<()> {
             }
             aeris_learn::set_threads(1);
             let mut w = isac::World::new(cfg.clone())?;
-            let mut policies = (0..cfg.num_uavs).map(|_| aeris_learn::policy_from_spec(&policy, &cfg)).collect::<Result<Vec<_>, _>>()?;
+            let mut policies = (0..cfg.num_uavs)
+                .map(|_| aeris_learn::policy_from_spec(&policy, &cfg))
+                .collect::<Result<Vec<_>, _>>()?;
             let reports = isac::rollouts(&mut w, &mut policies, seed, 0..episodes)?;
             if let Some(path) = metrics {
-                let text: String = reports.iter().map(|r| serde_json::to_string(r).map(|s| s + "\n")).collect::<Result<_, _>>()?;
+                let text: String =
+                    reports.iter().map(|r| serde_json::to_string(r).map(|s| s + "\n")).collect::<Result<_, _>>()?;
                 std::fs::write(path, text)?;
             }
             println!("policy {policy}, M = {}, seed {seed}", cfg.num_uavs);

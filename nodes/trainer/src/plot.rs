@@ -12,7 +12,8 @@ pub struct Series<'a> {
 
 /// Draws `series` against a shared x axis into `path` (800×500 PNG).
 pub fn line_plot(path: &Path, title: &str, x_label: &str, y_label: &str, series: &[Series]) -> Result<()> {
-    let finite: Vec<(f64, f64)> = series.iter().flat_map(|s| s.points.iter().copied()).filter(|(x, y)| x.is_finite() && y.is_finite()).collect();
+    let finite: Vec<(f64, f64)> =
+        series.iter().flat_map(|s| s.points.iter().copied()).filter(|(x, y)| x.is_finite() && y.is_finite()).collect();
     if finite.is_empty() {
         return Err(anyhow!("nothing to plot for {}", path.display()));
     }
@@ -39,7 +40,12 @@ pub fn line_plot(path: &Path, title: &str, x_label: &str, y_label: &str, series:
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
         chart.draw_series(pts.iter().map(|p| Circle::new(*p, 3, color.filled()))).map_err(|e| anyhow!("{e}"))?;
     }
-    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(|e| anyhow!("{e}"))?;
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
     root.present().map_err(|e| anyhow!("{e}"))?;
     Ok(())
 }
@@ -79,7 +85,11 @@ pub fn bar_panels(path: &Path, title: &str, panels: &[(String, Vec<Bar>)]) -> Re
             .x_labels(n * 2 + 1)
             .x_label_formatter(&|x| {
                 let i = x.floor() as usize;
-                if (x - x.floor() - 0.5).abs() < 0.01 && i < labels.len() { labels[i].clone() } else { String::new() }
+                if (x - x.floor() - 0.5).abs() < 0.01 && i < labels.len() {
+                    labels[i].clone()
+                } else {
+                    String::new()
+                }
             })
             .x_label_style(("sans-serif", 11).into_font().transform(FontTransform::Rotate90))
             .draw()
@@ -87,7 +97,9 @@ pub fn bar_panels(path: &Path, title: &str, panels: &[(String, Vec<Bar>)]) -> Re
         for (i, b) in bars.iter().enumerate() {
             let color = Palette99::pick(i).to_rgba();
             let x = i as f64;
-            chart.draw_series(std::iter::once(Rectangle::new([(x + 0.15, 0.0), (x + 0.85, b.mean)], color.filled()))).map_err(err)?;
+            chart
+                .draw_series(std::iter::once(Rectangle::new([(x + 0.15, 0.0), (x + 0.85, b.mean)], color.filled())))
+                .map_err(err)?;
             if b.half_width.is_finite() && b.half_width > 0.0 {
                 let (y0, y1) = (b.mean - b.half_width, b.mean + b.half_width);
                 chart
@@ -110,7 +122,11 @@ pub fn line_panels(path: &Path, title: &str, x_label: &str, panels: &[(String, V
     root.fill(&WHITE).map_err(err)?;
     let root = root.titled(title, ("sans-serif", 22)).map_err(err)?;
     for (pi, (area, (metric, series))) in root.split_evenly((1, panels.len().max(1))).iter().zip(panels).enumerate() {
-        let pts: Vec<(f64, f64)> = series.iter().flat_map(|s| s.points.iter().copied()).filter(|(x, y)| x.is_finite() && y.is_finite()).collect();
+        let pts: Vec<(f64, f64)> = series
+            .iter()
+            .flat_map(|s| s.points.iter().copied())
+            .filter(|(x, y)| x.is_finite() && y.is_finite())
+            .collect();
         if pts.is_empty() {
             continue;
         }
@@ -130,12 +146,20 @@ pub fn line_panels(path: &Path, title: &str, x_label: &str, panels: &[(String, V
             let p: Vec<(f64, f64)> = s.points.iter().copied().filter(|(x, y)| x.is_finite() && y.is_finite()).collect();
             let drawn = chart.draw_series(LineSeries::new(p.clone(), color.stroke_width(2))).map_err(err)?;
             if pi == 0 {
-                drawn.label(s.name).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2)));
+                drawn
+                    .label(s.name)
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2)));
             }
             chart.draw_series(p.iter().map(|q| Circle::new(*q, 3, color.filled()))).map_err(err)?;
         }
         if pi == 0 {
-            chart.configure_series_labels().label_font(("sans-serif", 11)).background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(err)?;
+            chart
+                .configure_series_labels()
+                .label_font(("sans-serif", 11))
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .draw()
+                .map_err(err)?;
         }
     }
     root.present().map_err(err)?;
@@ -164,7 +188,9 @@ pub fn scatter(path: &Path, title: &str, x_label: &str, y_label: &str, points: &
     for (i, (label, x, y)) in finite.iter().enumerate() {
         let color = Palette99::pick(i).to_rgba();
         chart.draw_series(std::iter::once(Circle::new((*x, *y), 6, color.filled()))).map_err(err)?;
-        chart.draw_series(std::iter::once(Text::new(label.clone(), (*x, *y), ("sans-serif", 13).into_font()))).map_err(err)?;
+        chart
+            .draw_series(std::iter::once(Text::new(label.clone(), (*x, *y), ("sans-serif", 13).into_font())))
+            .map_err(err)?;
     }
     root.present().map_err(err)?;
     Ok(())
@@ -211,14 +237,20 @@ pub fn trajectory_plot(path: &Path, title: &str, t: &Trajectory) -> Result<()> {
         .map_err(err)?;
     top.configure_mesh().x_desc("x (m)").y_desc("y (m)").disable_mesh().draw().map_err(err)?;
     for road in &t.roads {
-        top.draw_series(std::iter::once(PathElement::new(road.iter().map(|p| (p[0], p[1])).collect::<Vec<_>>(), road_style))).map_err(err)?;
+        top.draw_series(std::iter::once(PathElement::new(
+            road.iter().map(|p| (p[0], p[1])).collect::<Vec<_>>(),
+            road_style,
+        )))
+        .map_err(err)?;
     }
     let mut ground = |paths: &[Vec<[f64; 2]>], color: RGBColor, name: &str| -> Result<()> {
         for (i, p) in paths.iter().enumerate() {
             let pts: Vec<(f64, f64)> = p.iter().map(|q| (q[0], q[1])).collect();
             let drawn = top.draw_series(LineSeries::new(pts.clone(), color.stroke_width(3))).map_err(err)?;
             if i == 0 {
-                drawn.label(name).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(3)));
+                drawn
+                    .label(name)
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(3)));
             }
             if let Some(&start) = pts.first() {
                 top.draw_series(std::iter::once(Circle::new(start, 4, color.filled()))).map_err(err)?;
@@ -236,10 +268,19 @@ pub fn trajectory_plot(path: &Path, title: &str, t: &Trajectory) -> Result<()> {
             .label(format!("UAV {}", i + 1))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2)));
         if let (Some(&start), Some(&end)) = (pts.first(), pts.last()) {
-            top.draw_series([TriangleMarker::new(start, 7, color.filled()), TriangleMarker::new(end, 7, BLACK.filled())]).map_err(err)?;
+            top.draw_series([
+                TriangleMarker::new(start, 7, color.filled()),
+                TriangleMarker::new(end, 7, BLACK.filled()),
+            ])
+            .map_err(err)?;
         }
     }
-    top.configure_series_labels().label_font(("sans-serif", 12)).background_style(WHITE.mix(0.85)).border_style(BLACK).draw().map_err(err)?;
+    top.configure_series_labels()
+        .label_font(("sans-serif", 12))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(err)?;
 
     // 3-D: plotters' y axis is the vertical one, so world (x, y, z) is drawn as (x, z, y).
     let mut chart = ChartBuilder::on(&right)
@@ -255,11 +296,18 @@ pub fn trajectory_plot(path: &Path, title: &str, t: &Trajectory) -> Result<()> {
     });
     chart.configure_axes().light_grid_style(WHITE.mix(0.0)).max_light_lines(3).draw().map_err(err)?;
     for road in &t.roads {
-        chart.draw_series(std::iter::once(PathElement::new(road.iter().map(|p| (p[0], 0.0, p[1])).collect::<Vec<_>>(), road_style))).map_err(err)?;
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                road.iter().map(|p| (p[0], 0.0, p[1])).collect::<Vec<_>>(),
+                road_style,
+            )))
+            .map_err(err)?;
     }
     for (paths, color) in [(&t.users, user_color), (&t.targets, target_color)] {
         for p in paths.iter() {
-            chart.draw_series(LineSeries::new(p.iter().map(|q| (q[0], 0.0, q[1])), color.stroke_width(3))).map_err(err)?;
+            chart
+                .draw_series(LineSeries::new(p.iter().map(|q| (q[0], 0.0, q[1])), color.stroke_width(3)))
+                .map_err(err)?;
         }
     }
     for (i, p) in t.uavs.iter().enumerate() {
@@ -267,7 +315,12 @@ pub fn trajectory_plot(path: &Path, title: &str, t: &Trajectory) -> Result<()> {
         chart.draw_series(LineSeries::new(p.iter().map(|q| (q[0], q[2], q[1])), color.stroke_width(2))).map_err(err)?;
         // Drop lines from start and end to the ground show the altitude.
         for q in [p.first(), p.last()].into_iter().flatten() {
-            chart.draw_series(std::iter::once(PathElement::new(vec![(q[0], 0.0, q[1]), (q[0], q[2], q[1])], color.mix(0.4).stroke_width(1)))).map_err(err)?;
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    vec![(q[0], 0.0, q[1]), (q[0], q[2], q[1])],
+                    color.mix(0.4).stroke_width(1),
+                )))
+                .map_err(err)?;
         }
     }
     root.present().map_err(err)?;

@@ -42,7 +42,12 @@ struct Split {
     probe: CriticProbe,
 }
 
-fn split_for<'s>(cache: &'s mut Option<Split>, dataset: &Dataset, cfg: &OfflineConfig, args: &ProbeArgs) -> Result<&'s Split> {
+fn split_for<'s>(
+    cache: &'s mut Option<Split>,
+    dataset: &Dataset,
+    cfg: &OfflineConfig,
+    args: &ProbeArgs,
+) -> Result<&'s Split> {
     let key = (cfg.validation_fraction.to_bits(), cfg.seed);
     if cache.as_ref().is_none_or(|s| s.key != key) {
         let data = OfflineData::new(dataset, cfg.validation_fraction, cfg.seed)?;
@@ -54,7 +59,8 @@ fn split_for<'s>(cache: &'s mut Option<Split>, dataset: &Dataset, cfg: &OfflineC
 
 /// `method/seedN` of a pipeline run folder (its last two components).
 fn short_name(run: &Path) -> String {
-    let parts: Vec<String> = run.components().rev().take(2).map(|c| c.as_os_str().to_string_lossy().into_owned()).collect();
+    let parts: Vec<String> =
+        run.components().rev().take(2).map(|c| c.as_os_str().to_string_lossy().into_owned()).collect();
     parts.into_iter().rev().collect::<Vec<_>>().join("/")
 }
 
@@ -125,7 +131,8 @@ pub fn run(args: ProbeArgs) -> Result<String> {
     }
     if let Some(path) = args.out {
         let json: Vec<_> = rows.iter().map(|r| serde_json::json!({ "critic": r.name, "reports": r.reports })).collect();
-        std::fs::write(path, serde_json::to_string_pretty(&json)?).with_context(|| format!("writing {}", path.display()))?;
+        std::fs::write(path, serde_json::to_string_pretty(&json)?)
+            .with_context(|| format!("writing {}", path.display()))?;
     }
     Ok(md)
 }

@@ -65,7 +65,11 @@ fn t_interval(values: &[f64]) -> (f64, f64) {
     (mean, t * sd / (n as f64).sqrt())
 }
 
-fn estimate(evals: &[Evaluation], of: &dyn Fn(&Evaluation) -> f64, per_episode: &dyn Fn(&isac::EpisodeReport) -> f64) -> Estimate {
+fn estimate(
+    evals: &[Evaluation],
+    of: &dyn Fn(&Evaluation) -> f64,
+    per_episode: &dyn Fn(&isac::EpisodeReport) -> f64,
+) -> Estimate {
     if evals.len() >= 2 {
         let (mean, half_width) = t_interval(&evals.iter().map(of).collect::<Vec<_>>());
         Estimate { mean, half_width }
@@ -98,7 +102,8 @@ fn load_protocol(dir: &Path) -> Result<BTreeMap<String, Vec<Evaluation>>> {
             Some((m, s)) => (m.to_string(), s.parse().unwrap_or(0)),
             None => (stem.clone(), 0),
         };
-        let eval: Evaluation = serde_json::from_str(&std::fs::read_to_string(&path)?).with_context(|| format!("reading {}", path.display()))?;
+        let eval: Evaluation = serde_json::from_str(&std::fs::read_to_string(&path)?)
+            .with_context(|| format!("reading {}", path.display()))?;
         out.entry(method).or_default().push((seed, eval));
     }
     Ok(out
@@ -115,14 +120,20 @@ fn display(method: &str) -> &str {
 }
 
 fn fmt(e: &Estimate) -> String {
-    if e.half_width.is_finite() { format!("{:.3} ± {:.3}", e.mean, e.half_width) } else { format!("{:.3}", e.mean) }
+    if e.half_width.is_finite() {
+        format!("{:.3} ± {:.3}", e.mean, e.half_width)
+    } else {
+        format!("{:.3}", e.mean)
+    }
 }
 
 /// The paper-form table of one protocol; returns the markdown and the estimates by method and metric.
 fn metric_table(evals: &BTreeMap<String, Vec<Evaluation>>) -> (String, BTreeMap<String, Vec<Estimate>>) {
     let est = estimates(evals);
     let marks = rank_marks(&est);
-    let mut md = String::from("| method | seeds | Ret ↑ | Comm ↑ | Pass ↑ | Margin ↑ | Coll. risk ↓ |\n|---|---|---|---|---|---|---|\n");
+    let mut md = String::from(
+        "| method | seeds | Ret ↑ | Comm ↑ | Pass ↑ | Margin ↑ | Coll. risk ↓ |\n|---|---|---|---|---|---|---|\n",
+    );
     for (method, name) in METHODS {
         let Some(row) = est.get(method) else { continue };
         let seeds = evals[method].len();
@@ -136,7 +147,12 @@ fn metric_table(evals: &BTreeMap<String, Vec<Evaluation>>) -> (String, BTreeMap<
             .collect();
         let _ = writeln!(md, "| {name} | {seeds} | {} |", cells.join(" | "));
     }
-    let seeds = evals.iter().filter(|(k, _)| aeris_learn::offline::ALGORITHMS.contains(&k.as_str())).map(|(_, v)| v.len()).max().unwrap_or(0);
+    let seeds = evals
+        .iter()
+        .filter(|(k, _)| aeris_learn::offline::ALGORITHMS.contains(&k.as_str()))
+        .map(|(_, v)| v.len())
+        .max()
+        .unwrap_or(0);
     if seeds >= 2 {
         md.push_str("\n**bold** best, _italic_ second best (the heuristic reference is not ranked). ± is the 95% t-interval over training seeds (each seed's mean over the evaluation episodes); for single policies (TD3, heuristic) it is over episodes.\n");
     } else {
@@ -148,13 +164,18 @@ fn metric_table(evals: &BTreeMap<String, Vec<Evaluation>>) -> (String, BTreeMap<
 /// Best (`**`) and second best (`_`) per metric index among the compared methods (the reference
 /// heuristic is not ranked).
 fn rank_marks(est: &BTreeMap<String, Vec<Estimate>>) -> BTreeMap<(usize, String), &'static str> {
-    let ranked: Vec<&str> = METHODS.iter().map(|(k, _)| *k).filter(|k| *k != "heuristic" && est.contains_key(*k)).collect();
+    let ranked: Vec<&str> =
+        METHODS.iter().map(|(k, _)| *k).filter(|k| *k != "heuristic" && est.contains_key(*k)).collect();
     let mut marks = BTreeMap::new();
     for (mi, metric) in METRICS.iter().enumerate() {
         let mut order = ranked.clone();
         order.sort_by(|a, b| {
             let (x, y) = (est[*a][mi].mean, est[*b][mi].mean);
-            if metric.higher_is_better { y.total_cmp(&x) } else { x.total_cmp(&y) }
+            if metric.higher_is_better {
+                y.total_cmp(&x)
+            } else {
+                x.total_cmp(&y)
+            }
         });
         for (place, mark) in order.iter().zip(["**", "_"]) {
             marks.insert((mi, place.to_string()), mark);
@@ -177,8 +198,16 @@ fn estimates(evals: &BTreeMap<String, Vec<Evaluation>>) -> BTreeMap<String, Vec<
 /// The paper's Table II form for the road scenes at one fleet size: a row per scene and metric, a column
 /// per method; and how often STAR-CRDT is best / top two.
 fn road_table(scenes: &BTreeMap<String, BTreeMap<String, Vec<Evaluation>>>) -> String {
-    let methods: Vec<(&str, &str)> = METHODS.iter().copied().filter(|(k, _)| *k != "heuristic" && scenes.values().any(|p| p.contains_key(*k))).collect();
-    let mut md = format!("| scene | metric | {} |\n|---|---|{}\n", methods.iter().map(|(_, n)| n.split(' ').next().unwrap_or(n)).collect::<Vec<_>>().join(" | "), "---|".repeat(methods.len()));
+    let methods: Vec<(&str, &str)> = METHODS
+        .iter()
+        .copied()
+        .filter(|(k, _)| *k != "heuristic" && scenes.values().any(|p| p.contains_key(*k)))
+        .collect();
+    let mut md = format!(
+        "| scene | metric | {} |\n|---|---|{}\n",
+        methods.iter().map(|(_, n)| n.split(' ').next().unwrap_or(n)).collect::<Vec<_>>().join(" | "),
+        "---|".repeat(methods.len())
+    );
     let (mut rows, mut best, mut top_two, mut best_return) = (0, 0, 0, 0);
     for (scene, evals) in scenes {
         let est = estimates(evals);
@@ -216,20 +245,43 @@ fn improvements(est: &BTreeMap<String, Vec<Estimate>>) -> String {
     let Some(star) = est.get("star_crdt") else { return "STAR-CRDT was not evaluated.\n".into() };
     let mut md = String::from("| metric | STAR-CRDT | strongest baseline | its value | relative improvement | intervals overlap |\n|---|---|---|---|---|---|\n");
     for (mi, metric) in METRICS.iter().enumerate() {
-        let baselines = METHODS.iter().map(|(k, _)| *k).filter(|k| !matches!(*k, "star_crdt" | "heuristic") && est.contains_key(*k));
+        let baselines = METHODS
+            .iter()
+            .map(|(k, _)| *k)
+            .filter(|k| !matches!(*k, "star_crdt" | "heuristic") && est.contains_key(*k));
         let best = baselines.max_by(|a, b| {
             let (x, y) = (est[*a][mi].mean, est[*b][mi].mean);
-            if metric.higher_is_better { x.total_cmp(&y) } else { y.total_cmp(&x) }
+            if metric.higher_is_better {
+                x.total_cmp(&y)
+            } else {
+                y.total_cmp(&x)
+            }
         });
         let Some(best) = best else { continue };
         let (s, b) = (star[mi], est[best][mi]);
-        let gain = if metric.higher_is_better { (s.mean - b.mean) / b.mean.abs().max(1e-12) } else { (b.mean - s.mean) / b.mean.abs().max(1e-12) };
+        let gain = if metric.higher_is_better {
+            (s.mean - b.mean) / b.mean.abs().max(1e-12)
+        } else {
+            (b.mean - s.mean) / b.mean.abs().max(1e-12)
+        };
         let overlap = if s.half_width.is_finite() && b.half_width.is_finite() {
-            if (s.mean - b.mean).abs() <= s.half_width + b.half_width { "yes" } else { "no" }
+            if (s.mean - b.mean).abs() <= s.half_width + b.half_width {
+                "yes"
+            } else {
+                "no"
+            }
         } else {
             "–"
         };
-        let _ = writeln!(md, "| {} | {} | {} | {} | {:+.1}% | {overlap} |", metric.name, fmt(&s), display(best), fmt(&b), 100.0 * gain);
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {:+.1}% | {overlap} |",
+            metric.name,
+            fmt(&s),
+            display(best),
+            fmt(&b),
+            100.0 * gain
+        );
     }
     md.push_str("\nRelative improvement: (STAR-CRDT − best baseline) / |best baseline| per metric, sign flipped for Coll. risk (lower is better); the strongest baseline is the best other method on that metric, TD3 included.\n");
     md
@@ -243,7 +295,11 @@ fn bars(evals: &BTreeMap<String, Vec<Evaluation>>, est: &BTreeMap<String, Vec<Es
             let bars = METHODS
                 .iter()
                 .filter(|(k, _)| evals.contains_key(*k))
-                .map(|(k, name)| Bar { label: name.split(' ').next().unwrap_or(name).to_string(), mean: est[*k][mi].mean, half_width: est[*k][mi].half_width })
+                .map(|(k, name)| Bar {
+                    label: name.split(' ').next().unwrap_or(name).to_string(),
+                    mean: est[*k][mi].mean,
+                    half_width: est[*k][mi].half_width,
+                })
                 .collect();
             (format!("{}{}", m.name, if m.higher_is_better { " ↑" } else { " ↓" }), bars)
         })
@@ -275,7 +331,10 @@ fn training_curves(runs: &Path) -> Vec<(String, Vec<(f64, f64)>)> {
             }
         }
         if !by_step.is_empty() {
-            out.push((name.to_string(), by_step.into_iter().map(|(s, v)| (s as f64, v.iter().sum::<f64>() / v.len() as f64)).collect()));
+            out.push((
+                name.to_string(),
+                by_step.into_iter().map(|(s, v)| (s as f64, v.iter().sum::<f64>() / v.len() as f64)).collect(),
+            ));
         }
     }
     out
@@ -287,16 +346,27 @@ fn training_curves(runs: &Path) -> Vec<(String, Vec<(f64, f64)>)> {
 fn paired_comparison(evals: &BTreeMap<String, Vec<Evaluation>>, other: &str) -> Option<String> {
     let star = evals.get("star_crdt")?;
     let them = evals.get(other)?;
-    let pairs: Vec<(&Evaluation, &Evaluation)> = if them.len() == 1 { star.iter().map(|s| (s, &them[0])).collect() } else { star.iter().zip(them).collect() };
+    let pairs: Vec<(&Evaluation, &Evaluation)> =
+        if them.len() == 1 { star.iter().map(|s| (s, &them[0])).collect() } else { star.iter().zip(them).collect() };
     if pairs.is_empty() {
         return None;
     }
-    let mut md = format!("| STAR-CRDT − {} | mean difference ± 95% | seeds where STAR-CRDT is better |\n|---|---|---|\n", display(other));
+    let mut md = format!(
+        "| STAR-CRDT − {} | mean difference ± 95% | seeds where STAR-CRDT is better |\n|---|---|---|\n",
+        display(other)
+    );
     for metric in &METRICS {
-        let diffs: Vec<f64> = pairs.iter().map(|(a, b)| episode_mean(a, metric.of) - episode_mean(b, metric.of)).collect();
+        let diffs: Vec<f64> =
+            pairs.iter().map(|(a, b)| episode_mean(a, metric.of) - episode_mean(b, metric.of)).collect();
         let better = diffs.iter().filter(|d| if metric.higher_is_better { **d > 0.0 } else { **d < 0.0 }).count();
         let (mean, half) = t_interval(&diffs);
-        let _ = writeln!(md, "| {} | {} | {better} of {} |", metric.name, fmt(&Estimate { mean, half_width: half }), diffs.len());
+        let _ = writeln!(
+            md,
+            "| {} | {} | {better} of {} |",
+            metric.name,
+            fmt(&Estimate { mean, half_width: half }),
+            diffs.len()
+        );
     }
     Some(md)
 }
@@ -318,7 +388,12 @@ fn validation_score_vs_return(evals: &BTreeMap<String, Vec<Evaluation>>) -> Opti
 }
 
 fn command_output(program: &str, args: &[&str]) -> String {
-    std::process::Command::new(program).args(args).output().ok().filter(|o| o.status.success()).map_or_else(|| "unknown".into(), |o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+    std::process::Command::new(program)
+        .args(args)
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map_or_else(|| "unknown".into(), |o| String::from_utf8_lossy(&o.stdout).trim().to_string())
 }
 
 /// One training run's wall clock, from its summary.json.
@@ -337,8 +412,14 @@ fn run_timings(runs: &Path) -> Vec<RunTiming> {
         let mut cells: Vec<RunTiming> = seeds
             .flatten()
             .filter_map(|d| {
-                let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.path().join("summary.json")).ok()?).ok()?;
-                Some(RunTiming { name, seed: d.file_name().to_string_lossy().to_string(), seconds: v["seconds"].as_f64()?, steps_per_second: v["steps_per_second"].as_f64()? })
+                let v: serde_json::Value =
+                    serde_json::from_str(&std::fs::read_to_string(d.path().join("summary.json")).ok()?).ok()?;
+                Some(RunTiming {
+                    name,
+                    seed: d.file_name().to_string_lossy().to_string(),
+                    seconds: v["seconds"].as_f64()?,
+                    steps_per_second: v["steps_per_second"].as_f64()?,
+                })
             })
             .collect();
         cells.sort_by(|a, b| a.seed.cmp(&b.seed));
@@ -357,7 +438,8 @@ pub struct StageInputs<'a> {
 /// Seconds between the first and the last timestamped line of a tracing log (RFC 3339 first field).
 fn log_span_seconds(path: &Path) -> Option<f64> {
     let text = std::fs::read_to_string(path).ok()?;
-    let stamps: Vec<_> = text.lines().filter_map(|l| chrono::DateTime::parse_from_rfc3339(l.split_whitespace().next()?).ok()).collect();
+    let stamps: Vec<_> =
+        text.lines().filter_map(|l| chrono::DateTime::parse_from_rfc3339(l.split_whitespace().next()?).ok()).collect();
     let (first, last) = (stamps.first()?, stamps.last()?);
     Some((*last - *first).num_microseconds()? as f64 * 1e-6)
 }
@@ -376,7 +458,8 @@ fn compute_by_stage(results: &Path, timings: &[RunTiming], inputs: StageInputs) 
     }
     let recorded = inputs.log.and_then(|bag| log_span_seconds(&bag.with_extension("run").join("recorder.log")));
     if let Some(s) = recorded {
-        let _ = writeln!(rows, "| 2 frozen log (collect.sh) | 1 fleet over DDS | {s:.1} | recorder's first to last line |");
+        let _ =
+            writeln!(rows, "| 2 frozen log (collect.sh) | 1 fleet over DDS | {s:.1} | recorder's first to last line |");
     }
     let mut by_seed: BTreeMap<&str, (usize, f64)> = BTreeMap::new();
     for run in timings {
@@ -391,7 +474,14 @@ fn compute_by_stage(results: &Path, timings: &[RunTiming], inputs: StageInputs) 
     if let Ok(entries) = std::fs::read_dir(results.join("eval")) {
         for dir in entries.flatten() {
             let name = dir.file_name().to_string_lossy().to_string();
-            let group = if name.starts_with("scale_") { "scale M = 3..8" } else if name.starts_with("road_") { "road scenes" } else { name.as_str() }.to_string();
+            let group = if name.starts_with("scale_") {
+                "scale M = 3..8"
+            } else if name.starts_with("road_") {
+                "road scenes"
+            } else {
+                name.as_str()
+            }
+            .to_string();
             for evaluation in load_protocol(&dir.path())?.values().flatten() {
                 let cell = by_protocol.entry(group.clone()).or_default();
                 cell.0 += 1;
@@ -413,7 +503,11 @@ fn compute_by_stage(results: &Path, timings: &[RunTiming], inputs: StageInputs) 
 pub fn write(results: &Path, runs: &Path, preset: &str, inputs: StageInputs) -> Result<PathBuf> {
     let plots = results.join("plots");
     std::fs::create_dir_all(&plots)?;
-    let mut md = format!("# AERIS-rs results, `{preset}` preset\n\nGenerated by `trainer report` from `{}` (training runs in `{}`).\n\n", results.display(), runs.display());
+    let mut md = format!(
+        "# AERIS-rs results, `{preset}` preset\n\nGenerated by `trainer report` from `{}` (training runs in `{}`).\n\n",
+        results.display(),
+        runs.display()
+    );
 
     let _ = writeln!(md, "## Stage times (this machine)\n");
     let timings = run_timings(runs);
@@ -436,7 +530,10 @@ pub fn write(results: &Path, runs: &Path, preset: &str, inputs: StageInputs) -> 
         md.push_str("Not evaluated yet.\n\n");
     } else {
         let episodes = random.values().next().and_then(|v| v.first()).map_or(0, |e| e.episodes.len());
-        let _ = writeln!(md, "{episodes} held-out episodes per evaluation (run seed 0xE7A1, disjoint from the log's and TD3's).\n");
+        let _ = writeln!(
+            md,
+            "{episodes} held-out episodes per evaluation (run seed 0xE7A1, disjoint from the log's and TD3's).\n"
+        );
         let (table, est) = metric_table(&random);
         md.push_str(&table);
         let _ = writeln!(md, "\n### STAR-CRDT against the strongest baseline\n\n{}", improvements(&est));
@@ -450,7 +547,11 @@ pub fn write(results: &Path, runs: &Path, preset: &str, inputs: StageInputs) -> 
         if let Some((rho, n)) = validation_score_vs_return(&random) {
             let _ = writeln!(md, "The log-only IQL score at each run's last validation against its mean return here: Spearman {rho:.3} over {n} runs (the score is a diagnostic, not the checkpoint rule).\n");
         }
-        bar_panels(&plots.join("random_m3_metrics.png"), "Random mobility, M = 3 (mean, 95% interval)", &bars(&random, &est))?;
+        bar_panels(
+            &plots.join("random_m3_metrics.png"),
+            "Random mobility, M = 3 (mean, 95% interval)",
+            &bars(&random, &est),
+        )?;
         md.push_str("\n![five metrics](plots/random_m3_metrics.png)\n\n");
 
         // Support diagnostics.
@@ -477,7 +578,13 @@ pub fn write(results: &Path, runs: &Path, preset: &str, inputs: StageInputs) -> 
                 s.k, s.threshold, s.percentile, s.logged_actions, 100.0 - s.percentile
             );
             md.push_str(&rows);
-            scatter(&plots.join("ood_vs_violation.png"), "Joint-action OOD ratio vs ISAC violation cost (M = 3)", "OOD ratio", "ISAC violation cost", &points)?;
+            scatter(
+                &plots.join("ood_vs_violation.png"),
+                "Joint-action OOD ratio vs ISAC violation cost (M = 3)",
+                "OOD ratio",
+                "ISAC violation cost",
+                &points,
+            )?;
             md.push_str("\n![OOD vs violation](plots/ood_vs_violation.png)\n\n");
         } else {
             md.push_str("No support test in these evaluations.\n\n");
@@ -486,7 +593,9 @@ pub fn write(results: &Path, runs: &Path, preset: &str, inputs: StageInputs) -> 
 
     // Training time of every run (wall clock, from its summary.json).
     if !timings.is_empty() {
-        md.push_str("## Training time per run (this machine)\n\n| method | seed | seconds | steps/s |\n|---|---|---|---|\n");
+        md.push_str(
+            "## Training time per run (this machine)\n\n| method | seed | seconds | steps/s |\n|---|---|---|---|\n",
+        );
         for run in &timings {
             let _ = writeln!(md, "| {} | {} | {:.0} | {:.2} |", run.name, run.seed, run.seconds, run.steps_per_second);
         }
@@ -496,7 +605,13 @@ pub fn write(results: &Path, runs: &Path, preset: &str, inputs: StageInputs) -> 
     let curves = training_curves(runs);
     if !curves.is_empty() {
         let series: Vec<Series> = curves.iter().map(|(n, p)| Series { name: n.as_str(), points: p.clone() }).collect();
-        line_plot(&plots.join("training_curves.png"), "Offline training: log-only validation score (mean over seeds)", "gradient steps", "validation score", &series)?;
+        line_plot(
+            &plots.join("training_curves.png"),
+            "Offline training: log-only validation score (mean over seeds)",
+            "gradient steps",
+            "validation score",
+            &series,
+        )?;
         md.push_str("## Training curves\n\nThe log-only validation criterion (held-out log advantage, higher is better); a diagnostic only: every method is evaluated at its last checkpoint, the pre-registered rule.\n\n![training curves](plots/training_curves.png)\n\n");
     }
 
@@ -521,14 +636,34 @@ pub fn write(results: &Path, runs: &Path, preset: &str, inputs: StageInputs) -> 
     if !scale.is_empty() {
         let _ = writeln!(md, "## System scale: the M = 3 actors deployed unchanged\n");
         let ms: Vec<usize> = scale.keys().copied().collect();
-        let episodes = scale.values().next().and_then(|p| p.values().next()).and_then(|v| v.first()).map_or(0, |e| e.episodes.len());
-        let _ = writeln!(md, "{episodes} episodes per evaluation, 2 users and 1 target per UAV. Return (mean ± 95% interval):\n");
-        let _ = writeln!(md, "| method | {} |\n|---|{}", ms.iter().map(|m| format!("M = {m}")).collect::<Vec<_>>().join(" | "), "---|".repeat(ms.len()));
+        let episodes = scale
+            .values()
+            .next()
+            .and_then(|p| p.values().next())
+            .and_then(|v| v.first())
+            .map_or(0, |e| e.episodes.len());
+        let _ = writeln!(
+            md,
+            "{episodes} episodes per evaluation, 2 users and 1 target per UAV. Return (mean ± 95% interval):\n"
+        );
+        let _ = writeln!(
+            md,
+            "| method | {} |\n|---|{}",
+            ms.iter().map(|m| format!("M = {m}")).collect::<Vec<_>>().join(" | "),
+            "---|".repeat(ms.len())
+        );
         for (method, name) in METHODS {
             if !scale.values().any(|p| p.contains_key(method)) {
                 continue;
             }
-            let cells: Vec<String> = ms.iter().map(|m| scale[m].get(method).map_or("–".into(), |e| fmt(&estimate(e, &|x| episode_mean(x, METRICS[0].of), &METRICS[0].of)))).collect();
+            let cells: Vec<String> = ms
+                .iter()
+                .map(|m| {
+                    scale[m].get(method).map_or("–".into(), |e| {
+                        fmt(&estimate(e, &|x| episode_mean(x, METRICS[0].of), &METRICS[0].of))
+                    })
+                })
+                .collect();
             let _ = writeln!(md, "| {name} | {} |", cells.join(" | "));
         }
         let panels: Vec<(String, Vec<NamedLine>)> = METRICS
@@ -538,15 +673,32 @@ pub fn write(results: &Path, runs: &Path, preset: &str, inputs: StageInputs) -> 
                     .iter()
                     .filter(|(k, _)| scale.values().any(|p| p.contains_key(*k)))
                     .map(|(k, name)| {
-                        let pts = ms.iter().filter_map(|m| scale[m].get(*k).map(|e| (*m as f64, estimate(e, &|x| episode_mean(x, metric.of), &metric.of).mean))).collect();
+                        let pts = ms
+                            .iter()
+                            .filter_map(|m| {
+                                scale[m]
+                                    .get(*k)
+                                    .map(|e| (*m as f64, estimate(e, &|x| episode_mean(x, metric.of), &metric.of).mean))
+                            })
+                            .collect();
                         (name.split(' ').next().unwrap_or(name).to_string(), pts)
                     })
                     .collect();
                 (format!("{}{}", metric.name, if metric.higher_is_better { " ↑" } else { " ↓" }), lines)
             })
             .collect();
-        let owned: Vec<(String, Vec<Series>)> = panels.iter().map(|(t, lines)| (t.clone(), lines.iter().map(|(n, p)| Series { name: n.as_str(), points: p.clone() }).collect())).collect();
-        line_panels(&plots.join("scale_metrics.png"), "System scale (M = 3 actors, deployed unchanged)", "UAVs M", &owned)?;
+        let owned: Vec<(String, Vec<Series>)> = panels
+            .iter()
+            .map(|(t, lines)| {
+                (t.clone(), lines.iter().map(|(n, p)| Series { name: n.as_str(), points: p.clone() }).collect())
+            })
+            .collect();
+        line_panels(
+            &plots.join("scale_metrics.png"),
+            "System scale (M = 3 actors, deployed unchanged)",
+            "UAVs M",
+            &owned,
+        )?;
         md.push_str("\n![scale](plots/scale_metrics.png)\n\n");
     }
 
@@ -563,28 +715,44 @@ pub fn write(results: &Path, runs: &Path, preset: &str, inputs: StageInputs) -> 
         }
     }
     if !roads.is_empty() {
-        let _ = writeln!(md, "## Zero-shot road-map deployment
-");
-        let episodes = roads.values().flat_map(|s| s.values()).flat_map(|p| p.values()).flat_map(|v| v.first()).map(|e| e.episodes.len()).next().unwrap_or(0);
+        let _ = writeln!(
+            md,
+            "## Zero-shot road-map deployment
+"
+        );
+        let episodes = roads
+            .values()
+            .flat_map(|s| s.values())
+            .flat_map(|p| p.values())
+            .flat_map(|v| v.first())
+            .map(|e| e.episodes.len())
+            .next()
+            .unwrap_or(0);
         let _ = writeln!(
             md,
             "The frozen M = 3 actors on the shipped OpenStreetMap scenes (launch_scripts/scenes/: users and targets walk the roads, UAVs fly free), {episodes} episodes per evaluation; no road data was used in training, tuning or checkpoint choice. Mean ± 95% interval as above; **bold** best, _italic_ second best per row.
 "
         );
         for (m, scenes) in &roads {
-            let _ = writeln!(md, "### M = {m}
+            let _ = writeln!(
+                md,
+                "### M = {m}
 
-{}", road_table(scenes));
+{}",
+                road_table(scenes)
+            );
         }
     }
     if results.join("plots/road_trajectory.png").exists() {
-        md.push_str("### A representative rollout on a road scene
+        md.push_str(
+            "### A representative rollout on a road scene
 
 ![road trajectory](plots/road_trajectory.png)
 
 Positions per slot: `plots/road_trajectory.csv`.
 
-");
+",
+        );
     }
 
     if let Ok(discussion) = std::fs::read_to_string(results.join("DISCUSSION.md")) {
@@ -601,7 +769,15 @@ Positions per slot: `plots/road_trajectory.csv`.
         env!("CARGO_PKG_VERSION"),
         command_output("git", &["rev-parse", "--short", "HEAD"]),
         command_output("rustc", &["--version"]),
-        std::fs::read_to_string("/proc/cpuinfo").ok().and_then(|c| c.lines().find(|l| l.starts_with("model name")).map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())).unwrap_or_else(|| "unknown".into())
+        std::fs::read_to_string("/proc/cpuinfo")
+            .ok()
+            .and_then(|c| c.lines().find(|l| l.starts_with("model name")).map(|l| l
+                .split(':')
+                .nth(1)
+                .unwrap_or("")
+                .trim()
+                .to_string()))
+            .unwrap_or_else(|| "unknown".into())
     );
     let path = results.join("REPORT.md");
     std::fs::write(&path, md)?;

@@ -15,7 +15,10 @@ fn risk(world_cfg: &WorldConfig, ckpt: &Path, sigma: f64, episodes: u64) -> Resu
     let n = world_cfg.observation_layout().len();
     let mut world = World::new(world_cfg.clone())?;
     let mut policies: Vec<Box<dyn Policy>> = (0..world_cfg.num_uavs)
-        .map(|u| Ok(Box::new(NoisyPolicy::new(Box::new(LearnedPolicy::load(ckpt, n)?), sigma, 7 + u as u64)) as Box<dyn Policy>))
+        .map(|u| {
+            Ok(Box::new(NoisyPolicy::new(Box::new(LearnedPolicy::load(ckpt, n)?), sigma, 7 + u as u64))
+                as Box<dyn Policy>)
+        })
         .collect::<Result<_>>()?;
     let reports = isac::rollouts(&mut world, &mut policies, TD3_VALIDATION_RUN_SEED, 0..episodes)?;
     let coll: f64 = reports.iter().map(|r| r.collision_risk).sum();
@@ -32,7 +35,10 @@ pub fn run(world: &WorldConfig, run_dir: &Path, sigmas: &[f64], episodes: u64) -
     ckpts.sort();
     anyhow::ensure!(!ckpts.is_empty(), "no checkpoints in {}", run_dir.join("checkpoints").display());
     let slots_of = |p: &Path| -> f64 {
-        p.file_stem().and_then(|s| s.to_str()).and_then(|s| s.trim_start_matches("td3_slot").parse().ok()).unwrap_or(f64::NAN)
+        p.file_stem()
+            .and_then(|s| s.to_str())
+            .and_then(|s| s.trim_start_matches("td3_slot").parse().ok())
+            .unwrap_or(f64::NAN)
     };
     let mut csv = std::fs::File::create(run_dir.join("risk.csv"))?;
     writeln!(csv, "kind,checkpoint_slots,sigma,collision_risk,sensing_violation_rate")?;
@@ -51,9 +57,30 @@ pub fn run(world: &WorldConfig, run_dir: &Path, sigmas: &[f64], episodes: u64) -
         n_coll.push((s, coll));
         n_viol.push((s, viol));
     }
-    line_plot(&run_dir.join("risk_checkpoints.png"), "Online risk of intermediate TD3 controllers", "training slots", "per episode",
-        &[Series { name: "collision-risk pairs per slot", points: ck_coll }, Series { name: "sensing violation rate", points: ck_viol }])?;
-    line_plot(&run_dir.join("risk_noise.png"), "Final TD3 controller under Gaussian action noise", "noise sigma", "per episode",
-        &[Series { name: "collision-risk pairs per slot", points: n_coll }, Series { name: "sensing violation rate", points: n_viol }])?;
-    Ok(format!("risk: {} checkpoints and {} noise levels on {episodes} TD3 validation episodes each -> {}", ckpts.len(), sigmas.len(), run_dir.join("risk.csv").display()))
+    line_plot(
+        &run_dir.join("risk_checkpoints.png"),
+        "Online risk of intermediate TD3 controllers",
+        "training slots",
+        "per episode",
+        &[
+            Series { name: "collision-risk pairs per slot", points: ck_coll },
+            Series { name: "sensing violation rate", points: ck_viol },
+        ],
+    )?;
+    line_plot(
+        &run_dir.join("risk_noise.png"),
+        "Final TD3 controller under Gaussian action noise",
+        "noise sigma",
+        "per episode",
+        &[
+            Series { name: "collision-risk pairs per slot", points: n_coll },
+            Series { name: "sensing violation rate", points: n_viol },
+        ],
+    )?;
+    Ok(format!(
+        "risk: {} checkpoints and {} noise levels on {episodes} TD3 validation episodes each -> {}",
+        ckpts.len(),
+        sigmas.len(),
+        run_dir.join("risk.csv").display()
+    ))
 }

@@ -13,12 +13,18 @@ pub fn run(world: &WorldConfig, cfg: &Td3Config, out: &Path, cuda: bool) -> Resu
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     std::fs::write(out.join("td3_config.json"), serde_json::to_string_pretty(cfg)?)?;
     let bar = ProgressBar::new(cfg.total_slots as u64);
-    bar.set_style(ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} slots {msg}").unwrap_or_else(|_| ProgressStyle::default_bar()));
+    bar.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} slots {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
     let device = aeris_learn::device(cuda);
     let outcome = train(world, cfg, out, device, &mut |p| {
         if let (true, Some(eval)) = (bar.is_hidden(), p.eval_return) {
             // Not a terminal: one line per checkpoint instead of the bar.
-            eprintln!("slots {} | eval return {eval:.2} | train return {:.2} | critic {:.3} | {:.0} s", p.slots, p.train_return, p.critic_loss, p.seconds);
+            eprintln!(
+                "slots {} | eval return {eval:.2} | train return {:.2} | critic {:.3} | {:.0} s",
+                p.slots, p.train_return, p.critic_loss, p.seconds
+            );
         }
         bar.set_position(p.slots as u64);
         bar.set_message(format!(
@@ -49,9 +55,18 @@ pub fn run(world: &WorldConfig, cfg: &Td3Config, out: &Path, cuda: bool) -> Resu
     let heuristic = validate(world, &|| Box::new(isac::HeuristicPolicy::new(world)), cfg.eval_episodes)?;
     let heuristic_return = heuristic.iter().map(|r| r.episode_return).sum::<f64>() / heuristic.len().max(1) as f64;
     let series = [
-        Series { name: "TD3 (deterministic, validation episodes)", points: outcome.curve.iter().filter_map(|p| Some((p.slots as f64, p.eval_return?))).collect() },
-        Series { name: "TD3 training episodes (with noise)", points: outcome.curve.iter().map(|p| (p.slots as f64, p.train_return)).collect() },
-        Series { name: "heuristic (validation episodes)", points: outcome.curve.iter().map(|p| (p.slots as f64, heuristic_return)).collect() },
+        Series {
+            name: "TD3 (deterministic, validation episodes)",
+            points: outcome.curve.iter().filter_map(|p| Some((p.slots as f64, p.eval_return?))).collect(),
+        },
+        Series {
+            name: "TD3 training episodes (with noise)",
+            points: outcome.curve.iter().map(|p| (p.slots as f64, p.train_return)).collect(),
+        },
+        Series {
+            name: "heuristic (validation episodes)",
+            points: outcome.curve.iter().map(|p| (p.slots as f64, heuristic_return)).collect(),
+        },
     ];
     line_plot(&out.join("curve.png"), "TD3 behavior controller", "environment slots", "episode return", &series)?;
     let best_return = outcome.curve.iter().filter_map(|p| p.eval_return).fold(f64::NEG_INFINITY, f64::max);

@@ -52,7 +52,12 @@ impl ProgressTopic {
         self.last = Some(Instant::now());
         let msg = TrainerProgress {
             header: aeris_msgs::Header {
-                stamp: aeris_msgs::Time::from_seconds(std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default().as_secs_f64()),
+                stamp: aeris_msgs::Time::from_seconds(
+                    std::time::SystemTime::now()
+                        .duration_since(std::time::UNIX_EPOCH)
+                        .unwrap_or_default()
+                        .as_secs_f64(),
+                ),
                 frame_id: String::new(),
             },
             algorithm: algorithm.into(),
@@ -77,16 +82,24 @@ pub fn load_data(bag: &Path, salvage: bool, keep_incomplete: bool, cfg: &Offline
     let mode = if salvage { ReadMode::Salvage } else { ReadMode::Strict };
     let dataset = load_dataset(&opened, mode, keep_incomplete).with_context(|| format!("reading {}", bag.display()))?;
     if !dataset.report.incomplete.is_empty() {
-        eprintln!("trainer: {} incomplete episode(s) in the bag {}", dataset.report.incomplete.len(), if keep_incomplete { "kept" } else { "dropped" });
+        eprintln!(
+            "trainer: {} incomplete episode(s) in the bag {}",
+            dataset.report.incomplete.len(),
+            if keep_incomplete { "kept" } else { "dropped" }
+        );
     }
-    OfflineData::new(&dataset, cfg.validation_fraction, cfg.seed).with_context(|| format!("building the dataset of {}", bag.display()))
+    OfflineData::new(&dataset, cfg.validation_fraction, cfg.seed)
+        .with_context(|| format!("building the dataset of {}", bag.display()))
 }
 
 pub fn run(args: TrainArgs) -> Result<String> {
     let TrainArgs { algorithm, bag, config: cfg, out, cuda, salvage, keep_incomplete, ros } = args;
     let data = load_data(bag, salvage, keep_incomplete, &cfg)?;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    std::fs::write(out.join("config.json"), serde_json::to_string_pretty(&serde_json::json!({ "algorithm": algorithm, "bag": bag, "config": &cfg }))?)?;
+    std::fs::write(
+        out.join("config.json"),
+        serde_json::to_string_pretty(&serde_json::json!({ "algorithm": algorithm, "bag": bag, "config": &cfg }))?,
+    )?;
     let mut topic = match &ros {
         Some(r) => match ProgressTopic::new(r) {
             Ok(t) => Some(t),
@@ -98,13 +111,23 @@ pub fn run(args: TrainArgs) -> Result<String> {
         None => None,
     };
     let bar = ProgressBar::new(cfg.gradient_steps as u64);
-    bar.set_style(ProgressStyle::with_template("{prefix:>9} {elapsed_precise} [{bar:25}] {pos}/{len} {msg}").unwrap_or_else(|_| ProgressStyle::default_bar()));
+    bar.set_style(
+        ProgressStyle::with_template("{prefix:>9} {elapsed_precise} [{bar:25}] {pos}/{len} {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
     bar.set_prefix(algorithm.to_string());
     let mut last_validation = None;
     let outcome = offline::train(&data, algorithm, &cfg, out, aeris_learn::device(cuda), &mut |p| {
         let validated_now = p.validation_score.is_some() && p.validation_score != last_validation;
         last_validation = p.validation_score;
-        let pick = |names: &[&str]| p.losses.iter().filter(|(n, _)| names.contains(n)).map(|(n, v)| format!("{n} {v:.3}")).collect::<Vec<_>>().join(" | ");
+        let pick = |names: &[&str]| {
+            p.losses
+                .iter()
+                .filter(|(n, _)| names.contains(n))
+                .map(|(n, v)| format!("{n} {v:.3}"))
+                .collect::<Vec<_>>()
+                .join(" | ")
+        };
         let msg = format!(
             "{} | {:.1} steps/s | val {:.4}",
             pick(&["q_loss", "critic_loss", "td_loss", "actor_loss", "bc_mse", "action_mse", "q_mean"]),
@@ -157,17 +180,44 @@ pub fn run(args: TrainArgs) -> Result<String> {
 }
 
 fn write_curve(out: &Path, algorithm: &str, outcome: &OfflineOutcome) -> Result<()> {
-    let names: Vec<String> = outcome.curve.iter().flat_map(|p| p.losses.keys().cloned()).collect::<std::collections::BTreeSet<_>>().into_iter().collect();
+    let names: Vec<String> = outcome
+        .curve
+        .iter()
+        .flat_map(|p| p.losses.keys().cloned())
+        .collect::<std::collections::BTreeSet<_>>()
+        .into_iter()
+        .collect();
     let mut csv = std::fs::File::create(out.join("curve.csv"))?;
     writeln!(csv, "step,seconds,validation_score,validation_action_mse,{}", names.join(","))?;
     for p in &outcome.curve {
-        let losses: Vec<String> = names.iter().map(|n| p.losses.get(n).map_or(String::new(), |v| v.to_string())).collect();
-        writeln!(csv, "{},{},{},{},{}", p.step, p.seconds, p.validation_score, p.validation_action_mse, losses.join(","))?;
+        let losses: Vec<String> =
+            names.iter().map(|n| p.losses.get(n).map_or(String::new(), |v| v.to_string())).collect();
+        writeln!(
+            csv,
+            "{},{},{},{},{}",
+            p.step,
+            p.seconds,
+            p.validation_score,
+            p.validation_action_mse,
+            losses.join(",")
+        )?;
     }
     let series = [
-        Series { name: "validation score (held-out log advantage)", points: outcome.curve.iter().map(|p| (p.step as f64, p.validation_score)).collect() },
-        Series { name: "validation action MSE to the log", points: outcome.curve.iter().map(|p| (p.step as f64, p.validation_action_mse)).collect() },
+        Series {
+            name: "validation score (held-out log advantage)",
+            points: outcome.curve.iter().map(|p| (p.step as f64, p.validation_score)).collect(),
+        },
+        Series {
+            name: "validation action MSE to the log",
+            points: outcome.curve.iter().map(|p| (p.step as f64, p.validation_action_mse)).collect(),
+        },
     ];
-    line_plot(&out.join("curve.png"), &format!("{algorithm}: offline training"), "gradient steps", "score / MSE", &series)?;
+    line_plot(
+        &out.join("curve.png"),
+        &format!("{algorithm}: offline training"),
+        "gradient steps",
+        "score / MSE",
+        &series,
+    )?;
     Ok(())
 }

@@ -10,8 +10,10 @@ use std::path::Path;
 pub fn run(world_cfg: &WorldConfig, policy: &str, seed: u64, episode: u64, out: &Path) -> Result<String> {
     let m = world_cfg.num_uavs;
     let mut world = World::new(world_cfg.clone())?;
-    let mut policies = (0..m).map(|_| aeris_learn::policy_from_spec(policy, world_cfg)).collect::<Result<Vec<_>, _>>()?;
-    let roads: Vec<Vec<[f64; 2]>> = world.roads().map(|g| g.edges().iter().map(|e| e.points.clone()).collect()).unwrap_or_default();
+    let mut policies =
+        (0..m).map(|_| aeris_learn::policy_from_spec(policy, world_cfg)).collect::<Result<Vec<_>, _>>()?;
+    let roads: Vec<Vec<[f64; 2]>> =
+        world.roads().map(|g| g.edges().iter().map(|e| e.points.clone()).collect()).unwrap_or_default();
     let mut t = Trajectory {
         area: (world_cfg.area_x, world_cfg.area_y),
         altitude: (world_cfg.altitude_min, world_cfg.altitude_max),
@@ -40,12 +42,18 @@ pub fn run(world_cfg: &WorldConfig, policy: &str, seed: u64, episode: u64, out: 
     // resetting it here first shows the very start it will fly from.
     world.reset(isac::episode_seed(seed, episode));
     record(&world, &mut t);
-    let reports = isac::rollouts_observed(&mut world, &mut policies, seed, episode..episode + 1, &mut |w, _| record(w, &mut t))?;
+    let reports =
+        isac::rollouts_observed(&mut world, &mut policies, seed, episode..episode + 1, &mut |w, _| record(w, &mut t))?;
     let report = &reports[0];
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir)?;
     }
-    let scene = world_cfg.road_scene.as_ref().and_then(|p| p.file_stem()).map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "random mobility".into());
+    let scene = world_cfg
+        .road_scene
+        .as_ref()
+        .and_then(|p| p.file_stem())
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "random mobility".into());
     let policy_name = policy_label(policy);
     let title = format!("{policy_name} on {scene}, M = {m}, episode {episode} (seed {seed}): return {:.1}, pass {:.2}, coll. risk {:.3}", report.episode_return, report.sensing_pass_rate, report.collision_risk);
     trajectory_plot(out, &title, &t).with_context(|| format!("drawing {}", out.display()))?;

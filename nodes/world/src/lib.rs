@@ -12,10 +12,13 @@ use aeris_ros::{qos, topics, RateLimitedLog, RosArgs, RosNode, Shutdown};
 use anyhow::{Context as _, Result};
 use futures::{FutureExt, StreamExt};
 use isac::messages::{observation_message, scene_markers, stamp, state_message};
-use std::path::Path;
-use isac::{episode_seed, resolve_action, Action, ActionStatus, EpisodeAccumulator, EpisodeReport, World, WorldConfig, FALLBACK_ACTION};
+use isac::{
+    episode_seed, resolve_action, Action, ActionStatus, EpisodeAccumulator, EpisodeReport, World, WorldConfig,
+    FALLBACK_ACTION,
+};
 use serde::{Deserialize, Serialize};
 use std::io::Write as _;
+use std::path::Path;
 use std::time::{Duration, Instant};
 
 /// Every setting of the world node; each is a ROS parameter (`-p episodes:=5`, `-p world.num_uavs:=6`).
@@ -85,8 +88,14 @@ impl WorldNodeParams {
             self.real_time_factor.is_finite() && self.real_time_factor >= 0.0,
             "parameter `real_time_factor` must be 0 (as fast as possible) or positive"
         );
-        anyhow::ensure!(self.startup_timeout_s.is_finite() && self.startup_timeout_s >= 0.0, "parameter `startup_timeout_s` must be >= 0");
-        anyhow::ensure!(!self.resume || self.metrics_out.is_some(), "parameter `resume` needs `metrics_out`: the episodes file it resumes from");
+        anyhow::ensure!(
+            self.startup_timeout_s.is_finite() && self.startup_timeout_s >= 0.0,
+            "parameter `startup_timeout_s` must be >= 0"
+        );
+        anyhow::ensure!(
+            !self.resume || self.metrics_out.is_some(),
+            "parameter `resume` needs `metrics_out`: the episodes file it resumes from"
+        );
         Ok(())
     }
 }
@@ -107,7 +116,9 @@ pub fn run(params: WorldNodeParams, ros: &RosArgs) -> Result<Vec<EpisodeReport>>
     let m = params.world.num_uavs;
     let mut node = RosNode::new("/", "world", ros)?;
     let io = Io {
-        observations: (0..m).map(|u| node.publisher(&topics::observation(u), qos::OBSERVATION)).collect::<Result<_, _>>()?,
+        observations: (0..m)
+            .map(|u| node.publisher(&topics::observation(u), qos::OBSERVATION))
+            .collect::<Result<_, _>>()?,
         actions: (0..m).map(|u| node.subscription(&topics::action(u), qos::ACTION)).collect::<Result<_, _>>()?,
         state: node.publisher(topics::STATE, qos::STATE)?,
         episode: node.publisher(topics::EPISODE, qos::EPISODE)?,
@@ -131,7 +142,9 @@ async fn wait_for_actors(node: &RosNode, io: &Io, timeout: Duration, recorder: b
     loop {
         let matched = io.observations.iter().all(|p| p.get_subscription_count(&node.node) >= readers)
             && io.actions.iter().all(|s| s.get_publisher_count(&node.node) > 0)
-            && (!recorder || (io.state.get_subscription_count(&node.node) > 0 && io.episode.get_subscription_count(&node.node) > 0));
+            && (!recorder
+                || (io.state.get_subscription_count(&node.node) > 0
+                    && io.episode.get_subscription_count(&node.node) > 0));
         if matched {
             return true;
         }
@@ -152,14 +165,23 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
             let done = completed_episodes(Path::new(path), params.first_episode)?;
             first_episode = params.first_episode + done;
             tracing::info!("resuming at episode {first_episode}: {done} episodes already completed in {path}");
-            Some(std::fs::OpenOptions::new().append(true).create(true).open(path).with_context(|| format!("opening {path}"))?)
+            Some(
+                std::fs::OpenOptions::new()
+                    .append(true)
+                    .create(true)
+                    .open(path)
+                    .with_context(|| format!("opening {path}"))?,
+            )
         }
         Some(path) => Some(std::fs::File::create(path).with_context(|| format!("creating {path}"))?),
         None => None,
     };
     let last_episode = params.first_episode + params.episodes;
     if !wait_for_actors(node, io, Duration::from_secs_f64(params.startup_timeout_s), params.wait_for_recorder).await {
-        tracing::warn!("not every actor was discovered within {} s: starting anyway, missing UAVs get the fallback", params.startup_timeout_s);
+        tracing::warn!(
+            "not every actor was discovered within {} s: starting anyway, missing UAVs get the fallback",
+            params.startup_timeout_s
+        );
     }
     let mut incoming = futures::stream::select_all(
         io.actions.iter().enumerate().map(|(uav, s)| s.async_stream().map(move |r| (uav, r)).boxed()),
@@ -227,7 +249,14 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
                         acc.count_stale();
                     } else {
                         acc.count_rejected(ActionStatus::Malformed);
-                        bad_input_log.warn(|| format!("action from the future on {}: episode {} slot {} (now {episode}/{slot})", topics::action(uav), msg.episode, msg.slot));
+                        bad_input_log.warn(|| {
+                            format!(
+                                "action from the future on {}: episode {} slot {} (now {episode}/{slot})",
+                                topics::action(uav),
+                                msg.episode,
+                                msg.slot
+                            )
+                        });
                     }
                     continue;
                 }
@@ -250,12 +279,16 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
                     (_, why) => {
                         acc.count_rejected(why);
                         reason[uav] = why;
-                        bad_input_log.warn(|| format!("rejected action on {} ({why:?}): {:?}", topics::action(uav), msg.action));
+                        bad_input_log
+                            .warn(|| format!("rejected action on {} ({why:?}): {:?}", topics::action(uav), msg.action));
                     }
                 }
             }
-            let status: Vec<ActionStatus> =
-                chosen.iter().zip(&reason).map(|(c, r)| if c.is_some() { ActionStatus::Accepted } else { *r }).collect();
+            let status: Vec<ActionStatus> = chosen
+                .iter()
+                .zip(&reason)
+                .map(|(c, r)| if c.is_some() { ActionStatus::Accepted } else { *r })
+                .collect();
             registry.end_slot(&chosen);
             for (uav, s) in status.iter().enumerate().filter(|(_, s)| s.is_fallback()) {
                 bad_input_log.warn(|| format!("UAV {uav} falls back in episode {episode} slot {slot}: {s:?}"));
@@ -272,7 +305,8 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
             latencies_us.push(slot_started.elapsed().as_micros() as u64);
             slots_done += 1;
             if params.real_time_factor > 0.0 {
-                let due = started + Duration::from_secs_f64(slots_done as f64 * cfg.slot_seconds / params.real_time_factor);
+                let due =
+                    started + Duration::from_secs_f64(slots_done as f64 * cfg.slot_seconds / params.real_time_factor);
                 smol::Timer::at(due).await;
             }
         }
@@ -366,7 +400,8 @@ fn completed_episodes(path: &Path, first_episode: u64) -> Result<u64> {
         if !line.ends_with('\n') {
             break; // torn by the crash
         }
-        let r: EpisodeReport = serde_json::from_str(line.trim_end()).with_context(|| format!("{}: line {} is not an episode report", path.display(), done + 1))?;
+        let r: EpisodeReport = serde_json::from_str(line.trim_end())
+            .with_context(|| format!("{}: line {} is not an episode report", path.display(), done + 1))?;
         anyhow::ensure!(
             r.episode == first_episode + done,
             "{}: line {} is episode {}, expected {} (not this run's episodes file?)",

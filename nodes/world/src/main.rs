@@ -8,7 +8,11 @@ use serde_yaml::Value;
 use std::path::PathBuf;
 
 #[derive(Parser, Debug)]
-#[command(name = "world", version, about = "AERIS world node: the ISAC world in lockstep with one actor node per UAV over ROS 2")]
+#[command(
+    name = "world",
+    version,
+    about = "AERIS world node: the ISAC world in lockstep with one actor node per UAV over ROS 2"
+)]
 struct Flags {
     /// World config YAML (the `world` parameters; SPEC defaults for what it leaves out).
     #[arg(long)]

@@ -53,7 +53,10 @@ impl ActorProbe {
         let previous: Vec<f32> = self.slots.iter().flat_map(|&t| data.joint_action(t - 1).iter().copied()).collect();
         let previous = Tensor::from_slice(&previous).view(target.size().as_slice());
         let mean = target.mean_dim(0, true, Kind::Float);
-        vec![("repeat the previous logged action".into(), Self::mse(&previous, &target)), ("the mean logged action".into(), Self::mse(&mean.expand_as(&target), &target))]
+        vec![
+            ("repeat the previous logged action".into(), Self::mse(&previous, &target)),
+            ("the mean logged action".into(), Self::mse(&mean.expand_as(&target), &target)),
+        ]
     }
 
     /// One actor's three readings (an MLP reads no history: all three are its one error).
@@ -65,7 +68,11 @@ impl ActorProbe {
             if let Some(net) = policy.transformer() {
                 let k = net.config.context as i64;
                 let w = data.windows(&self.slots, net.config.context, ReturnToGo::Deployed, Device::Cpu);
-                let last = |act: &Tensor| net.forward(&w.rtg, &w.obs, act, &w.timesteps, &w.valid, false).select(1, k - 1).reshape([b, m * ACTION_SIZE as i64]);
+                let last = |act: &Tensor| {
+                    net.forward(&w.rtg, &w.obs, act, &w.timesteps, &w.valid, false)
+                        .select(1, k - 1)
+                        .reshape([b, m * ACTION_SIZE as i64])
+                };
                 let logged_history = Self::mse(&last(&w.act), &target);
                 let no_action_history = Self::mse(&last(&w.act.zeros_like()), &target);
                 // Each pass fixes one more position's action to the actor's own prediction there: causal
@@ -84,6 +91,11 @@ impl ActorProbe {
                 (e, e, e)
             }
         });
-        ActorProbeRow { name: name.to_string(), logged_history: error.0, no_action_history: error.1, own_history: error.2 }
+        ActorProbeRow {
+            name: name.to_string(),
+            logged_history: error.0,
+            no_action_history: error.1,
+            own_history: error.2,
+        }
     }
 }

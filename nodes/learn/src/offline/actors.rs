@@ -90,9 +90,19 @@ impl SequenceActor {
         self.steps = steps;
     }
 
-    pub fn save(&self, data: &OfflineData, algorithm: &str, training: serde_json::Value, path: &Path) -> Result<PathBuf, LearnError> {
+    pub fn save(
+        &self,
+        data: &OfflineData,
+        algorithm: &str,
+        training: serde_json::Value,
+        path: &Path,
+    ) -> Result<PathBuf, LearnError> {
         let sidecar = Sidecar::new(
-            Architecture::TransformerActor { config: self.net.config.clone(), return_scale: self.return_scale, target_return: self.target_return },
+            Architecture::TransformerActor {
+                config: self.net.config.clone(),
+                return_scale: self.return_scale,
+                target_return: self.target_return,
+            },
             data.observation_norm.clone(),
             algorithm,
             training,
@@ -114,13 +124,27 @@ pub struct MlpPolicy {
 }
 
 impl MlpPolicy {
-    pub fn new(cfg: &OfflineConfig, data: &OfflineData, gaussian: bool, grad_clip: Option<f64>, device: Device) -> Result<Self, LearnError> {
+    pub fn new(
+        cfg: &OfflineConfig,
+        data: &OfflineData,
+        gaussian: bool,
+        grad_clip: Option<f64>,
+        device: Device,
+    ) -> Result<Self, LearnError> {
         let vs = nn::VarStore::new(device);
-        let net = MlpActor::new(&vs.root(), MlpConfig { observation_len: data.observation_len, action_size: ACTION_SIZE, hidden: cfg.actor_hidden.clone() });
+        let net = MlpActor::new(
+            &vs.root(),
+            MlpConfig {
+                observation_len: data.observation_len,
+                action_size: ACTION_SIZE,
+                hidden: cfg.actor_hidden.clone(),
+            },
+        );
         let log_std_vs = nn::VarStore::new(device);
         let log_std = gaussian.then(|| log_std_vs.root().var("log_std", &[ACTION_SIZE as i64], nn::Init::Const(-0.5)));
         let opt = nn::Adam::default().build(&vs, cfg.actor_learning_rate)?;
-        let log_std_opt = if gaussian { Some(nn::Adam::default().build(&log_std_vs, cfg.actor_learning_rate)?) } else { None };
+        let log_std_opt =
+            if gaussian { Some(nn::Adam::default().build(&log_std_vs, cfg.actor_learning_rate)?) } else { None };
         Ok(MlpPolicy { vs, net, log_std_vs, log_std, opt, log_std_opt, grad_clip })
     }
 
@@ -145,7 +169,11 @@ impl MlpPolicy {
         let log_std = self.log_std.as_ref().expect("a Gaussian policy").clamp(-5.0, 2.0);
         let mean = self.forward(obs);
         let z = (action - mean) / log_std.exp();
-        (z.square() * (-0.5) - &log_std - 0.5 * (2.0 * std::f64::consts::PI).ln()).sum_dim_intlist(-1, false, Kind::Float)
+        (z.square() * (-0.5) - &log_std - 0.5 * (2.0 * std::f64::consts::PI).ln()).sum_dim_intlist(
+            -1,
+            false,
+            Kind::Float,
+        )
     }
 
     /// A sample of N(π(o), σ²), clipped to the action box.
@@ -170,8 +198,19 @@ impl MlpPolicy {
         }
     }
 
-    pub fn save(&self, data: &OfflineData, algorithm: &str, training: serde_json::Value, path: &Path) -> Result<PathBuf, LearnError> {
-        let sidecar = Sidecar::new(Architecture::MlpActor(self.net.config.clone()), data.observation_norm.clone(), algorithm, training);
+    pub fn save(
+        &self,
+        data: &OfflineData,
+        algorithm: &str,
+        training: serde_json::Value,
+        path: &Path,
+    ) -> Result<PathBuf, LearnError> {
+        let sidecar = Sidecar::new(
+            Architecture::MlpActor(self.net.config.clone()),
+            data.observation_norm.clone(),
+            algorithm,
+            training,
+        );
         checkpoint::save(&self.vs, &sidecar, path)
     }
 
@@ -185,7 +224,10 @@ impl MlpPolicy {
 }
 
 /// A target network: a fresh store built like `source` and holding a copy of its values.
-pub fn target_of<T>(source: &nn::VarStore, build: impl FnOnce(&nn::Path) -> T) -> Result<(nn::VarStore, T), LearnError> {
+pub fn target_of<T>(
+    source: &nn::VarStore,
+    build: impl FnOnce(&nn::Path) -> T,
+) -> Result<(nn::VarStore, T), LearnError> {
     let mut vs = nn::VarStore::new(source.device());
     let net = build(&vs.root());
     vs.copy(source)?;

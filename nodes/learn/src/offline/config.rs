@@ -196,7 +196,17 @@ pub struct OmarConfig {
 
 impl Default for OmarConfig {
     fn default() -> Self {
-        OmarConfig { cql_alpha: 1.0, cql_samples: 10, iterations: 3, samples: 10, elites: 3, init_mean: 0.0, init_std: 2.0, coef: 0.7, grad_clip: 0.5 }
+        OmarConfig {
+            cql_alpha: 1.0,
+            cql_samples: 10,
+            iterations: 3,
+            samples: 10,
+            elites: 3,
+            init_mean: 0.0,
+            init_std: 2.0,
+            coef: 0.7,
+            grad_clip: 0.5,
+        }
     }
 }
 
@@ -285,7 +295,13 @@ impl OfflineConfig {
                 validation_slots: 256,
                 validation_critic_steps: 2_000,
                 critic_hidden: vec![256, 256],
-                transformer: TransformerSize { context: 20, d_model: 128, layers: 3, heads: 4, ..TransformerSize::default() },
+                transformer: TransformerSize {
+                    context: 20,
+                    d_model: 128,
+                    layers: 3,
+                    heads: 4,
+                    ..TransformerSize::default()
+                },
                 dt: DtConfig { warmup_steps: 250, ..DtConfig::default() },
                 ..paper
             },
@@ -299,7 +315,13 @@ impl OfflineConfig {
                 validation_critic_steps: 40,
                 critic_hidden: vec![64, 64],
                 actor_hidden: vec![64, 64],
-                transformer: TransformerSize { context: 8, d_model: 32, layers: 1, heads: 2, ..TransformerSize::default() },
+                transformer: TransformerSize {
+                    context: 8,
+                    d_model: 32,
+                    layers: 1,
+                    heads: 2,
+                    ..TransformerSize::default()
+                },
                 dt: DtConfig { learning_rate: 1e-3, warmup_steps: 5, ..DtConfig::default() },
                 ..paper
             },
@@ -340,12 +362,21 @@ impl OfflineConfig {
             }
         }
         if !self.transformer.d_model.is_multiple_of(self.transformer.heads) {
-            return Err(LearnError::Other(format!("offline config: transformer.d_model ({}) must be a multiple of transformer.heads ({})", self.transformer.d_model, self.transformer.heads)));
+            return Err(LearnError::Other(format!(
+                "offline config: transformer.d_model ({}) must be a multiple of transformer.heads ({})",
+                self.transformer.d_model, self.transformer.heads
+            )));
         }
         if self.omar.elites > self.omar.samples {
             return Err(LearnError::Other("offline config: omar.elites must not exceed omar.samples".into()));
         }
-        let unit = [("gamma", self.gamma), ("polyak_tau", self.polyak_tau), ("iql.expectile", self.iql.expectile), ("star_crdt.awbc_mix", self.star_crdt.awbc_mix), ("omar.coef", self.omar.coef)];
+        let unit = [
+            ("gamma", self.gamma),
+            ("polyak_tau", self.polyak_tau),
+            ("iql.expectile", self.iql.expectile),
+            ("star_crdt.awbc_mix", self.star_crdt.awbc_mix),
+            ("omar.coef", self.omar.coef),
+        ];
         for (key, v) in unit {
             if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
                 return Err(LearnError::Other(format!("offline config: `{key}` must be in [0, 1], got {v}")));
@@ -353,7 +384,10 @@ impl OfflineConfig {
         }
         let s = &self.star_crdt;
         if !(0.0 <= s.tau_max_start && s.tau_max_start <= 1.0 && 0.0 <= s.tau_max_end && s.tau_max_end <= 1.0) {
-            return Err(LearnError::Other("offline config: star_crdt.tau_max_start/end must be in [0, 1] (the teacher lies on the segment)".into()));
+            return Err(LearnError::Other(
+                "offline config: star_crdt.tau_max_start/end must be in [0, 1] (the teacher lies on the segment)"
+                    .into(),
+            ));
         }
         let positive_reals = [
             ("critic_learning_rate", self.critic_learning_rate),
@@ -374,10 +408,16 @@ impl OfflineConfig {
             }
         }
         if !(s.uncertainty_kappa.is_finite() && s.uncertainty_kappa >= 0.0) {
-            return Err(LearnError::Other(format!("offline config: `star_crdt.uncertainty_kappa` must be finite and ≥ 0 (0: no gate), got {}", s.uncertainty_kappa)));
+            return Err(LearnError::Other(format!(
+                "offline config: `star_crdt.uncertainty_kappa` must be finite and ≥ 0 (0: no gate), got {}",
+                s.uncertainty_kappa
+            )));
         }
         if !(0.0..1.0).contains(&self.validation_fraction) {
-            return Err(LearnError::Other(format!("offline config: `validation_fraction` must be in [0, 1), got {}", self.validation_fraction)));
+            return Err(LearnError::Other(format!(
+                "offline config: `validation_fraction` must be in [0, 1), got {}",
+                self.validation_fraction
+            )));
         }
         Ok(())
     }

@@ -43,7 +43,19 @@ impl IqlCritic {
         let v = ValueNet::new(&v_vs.root(), state_len, hidden);
         let q_opt = nn::Adam::default().build(&q_vs, lr)?;
         let v_opt = nn::Adam::default().build(&v_vs, lr)?;
-        Ok(IqlCritic { q_vs, q, q_target_vs, q_target, v_vs, v, q_opt, v_opt, gamma: cfg.gamma, kappa: cfg.iql.expectile, tau: cfg.polyak_tau })
+        Ok(IqlCritic {
+            q_vs,
+            q,
+            q_target_vs,
+            q_target,
+            v_vs,
+            v,
+            q_opt,
+            v_opt,
+            gamma: cfg.gamma,
+            kappa: cfg.iql.expectile,
+            tau: cfg.polyak_tau,
+        })
     }
 
     /// One step of L_V then L_Q; returns (L_Q, L_V, mean Q).
@@ -90,7 +102,13 @@ pub struct RewardModel {
 }
 
 impl RewardModel {
-    pub fn new(state_len: usize, action_len: usize, cfg: &OfflineConfig, on_next_state: bool, device: Device) -> Result<Self, LearnError> {
+    pub fn new(
+        state_len: usize,
+        action_len: usize,
+        cfg: &OfflineConfig,
+        on_next_state: bool,
+        device: Device,
+    ) -> Result<Self, LearnError> {
         let vs = nn::VarStore::new(device);
         let net = TwinCritic::new(&vs.root(), state_len, action_len, &cfg.critic_hidden);
         let opt = nn::Adam::default().build(&vs, cfg.critic_learning_rate)?;

@@ -32,7 +32,8 @@ impl Crr {
         let critic_vs = nn::VarStore::new(device);
         let (s, a) = (data.state_len, data.joint_action_len());
         let critic = TwinCritic::new(&critic_vs.root(), s, a, &cfg.critic_hidden);
-        let (critic_target_vs, critic_target) = target_of(&critic_vs, |p| TwinCritic::new(p, s, a, &cfg.critic_hidden))?;
+        let (critic_target_vs, critic_target) =
+            target_of(&critic_vs, |p| TwinCritic::new(p, s, a, &cfg.critic_hidden))?;
         let critic_opt = nn::Adam::default().build(&critic_vs, cfg.critic_learning_rate)?;
         Ok(Crr { actor, critic_vs, critic, critic_target_vs, critic_target, critic_opt, cfg: cfg.clone(), device })
     }
@@ -68,7 +69,10 @@ impl OfflineAlgorithm for Crr {
             CrrAdvantage::Exp => (advantage / c.beta).exp().clamp_max(c.f_max),
             CrrAdvantage::Binary => advantage.gt(0.0).to_kind(Kind::Float),
         };
-        let log_prob = self.actor.log_prob(&b.obs, &b.action.view([n, data.num_uavs as i64, ACTION_SIZE as i64])).sum_dim_intlist(1, false, Kind::Float);
+        let log_prob = self
+            .actor
+            .log_prob(&b.obs, &b.action.view([n, data.num_uavs as i64, ACTION_SIZE as i64]))
+            .sum_dim_intlist(1, false, Kind::Float);
         let actor_loss = -(&f * &log_prob).mean(Kind::Float);
         self.actor.step(&actor_loss);
         soft_update(&mut self.critic_target_vs, &self.critic_vs, self.cfg.polyak_tau);

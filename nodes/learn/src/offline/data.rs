@@ -105,18 +105,31 @@ impl OfflineData {
         }
         let (m, n, s) = (dataset.num_uavs, dataset.observation_len, dataset.state_len);
         if m == 0 || n == 0 || s == 0 {
-            return Err(LearnError::Other(format!("the log's sizes are degenerate: {m} UAVs, {n} observation features, state of {s}")));
+            return Err(LearnError::Other(format!(
+                "the log's sizes are degenerate: {m} UAVs, {n} observation features, state of {s}"
+            )));
         }
         for e in &episodes {
             if e.num_uavs != m || e.observations.len() != m {
-                return Err(LearnError::Other(format!("episode {} has {} UAVs, the log {m}: train on logs of one fleet size", e.episode, e.num_uavs)));
+                return Err(LearnError::Other(format!(
+                    "episode {} has {} UAVs, the log {m}: train on logs of one fleet size",
+                    e.episode, e.num_uavs
+                )));
             }
             let bad_action = e.joint_actions.iter().find(|a| a.len() != m * A || a.iter().any(|v| !v.is_finite()));
             if let Some(a) = bad_action {
-                return Err(LearnError::Other(format!("episode {}: a joint action of {} values (expected {}) or with non-finite values", e.episode, a.len(), m * A)));
+                return Err(LearnError::Other(format!(
+                    "episode {}: a joint action of {} values (expected {}) or with non-finite values",
+                    e.episode,
+                    a.len(),
+                    m * A
+                )));
             }
             if e.global_states.iter().any(|g| g.len() != s) || e.observations.iter().flatten().any(|o| o.len() != n) {
-                return Err(LearnError::Other(format!("episode {}: a state or observation of the wrong length", e.episode)));
+                return Err(LearnError::Other(format!(
+                    "episode {}: a state or observation of the wrong length",
+                    e.episode
+                )));
             }
             if e.rewards.iter().any(|r| !r.is_finite()) {
                 return Err(LearnError::Other(format!("episode {}: non-finite reward", e.episode)));
@@ -127,7 +140,11 @@ impl OfflineData {
         }
         let mut order: Vec<usize> = (0..episodes.len()).collect();
         order.shuffle(&mut rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_5011));
-        let held_out = if episodes.len() < 2 { 0 } else { ((episodes.len() as f64 * validation_fraction).ceil() as usize).clamp(1, episodes.len() - 1) };
+        let held_out = if episodes.len() < 2 {
+            0
+        } else {
+            ((episodes.len() as f64 * validation_fraction).ceil() as usize).clamp(1, episodes.len() - 1)
+        };
         let validation_ids: std::collections::BTreeSet<usize> = order[..held_out].iter().copied().collect();
 
         let total: usize = episodes.iter().map(|e| e.len()).sum();
@@ -160,17 +177,25 @@ impl OfflineData {
         // Statistics come from the training episodes (all of them when nothing is held out).
         let is_train = |i: usize| held_out == 0 || !validation_ids.contains(&i);
         let train_eps: Vec<_> = episodes.iter().enumerate().filter(|(i, _)| is_train(*i)).map(|(_, e)| *e).collect();
-        d.observation_norm = Normalization::fit(train_eps.iter().flat_map(|e| e.observations.iter().flatten().map(Vec::as_slice)), n);
+        d.observation_norm =
+            Normalization::fit(train_eps.iter().flat_map(|e| e.observations.iter().flatten().map(Vec::as_slice)), n);
         d.state_norm = Normalization::fit(train_eps.iter().flat_map(|e| e.global_states.iter().map(Vec::as_slice)), s);
         let returns: Vec<f64> = train_eps.iter().map(|e| e.episode_return()).collect();
         let (lo, hi) = returns.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), r| (a.min(*r), b.max(*r)));
         let horizon = train_eps.iter().map(|e| e.len()).max().unwrap_or(1) as f64;
         d.reward_scale = if hi - lo > 1e-6 { horizon / (hi - lo) } else { 1.0 };
-        let local_returns: Vec<f64> = train_eps.iter().flat_map(|e| (0..m).map(move |u| e.local_rewards.iter().map(|r| r.get(u).copied().unwrap_or(0.0)).sum::<f64>())).collect();
+        let local_returns: Vec<f64> = train_eps
+            .iter()
+            .flat_map(|e| {
+                (0..m).map(move |u| e.local_rewards.iter().map(|r| r.get(u).copied().unwrap_or(0.0)).sum::<f64>())
+            })
+            .collect();
         d.return_scale = local_returns.iter().fold(1.0f64, |a, r| a.max(r.abs()));
         d.target_return = local_returns.iter().copied().fold(f64::NEG_INFINITY, f64::max);
 
-        let normalize = |x: &[f32], norm: &Normalization, out: &mut Vec<f32>| out.extend(x.iter().zip(norm.mean.iter().zip(&norm.std)).map(|(v, (mu, sd))| (v - mu) / (sd + 1e-3)));
+        let normalize = |x: &[f32], norm: &Normalization, out: &mut Vec<f32>| {
+            out.extend(x.iter().zip(norm.mean.iter().zip(&norm.std)).map(|(v, (mu, sd))| (v - mu) / (sd + 1e-3)))
+        };
         for (i, e) in episodes.iter().enumerate() {
             let start = d.rewards.len();
             let len = e.len();
@@ -197,7 +222,11 @@ impl OfflineData {
                 }
                 d.slot.push(t);
                 d.episode_start.push(start);
-                if is_train(i) { d.train.push(start + t) } else { d.validation.push(start + t) }
+                if is_train(i) {
+                    d.train.push(start + t)
+                } else {
+                    d.validation.push(start + t)
+                }
             }
         }
         if d.validation.is_empty() {
@@ -238,7 +267,9 @@ impl OfflineData {
     pub fn transitions(&self, slots: &[usize], device: Device) -> TransitionBatch {
         let (m, n, s) = (self.num_uavs, self.observation_len, self.state_len);
         let b = slots.len() as i64;
-        let gather = |src: &[f32], width: usize| -> Vec<f32> { slots.iter().flat_map(|&t| src[t * width..(t + 1) * width].iter().copied()).collect() };
+        let gather = |src: &[f32], width: usize| -> Vec<f32> {
+            slots.iter().flat_map(|&t| src[t * width..(t + 1) * width].iter().copied()).collect()
+        };
         let t = |v: Vec<f32>, shape: &[i64]| Tensor::from_slice(&v).view(shape).to_device(device);
         TransitionBatch {
             state: t(gather(&self.states, s), &[b, s as i64]),
@@ -255,7 +286,9 @@ impl OfflineData {
     pub fn observations(&self, slots: &[usize], device: Device) -> Tensor {
         let width = self.num_uavs * self.observation_len;
         let rows: Vec<f32> = slots.iter().flat_map(|&t| self.obs[t * width..(t + 1) * width].iter().copied()).collect();
-        Tensor::from_slice(&rows).view([slots.len() as i64, self.num_uavs as i64, self.observation_len as i64]).to_device(device)
+        Tensor::from_slice(&rows)
+            .view([slots.len() as i64, self.num_uavs as i64, self.observation_len as i64])
+            .to_device(device)
     }
 
     /// Windows of `context` slots ending at each of `slots`, left-padded at an episode's start.

@@ -29,7 +29,12 @@ impl OfflineAlgorithm for Dt {
     }
 
     fn train_step(&mut self, data: &OfflineData, rng: &mut ChaCha8Rng, _progress: f64) -> Result<Losses, LearnError> {
-        let w = data.windows(&data.sample_slots(rng, self.window_slots), self.actor.context(), ReturnToGo::Logged, self.device);
+        let w = data.windows(
+            &data.sample_slots(rng, self.window_slots),
+            self.actor.context(),
+            ReturnToGo::Logged,
+            self.device,
+        );
         let loss = masked_mean(&action_error(&self.actor.forward(&w, true), &w.act), &w.valid);
         self.actor.step(&loss);
         Ok(vec![("action_mse", loss.double_value(&[]))])

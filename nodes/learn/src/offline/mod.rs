@@ -58,7 +58,12 @@ pub trait OfflineAlgorithm {
 }
 
 /// Builds algorithm `name` (one of [`ALGORITHMS`]).
-pub fn build(name: &str, cfg: &OfflineConfig, data: &OfflineData, device: Device) -> Result<Box<dyn OfflineAlgorithm>, LearnError> {
+pub fn build(
+    name: &str,
+    cfg: &OfflineConfig,
+    data: &OfflineData,
+    device: Device,
+) -> Result<Box<dyn OfflineAlgorithm>, LearnError> {
     Ok(match name {
         "star_crdt" => Box::new(star_crdt::StarCrdt::new(cfg, data, device, star_crdt::Variant::StarCrdt)?),
         "crdt" => Box::new(crdt::new(cfg, data, device)?),
@@ -68,7 +73,9 @@ pub fn build(name: &str, cfg: &OfflineConfig, data: &OfflineData, device: Device
         "crr" => Box::new(crr::Crr::new(cfg, data, device)?),
         "omiga" => Box::new(omiga::Omiga::new(cfg, data, device)?),
         "omar" => Box::new(omar::Omar::new(cfg, data, device)?),
-        other => return Err(LearnError::Other(format!("unknown algorithm `{other}` (one of {})", ALGORITHMS.join(", ")))),
+        other => {
+            return Err(LearnError::Other(format!("unknown algorithm `{other}` (one of {})", ALGORITHMS.join(", "))))
+        }
     })
 }
 
@@ -154,7 +161,12 @@ impl Validator {
         tch::no_grad(|| {
             let joint = algo.act(data, &self.slots).reshape([self.slots.len() as i64, -1]);
             let score = self.critic.advantage(&self.state, &joint).mean(Kind::Float).double_value(&[]);
-            let mse = (&joint - &self.logged).square().sum_dim_intlist(1, false, Kind::Float).mean(Kind::Float).double_value(&[]) / data.num_uavs as f64;
+            let mse = (&joint - &self.logged)
+                .square()
+                .sum_dim_intlist(1, false, Kind::Float)
+                .mean(Kind::Float)
+                .double_value(&[])
+                / data.num_uavs as f64;
             (score, mse)
         })
     }
@@ -171,11 +183,18 @@ pub fn read_run(run: &Path) -> Result<(String, OfflineConfig), LearnError> {
 
 /// The IQL critics a run folder holds, as of its last saved state: the log-only validation critic every
 /// run fits, and the algorithm's own where it is an IQL critic (STAR-CRDT, CRDT).
-pub fn run_critics(run: &Path, data: &OfflineData, device: Device) -> Result<Vec<(&'static str, IqlCritic)>, LearnError> {
+pub fn run_critics(
+    run: &Path,
+    data: &OfflineData,
+    device: Device,
+) -> Result<Vec<(&'static str, IqlCritic)>, LearnError> {
     let (algorithm, cfg) = read_run(run)?;
     let state = run.join("state");
     let mut critics = Vec::new();
-    for (label, prefix, owned) in [("validation critic", "validation_", true), ("run critic", "algo_", matches!(algorithm.as_str(), "star_crdt" | "crdt"))] {
+    for (label, prefix, owned) in [
+        ("validation critic", "validation_", true),
+        ("run critic", "algo_", matches!(algorithm.as_str(), "star_crdt" | "crdt")),
+    ] {
         if !owned {
             continue;
         }
@@ -189,7 +208,8 @@ pub fn run_critics(run: &Path, data: &OfflineData, device: Device) -> Result<Vec
 fn save_stores(dir: &Path, prefix: &str, stores: Vec<(&'static str, &nn::VarStore)>) -> Result<(), LearnError> {
     for (name, vs) in stores {
         let path = dir.join(format!("{prefix}{name}.safetensors"));
-        vs.save(&path).map_err(|e| LearnError::Checkpoint { path: path.display().to_string(), reason: e.to_string() })?;
+        vs.save(&path)
+            .map_err(|e| LearnError::Checkpoint { path: path.display().to_string(), reason: e.to_string() })?;
     }
     Ok(())
 }
@@ -197,14 +217,19 @@ fn save_stores(dir: &Path, prefix: &str, stores: Vec<(&'static str, &nn::VarStor
 fn load_stores(dir: &Path, prefix: &str, stores: Vec<(&'static str, &mut nn::VarStore)>) -> Result<(), LearnError> {
     for (name, vs) in stores {
         let path = dir.join(format!("{prefix}{name}.safetensors"));
-        vs.load(&path).map_err(|e| LearnError::Checkpoint { path: path.display().to_string(), reason: format!("cannot resume: {e}") })?;
+        vs.load(&path).map_err(|e| LearnError::Checkpoint {
+            path: path.display().to_string(),
+            reason: format!("cannot resume: {e}"),
+        })?;
     }
     Ok(())
 }
 
 fn write_atomically(path: &Path, text: &str) -> Result<(), LearnError> {
     let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, text).and_then(|_| std::fs::rename(&tmp, path)).map_err(|e| LearnError::Checkpoint { path: path.display().to_string(), reason: e.to_string() })
+    std::fs::write(&tmp, text)
+        .and_then(|_| std::fs::rename(&tmp, path))
+        .map_err(|e| LearnError::Checkpoint { path: path.display().to_string(), reason: e.to_string() })
 }
 
 /// Trains `algorithm` on `data` into `out` (`best.*`, `last.*` actor checkpoints, `state/` to resume).
@@ -219,12 +244,16 @@ pub fn train(
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<OfflineOutcome, LearnError> {
     cfg.validate()?;
-    let io = |e: std::io::Error, p: &Path| LearnError::Checkpoint { path: p.display().to_string(), reason: e.to_string() };
+    let io =
+        |e: std::io::Error, p: &Path| LearnError::Checkpoint { path: p.display().to_string(), reason: e.to_string() };
     let state_dir = out.join("state");
     std::fs::create_dir_all(&state_dir).map_err(|e| io(e, &state_dir))?;
     let state_file = state_dir.join("run.json");
     let previous: Option<RunState> = match std::fs::read_to_string(&state_file) {
-        Ok(text) => Some(serde_json::from_str(&text).map_err(|e| LearnError::Checkpoint { path: state_file.display().to_string(), reason: format!("unreadable run state: {e}") })?),
+        Ok(text) => Some(serde_json::from_str(&text).map_err(|e| LearnError::Checkpoint {
+            path: state_file.display().to_string(),
+            reason: format!("unreadable run state: {e}"),
+        })?),
         Err(_) => None,
     };
     if let Some(p) = &previous {
@@ -253,7 +282,16 @@ pub fn train(
         None => {
             validator.fit(cfg, data, device);
             save_stores(&state_dir, "validation_", validator.critic.stores())?;
-            RunState { algorithm: algorithm.into(), config: cfg.clone(), step: 0, seconds: 0.0, curve: Vec::new(), best_step: None, best_score: None, done: false }
+            RunState {
+                algorithm: algorithm.into(),
+                config: cfg.clone(),
+                step: 0,
+                seconds: 0.0,
+                curve: Vec::new(),
+                best_step: None,
+                best_score: None,
+                done: false,
+            }
         }
     };
     let resumed_from = (run.step > 0 && !run.done).then_some(run.step);
@@ -273,7 +311,10 @@ pub fn train(
         }
         losses = algo.train_step(data, &mut rng, run.step as f64 / cfg.gradient_steps as f64)?;
         if let Some((name, v)) = losses.iter().find(|(_, v)| !v.is_finite()) {
-            return Err(LearnError::Other(format!("{algorithm}: loss `{name}` became {v} at step {} (try a lower learning rate)", run.step + 1)));
+            return Err(LearnError::Other(format!(
+                "{algorithm}: loss `{name}` became {v} at step {} (try a lower learning rate)",
+                run.step + 1
+            )));
         }
         run.step += 1;
         for (name, v) in &losses {

@@ -36,9 +36,21 @@ impl Omar {
         let n = data.observation_len;
         let critic_vs = nn::VarStore::new(device);
         let critic = TwinCritic::new(&critic_vs.root(), n, ACTION_SIZE, &cfg.critic_hidden);
-        let (critic_target_vs, critic_target) = target_of(&critic_vs, |p| TwinCritic::new(p, n, ACTION_SIZE, &cfg.critic_hidden))?;
+        let (critic_target_vs, critic_target) =
+            target_of(&critic_vs, |p| TwinCritic::new(p, n, ACTION_SIZE, &cfg.critic_hidden))?;
         let critic_opt = nn::Adam::default().build(&critic_vs, cfg.critic_learning_rate)?;
-        Ok(Omar { actor, actor_target_vs, actor_target, critic_vs, critic, critic_target_vs, critic_target, critic_opt, cfg: cfg.clone(), device })
+        Ok(Omar {
+            actor,
+            actor_target_vs,
+            actor_target,
+            critic_vs,
+            critic,
+            critic_target_vs,
+            critic_target,
+            critic_opt,
+            cfg: cfg.clone(),
+            device,
+        })
     }
 
     /// Q₁ of `samples [N,S,6]` at `obs [N,n]` → `[N,S]`.
@@ -65,7 +77,11 @@ impl OfflineAlgorithm for Omar {
         let team = |x: &Tensor| x.unsqueeze(1).expand([bs, m], false).reshape([bs * m]);
 
         let y = tch::no_grad(|| {
-            let next = smoothed_target_action(&self.actor_target.forward(&next_obs), self.cfg.td3_bc.target_noise, self.cfg.td3_bc.noise_clip);
+            let next = smoothed_target_action(
+                &self.actor_target.forward(&next_obs),
+                self.cfg.td3_bc.target_noise,
+                self.cfg.td3_bc.noise_clip,
+            );
             team(&b.reward) + (1.0 - team(&b.done)) * self.cfg.gamma * self.critic_target.min_q(&next_obs, &next)
         });
         let (q1, q2) = self.critic.forward(&obs, &act);
@@ -87,23 +103,30 @@ impl OfflineAlgorithm for Omar {
             let rows = bs * m;
             let mut mean = Tensor::full([rows, 1, A], c.init_mean, (Kind::Float, self.device));
             let mut std = Tensor::full([rows, 1, A], c.init_std, (Kind::Float, self.device));
-            let mut best = (Tensor::zeros([rows], (Kind::Float, self.device)), Tensor::zeros([rows, A], (Kind::Float, self.device)));
+            let mut best = (
+                Tensor::zeros([rows], (Kind::Float, self.device)),
+                Tensor::zeros([rows, A], (Kind::Float, self.device)),
+            );
             for _ in 0..c.iterations {
-                let samples = (&mean + &std * Tensor::randn([rows, c.samples as i64, A], (Kind::Float, self.device))).clamp(-1.0, 1.0);
+                let samples = (&mean + &std * Tensor::randn([rows, c.samples as i64, A], (Kind::Float, self.device)))
+                    .clamp(-1.0, 1.0);
                 let q = self.q1_of_samples(&obs, &samples);
                 let (_, elite) = q.topk(c.elites as i64, 1, true, false);
                 let elites = samples.gather(1, &elite.unsqueeze(-1).expand([rows, c.elites as i64, A], false), false);
                 mean = elites.mean_dim(1, true, Kind::Float);
                 std = elites.std_dim(1, false, true).clamp_min(1e-3);
                 let (bq, bi) = q.max_dim(1, false);
-                best = (bq, samples.gather(1, &bi.view([rows, 1, 1]).expand([rows, 1, A], false), false).squeeze_dim(1));
+                best =
+                    (bq, samples.gather(1, &bi.view([rows, 1, 1]).expand([rows, 1, A], false), false).squeeze_dim(1));
             }
             let q_pi = self.critic.forward(&obs, &pi.detach()).0;
             let better = best.0.gt_tensor(&q_pi).unsqueeze(1).to_kind(Kind::Float);
             (&best.1 * &better + pi.detach() * (1.0 - &better), q_pi.mean(Kind::Float).double_value(&[]))
         });
         let q_pi = self.critic.forward(&obs, &pi).0;
-        let actor_loss = (&pi - &target_action).square().mean(Kind::Float) * c.coef - q_pi.mean(Kind::Float) * (1.0 - c.coef) + pi.square().mean(Kind::Float) * 1e-3;
+        let actor_loss = (&pi - &target_action).square().mean(Kind::Float) * c.coef
+            - q_pi.mean(Kind::Float) * (1.0 - c.coef)
+            + pi.square().mean(Kind::Float) * 1e-3;
         self.actor.step(&actor_loss);
         soft_update(&mut self.actor_target_vs, &self.actor.vs, self.cfg.polyak_tau);
         soft_update(&mut self.critic_target_vs, &self.critic_vs, self.cfg.polyak_tau);
@@ -125,13 +148,21 @@ impl OfflineAlgorithm for Omar {
 
     fn stores(&self) -> Vec<(&'static str, &nn::VarStore)> {
         let mut v = self.actor.stores();
-        v.extend([("actor_target", &self.actor_target_vs), ("critic", &self.critic_vs), ("critic_target", &self.critic_target_vs)]);
+        v.extend([
+            ("actor_target", &self.actor_target_vs),
+            ("critic", &self.critic_vs),
+            ("critic_target", &self.critic_target_vs),
+        ]);
         v
     }
 
     fn stores_mut(&mut self) -> Vec<(&'static str, &mut nn::VarStore)> {
         let mut v = self.actor.stores_mut();
-        v.extend([("actor_target", &mut self.actor_target_vs), ("critic", &mut self.critic_vs), ("critic_target", &mut self.critic_target_vs)]);
+        v.extend([
+            ("actor_target", &mut self.actor_target_vs),
+            ("critic", &mut self.critic_vs),
+            ("critic_target", &mut self.critic_target_vs),
+        ]);
         v
     }
 

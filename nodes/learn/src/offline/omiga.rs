@@ -51,7 +51,21 @@ impl Omiga {
         let v = ValueNet::new(&v_vs.root(), n, &cfg.critic_hidden);
         let q_opt = nn::Adam::default().build(&q_vs, cfg.critic_learning_rate)?;
         let v_opt = nn::Adam::default().build(&v_vs, cfg.critic_learning_rate)?;
-        Ok(Omiga { actor, q_vs, q, mixer_w, mixer_b, q_target_vs, q_target, v_vs, v, q_opt, v_opt, cfg: cfg.clone(), device })
+        Ok(Omiga {
+            actor,
+            q_vs,
+            q,
+            mixer_w,
+            mixer_b,
+            q_target_vs,
+            q_target,
+            v_vs,
+            v,
+            q_opt,
+            v_opt,
+            cfg: cfg.clone(),
+            device,
+        })
     }
 
     /// (w `[B,M]` ≥ 0, b `[B]`).

@@ -86,12 +86,25 @@ impl CriticProbe {
     /// Probes `slots` held-out slots of `data` (the split `data` was built with), `variants` beam variants
     /// per UAV: the first sets δ = ρ = 0 (beams straight at the users, even split), the rest add Gaussian
     /// noise of σ ∈ {0.06, 0.18, 0.5} in turn to the logged beam dimensions.
-    pub fn new(dataset: &Dataset, data: &OfflineData, world: &WorldConfig, slots: usize, variants: usize, seed: u64) -> Result<Self, LearnError> {
+    pub fn new(
+        dataset: &Dataset,
+        data: &OfflineData,
+        world: &WorldConfig,
+        slots: usize,
+        variants: usize,
+        seed: u64,
+    ) -> Result<Self, LearnError> {
         if world.rician_k_db.is_some() {
-            return Err(LearnError::Other("critic probe: small-scale fading makes the slot reward random; probe a world without rician_k_db".into()));
+            return Err(LearnError::Other(
+                "critic probe: small-scale fading makes the slot reward random; probe a world without rician_k_db"
+                    .into(),
+            ));
         }
         if world.num_uavs != data.num_uavs {
-            return Err(LearnError::Other(format!("critic probe: the world has {} UAVs, the log {}", world.num_uavs, data.num_uavs)));
+            return Err(LearnError::Other(format!(
+                "critic probe: the world has {} UAVs, the log {}",
+                world.num_uavs, data.num_uavs
+            )));
         }
         let variants = variants.max(1);
         let m = data.num_uavs;
@@ -117,15 +130,20 @@ impl CriticProbe {
 
         let mut scratch = World::new(world.clone())?;
         let noise: Vec<Normal<f64>> = SIGMAS.iter().map(|s| Normal::new(0.0, *s).expect("σ > 0")).collect();
-        let (mut states, mut next_states, mut joints, mut delta_r): (Vec<f32>, Vec<f32>, Vec<f32>, Vec<f64>) = Default::default();
+        let (mut states, mut next_states, mut joints, mut delta_r): (Vec<f32>, Vec<f32>, Vec<f32>, Vec<f64>) =
+            Default::default();
         let mut reward_error = 0.0f64;
         for &(index, e, t) in &candidates {
             let episode = &dataset.episodes[e];
-            let positions = scratch
-                .positions_in_state(episode.next_state(t))
-                .ok_or_else(|| LearnError::Other(format!("critic probe: episode {} slot {t}: state too short for {m} UAVs", episode.episode)))?;
+            let positions = scratch.positions_in_state(episode.next_state(t)).ok_or_else(|| {
+                LearnError::Other(format!(
+                    "critic probe: episode {} slot {t}: state too short for {m} UAVs",
+                    episode.episode
+                ))
+            })?;
             scratch.place(&positions);
-            let logged: Vec<Action> = data.joint_action(index).chunks(A).map(|c| c.try_into().expect("6 values")).collect();
+            let logged: Vec<Action> =
+                data.joint_action(index).chunks(A).map(|c| c.try_into().expect("6 values")).collect();
             let base = scratch.slot_reward(&logged).reward;
             reward_error = reward_error.max((base - episode.rewards[t]).abs());
             for uav in 0..m {
@@ -137,7 +155,8 @@ impl CriticProbe {
                     for d in BEAM {
                         joint[uav][d] = match v {
                             0 => 0.0,
-                            _ => (joint[uav][d] as f64 + noise[(v - 1) % SIGMAS.len()].sample(&mut rng)).clamp(-1.0, 1.0) as f32,
+                            _ => (joint[uav][d] as f64 + noise[(v - 1) % SIGMAS.len()].sample(&mut rng))
+                                .clamp(-1.0, 1.0) as f32,
                         };
                     }
                     delta_r.push(scratch.slot_reward(&joint).reward - base);
@@ -163,14 +182,22 @@ impl CriticProbe {
     pub fn score(&self, critic: TwinScores, reward_scale: f64, kappas: &[f64], device: Device) -> Vec<ProbeReport> {
         let (c, p) = (self.cases as i64, self.variants as i64);
         let (q1, q2) = tch::no_grad(|| {
-            let per_variant = |x: &Tensor| x.unsqueeze(1).expand([c, p + 1, x.size()[1]], false).reshape([c * (p + 1), -1]).to_device(device);
+            let per_variant = |x: &Tensor| {
+                x.unsqueeze(1).expand([c, p + 1, x.size()[1]], false).reshape([c * (p + 1), -1]).to_device(device)
+            };
             critic(&per_variant(&self.state), &per_variant(&self.next_state), &self.joint.to_device(device))
         });
-        let to_vec = |t: Tensor| Vec::<f64>::try_from((t / reward_scale).to_device(Device::Cpu).to_kind(Kind::Double).view([-1])).unwrap_or_default();
+        let to_vec = |t: Tensor| {
+            Vec::<f64>::try_from((t / reward_scale).to_device(Device::Cpu).to_kind(Kind::Double).view([-1]))
+                .unwrap_or_default()
+        };
         let score = to_vec(q1.minimum(&q2));
         let disagreement = to_vec((&q1 - &q2).abs());
         let (p, v1) = (self.variants, self.variants + 1);
-        let delta_q: Vec<f64> = (0..self.cases).flat_map(|i| (1..v1).map(move |v| (i, v))).map(|(i, v)| score[i * v1 + v] - score[i * v1]).collect();
+        let delta_q: Vec<f64> = (0..self.cases)
+            .flat_map(|i| (1..v1).map(move |v| (i, v)))
+            .map(|(i, v)| score[i * v1 + v] - score[i * v1])
+            .collect();
 
         let mut within = Vec::new();
         let (mut oracle_better, mut oracle_gain, mut spread_ratio) = (0usize, 0.0, Vec::new());
@@ -209,8 +236,10 @@ impl CriticProbe {
         kappas
             .iter()
             .map(|&kappa| {
-                let through: Vec<f64> = picked.iter().filter(|(dq, gap, _)| *dq > kappa * gap).map(|(_, _, dr)| *dr).collect();
-                let (opens, opens_good, gate_gain) = (through.len(), through.iter().filter(|dr| **dr > 0.0).count(), through.iter().sum::<f64>());
+                let through: Vec<f64> =
+                    picked.iter().filter(|(dq, gap, _)| *dq > kappa * gap).map(|(_, _, dr)| *dr).collect();
+                let (opens, opens_good, gate_gain) =
+                    (through.len(), through.iter().filter(|dr| **dr > 0.0).count(), through.iter().sum::<f64>());
                 ProbeReport {
                     cases: self.cases,
                     variants: self.variants,

@@ -42,7 +42,15 @@ pub fn candidate_set(a_hat: &Tensor, a_beta: &Tensor, n_r: usize, sigma_pi: f64,
         let centre = a.unsqueeze(2).expand([b, m, n, A], false);
         (&centre + centre.randn_like() * sigma).clamp(-1.0, 1.0)
     };
-    Tensor::cat(&[a_hat.clamp(-1.0, 1.0).unsqueeze(2), a_beta.clamp(-1.0, 1.0).unsqueeze(2), around(a_hat, sigma_pi), around(a_beta, sigma_beta)], 2)
+    Tensor::cat(
+        &[
+            a_hat.clamp(-1.0, 1.0).unsqueeze(2),
+            a_beta.clamp(-1.0, 1.0).unsqueeze(2),
+            around(a_hat, sigma_pi),
+            around(a_beta, sigma_beta),
+        ],
+        2,
+    )
 }
 
 /// The outcome of eq. rect_action for every (sample, UAV).
@@ -62,7 +70,13 @@ pub struct Rectified {
 /// a_i* ∈ argmax_{u ∈ U_i} max_{χ ∈ {β, π}} Q_φ(s, a_u^χ): each candidate of UAV i replaces only UAV i's
 /// action in the logged joint action (χ = β) and in the actor's joint action (χ = π). `critic(s, a)` maps
 /// `[N,S]`, `[N,M·6]` → `[N]`.
-pub fn rectify(critic: &dyn Fn(&Tensor, &Tensor) -> Tensor, state: &Tensor, a_beta: &Tensor, a_pi: &Tensor, candidates: &Tensor) -> Rectified {
+pub fn rectify(
+    critic: &dyn Fn(&Tensor, &Tensor) -> Tensor,
+    state: &Tensor,
+    a_beta: &Tensor,
+    a_pi: &Tensor,
+    candidates: &Tensor,
+) -> Rectified {
     let (b, m, c, _) = candidates.size4().expect("[B, M, C, 6]");
     let s = state.size()[1];
     let device = state.device();
@@ -81,14 +95,28 @@ pub fn rectify(critic: &dyn Fn(&Tensor, &Tensor) -> Tensor, state: &Tensor, a_be
 }
 
 /// τ = τ_max·(1 − exp(−β_τ·[ΔQ/q_scale − m_τ]₊))·exp(−dist²/σ_τ), elementwise.
-pub fn trust_coefficient(delta_q: &Tensor, q_scale: &Tensor, distance_sq: &Tensor, tau_max: f64, beta_tau: f64, m_tau: f64, sigma_tau: f64) -> Tensor {
+pub fn trust_coefficient(
+    delta_q: &Tensor,
+    q_scale: &Tensor,
+    distance_sq: &Tensor,
+    tau_max: f64,
+    beta_tau: f64,
+    m_tau: f64,
+    sigma_tau: f64,
+) -> Tensor {
     let gain = (delta_q / q_scale - m_tau).relu();
     ((gain * (-beta_tau)).exp() * (-1.0) + 1.0) * tau_max * (distance_sq * (-1.0 / sigma_tau)).exp()
 }
 
 /// |Q̄₁ − Q̄₂| of the twin target critics at each UAV's a_i*, in the context it was found in `[B,M]`:
 /// how unsure the critic is about exactly the action it picked.
-pub fn twin_gap(critic: &dyn Fn(&Tensor, &Tensor) -> (Tensor, Tensor), state: &Tensor, a_beta: &Tensor, a_pi: &Tensor, r: &Rectified) -> Tensor {
+pub fn twin_gap(
+    critic: &dyn Fn(&Tensor, &Tensor) -> (Tensor, Tensor),
+    state: &Tensor,
+    a_beta: &Tensor,
+    a_pi: &Tensor,
+    r: &Rectified,
+) -> Tensor {
     let (b, m, _) = a_beta.size3().expect("[B, M, 6]");
     let s = state.size()[1];
     let in_actor_context = r.context.to_kind(Kind::Float).view([b, m, 1, 1]);
@@ -154,16 +182,25 @@ impl OfflineAlgorithm for StarCrdt {
         let cfg = &self.cfg;
         let star = &cfg.star_crdt;
         let m = data.num_uavs as i64;
-        let (q_loss, v_loss, q_mean) = self.critic.update(&data.transitions(&data.sample_slots(rng, cfg.batch_size), self.device));
+        let (q_loss, v_loss, q_mean) =
+            self.critic.update(&data.transitions(&data.sample_slots(rng, cfg.batch_size), self.device));
 
-        let w = data.windows(&data.sample_slots(rng, cfg.window_slots(data.num_uavs)), self.actor.context(), ReturnToGo::Logged, self.device);
+        let w = data.windows(
+            &data.sample_slots(rng, cfg.window_slots(data.num_uavs)),
+            self.actor.context(),
+            ReturnToGo::Logged,
+            self.device,
+        );
         let (b, k) = (w.len() as i64, self.actor.context() as i64);
         let pred = self.actor.forward(&w, true);
 
         // Backbone: BC mixed with advantage-weighted BC at every window position.
         let weight = tch::no_grad(|| {
             let s = w.pos_state.size()[2];
-            let adv = self.critic.advantage(&w.pos_state.view([b * k, s]), &w.pos_action.view([b * k, m * A])).view([b, 1, k]);
+            let adv = self
+                .critic
+                .advantage(&w.pos_state.view([b * k, s]), &w.pos_action.view([b * k, m * A]))
+                .view([b, 1, k]);
             let awbc = (adv.relu() * cfg.iql.beta).exp().clamp_max(cfg.iql.w_max);
             (awbc * star.awbc_mix + (1.0 - star.awbc_mix)).expand([b, m, k], false).reshape([b * m, k])
         });
@@ -174,11 +211,18 @@ impl OfflineAlgorithm for StarCrdt {
         let a_beta = &w.action;
         let q_beta = tch::no_grad(|| self.critic.score(&w.state, &a_beta.reshape([b, m * A])));
         let q_scale = q_beta.abs().mean(Kind::Float).clamp_min(1e-6);
-        let r_q = (self.critic.score(&w.state, &a_hat.reshape([b, m * A])) - &q_beta).relu().mean(Kind::Float) / &q_scale;
+        let r_q =
+            (self.critic.score(&w.state, &a_hat.reshape([b, m * A])) - &q_beta).relu().mean(Kind::Float) / &q_scale;
 
         let ramp = (progress / star.lambda_warmup.max(1e-9)).min(1.0);
         let mut loss = &base_loss - r_q.shallow_clone() * (star.lambda_q * ramp);
-        let mut losses: Losses = vec![("q_loss", q_loss), ("v_loss", v_loss), ("q_mean", q_mean), ("base_loss", base_loss.double_value(&[])), ("r_q", r_q.double_value(&[]))];
+        let mut losses: Losses = vec![
+            ("q_loss", q_loss),
+            ("v_loss", v_loss),
+            ("q_mean", q_mean),
+            ("base_loss", base_loss.double_value(&[])),
+            ("r_q", r_q.double_value(&[])),
+        ];
 
         if self.variant == Variant::StarCrdt {
             let (teacher_action, tau, (gain, opened)) = tch::no_grad(|| {
@@ -196,9 +240,21 @@ impl OfflineAlgorithm for StarCrdt {
                 } else {
                     delta_q.ones_like()
                 };
-                let tau = trust_coefficient(&delta_q, &q_scale, &distance_sq, tau_max, star.beta_tau, star.m_tau, star.sigma_tau) * &gate;
+                let tau = trust_coefficient(
+                    &delta_q,
+                    &q_scale,
+                    &distance_sq,
+                    tau_max,
+                    star.beta_tau,
+                    star.m_tau,
+                    star.sigma_tau,
+                ) * &gate;
                 let opened = gate.mean(Kind::Float).double_value(&[]);
-                (teacher(a_beta, &r.action, &tau), tau, ((delta_q / &q_scale).mean(Kind::Float).double_value(&[]), opened))
+                (
+                    teacher(a_beta, &r.action, &tau),
+                    tau,
+                    ((delta_q / &q_scale).mean(Kind::Float).double_value(&[]), opened),
+                )
             });
             let teacher_loss = (&a_hat - &teacher_action).square().mean(Kind::Float);
             loss += &teacher_loss * (star.lambda_t * ramp);

@@ -34,9 +34,22 @@ impl Td3Bc {
         let critic_vs = nn::VarStore::new(device);
         let (s, a) = (data.state_len, data.joint_action_len());
         let critic = TwinCritic::new(&critic_vs.root(), s, a, &cfg.critic_hidden);
-        let (critic_target_vs, critic_target) = target_of(&critic_vs, |p| TwinCritic::new(p, s, a, &cfg.critic_hidden))?;
+        let (critic_target_vs, critic_target) =
+            target_of(&critic_vs, |p| TwinCritic::new(p, s, a, &cfg.critic_hidden))?;
         let critic_opt = nn::Adam::default().build(&critic_vs, cfg.critic_learning_rate)?;
-        Ok(Td3Bc { actor, actor_target_vs, actor_target, critic_vs, critic, critic_target_vs, critic_target, critic_opt, cfg: cfg.clone(), steps: 0, device })
+        Ok(Td3Bc {
+            actor,
+            actor_target_vs,
+            actor_target,
+            critic_vs,
+            critic,
+            critic_target_vs,
+            critic_target,
+            critic_opt,
+            cfg: cfg.clone(),
+            steps: 0,
+            device,
+        })
     }
 }
 
@@ -58,7 +71,8 @@ impl OfflineAlgorithm for Td3Bc {
         let critic_loss = (&q1 - &y).square().mean(Kind::Float) + (&q2 - &y).square().mean(Kind::Float);
         self.critic_opt.backward_step(&critic_loss);
         self.steps += 1;
-        let mut losses = vec![("critic_loss", critic_loss.double_value(&[])), ("q_mean", q1.mean(Kind::Float).double_value(&[]))];
+        let mut losses =
+            vec![("critic_loss", critic_loss.double_value(&[])), ("q_mean", q1.mean(Kind::Float).double_value(&[]))];
         if self.steps.is_multiple_of(c.policy_delay) {
             let pi = self.actor.forward(&b.obs);
             let q = self.critic.forward(&b.state, &pi.view([n, -1])).0;
@@ -84,13 +98,21 @@ impl OfflineAlgorithm for Td3Bc {
 
     fn stores(&self) -> Vec<(&'static str, &nn::VarStore)> {
         let mut v = self.actor.stores();
-        v.extend([("actor_target", &self.actor_target_vs), ("critic", &self.critic_vs), ("critic_target", &self.critic_target_vs)]);
+        v.extend([
+            ("actor_target", &self.actor_target_vs),
+            ("critic", &self.critic_vs),
+            ("critic_target", &self.critic_target_vs),
+        ]);
         v
     }
 
     fn stores_mut(&mut self) -> Vec<(&'static str, &mut nn::VarStore)> {
         let mut v = self.actor.stores_mut();
-        v.extend([("actor_target", &mut self.actor_target_vs), ("critic", &mut self.critic_vs), ("critic_target", &mut self.critic_target_vs)]);
+        v.extend([
+            ("actor_target", &mut self.actor_target_vs),
+            ("critic", &mut self.critic_vs),
+            ("critic_target", &mut self.critic_target_vs),
+        ]);
         v
     }
 
