@@ -80,7 +80,8 @@ fn a_killed_world_resumes_from_its_last_completed_episode_without_losing_or_dupl
     let dataset = load_dataset(&Bag::open(&bag).unwrap(), ReadMode::Salvage, false).unwrap();
     let ids: Vec<u32> = dataset.episodes.iter().map(|e| e.episode).collect();
     println!(
-        "killed in episode {done_before} after {done_before} completed; restarted world finished the remaining {} episodes {restart_seconds:.1} s later; bag: episodes {ids:?}, {} replayed by the restarted world (cut-off copy dropped), {} incomplete, slots {}",
+        "killed in episode {done_before} after {done_before} completed; restarted world finished the remaining {} \
+            episodes {restart_seconds:.1} s later; bag: episodes {ids:?}, {} replayed by the restarted world (cut-off copy dropped), {} incomplete, slots {}",
         episodes - done_before as u64,
         dataset.report.restarted_episodes,
         dataset.report.incomplete.len(),

@@ -81,7 +81,8 @@ fn run() -> Result<()> {
                 "/clock" => echo::<Clock>(&mut node, &topic, count, timeout),
                 "/trainer/progress" => echo::<TrainerProgress>(&mut node, &topic, count, timeout),
                 other => bail!(
-                    "`{other}` is not an AERIS topic (known: /uavN/observation, /uavN/action, /world/state, /world/episode, /clock, /trainer/progress)"
+                    "`{other}` is not an AERIS topic (known: /uavN/observation, /uavN/action, /world/state, \
+                        /world/episode, /clock, /trainer/progress)"
                 ),
             }
         }

@@ -15,7 +15,8 @@ pub use window::{cut, Cut, Projection, Window};
 
 /// ODbL attribution carried by every scene cut from OpenStreetMap data.
 pub const ATTRIBUTION: &str =
-    "Map data © OpenStreetMap contributors, available under the Open Database License (ODbL) 1.0, https://www.openstreetmap.org/copyright";
+    "Map data © OpenStreetMap contributors, available under the Open Database License (ODbL) 1.0, \
+        https://www.openstreetmap.org/copyright";
 
 /// Great-circle distance in metres between two (lat, lon) points in degrees (haversine, mean Earth radius).
 pub fn haversine_m(a: [f64; 2], b: [f64; 2]) -> f64 {

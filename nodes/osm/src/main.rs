@@ -95,7 +95,8 @@ fn build(osm: &Path, window: Window, name: &str, out: &Path, data: &aeris_osm::O
     let (scene, cut) = build_scene(data, source_of(osm)?, &window, name, command)?;
     write_scene(&scene, out)?;
     Ok(format!(
-        "{name}: lat {:.6} lon {:.6}: {:.2} km/km², {} ways, {} graph nodes, {} edges, {} components (largest {:.0}%) -> {}",
+        "{name}: lat {:.6} lon {:.6}: {:.2} km/km², {} ways, {} graph nodes, {} edges, {} components (largest {:.0}%) \
+            -> {}",
         window.lat,
         window.lon,
         cut.density_km_per_km2,
@@ -115,7 +116,8 @@ fn run(cli: Cli) -> Result<String> {
             let data = read(&osm, &filter)?;
             let [a, b, c, d] = data.bounds;
             Ok(format!(
-                "{}: {} road ways, {} road nodes, {:.3} km of road, {} references to nodes not in the file, bounds lat {a:.5}..{c:.5} lon {b:.5}..{d:.5}",
+                "{}: {} road ways, {} road nodes, {:.3} km of road, {} references to nodes not in the file, bounds \
+                    lat {a:.5}..{c:.5} lon {b:.5}..{d:.5}",
                 osm.display(),
                 data.ways.len(),
                 data.road_node_count(),

@@ -104,7 +104,8 @@ pub fn cut(data: &OsmData, window: &Window) -> Result<Cut, OsmError> {
     }
     if !(min_lat..=max_lat).contains(&window.lat) || !(min_lon..=max_lon).contains(&window.lon) {
         return Err(OsmError::Window(format!(
-            "window centre lat {}, lon {} lies outside the extract (lat {min_lat:.5}..{max_lat:.5}, lon {min_lon:.5}..{max_lon:.5})",
+            "window centre lat {}, lon {} lies outside the extract (lat {min_lat:.5}..{max_lat:.5}, lon \
+                {min_lon:.5}..{max_lon:.5})",
             window.lat, window.lon
         )));
     }

@@ -247,7 +247,8 @@ fn run() -> Result<()> {
         _ => 0.0,
     };
     eprintln!(
-        "player: published {published} messages of {} topics; bag span {bag_span:.3} s played in {wall_span:.3} s (rate {:.4}, asked {})",
+        "player: published {published} messages of {} topics; bag span {bag_span:.3} s played in {wall_span:.3} s \
+            (rate {:.4}, asked {})",
         publishers.len(),
         if wall_span > 0.0 { bag_span / wall_span } else { f64::NAN },
         flags.rate

@@ -176,7 +176,8 @@ mod tests {
         let file = dir.join("fleet.yaml");
         std::fs::write(
             &file,
-            "/uav1/actor:\n  ros__parameters:\n    uav_id: 1\n    inner.b: 2.5\n/**:\n  ros__parameters:\n    name: base\n    inner:\n      a: 7\n      b: 1.0\n/uav0/actor:\n  ros__parameters:\n    uav_id: 9\n",
+            "/uav1/actor:\n  ros__parameters:\n    uav_id: 1\n    inner.b: 2.5\n/**:\n  ros__parameters:\n    name: \
+                base\n    inner:\n      a: 7\n      b: 1.0\n/uav0/actor:\n  ros__parameters:\n    uav_id: 9\n",
         )
         .unwrap();
         let ros = RosArgs {

@@ -97,7 +97,8 @@ pub fn run(out: &Path, uavs: usize, episodes: Option<usize>, idle_timeout_s: f64
     bag.finish()?;
     let dataset = builder.finish(false)?;
     Ok(format!(
-        "captured {received} messages into {}: {} complete episodes, {} transitions, {} incomplete dropped\ndataset digest: {}",
+        "captured {received} messages into {}: {} complete episodes, {} transitions, {} incomplete dropped\ndataset \
+            digest: {}",
         out.display(),
         dataset.episodes.len(),
         dataset.transitions(),

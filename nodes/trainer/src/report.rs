@@ -154,9 +154,11 @@ fn metric_table(evals: &BTreeMap<String, Vec<Evaluation>>) -> (String, BTreeMap<
         .max()
         .unwrap_or(0);
     if seeds >= 2 {
-        md.push_str("\n**bold** best, _italic_ second best (the heuristic reference is not ranked). ± is the 95% t-interval over training seeds (each seed's mean over the evaluation episodes); for single policies (TD3, heuristic) it is over episodes.\n");
+        md.push_str("\n**bold** best, _italic_ second best (the heuristic reference is not ranked). ± is the 95% \
+            t-interval over training seeds (each seed's mean over the evaluation episodes); for single policies (TD3, heuristic) it is over episodes.\n");
     } else {
-        md.push_str("\n**bold** best, _italic_ second best (the heuristic reference is not ranked). One training seed so far: ± is the 95% t-interval over the evaluation episodes, which says nothing about the spread between training seeds.\n");
+        md.push_str("\n**bold** best, _italic_ second best (the heuristic reference is not ranked). One training seed \
+            so far: ± is the 95% t-interval over the evaluation episodes, which says nothing about the spread between training seeds.\n");
     }
     (md, est)
 }
@@ -237,13 +239,15 @@ fn road_table(scenes: &BTreeMap<String, BTreeMap<String, Vec<Evaluation>>>) -> S
             }
         }
     }
-    let _ = writeln!(md, "\nSTAR-CRDT: best return in {best_return} of {} scenes; best in {best} of {rows} metric rows, top two in {top_two}.\n", scenes.len());
+    let _ = writeln!(md, "\nSTAR-CRDT: best return in {best_return} of {} scenes; best in {best} of {rows} metric \
+        rows, top two in {top_two}.\n", scenes.len());
     md
 }
 
 fn improvements(est: &BTreeMap<String, Vec<Estimate>>) -> String {
     let Some(star) = est.get("star_crdt") else { return "STAR-CRDT was not evaluated.\n".into() };
-    let mut md = String::from("| metric | STAR-CRDT | strongest baseline | its value | relative improvement | intervals overlap |\n|---|---|---|---|---|---|\n");
+    let mut md = String::from("| metric | STAR-CRDT | strongest baseline | its value | relative improvement | \
+        intervals overlap |\n|---|---|---|---|---|---|\n");
     for (mi, metric) in METRICS.iter().enumerate() {
         let baselines = METHODS
             .iter()
@@ -283,7 +287,8 @@ fn improvements(est: &BTreeMap<String, Vec<Estimate>>) -> String {
             100.0 * gain
         );
     }
-    md.push_str("\nRelative improvement: (STAR-CRDT − best baseline) / |best baseline| per metric, sign flipped for Coll. risk (lower is better); the strongest baseline is the best other method on that metric, TD3 included.\n");
+    md.push_str("\nRelative improvement: (STAR-CRDT − best baseline) / |best baseline| per metric, sign flipped for \
+        Coll. risk (lower is better); the strongest baseline is the best other method on that metric, TD3 included.\n");
     md
 }
 
@@ -496,7 +501,8 @@ fn compute_by_stage(results: &Path, timings: &[RunTiming], inputs: StageInputs) 
         return Ok(String::new());
     }
     Ok(format!(
-        "Compute per stage, summed from the stages' own records (jobs that ran side by side on the 2 cores add up to more than the wall clock):\n\n| stage | work | seconds | from |\n|---|---|---|---|\n{rows}\n"
+        "Compute per stage, summed from the stages' own records (jobs that ran side by side on the 2 cores add up to \
+            more than the wall clock):\n\n| stage | work | seconds | from |\n|---|---|---|---|\n{rows}\n"
     ))
 }
 
@@ -514,12 +520,14 @@ pub fn write(results: &Path, runs: &Path, preset: &str, inputs: StageInputs) -> 
     md.push_str(&compute_by_stage(results, &timings, inputs)?);
     match std::fs::read_to_string(results.join("stage_times.tsv")) {
         Ok(text) => {
-            md.push_str("Pipeline calls, in order (wall clock of each stage in each call):\n\n| stage | seconds | status |\n|---|---|---|\n");
+            md.push_str("Pipeline calls, in order (wall clock of each stage in each call):\n\n| stage | seconds | \
+                status |\n|---|---|---|\n");
             for line in text.lines().filter(|l| !l.trim().is_empty()) {
                 let cells: Vec<&str> = line.split('\t').collect();
                 let _ = writeln!(md, "| {} |", cells.join(" | "));
             }
-            md.push_str("\nA stage a resumed pipeline found finished is listed with the time of the call that found it so; earlier calls' lines stay above it.\n\n");
+            md.push_str("\nA stage a resumed pipeline found finished is listed with the time of the call that found \
+                it so; earlier calls' lines stay above it.\n\n");
         }
         Err(_) => md.push_str("No stage_times.tsv.\n\n"),
     }
@@ -545,7 +553,8 @@ pub fn write(results: &Path, runs: &Path, preset: &str, inputs: StageInputs) -> 
             }
         }
         if let Some((rho, n)) = validation_score_vs_return(&random) {
-            let _ = writeln!(md, "The log-only IQL score at each run's last validation against its mean return here: Spearman {rho:.3} over {n} runs (the score is a diagnostic, not the checkpoint rule).\n");
+            let _ = writeln!(md, "The log-only IQL score at each run's last validation against its mean return here: \
+                Spearman {rho:.3} over {n} runs (the score is a diagnostic, not the checkpoint rule).\n");
         }
         bar_panels(
             &plots.join("random_m3_metrics.png"),
@@ -574,7 +583,8 @@ pub fn write(results: &Path, runs: &Path, preset: &str, inputs: StageInputs) -> 
         if let Some(s) = described {
             let _ = writeln!(
                 md,
-                "A joint action is out of support when its distance to its {}-th nearest logged joint action exceeds {:.4}, the {}th percentile of the same distance among the log's own {} joint actions (each against the others), so about {:.0}% of logged actions themselves test as OOD. Every applied joint action of the evaluation episodes is tested. The violation cost is the mean over slots of ζ·N_vio + c_col·N_col.\n",
+                "A joint action is out of support when its distance to its {}-th nearest logged joint action exceeds \
+                    {:.4}, the {}th percentile of the same distance among the log's own {} joint actions (each against the others), so about {:.0}% of logged actions themselves test as OOD. Every applied joint action of the evaluation episodes is tested. The violation cost is the mean over slots of ζ·N_vio + c_col·N_col.\n",
                 s.k, s.threshold, s.percentile, s.logged_actions, 100.0 - s.percentile
             );
             md.push_str(&rows);
@@ -599,7 +609,8 @@ pub fn write(results: &Path, runs: &Path, preset: &str, inputs: StageInputs) -> 
         for run in &timings {
             let _ = writeln!(md, "| {} | {} | {:.0} | {:.2} |", run.name, run.seed, run.seconds, run.steps_per_second);
         }
-        md.push_str("\nWall-clock seconds of the training loop of `trainer train` (validations included, the one-off validation-critic fit not); runs that shared the machine with other work are slower than the step benchmark.\n\n");
+        md.push_str("\nWall-clock seconds of the training loop of `trainer train` (validations included, the one-off \
+            validation-critic fit not); runs that shared the machine with other work are slower than the step benchmark.\n\n");
     }
 
     let curves = training_curves(runs);
@@ -612,13 +623,15 @@ pub fn write(results: &Path, runs: &Path, preset: &str, inputs: StageInputs) -> 
             "validation score",
             &series,
         )?;
-        md.push_str("## Training curves\n\nThe log-only validation criterion (held-out log advantage, higher is better); a diagnostic only: every method is evaluated at its last checkpoint, the pre-registered rule.\n\n![training curves](plots/training_curves.png)\n\n");
+        md.push_str("## Training curves\n\nThe log-only validation criterion (held-out log advantage, higher is \
+            better); a diagnostic only: every method is evaluated at its last checkpoint, the pre-registered rule.\n\n![training curves](plots/training_curves.png)\n\n");
     }
 
     // Written by `trainer critic-probe` in the pipeline (stage 3b), from log data only.
     if let Ok(probe) = std::fs::read_to_string(results.join("critic_probe.md")) {
         md.push_str("## Critic probe: can the critics rank one UAV's beam corrections?\n\n");
-        md.push_str("Held-out log slots of each run's own split; each UAV's beam dimensions (δ₁, δ₂, ρ) replaced by variants whose exact reward change Δr the world model computes at the logged positions. Gains in reward units per slot; the gate is ΔQ > κ·|Q₁ − Q₂| at the pick.\n\n");
+        md.push_str("Held-out log slots of each run's own split; each UAV's beam dimensions (δ₁, δ₂, ρ) replaced by \
+            variants whose exact reward change Δr the world model computes at the logged positions. Gains in reward units per slot; the gate is ΔQ > κ·|Q₁ − Q₂| at the pick.\n\n");
         md.push_str(&probe);
         md.push('\n');
     }

@@ -73,7 +73,8 @@ pub fn run(world: &WorldConfig, cfg: &Td3Config, out: &Path, cuda: bool) -> Resu
     std::fs::copy(&outcome.best, out.join("td3_best.safetensors"))?;
     std::fs::copy(outcome.best.with_extension("json"), out.join("td3_best.json"))?;
     Ok(format!(
-        "TD3: {} slots, {} checkpoints; best validation return {best_return:.2} ({}), heuristic {heuristic_return:.2} on the same {} validation episodes ({:+.1}%)\ncurve: {}\nbest: {}",
+        "TD3: {} slots, {} checkpoints; best validation return {best_return:.2} ({}), heuristic {heuristic_return:.2} \
+            on the same {} validation episodes ({:+.1}%)\ncurve: {}\nbest: {}",
         cfg.total_slots,
         outcome.checkpoints.len(),
         outcome.best.display(),

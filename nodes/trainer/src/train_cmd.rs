@@ -162,7 +162,8 @@ pub fn run(args: TrainArgs) -> Result<String> {
     });
     std::fs::write(out.join("summary.json"), serde_json::to_string_pretty(&summary)?)?;
     Ok(format!(
-        "{algorithm}: {} gradient steps ({} this run{}), {:.0} s; best validation score {:.4} at step {} → {}\nlast: {}\ncurve: {}",
+        "{algorithm}: {} gradient steps ({} this run{}), {:.0} s; best validation score {:.4} at step {} → {}\nlast: \
+            {}\ncurve: {}",
         cfg.gradient_steps,
         outcome.steps_run,
         match (outcome.resumed_from, outcome.steps_run) {

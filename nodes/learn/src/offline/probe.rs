@@ -268,7 +268,8 @@ impl ProbeReport {
     /// One Markdown table row: `| name | … |` in the order of [`ProbeReport::TABLE_HEADER`].
     pub fn table_row(&self, name: &str) -> String {
         format!(
-            "| {name} | {:.3} | {:.3} | {:.2} | {:.2} | {:.4} / {:.4} | {:.2} | {:.2} / {:.2} / {:.4} | {:+.5} | {:.2} / {:.4} |",
+            "| {name} | {:.3} | {:.3} | {:.2} | {:.2} | {:.4} / {:.4} | {:.2} | {:.2} / {:.2} / {:.4} | {:+.5} | \
+                {:.2} / {:.4} |",
             self.spearman_pooled,
             self.spearman_within,
             self.picks_non_anchor,
@@ -285,7 +286,8 @@ impl ProbeReport {
         )
     }
 
-    pub const TABLE_HEADER: &'static str = "| critic | Spearman pooled | Spearman within | picks ≠ log | pick precision | claimed / realized gain | twin gap / ΔQ spread | gate opens / precision / gain | gated gain per case | oracle better / gain |\n|---|---|---|---|---|---|---|---|---|---|";
+    pub const TABLE_HEADER: &'static str = "| critic | Spearman pooled | Spearman within | picks ≠ log | pick \
+        precision | claimed / realized gain | twin gap / ΔQ spread | gate opens / precision / gain | gated gain per case | oracle better / gain |\n|---|---|---|---|---|---|---|---|---|---|";
 }
 
 /// Spearman's rank correlation (average ranks for ties); NaN when either side is constant.
