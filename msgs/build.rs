@@ -78,7 +78,10 @@ fn emit(out: &mut String, def: &MsgDef, schema: &str) {
     let doc: Vec<&str> =
         def.text.lines().take_while(|l| l.starts_with('#')).map(|l| l.trim_start_matches('#').trim()).collect();
     for line in doc {
-        writeln!(out, "/// {line}").unwrap();
+        // The .msg comments are plain text: bare URLs become rustdoc autolinks.
+        let words: Vec<String> =
+            line.split(' ').map(|w| if w.starts_with("http") { format!("<{w}>") } else { w.to_string() }).collect();
+        writeln!(out, "/// {}", words.join(" ")).unwrap();
     }
     writeln!(out, "#[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]").unwrap();
     writeln!(out, "pub struct {} {{", def.name).unwrap();

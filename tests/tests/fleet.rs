@@ -197,8 +197,11 @@ fn an_impostor_cannot_steer_a_uav_and_is_counted() {
     let cfg = WorldConfig { num_uavs: 3, horizon: 80, ..Default::default() };
     let reference = in_process(&cfg, 21, 1, &heuristic(&cfg));
     let r = &reports[0];
-    println!("impostor sent {sent} valid actions for UAV 0; accepted 0 by the world (episode equals the in-process \
-        run), rejected as impostor {}", r.rejected_impostor);
+    println!(
+        "impostor sent {sent} valid actions for UAV 0; accepted 0 by the world (episode equals the in-process \
+        run), rejected as impostor {}",
+        r.rejected_impostor
+    );
     assert!(sent >= 40, "the impostor took part ({sent} messages)");
     // Every message is counted, whatever slot it names: the impostor stops five slots before the world
     // does, so none can still be in flight when it exits (CI once saw 3 of the final slots' answers land

@@ -63,8 +63,11 @@ fn ten_percent_loss_on_every_link_keeps_the_lockstep() {
     let (reports, seconds, _) = run_world(&f, domain, &args(3, 2, 50, 1000));
     let slots: usize = reports.iter().map(|r| r.slots).sum();
     let fallbacks: u64 = reports.iter().map(|r| r.fallback_timeout).sum();
-    println!("10% loss on all 4 links (both directions): {slots} slots in {seconds:.1} s ({:.1} slots/s), {fallbacks} \
-        timeout fallbacks", slots as f64 / seconds);
+    println!(
+        "10% loss on all 4 links (both directions): {slots} slots in {seconds:.1} s ({:.1} slots/s), {fallbacks} \
+        timeout fallbacks",
+        slots as f64 / seconds
+    );
     assert_eq!(slots, 100, "every slot completed");
     // Reliable QoS retransmits within the 1 s deadline: losses cost time, not actions.
     assert!(fallbacks <= 5, "{fallbacks} fallbacks");

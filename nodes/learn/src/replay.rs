@@ -16,7 +16,7 @@ pub struct Replay {
     next: usize,
 }
 
-/// One sampled batch as tensors: s [B, S], a [B, A], r [B], s' [B, S], done [B].
+/// One sampled batch as tensors: s `[B, S]`, a `[B, A]`, r `[B]`, s' `[B, S]`, done `[B]`.
 pub struct Batch {
     pub state: Tensor,
     pub action: Tensor,

@@ -27,7 +27,7 @@ fn the_probe_separates_actors_that_read_past_actions_from_those_that_do_not() {
         checkpoint_every: 150,
         ..OfflineConfig::preset("smoke").unwrap()
     };
-    let mut row = |algorithm: &str, past_actions: bool| {
+    let row = |algorithm: &str, past_actions: bool| {
         let mut cfg = base.clone();
         cfg.transformer.past_actions = past_actions;
         let out =

@@ -153,7 +153,14 @@ fn star_crdt_moves_toward_the_known_best_action_while_bc_stays_at_the_behavior_m
         batch_size: 256,
         window_batch: 64,
         validation_critic_steps: 200,
-        transformer: offline::config::TransformerSize { context: 1, d_model: 32, layers: 1, heads: 2, dropout: 0.0 },
+        transformer: offline::config::TransformerSize {
+            context: 1,
+            d_model: 32,
+            layers: 1,
+            heads: 2,
+            dropout: 0.0,
+            past_actions: true,
+        },
         ..OfflineConfig::preset("smoke").unwrap()
     };
     let slots: Vec<usize> = data.validation.clone();

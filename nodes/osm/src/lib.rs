@@ -1,6 +1,6 @@
 //! OpenStreetMap extracts to AERIS road scenes (SPEC §6).
 //!
-//! [`read`] loads the road ways of an `.osm.pbf` (crate `osmpbf`), `.osm` XML or `.osm.bz2` file;
+//! [`read()`] loads the road ways of an `.osm.pbf` (crate `osmpbf`), `.osm` XML or `.osm.bz2` file;
 //! [`Window`] crops a square around a latitude/longitude, projects it to local metres and builds the road
 //! graph ([`cut`]); [`search`] finds the windows of an extract whose road density comes closest to a target,
 //! so the paper's scenes can be rebuilt from any extract with one command.

@@ -191,8 +191,12 @@ fn bad_inputs_are_named() {
     assert!(read(&bad_number, &filter).unwrap_err().to_string().contains("`lat` is not a number"));
 
     let no_roads = dir.join("no_roads.osm");
-    std::fs::write(&no_roads, "<osm><node id=\"1\" lat=\"60\" lon=\"25\"/><node id=\"2\" lat=\"60.001\" \
-        lon=\"25\"/><way id=\"3\"><nd ref=\"1\"/><nd ref=\"2\"/><tag k=\"building\" v=\"yes\"/></way></osm>").unwrap();
+    std::fs::write(
+        &no_roads,
+        "<osm><node id=\"1\" lat=\"60\" lon=\"25\"/><node id=\"2\" lat=\"60.001\" \
+        lon=\"25\"/><way id=\"3\"><nd ref=\"1\"/><nd ref=\"2\"/><tag k=\"building\" v=\"yes\"/></way></osm>",
+    )
+    .unwrap();
     assert!(matches!(read(&no_roads, &filter), Err(OsmError::NoRoads { .. })));
 
     let not_osm = dir.join("not_osm.osm");

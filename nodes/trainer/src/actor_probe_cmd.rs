@@ -37,8 +37,13 @@ pub fn run(bag: &Path, runs: &[PathBuf], checkpoint: &str, slots: usize, out: Op
     }
     let (_, _, probe) = split.as_ref().expect("at least one run");
     let mut md = String::new();
-    writeln!(md, "Actor probe on {}: {} held-out slots (each with an earlier slot), {checkpoint} checkpoints; mean \
-        squared error per action value against the logged action.\n", bag.display(), probe.slots.len())?;
+    writeln!(
+        md,
+        "Actor probe on {}: {} held-out slots (each with an earlier slot), {checkpoint} checkpoints; mean \
+        squared error per action value against the logged action.\n",
+        bag.display(),
+        probe.slots.len()
+    )?;
     writeln!(md, "| actor | logged past actions | no past actions | own past actions |\n|---|---|---|---|")?;
     for r in &rows {
         writeln!(md, "| {} | {:.4} | {:.4} | {:.4} |", r.name, r.logged_history, r.no_action_history, r.own_history)?;

@@ -74,9 +74,12 @@ pub fn inspect(path: &Path, keep_incomplete: bool) -> Result<String> {
     let fallback_slots: usize =
         ds.episodes.iter().flat_map(|e| e.action_status.iter()).flatten().filter(|c| **c != 0).count();
     writeln!(s, "logged fallback actions in states: {fallback_slots}")?;
-    writeln!(s, "gaps and duplicates: {} duplicate states, {} episodes replayed by a restarted world (cut-off copy \
+    writeln!(
+        s,
+        "gaps and duplicates: {} duplicate states, {} episodes replayed by a restarted world (cut-off copy \
         dropped), {} observations missing (taken from the state), {} undecodable messages",
-        r.duplicate_states, r.restarted_episodes, r.observations_from_state, r.undecodable)?;
+        r.duplicate_states, r.restarted_episodes, r.observations_from_state, r.undecodable
+    )?;
     Ok(s)
 }
 

@@ -237,10 +237,10 @@ enum Command {
     },
     /// Write REPORT.md and its plots from a pipeline's results folder.
     Report {
-        /// results/<preset>
+        /// `results/<preset>`
         #[arg(long)]
         results: PathBuf,
-        /// The training runs (results/local/<preset>/runs).
+        /// The training runs (`results/local/<preset>/runs`).
         #[arg(long)]
         runs: PathBuf,
         #[arg(long)]

@@ -120,9 +120,15 @@ pub fn run(args: ProbeArgs) -> Result<String> {
     }
     let mut md = String::new();
     let first = &rows[0].reports[0];
-    writeln!(md, "Critic probe on {}: {} held-out (slot, UAV) cases × {} beam variants; ground truth recomputed \
+    writeln!(
+        md,
+        "Critic probe on {}: {} held-out (slot, UAV) cases × {} beam variants; ground truth recomputed \
         within {:.2e} of the logged reward.\n",
-        args.bag.display(), first.cases, first.variants, exactness.iter().copied().fold(0.0, f64::max))?;
+        args.bag.display(),
+        first.cases,
+        first.variants,
+        exactness.iter().copied().fold(0.0, f64::max)
+    )?;
     for (i, kappa) in args.kappas.iter().enumerate() {
         writeln!(md, "Uncertainty gate κ = {kappa}:\n\n{}", ProbeReport::TABLE_HEADER)?;
         for row in &rows {

@@ -239,15 +239,21 @@ fn road_table(scenes: &BTreeMap<String, BTreeMap<String, Vec<Evaluation>>>) -> S
             }
         }
     }
-    let _ = writeln!(md, "\nSTAR-CRDT: best return in {best_return} of {} scenes; best in {best} of {rows} metric \
-        rows, top two in {top_two}.\n", scenes.len());
+    let _ = writeln!(
+        md,
+        "\nSTAR-CRDT: best return in {best_return} of {} scenes; best in {best} of {rows} metric \
+        rows, top two in {top_two}.\n",
+        scenes.len()
+    );
     md
 }
 
 fn improvements(est: &BTreeMap<String, Vec<Estimate>>) -> String {
     let Some(star) = est.get("star_crdt") else { return "STAR-CRDT was not evaluated.\n".into() };
-    let mut md = String::from("| metric | STAR-CRDT | strongest baseline | its value | relative improvement | \
-        intervals overlap |\n|---|---|---|---|---|---|\n");
+    let mut md = String::from(
+        "| metric | STAR-CRDT | strongest baseline | its value | relative improvement | \
+        intervals overlap |\n|---|---|---|---|---|---|\n",
+    );
     for (mi, metric) in METRICS.iter().enumerate() {
         let baselines = METHODS
             .iter()
@@ -287,8 +293,10 @@ fn improvements(est: &BTreeMap<String, Vec<Estimate>>) -> String {
             100.0 * gain
         );
     }
-    md.push_str("\nRelative improvement: (STAR-CRDT − best baseline) / |best baseline| per metric, sign flipped for \
-        Coll. risk (lower is better); the strongest baseline is the best other method on that metric, TD3 included.\n");
+    md.push_str(
+        "\nRelative improvement: (STAR-CRDT − best baseline) / |best baseline| per metric, sign flipped for \
+        Coll. risk (lower is better); the strongest baseline is the best other method on that metric, TD3 included.\n",
+    );
     md
 }
 
@@ -520,14 +528,18 @@ pub fn write(results: &Path, runs: &Path, preset: &str, inputs: StageInputs) -> 
     md.push_str(&compute_by_stage(results, &timings, inputs)?);
     match std::fs::read_to_string(results.join("stage_times.tsv")) {
         Ok(text) => {
-            md.push_str("Pipeline calls, in order (wall clock of each stage in each call):\n\n| stage | seconds | \
-                status |\n|---|---|---|\n");
+            md.push_str(
+                "Pipeline calls, in order (wall clock of each stage in each call):\n\n| stage | seconds | \
+                status |\n|---|---|---|\n",
+            );
             for line in text.lines().filter(|l| !l.trim().is_empty()) {
                 let cells: Vec<&str> = line.split('\t').collect();
                 let _ = writeln!(md, "| {} |", cells.join(" | "));
             }
-            md.push_str("\nA stage a resumed pipeline found finished is listed with the time of the call that found \
-                it so; earlier calls' lines stay above it.\n\n");
+            md.push_str(
+                "\nA stage a resumed pipeline found finished is listed with the time of the call that found \
+                it so; earlier calls' lines stay above it.\n\n",
+            );
         }
         Err(_) => md.push_str("No stage_times.tsv.\n\n"),
     }
@@ -553,8 +565,11 @@ pub fn write(results: &Path, runs: &Path, preset: &str, inputs: StageInputs) -> 
             }
         }
         if let Some((rho, n)) = validation_score_vs_return(&random) {
-            let _ = writeln!(md, "The log-only IQL score at each run's last validation against its mean return here: \
-                Spearman {rho:.3} over {n} runs (the score is a diagnostic, not the checkpoint rule).\n");
+            let _ = writeln!(
+                md,
+                "The log-only IQL score at each run's last validation against its mean return here: \
+                Spearman {rho:.3} over {n} runs (the score is a diagnostic, not the checkpoint rule).\n"
+            );
         }
         bar_panels(
             &plots.join("random_m3_metrics.png"),

@@ -55,8 +55,11 @@ pub fn run(world_cfg: &WorldConfig, policy: &str, seed: u64, episode: u64, out: 
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "random mobility".into());
     let policy_name = policy_label(policy);
-    let title = format!("{policy_name} on {scene}, M = {m}, episode {episode} (seed {seed}): return {:.1}, pass \
-        {:.2}, coll. risk {:.3}", report.episode_return, report.sensing_pass_rate, report.collision_risk);
+    let title = format!(
+        "{policy_name} on {scene}, M = {m}, episode {episode} (seed {seed}): return {:.1}, pass \
+        {:.2}, coll. risk {:.3}",
+        report.episode_return, report.sensing_pass_rate, report.collision_risk
+    );
     trajectory_plot(out, &title, &t).with_context(|| format!("drawing {}", out.display()))?;
     let csv = out.with_extension("csv");
     std::fs::write(&csv, rows.join("\n") + "\n").with_context(|| format!("writing {}", csv.display()))?;

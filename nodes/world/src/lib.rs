@@ -240,8 +240,13 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
                     Registration::Registered | Registration::Unbound => {}
                     Registration::Impostor => {
                         acc.count_impostor();
-                        bad_input_log.warn(|| format!("impostor on {}: publisher {publisher:?} is not the one \
-                            registered for UAV {uav}; rejected", topics::action(uav)));
+                        bad_input_log.warn(|| {
+                            format!(
+                                "impostor on {}: publisher {publisher:?} is not the one \
+                            registered for UAV {uav}; rejected",
+                                topics::action(uav)
+                            )
+                        });
                         continue;
                     }
                 }
@@ -274,8 +279,12 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
                     (action, ActionStatus::Accepted) => {
                         chosen[uav] = Some(action);
                         if let Some(previous) = registry.register(uav, publisher) {
-                            tracing::info!("UAV {uav}: publisher {publisher:?} registered for {} (replacing \
-                                {previous:?}, silent {} slots)", topics::action(uav), params.rebind_after_slots);
+                            tracing::info!(
+                                "UAV {uav}: publisher {publisher:?} registered for {} (replacing \
+                                {previous:?}, silent {} slots)",
+                                topics::action(uav),
+                                params.rebind_after_slots
+                            );
                         }
                     }
                     (_, why) => {

@@ -81,7 +81,7 @@ impl ActorProbe {
                 for j in 0..k - 1 {
                     let pred = net.forward(&w.rtg, &w.obs, &own, &w.timesteps, &w.valid, false);
                     let keep = w.valid.select(1, j).unsqueeze(-1).to_kind(Kind::Float);
-                    let _ = own.select(1, j).copy_(&(pred.select(1, j) * keep));
+                    own.select(1, j).copy_(&(pred.select(1, j) * keep));
                 }
                 let own_history = Self::mse(&last(&own), &target);
                 (logged_history, no_action_history, own_history)

@@ -49,7 +49,7 @@ impl Default for DtConfig {
 pub struct IqlConfig {
     /// κ of the expectile value loss (Table I: 0.8).
     pub expectile: f64,
-    /// β_IQL of the advantage weight w = min(exp(β·[A]₊), w_max).
+    /// β_IQL of the advantage weight w = min(exp(β·\[A\]₊), w_max).
     pub beta: f64,
     /// w_max^IQL.
     pub w_max: f64,
@@ -143,7 +143,7 @@ impl Default for Td3BcConfig {
 pub enum CrrAdvantage {
     /// f = min(exp(A/β), f_max)
     Exp,
-    /// f = 1[A > 0]
+    /// f = 1\[A > 0\]
     Binary,
 }
 

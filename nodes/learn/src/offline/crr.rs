@@ -1,7 +1,7 @@
 //! Critic Regularized Regression (Wang et al. 2020) with the shared local Gaussian actor and centralized
 //! twin critics: Q regressed to r + γ·min_j Q̄_j(s', a'), a' ~ π(o'); advantage of the logged joint action
 //! A = Q(s, a) − mean_j Q(s, a_j), a_j ~ π (`samples` draws); actor
-//!   L_π = −mean(f · Σ_i log π(a_i | o_i)),  f = min(exp(A/β), f_max) or 1[A > 0].
+//!   L_π = −mean(f · Σ_i log π(a_i | o_i)),  f = min(exp(A/β), f_max) or 1\[A > 0\].
 //! The deployed actor is the Gaussian's mean.
 
 use super::actors::{target_of, MlpPolicy};

@@ -3,7 +3,7 @@
 //!
 //! Per step: L_Q and L_V on a transition batch; then on windows of every UAV's local history
 //!   L_actor = L_base + λ_T·L_T − λ_Q·R_Q
-//! with L_base = (1 − η)·BC + η·AWBC, w = min(exp(β·[A]₊), w_max), A = min_j Q̄_j(s, a^β) − V(s);
+//! with L_base = (1 − η)·BC + η·AWBC, w = min(exp(β·\[A\]₊), w_max), A = min_j Q̄_j(s, a^β) − V(s);
 //! U_i = {â_i, a_i^β} ∪ {clip(â_i + σ_π ξ)}×N_r ∪ {clip(a_i^β + σ_β ζ)}×N_r scored in the behavior and
 //! the actor context; a_i* = argmax over both; τ_i = τ_max(1 − e^{−β_τ[ΔQ_i − m_τ]₊})·e^{−‖a_i* − a_i^anc‖²/σ_τ};
 //! teacher ã_i = (1 − τ_i)·a_i^anc + τ_i·a_i*; L_T = MSE(â_i, ã_i);
