@@ -34,3 +34,4 @@ reward:
   margin: 0.5                 # lambda_m
   violation: 1.0              # zeta
   collision: 10.0             # c_col
+memory_limit_mb: 4096.0         # one world (and a batch of worlds, a TD3 replay buffer) may need at most this; larger sizes are refused

@@ -38,6 +38,8 @@ fn run() -> Result<()> {
     }
     let fqn = ros.fully_qualified_name("/uav0", "actor");
     let params: aeris_actor::ActorNodeParams = resolve(base, &ros, &fqn, &overrides)?;
+    // The world the policy acts in sizes its observations: refuse a bad one before anything runs.
+    params.world.validate()?;
     Shutdown::install()?;
     aeris_actor::run(params, &ros)
 }

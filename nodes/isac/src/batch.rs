@@ -12,6 +12,17 @@ pub struct BatchedWorld {
 
 impl BatchedWorld {
     pub fn new(cfg: WorldConfig, episodes: usize) -> Result<Self, ConfigError> {
+        // Each world fits the limit (World::new checks); the batch must too.
+        let (bytes, _) = cfg.estimated_bytes();
+        let total = bytes.saturating_mul(episodes as u128) as f64;
+        if total > cfg.memory_limit_mb * 1024.0 * 1024.0 {
+            let reason = format!(
+                "holds {episodes} worlds of about {:.1} MiB each, {:.1} GiB in all: split the batch or raise it",
+                bytes as f64 / 1048576.0,
+                total / 1073741824.0
+            );
+            return Err(ConfigError::Invalid { key: "memory_limit_mb", reason });
+        }
         let world = World::new(cfg)?;
         Ok(BatchedWorld { worlds: vec![world; episodes], outcomes: vec![StepOutcome::default(); episodes] })
     }

@@ -113,7 +113,14 @@ pub struct WorldConfig {
     /// are taken from the working directory.
     pub road_scene: Option<std::path::PathBuf>,
     pub reward: RewardWeights,
+    /// The most memory one world may need, MiB: a config whose sizes need more (`World::estimated_bytes`)
+    /// is refused before anything is allocated, naming the size that drives it. Raise it like any key.
+    pub memory_limit_mb: f64,
 }
+
+/// The default `memory_limit_mb`: far above any fleet of the paper (M = 6 needs under 1 MiB), far below
+/// what would take a workstation down.
+pub const DEFAULT_MEMORY_LIMIT_MB: f64 = 4096.0;
 
 impl Default for WorldConfig {
     fn default() -> Self {
@@ -147,6 +154,7 @@ impl Default for WorldConfig {
             mobility: Mobility::Random,
             road_scene: None,
             reward: RewardWeights::default(),
+            memory_limit_mb: DEFAULT_MEMORY_LIMIT_MB,
         }
     }
 }
@@ -230,6 +238,7 @@ impl WorldConfig {
             ("noise_power", self.noise_power),
             ("bandwidth", self.bandwidth),
             ("margin_epsilon", self.margin_epsilon),
+            ("memory_limit_mb", self.memory_limit_mb),
         ];
         for (key, value) in positive {
             if !(value.is_finite() && value > 0.0) {
@@ -305,9 +314,29 @@ impl WorldConfig {
                 ),
             );
         }
+        let (bytes, key) = self.estimated_bytes();
+        let limit = self.memory_limit_mb * MIB;
+        if bytes as f64 > limit {
+            return invalid(
+                key,
+                format!(
+                    "sizes one world at about {:.1} GiB (M = {} UAVs, K = {} users, L = {} targets, {} antennas), \
+                     above memory_limit_mb = {} ({:.1} GiB); raise memory_limit_mb if that is meant",
+                    bytes as f64 / (1024.0 * MIB),
+                    self.num_uavs,
+                    self.num_users(),
+                    self.num_targets(),
+                    self.antennas,
+                    self.memory_limit_mb,
+                    limit / (1024.0 * MIB)
+                ),
+            );
+        }
         Ok(())
     }
 }
+
+const MIB: f64 = 1024.0 * 1024.0;
 
 #[cfg(test)]
 mod tests {

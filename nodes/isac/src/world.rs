@@ -99,6 +99,41 @@ impl Association {
     }
 }
 
+impl WorldConfig {
+    /// Bytes a `World` of this config allocates (what grows with its sizes), and the key that drives the
+    /// estimate: `num_users`, `num_targets` or `antennas` where given, `num_uavs` where they follow from it.
+    /// Saturating, so that absurd sizes estimate as huge instead of wrapping.
+    pub fn estimated_bytes(&self) -> (u128, &'static str) {
+        use std::mem::size_of;
+        let (m, k, l, nt) =
+            (self.num_uavs as u128, self.num_users() as u128, self.num_targets() as u128, self.antennas as u128);
+        let c64 = size_of::<C64>() as u128;
+        let link = size_of::<Link>() as u128;
+        // Links and channel columns per (UAV, entity) pair; beams per user; association tables; the scratch
+        // of the pair sort; per-entity state; observation and global-state buffers.
+        let per_user_pair = link + nt.saturating_mul(c64) + 16;
+        let users = m.saturating_mul(k).saturating_mul(per_user_pair);
+        let targets = m.saturating_mul(l).saturating_mul(link + 16);
+        let entities = (k + l).saturating_mul(size_of::<GroundEntity>() as u128 + 24) + k.saturating_mul(nt * c64);
+        let observations = m.saturating_mul(16 * (k + l) + 64);
+        let total = users.saturating_add(targets).saturating_add(entities).saturating_add(observations);
+        let key = if self.antennas > 1024 {
+            "antennas"
+        } else if users >= targets {
+            if self.num_users.is_some() {
+                "num_users"
+            } else {
+                "num_uavs"
+            }
+        } else if self.num_targets.is_some() {
+            "num_targets"
+        } else {
+            "num_uavs"
+        };
+        (total, key)
+    }
+}
+
 /// One episode's state.
 #[derive(Debug, Clone)]
 pub struct World {

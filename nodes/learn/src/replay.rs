@@ -26,6 +26,12 @@ pub struct Batch {
 }
 
 impl Replay {
+    /// Bytes a buffer of these sizes allocates (saturating, so absurd sizes read as huge).
+    pub fn estimated_bytes(capacity: usize, state_len: usize, action_len: usize) -> u128 {
+        let per_transition = 2 * state_len as u128 + action_len as u128 + 2;
+        (capacity as u128).saturating_mul(per_transition * std::mem::size_of::<f32>() as u128)
+    }
+
     pub fn new(capacity: usize, state_len: usize, action_len: usize) -> Self {
         Replay {
             capacity,

@@ -270,6 +270,17 @@ pub fn train(
     let obs_len = batch.worlds()[0].observation_len();
     let state_len = batch.worlds()[0].global_state_len();
     let mut agent = Agent::new(cfg, obs_len, state_len, m, device)?;
+    let replay_bytes = Replay::estimated_bytes(cfg.replay_capacity, state_len, m * ACTION_SIZE);
+    // The buffer sizes with the fleet: the world's memory limit bounds it too, before it is allocated.
+    if replay_bytes as f64 > world_cfg.memory_limit_mb * 1048576.0 {
+        return Err(LearnError::Other(format!(
+            "TD3 config: `replay_capacity` ({}) of {state_len}-value states at M = {m} needs about {:.1} GiB, above \
+             the world's memory_limit_mb = {}: lower replay_capacity or raise memory_limit_mb",
+            cfg.replay_capacity,
+            replay_bytes as f64 / 1073741824.0,
+            world_cfg.memory_limit_mb
+        )));
+    }
     let mut replay = Replay::new(cfg.replay_capacity, state_len, m * ACTION_SIZE);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(cfg.seed);
     let explore = Normal::new(0.0, cfg.exploration_noise.max(1e-9)).expect("σ > 0");

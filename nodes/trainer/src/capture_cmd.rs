@@ -45,6 +45,8 @@ fn topic<M: RosMessage + 'static>(node: &mut RosNode, bag: &mut BagWriter, name:
 }
 
 pub fn run(out: &Path, uavs: usize, episodes: Option<usize>, idle_timeout_s: f64, ros: &RosArgs) -> Result<String> {
+    // One reader per UAV topic: a fleet no world could fly is refused before any is made.
+    isac::WorldConfig { num_uavs: uavs, ..Default::default() }.validate()?;
     Shutdown::install()?;
     let mut node = RosNode::new("/", "trainer_capture", ros)?;
     let mut bag =
