@@ -39,6 +39,11 @@ impl BatchedWorld {
         &self.worlds
     }
 
+    /// What the last `step` produced, one per episode.
+    pub fn outcomes(&self) -> &[StepOutcome] {
+        &self.outcomes
+    }
+
     /// Resets episode `i` with `seeds[i]`.
     pub fn reset(&mut self, seeds: &[u64]) {
         for (w, &s) in self.worlds.iter_mut().zip(seeds) {

@@ -19,7 +19,7 @@ pub use action::{resolve_action, Action, ActionStatus, FALLBACK_ACTION};
 pub use batch::BatchedWorld;
 pub use config::{ConfigError, Mobility, RewardWeights, WorldConfig};
 pub use metrics::{format_table, EpisodeAccumulator, EpisodeReport};
-pub use policy::{HeuristicPolicy, NoisyPolicy, Policy, PolicyError};
+pub use policy::{BatchPolicy, HeuristicPolicy, NoisyPolicy, PerRow, Policy, PolicyError};
 pub use world::{SlotPositions, StepOutcome, World, WorldError};
 
 /// The seed of episode `episode` of a run seeded with `run_seed` (SplitMix64 of both), so runs with
@@ -44,8 +44,12 @@ pub enum RolloutError {
         #[source]
         source: PolicyError,
     },
+    #[error("batched policy: {0}")]
+    BatchPolicy(#[source] PolicyError),
     #[error(transparent)]
     World(#[from] WorldError),
+    #[error(transparent)]
+    Config(#[from] ConfigError),
 }
 
 /// Runs episodes `episodes` of the run seeded `run_seed` (episode e from `episode_seed(run_seed, e)`), the
@@ -69,6 +73,39 @@ pub fn rollouts_observed(
     on_slot: &mut dyn FnMut(&World, &StepOutcome),
 ) -> Result<Vec<EpisodeReport>, RolloutError> {
     episodes.map(|e| rollout_observed(world, policies, e, episode_seed(run_seed, e), on_slot)).collect()
+}
+
+/// [`rollouts_observed`] with every episode stepped in lockstep (they all last `horizon` slots) and the
+/// policy acting once per slot on all (episode, UAV) rows: the same episodes, seeds and metrics. `on_slot`
+/// gets each episode's index in `episodes` with its world and outcome, episode by episode within a slot.
+pub fn batched_rollouts(
+    cfg: &WorldConfig,
+    policy: &mut dyn BatchPolicy,
+    run_seed: u64,
+    episodes: std::ops::Range<u64>,
+    on_slot: &mut dyn FnMut(usize, &World, &StepOutcome),
+) -> Result<Vec<EpisodeReport>, RolloutError> {
+    let ids: Vec<u64> = episodes.collect();
+    let mut batch = BatchedWorld::new(cfg.clone(), ids.len())?;
+    let seeds: Vec<u64> = ids.iter().map(|&e| episode_seed(run_seed, e)).collect();
+    batch.reset(&seeds);
+    let m = cfg.num_uavs;
+    let rows = ids.len() * m;
+    policy.reset_rows(rows);
+    let n = batch.worlds().first().map_or(0, World::observation_len);
+    let mut observations = vec![0.0; rows * n];
+    let mut actions = vec![FALLBACK_ACTION; rows];
+    let mut acc = vec![EpisodeAccumulator::default(); ids.len()];
+    while batch.worlds().first().is_some_and(|w| !w.is_done()) {
+        batch.observations_into(&mut observations);
+        policy.act_rows(&observations, &mut actions).map_err(RolloutError::BatchPolicy)?;
+        batch.step(&actions)?;
+        for (i, ((a, out), world)) in acc.iter_mut().zip(batch.outcomes()).zip(batch.worlds()).enumerate() {
+            a.add(cfg, out, &out.status);
+            on_slot(i, world, out);
+        }
+    }
+    Ok(ids.iter().zip(&seeds).zip(&acc).map(|((&e, &s), a)| a.finish(e, s, m)).collect())
 }
 
 /// Runs one whole episode from `seed`, one policy per UAV, and reports its metrics.

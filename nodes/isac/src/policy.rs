@@ -23,6 +23,53 @@ pub trait Policy: Send {
     fn act(&mut self, observation: &[f32]) -> Result<Action, PolicyError>;
 }
 
+/// Many UAVs' controllers at once, one history per row (row e·M + i is UAV i of episode e): what batched
+/// evaluation steps, so a network runs once per slot on every row instead of once per row. Each row sees
+/// only its own local observations, exactly as a [`Policy`] per UAV would.
+pub trait BatchPolicy {
+    fn name(&self) -> &str;
+    /// `rows` new episodes' histories start.
+    fn reset_rows(&mut self, rows: usize);
+    /// One action per row from its observation (`observations` holds the rows back to back).
+    fn act_rows(&mut self, observations: &[f32], actions: &mut [Action]) -> Result<(), PolicyError>;
+}
+
+/// A [`BatchPolicy`] of independent [`Policy`] instances, one per row: for controllers with nothing to
+/// batch (the heuristic) and as the reference the batched networks are tested against.
+pub struct PerRow {
+    make: Box<dyn Fn() -> Box<dyn Policy>>,
+    rows: Vec<Box<dyn Policy>>,
+    name: String,
+}
+
+impl PerRow {
+    pub fn new(make: Box<dyn Fn() -> Box<dyn Policy>>) -> PerRow {
+        let name = make().name().to_string();
+        PerRow { make, rows: Vec::new(), name }
+    }
+}
+
+impl BatchPolicy for PerRow {
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn reset_rows(&mut self, rows: usize) {
+        self.rows.resize_with(rows, || (self.make)());
+        for p in &mut self.rows {
+            p.reset();
+        }
+    }
+
+    fn act_rows(&mut self, observations: &[f32], actions: &mut [Action]) -> Result<(), PolicyError> {
+        let n = observations.len() / self.rows.len().max(1);
+        for ((p, obs), a) in self.rows.iter_mut().zip(observations.chunks(n.max(1))).zip(actions.iter_mut()) {
+            *a = p.act(obs)?;
+        }
+        Ok(())
+    }
+}
+
 /// Flies toward the centroid of its users and targets at altitude, steers the beams straight at the users
 /// and splits power evenly. Calibrates the world model (SPEC §1) and is the baseline a learned policy
 /// should beat.

@@ -5,7 +5,7 @@
 use crate::nets::{MlpActor, MlpConfig, TransformerActor, TransformerConfig};
 use crate::LearnError;
 use aeris_msgs::layout::{ACTION_SIZE, LAYOUT_VERSION};
-use isac::{Action, Policy, PolicyError};
+use isac::{Action, BatchPolicy, Policy, PolicyError};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
@@ -143,14 +143,7 @@ pub fn read_sidecar(path: &Path) -> Result<Sidecar, LearnError> {
 
 enum Net {
     Mlp(MlpActor),
-    Transformer {
-        net: Box<TransformerActor>,
-        return_scale: f64,
-        target_return: f64,
-        history: VecDeque<Step>,
-        slot: usize,
-        rtg: f64,
-    },
+    Transformer { net: Box<TransformerActor>, return_scale: f64, target_return: f64 },
 }
 
 struct Step {
@@ -160,13 +153,23 @@ struct Step {
     t: i64,
 }
 
-/// A learned actor behind the `isac::Policy` interface: what the actor node and in-process evaluation run.
+/// One UAV's history as a Transformer actor keeps it: its last K slots, its slot count, its return-to-go.
+struct RowHistory {
+    steps: VecDeque<Step>,
+    slot: usize,
+    rtg: f64,
+}
+
+/// A learned actor behind the `isac::Policy` interface (one UAV: what the actor node runs) and the
+/// `isac::BatchPolicy` one (many rows at once: batched evaluation). Both go through `act_rows`, so a row's
+/// history and action are computed the same way whether it is alone or in a batch.
 pub struct LearnedPolicy {
     name: String,
     sidecar: Sidecar,
     _vs: nn::VarStore,
     net: Net,
     reward_index: usize,
+    rows: Vec<RowHistory>,
 }
 
 impl LearnedPolicy {
@@ -207,9 +210,6 @@ impl LearnedPolicy {
                 net: Box::new(TransformerActor::new(&vs.root(), config.clone())),
                 return_scale: *return_scale,
                 target_return: *target_return,
-                history: VecDeque::new(),
-                slot: 0,
-                rtg: *target_return,
             },
         };
         vs.load(&weights).map_err(|e| LearnError::Checkpoint {
@@ -228,6 +228,7 @@ impl LearnedPolicy {
             sidecar,
             _vs: vs,
             net,
+            rows: Vec::new(),
         })
     }
 
@@ -256,77 +257,112 @@ impl LearnedPolicy {
     }
 }
 
+impl BatchPolicy for LearnedPolicy {
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn reset_rows(&mut self, rows: usize) {
+        let rtg = match &self.net {
+            Net::Transformer { target_return, .. } => *target_return,
+            Net::Mlp(_) => 0.0,
+        };
+        self.rows.clear();
+        self.rows.resize_with(rows, || RowHistory { steps: VecDeque::new(), slot: 0, rtg });
+    }
+
+    fn act_rows(&mut self, observations: &[f32], actions: &mut [Action]) -> Result<(), PolicyError> {
+        let n = self.sidecar.observation_len;
+        let r = actions.len();
+        if observations.len() != r * n {
+            return Err(PolicyError::ObservationSize { got: observations.len() / r.max(1), expected: n });
+        }
+        if self.rows.len() != r {
+            self.reset_rows(r);
+        }
+        let raw = Tensor::from_slice(observations).view([r as i64, n as i64]);
+        let obs = self.sidecar.normalization.apply(&raw);
+        let out: Tensor = tch::no_grad(|| match &self.net {
+            Net::Mlp(actor) => actor.forward(&obs),
+            Net::Transformer { net, return_scale, .. } => {
+                let k = net.config.context;
+                let normalized = Vec::<f32>::try_from(obs.reshape([-1])).unwrap_or_default();
+                let (mut rtgs, mut obss) = (vec![0.0f32; r * k], vec![0.0f32; r * k * n]);
+                let (mut acts, mut ts, mut valid) =
+                    (vec![0.0f32; r * k * ACTION_SIZE], vec![0i64; r * k], vec![false; r * k]);
+                for (i, row) in self.rows.iter_mut().enumerate() {
+                    // The observation carries the local reward of the previous slot: spend it from the
+                    // return-to-go.
+                    if row.slot > 0 {
+                        row.rtg -= observations[i * n + self.reward_index] as f64;
+                    }
+                    let o = normalized.get(i * n..(i + 1) * n).map(<[f32]>::to_vec).unwrap_or_default();
+                    row.steps.push_back(Step {
+                        rtg: (row.rtg / return_scale) as f32,
+                        obs: o,
+                        act: [0.0; 6],
+                        t: row.slot as i64,
+                    });
+                    while row.steps.len() > k {
+                        row.steps.pop_front();
+                    }
+                    // Left padding, as in training windows.
+                    let pad = k - row.steps.len();
+                    for (j, step) in row.steps.iter().enumerate() {
+                        let at = i * k + pad + j;
+                        rtgs[at] = step.rtg;
+                        obss[at * n..(at + 1) * n].copy_from_slice(&step.obs);
+                        acts[at * ACTION_SIZE..(at + 1) * ACTION_SIZE].copy_from_slice(&step.act);
+                        ts[at] = step.t;
+                        valid[at] = true;
+                    }
+                }
+                let (r, k) = (r as i64, k as i64);
+                let pred = net.forward(
+                    &Tensor::from_slice(&rtgs).view([r, k, 1]),
+                    &Tensor::from_slice(&obss).view([r, k, n as i64]),
+                    &Tensor::from_slice(&acts).view([r, k, ACTION_SIZE as i64]),
+                    &Tensor::from_slice(&ts).view([r, k]),
+                    &Tensor::from_slice(&valid).view([r, k]),
+                    false,
+                );
+                pred.select(1, k - 1)
+            }
+        });
+        let values = Vec::<f32>::try_from(out.to_kind(Kind::Float).reshape([-1]))
+            .map_err(|e| PolicyError::Failed(e.to_string()))?;
+        if values.len() != r * ACTION_SIZE {
+            return Err(PolicyError::Failed(format!("the network gave {} values for {r} rows", values.len())));
+        }
+        for ((a, v), row) in actions.iter_mut().zip(values.chunks(ACTION_SIZE)).zip(&mut self.rows) {
+            a.copy_from_slice(v);
+            if let Some(last) = row.steps.back_mut() {
+                last.act = *a;
+            }
+            row.slot += 1;
+        }
+        Ok(())
+    }
+}
+
 impl Policy for LearnedPolicy {
     fn name(&self) -> &str {
         &self.name
     }
 
     fn reset(&mut self) {
-        if let Net::Transformer { history, slot, rtg, target_return, .. } = &mut self.net {
-            history.clear();
-            *slot = 0;
-            *rtg = *target_return;
-        }
+        self.reset_rows(1);
     }
 
     fn act(&mut self, observation: &[f32]) -> Result<Action, PolicyError> {
-        let n = self.sidecar.observation_len;
-        if observation.len() != n {
-            return Err(PolicyError::ObservationSize { got: observation.len(), expected: n });
+        if observation.len() != self.sidecar.observation_len {
+            return Err(PolicyError::ObservationSize {
+                got: observation.len(),
+                expected: self.sidecar.observation_len,
+            });
         }
-        let obs = self.sidecar.normalization.apply(&Tensor::from_slice(observation).view([1, n as i64]));
-        let out: Tensor = tch::no_grad(|| match &mut self.net {
-            Net::Mlp(actor) => actor.forward(&obs).view([-1]),
-            Net::Transformer { net, return_scale, history, slot, rtg, .. } => {
-                // The observation carries the local reward of the previous slot: spend it from the return-to-go.
-                if *slot > 0 {
-                    *rtg -= observation[self.reward_index] as f64;
-                }
-                let k = net.config.context;
-                history.push_back(Step {
-                    rtg: (*rtg / *return_scale) as f32,
-                    obs: Vec::<f32>::try_from(obs.view([-1])).unwrap_or_default(),
-                    act: [0.0; 6],
-                    t: *slot as i64,
-                });
-                while history.len() > k {
-                    history.pop_front();
-                }
-                let pad = k - history.len();
-                let mut rtgs = vec![0.0f32; k];
-                let mut obss = vec![0.0f32; k * n];
-                let mut acts = vec![0.0f32; k * ACTION_SIZE];
-                let mut ts = vec![0i64; k];
-                let mut valid = vec![false; k];
-                for (i, s) in history.iter().enumerate() {
-                    let j = pad + i;
-                    rtgs[j] = s.rtg;
-                    obss[j * n..(j + 1) * n].copy_from_slice(&s.obs);
-                    acts[j * ACTION_SIZE..(j + 1) * ACTION_SIZE].copy_from_slice(&s.act);
-                    ts[j] = s.t;
-                    valid[j] = true;
-                }
-                let k = k as i64;
-                let pred = net.forward(
-                    &Tensor::from_slice(&rtgs).view([1, k, 1]),
-                    &Tensor::from_slice(&obss).view([1, k, n as i64]),
-                    &Tensor::from_slice(&acts).view([1, k, ACTION_SIZE as i64]),
-                    &Tensor::from_slice(&ts).view([1, k]),
-                    &Tensor::from_slice(&valid).view([1, k]),
-                    false,
-                );
-                pred.select(1, k - 1).view([-1])
-            }
-        });
-        let values = Vec::<f32>::try_from(out.to_kind(Kind::Float)).map_err(|e| PolicyError::Failed(e.to_string()))?;
-        let mut action = [0.0f32; ACTION_SIZE];
-        action.copy_from_slice(&values[..ACTION_SIZE]);
-        if let Net::Transformer { history, slot, .. } = &mut self.net {
-            if let Some(last) = history.back_mut() {
-                last.act = action;
-            }
-            *slot += 1;
-        }
-        Ok(action)
+        let mut action = [[0.0f32; ACTION_SIZE]];
+        self.act_rows(observation, &mut action)?;
+        Ok(action[0])
     }
 }

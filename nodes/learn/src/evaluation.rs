@@ -3,7 +3,7 @@
 //! the log's support by a k-nearest-neighbour test.
 
 use crate::LearnError;
-use isac::{EpisodeReport, World, WorldConfig};
+use isac::{EpisodeReport, WorldConfig};
 use serde::{Deserialize, Serialize};
 use tch::{Device, Kind, Tensor};
 
@@ -109,8 +109,9 @@ pub struct Evaluation {
     pub seconds: f64,
 }
 
-/// Runs `policy` (one instance per UAV) on episodes `0..episodes` of run seed `run_seed`; with `support`,
-/// also tests every applied joint action against the log.
+/// Runs `policy` on episodes `0..episodes` of run seed `run_seed`, all of them in lockstep with the policy
+/// acting once per slot on every (episode, UAV) row (`isac::batched_rollouts`); with `support`, also tests
+/// every applied joint action against the log.
 pub fn evaluate(
     world: &WorldConfig,
     policy: &str,
@@ -120,16 +121,17 @@ pub fn evaluate(
 ) -> Result<Evaluation, LearnError> {
     let started = std::time::Instant::now();
     let m = world.num_uavs;
-    let mut w = World::new(world.clone())?;
-    let mut policies = (0..m).map(|_| crate::policy_from_spec(policy, world)).collect::<Result<Vec<_>, _>>()?;
+    let mut batch_policy = crate::batch_policy_from_spec(policy, world)?;
     let support = support.filter(|s| s.dim() == m * aeris_msgs::layout::ACTION_SIZE);
-    let mut applied: Vec<f32> = Vec::new();
-    let reports = isac::rollouts_observed(&mut w, &mut policies, run_seed, 0..episodes, &mut |_, out| {
+    // Per episode, so the support test sees the joint actions in the order one-at-a-time stepping has.
+    let mut applied: Vec<Vec<f32>> = vec![Vec::new(); episodes as usize];
+    let reports = isac::batched_rollouts(world, batch_policy.as_mut(), run_seed, 0..episodes, &mut |e, _, out| {
         if support.is_some() {
-            applied.extend(out.applied.iter().flatten());
+            applied[e].extend(out.applied.iter().flatten());
         }
     })
     .map_err(|e| LearnError::Other(e.to_string()))?;
+    let applied: Vec<f32> = applied.concat();
     let support = support.map(|s| s.test(&applied)).transpose()?;
     Ok(Evaluation {
         policy: policy.to_string(),

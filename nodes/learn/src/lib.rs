@@ -69,17 +69,31 @@ pub fn soft_update(target: &mut tch::nn::VarStore, source: &tch::nn::VarStore, t
 pub fn policy_from_spec(spec: &str, world: &isac::WorldConfig) -> Result<Box<dyn isac::Policy>, LearnError> {
     match spec {
         "heuristic" => Ok(Box::new(isac::HeuristicPolicy::new(world))),
-        path => {
-            let p = std::path::Path::new(path);
-            let (weights, _) = checkpoint::checkpoint_paths(p);
-            if !weights.exists() {
-                return Err(LearnError::Other(format!(
-                    "unknown policy `{spec}`: not `heuristic` and no checkpoint {} exists",
-                    weights.display()
-                )));
-            }
-            Ok(Box::new(LearnedPolicy::load(p, world.observation_layout().len())?))
+        path => Ok(Box::new(load_checkpoint_spec(path, world)?)),
+    }
+}
+
+fn load_checkpoint_spec(spec: &str, world: &isac::WorldConfig) -> Result<LearnedPolicy, LearnError> {
+    let p = std::path::Path::new(spec);
+    let (weights, _) = checkpoint::checkpoint_paths(p);
+    if !weights.exists() {
+        return Err(LearnError::Other(format!(
+            "unknown policy `{spec}`: not `heuristic` and no checkpoint {} exists",
+            weights.display()
+        )));
+    }
+    LearnedPolicy::load(p, world.observation_layout().len())
+}
+
+/// [`policy_from_spec`] for many rows at once (batched evaluation): a checkpoint acts on every row in one
+/// network call per slot; the heuristic runs one instance per row.
+pub fn batch_policy_from_spec(spec: &str, world: &isac::WorldConfig) -> Result<Box<dyn isac::BatchPolicy>, LearnError> {
+    match spec {
+        "heuristic" => {
+            let world = world.clone();
+            Ok(Box::new(isac::PerRow::new(Box::new(move || Box::new(isac::HeuristicPolicy::new(&world))))))
         }
+        path => Ok(Box::new(load_checkpoint_spec(path, world)?)),
     }
 }
 

@@ -22,6 +22,9 @@ pub struct ActorProbeRow {
     pub no_action_history: f64,
     /// The actor's own earlier predictions as its past actions, on the logged observations.
     pub own_history: f64,
+    /// As `own_history`, but conditioned on the return that really followed instead of the deployed
+    /// target: how far the deployed return target moves the actions.
+    pub own_history_true_return: f64,
 }
 
 /// Held-out slots (with at least one earlier slot in their episode) probed by every actor.
@@ -59,7 +62,7 @@ impl ActorProbe {
         ]
     }
 
-    /// One actor's three readings (an MLP reads no history: all three are its one error).
+    /// One actor's four readings (an MLP reads no history: all four are its one error).
     pub fn score(&self, name: &str, policy: &LearnedPolicy, data: &OfflineData) -> ActorProbeRow {
         let target = self.logged(data);
         let m = data.num_uavs as i64;
@@ -68,27 +71,33 @@ impl ActorProbe {
             if let Some(net) = policy.transformer() {
                 let k = net.config.context as i64;
                 let w = data.windows(&self.slots, net.config.context, ReturnToGo::Deployed, Device::Cpu);
-                let last = |act: &Tensor| {
-                    net.forward(&w.rtg, &w.obs, act, &w.timesteps, &w.valid, false)
+                let hindsight = data.windows(&self.slots, net.config.context, ReturnToGo::Logged, Device::Cpu);
+                let last = |rtg: &Tensor, act: &Tensor| {
+                    net.forward(rtg, &w.obs, act, &w.timesteps, &w.valid, false)
                         .select(1, k - 1)
                         .reshape([b, m * ACTION_SIZE as i64])
                 };
-                let logged_history = Self::mse(&last(&w.act), &target);
-                let no_action_history = Self::mse(&last(&w.act.zeros_like()), &target);
                 // Each pass fixes one more position's action to the actor's own prediction there: causal
                 // attention makes the prediction at j depend on actions before j only.
-                let own = w.act.zeros_like();
-                for j in 0..k - 1 {
-                    let pred = net.forward(&w.rtg, &w.obs, &own, &w.timesteps, &w.valid, false);
-                    let keep = w.valid.select(1, j).unsqueeze(-1).to_kind(Kind::Float);
-                    own.select(1, j).copy_(&(pred.select(1, j) * keep));
-                }
-                let own_history = Self::mse(&last(&own), &target);
-                (logged_history, no_action_history, own_history)
+                let own = |rtg: &Tensor| {
+                    let own = w.act.zeros_like();
+                    for j in 0..k - 1 {
+                        let pred = net.forward(rtg, &w.obs, &own, &w.timesteps, &w.valid, false);
+                        let keep = w.valid.select(1, j).unsqueeze(-1).to_kind(Kind::Float);
+                        own.select(1, j).copy_(&(pred.select(1, j) * keep));
+                    }
+                    own
+                };
+                (
+                    Self::mse(&last(&w.rtg, &w.act), &target),
+                    Self::mse(&last(&w.rtg, &w.act.zeros_like()), &target),
+                    Self::mse(&last(&w.rtg, &own(&w.rtg)), &target),
+                    Self::mse(&last(&hindsight.rtg, &own(&hindsight.rtg)), &target),
+                )
             } else {
                 let obs = data.observations(&self.slots, Device::Cpu);
                 let e = policy.forward_normalized(&obs).map_or(f64::NAN, |pred| Self::mse(&pred, &target));
-                (e, e, e)
+                (e, e, e, e)
             }
         });
         ActorProbeRow {
@@ -96,6 +105,7 @@ impl ActorProbe {
             logged_history: error.0,
             no_action_history: error.1,
             own_history: error.2,
+            own_history_true_return: error.3,
         }
     }
 }
