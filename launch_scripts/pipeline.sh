@@ -5,7 +5,13 @@
 #   5 report: RESULTS/REPORT.md + RESULTS/plots/*.png
 #
 #   pipeline.sh --preset smoke|cpu|paper [--seeds "1 2 3"] [--results DIR] [--runs DIR] [--log BAG]
-#               [--td3 DIR] [--jobs N] [--no-build] [--export-default]
+#               [--td3 DIR] [--parallel N] [--jobs DIR | --slurm DIR] [--no-build] [--export-default]
+#
+# Every stage is a file of self-contained, idempotent job lines (RESULTS/jobs/N-stage.jobs) run by GNU
+# parallel, --parallel N at a time (default 2; one libtorch thread per job). --jobs DIR writes the remaining
+# jobs' files and DIR/run.sh (stage by stage through `parallel`, which takes --sshlogin for more hosts over
+# a shared folder) instead of running them; --slurm DIR writes them with one sbatch job array per stage and
+# DIR/submit.sh, each stage --dependency=afterok on the one before.
 #
 # Defaults: RESULTS=results/<preset>, RUNS=results/local/<preset>/runs, LOG=bags/local/log_<preset>_m3,
 # TD3=results/local/td3_<preset>. Presets: smoke (2 seeds, 5 + 2 evaluation episodes, minutes),
@@ -13,7 +19,7 @@
 # --export-default copies STAR-CRDT seed 1's deployed (last) checkpoint to launch_scripts/models/ (demo.sh's fleet).
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
-preset="" seeds="" results="" runs="" log="" td3="" jobs=2 build=1 export_default=0
+preset="" seeds="" results="" runs="" log="" td3="" parallel=2 build=1 export_default=0 write_jobs="" slurm=0
 while (($#)); do
     case "$1" in
         --preset) preset=$2; shift 2 ;;
@@ -22,10 +28,12 @@ while (($#)); do
         --runs) runs=$2; shift 2 ;;
         --log) log=$2; shift 2 ;;
         --td3) td3=$2; shift 2 ;;
-        --jobs) jobs=$2; shift 2 ;;
+        --parallel) parallel=$2; shift 2 ;;
+        --jobs) write_jobs=$2; shift 2 ;;
+        --slurm) write_jobs=$2; slurm=1; shift 2 ;;
         --no-build) build=0; shift ;;
         --export-default) export_default=1; shift ;;
-        -h|--help) sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+        -h|--help) sed -n '2,21p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
         *) echo "pipeline.sh: unknown option $1" >&2; exit 2 ;;
     esac
 done
@@ -49,119 +57,146 @@ scenes_dir="$root/launch_scripts/scenes"
 bin="$root/target/release"
 mkdir -p "$results" "$runs"
 times="$results/stage_times.tsv" commands="$results/commands.txt"
-echo "launch_scripts/pipeline.sh --preset $preset --seeds \"$seeds\"   # $(date -u +%Y-%m-%dT%H:%MZ)" >> "$commands"
+jobs_dir=${write_jobs:-$results/jobs}
+mkdir -p "$jobs_dir"
+rm -f "$jobs_dir"/*.jobs
+[ -n "$write_jobs" ] || echo "launch_scripts/pipeline.sh --preset $preset --seeds \"$seeds\"   # $(date -u +%Y-%m-%dT%H:%MZ)" >> "$commands"
 
 say() { echo "[pipeline $preset] $*" >&2; }
-# stage NAME DONE_TEST COMMAND...: runs COMMAND unless DONE_TEST (a file) exists; logs its time.
-stage() {
-    local name=$1 done_file=$2; shift 2
-    if [ -e "$done_file" ]; then
+q() { printf '%q' "$1"; }
+# job STAGE_FILE DONE_FILE COMMAND: appends COMMAND as one job line unless DONE_FILE exists; the line
+# itself re-checks DONE_FILE, so rerunning a job file redoes nothing.
+job() {
+    local file=$1 done_file=$2; shift 2
+    [ -e "$done_file" ] && return 0
+    echo "[ -e $(q "$done_file") ] || { $*; }" >> "$jobs_dir/$file"
+}
+# run_stage NAME FILE: runs a stage's job file through GNU parallel and logs its wall time.
+run_stage() {
+    local name=$1 file=$jobs_dir/$2
+    if [ ! -s "$file" ]; then
         say "$name: already done"
         printf '%s\t0\talready done\n' "$name" >> "$times"
         return
     fi
-    say "$name ..."
+    say "$name: $(grep -c . "$file") jobs, $parallel at a time"
     local start=$SECONDS
-    "$@"
+    parallel --will-cite --halt now,fail=1 -j "$parallel" < "$file"
     printf '%s\t%s\tran\n' "$name" "$((SECONDS - start))" >> "$times"
 }
 
-if ((build)); then
+if ((build)) && [ -z "$write_jobs" ]; then
     "$root/launch_scripts/setup.sh"
     (cd "$root" && cargo build --release --bins --quiet)
 fi
+trainer=$(q "$bin/trainer")
 
 # 1 TD3 behavior controller.
-stage "1 TD3 behavior controller" "$td3/td3_best.safetensors" \
-    "$bin/trainer" td3 --preset "$preset" --seed 1 --out "$td3"
-grep -q "trainer td3" "$commands" || echo "trainer td3 --preset $preset --seed 1 --out $td3" >> "$commands"
-
-# 2 The frozen log, recorded from the node graph.
-stage "2 frozen log (collect.sh)" "$log/metadata.yaml" \
-    "$root/launch_scripts/collect.sh" --preset "$preset" --checkpoint "$td3/td3_best.safetensors" --out "$log" --no-build
-grep -q "collect.sh" "$commands" || echo "launch_scripts/collect.sh --preset $preset --checkpoint $td3/td3_best.safetensors --out $log" >> "$commands"
-
-# 2b The σ = 0.3 sensitivity log (same TD3 checkpoint and episodes, more exploration noise): recorded and
-# inspected so the report can say how the log's quality moves with σ; not trained on by the protocol.
-if [ "$preset" != smoke ]; then
-    stage "2b sensitivity log sigma 0.3" "${log}_sigma0.3/metadata.yaml" \
-        "$root/launch_scripts/collect.sh" --preset "$preset" --checkpoint "$td3/td3_best.safetensors" --sigma 0.3 --out "${log}_sigma0.3" --no-build
-fi
-
-# 3 Offline training, seed by seed so every method has seed 1 first.
-train_all() {
-    local n=0 total=$(( $(wc -w <<< "$methods") * $(wc -w <<< "$seeds") ))
-    for seed in $seeds; do
-        for algo in $methods; do
-            n=$((n + 1))
-            say "3 training $algo seed $seed ($n/$total)"
-            "$bin/trainer" train --algo "$algo" --bag "$log" --preset "$preset" --seed "$seed" --out "$runs/$algo/seed$seed" --no-ros
-        done
-    done
-}
-all_trained() {
-    for seed in $seeds; do for algo in $methods; do
-        grep -q '"done": true' "$runs/$algo/seed$seed/state/run.json" 2>/dev/null || return 1
-    done; done
-}
-if all_trained; then stage "3 offline training" "$runs"; else stage "3 offline training" /nonexistent/ train_all; fi
-grep -q "trainer train" "$commands" || echo "trainer train --algo ALGO --bag $log --preset $preset --seed SEED --out $runs/ALGO/seedSEED   # ALGO in $methods, SEED in $seeds" >> "$commands"
-
-# 3b Critic probe of every trained run (log data only): can its critics rank beam corrections?
-probe_runs=()
-for seed in $seeds; do for algo in $methods; do probe_runs+=(--run "$runs/$algo/seed$seed"); done; done
-stage "3b critic probe" "$results/critic_probe.md" bash -c '"$0" critic-probe --bag "$1" --out "$2.json" "${@:4}" > "$2.md.tmp" && mv "$2.md.tmp" "$2.md"' \
-    "$bin/trainer" "$log" "$results/critic_probe" _ "${probe_runs[@]}"
-grep -q "trainer critic-probe" "$commands" || echo "trainer critic-probe --bag $log --run RUN ... --out $results/critic_probe.json   # every trained run" >> "$commands"
-
-# 4 Evaluation jobs (one libtorch thread each, --jobs in parallel); a finished file is not redone.
-# protocol DIR SUPPORT ARGS...: every method × seed, TD3 and the heuristic, evaluated into DIR with ARGS;
-# SUPPORT (the support-test flags, or "") goes to all but the heuristic.
+job 1-td3.jobs "$td3/td3_best.safetensors" "$trainer td3 --preset $preset --seed 1 --out $(q "$td3")"
+# 2 The frozen log, recorded from the node graph; 2b the σ = 0.3 sensitivity log (same TD3 checkpoint and
+# episodes, more exploration noise): recorded and inspected so the report can say how the log's quality
+# moves with σ; not trained on by the protocol. Each is a whole fleet over DDS: one job at a time.
+collect="$(q "$root/launch_scripts/collect.sh") --preset $preset --checkpoint $(q "$td3/td3_best.safetensors") --no-build"
+job 2-log.jobs "$log/metadata.yaml" "$collect --out $(q "$log")"
+[ "$preset" = smoke ] || job 2-log.jobs "${log}_sigma0.3/metadata.yaml" "$collect --sigma 0.3 --out $(q "${log}_sigma0.3")"
+# 3 Offline training, seed by seed so every method has seed 1 first (a finished run is not redone, an
+# interrupted one resumes).
+for seed in $seeds; do for algo in $methods; do
+    out="$runs/$algo/seed$seed"
+    grep -q '"done": true' "$out/state/run.json" 2>/dev/null && continue
+    echo "mkdir -p $(q "$runs/$algo") && $trainer train --algo $algo --bag $(q "$log") --preset $preset --seed $seed --threads 1 --no-ros --out $(q "$out") > $(q "$out.log") 2>&1" >> "$jobs_dir/3-train.jobs"
+done; done
+# 4 Evaluation: every method × seed, TD3 and the heuristic, per protocol (`trainer evaluate` writes its
+# file whole or not at all, so an interrupted job leaves nothing that looks finished).
+# protocol DIR SUPPORT ARGS...: SUPPORT (the support-test flags, or "") goes to all but the heuristic.
 protocol() {
     local dir=$1 support=$2; shift 2
+    local policies=()
     for seed in $seeds; do for algo in $methods; do
-        echo "$dir/${algo}_seed$seed.json --policy $runs/$algo/seed$seed/$checkpoint.safetensors $* $support"
+        policies+=("${algo}_seed$seed=$runs/$algo/seed$seed/$checkpoint.safetensors")
     done; done
-    echo "$dir/td3.json --policy $td3/td3_best.safetensors $* $support"
-    echo "$dir/heuristic.json --policy heuristic $*"
-}
-eval_jobs() {
-    protocol "$results/eval/random_m3" "--support-bag $log" --episodes "$episodes"
-    for m in $scale_uavs; do
-        protocol "$results/eval/scale_m$m" "" --episodes "$scale_episodes" --uavs "$m"
+    policies+=("td3=$td3/td3_best.safetensors" "heuristic=heuristic")
+    for entry in "${policies[@]}"; do
+        local name=${entry%%=*} policy=${entry#*=} flags="$*"
+        [ "$name" = heuristic ] || flags="$flags $support"
+        local out="$dir/$name.json"
+        job 4-evaluate.jobs "$out" "mkdir -p $(q "$dir") && $trainer evaluate --policy $(q "$policy") $flags --out $(q "$out") > $(q "${out%.json}.log") 2>&1"
     done
-    for scene in $road_scenes; do for m in $road_uavs; do
-        protocol "$results/eval/road_${scene}_m$m" "" --roads "$scenes_dir/$scene.yaml" --uavs "$m" --episodes "$scale_episodes"
-    done; done
 }
-evaluate_all() {
-    local todo
-    todo=$(eval_jobs | while read -r out rest; do [ -e "$out" ] || echo "$out $rest"; done)
-    local total; total=$(grep -c . <<< "$todo" || true)
-    say "4 evaluation: $total evaluations to run, $jobs at a time"
-    # shellcheck disable=SC2016
-    grep . <<< "$todo" | nl -w1 -s' ' | xargs -P "$jobs" -L 1 bash -c '
-        n=$0 out=$1; shift
-        mkdir -p "$(dirname "$out")"
-        "'"$bin"'/trainer" evaluate "$@" --out "$out" > "${out%.json}.log" 2>&1 || { echo "evaluation failed: $out (see ${out%.json}.log)" >&2; exit 255; }
-        echo "[pipeline] 4 evaluation $n/'"$total"' done: ${out#'"$results"'/}" >&2'
-}
-if [ -z "$(eval_jobs | while read -r out rest; do [ -e "$out" ] || echo x; done)" ]; then
-    stage "4 evaluation" "$results/eval"
-else
-    stage "4 evaluation" /nonexistent/ evaluate_all
-fi
-grep -q "trainer evaluate" "$commands" || echo "trainer evaluate --policy RUN/$checkpoint.safetensors --episodes $episodes --support-bag $log --out $results/eval/random_m3/ALGO_seedSEED.json   # scale: --uavs M --episodes $scale_episodes; roads: --roads launch_scripts/scenes/SCENE.yaml --uavs M --episodes $scale_episodes" >> "$commands"
-
-# 5 Report, with one representative STAR-CRDT rollout on the dense road scene (the paper's Fig. 8).
-start=$SECONDS
+protocol "$results/eval/random_m3" "--support-bag $(q "$log")" --episodes "$episodes"
+for m in $scale_uavs; do
+    protocol "$results/eval/scale_m$m" "" --episodes "$scale_episodes" --uavs "$m"
+done
+for scene in $road_scenes; do for m in $road_uavs; do
+    protocol "$results/eval/road_${scene}_m$m" "" --roads "$(q "$scenes_dir/$scene.yaml")" --uavs "$m" --episodes "$scale_episodes"
+done; done
+# 5 The critic probe of every trained run (log data only: can its critics rank beam corrections?) and one
+# representative STAR-CRDT rollout on the dense road scene (the paper's Fig. 8); 6 the report.
+probe_runs=""
+for seed in $seeds; do for algo in $methods; do probe_runs="$probe_runs --run $(q "$runs/$algo/seed$seed")"; done; done
+probe=$(q "$results/critic_probe")
+job 5-probe.jobs "$results/critic_probe.md" "$trainer critic-probe --bag $(q "$log") --out $probe.json$probe_runs > $probe.md.tmp && mv $probe.md.tmp $probe.md"
 first_seed=${seeds%% *}
 trajectory="$results/plots/road_trajectory.png"
-[ -e "$trajectory" ] || "$bin/trainer" trajectory --policy "$runs/star_crdt/seed$first_seed/$checkpoint.safetensors" \
-    --roads "$scenes_dir/helsinki_grid.yaml" --out "$trajectory" >&2
-"$bin/trainer" report --results "$results" --runs "$runs" --preset "$preset" --td3 "$td3" --log "$log"
-printf '5 report\t%s\tran\n' "$((SECONDS - start))" >> "$times"
+job 5-probe.jobs "$trajectory" "$trainer trajectory --policy $(q "$runs/star_crdt/seed$first_seed/$checkpoint.safetensors") --roads $(q "$scenes_dir/helsinki_grid.yaml") --out $(q "$trajectory") >&2"
+echo "$trainer report --results $(q "$results") --runs $(q "$runs") --preset $preset --td3 $(q "$td3") --log $(q "$log")" > "$jobs_dir/6-report.jobs"
+
+if [ -n "$write_jobs" ]; then
+    cat > "$jobs_dir/run.sh" <<RUN
+#!/usr/bin/env bash
+# The remaining jobs of \`pipeline.sh --preset $preset\`, stage by stage through GNU parallel. Arguments go to
+# parallel, e.g. \`-j 4\` or \`--sshlogin 8/host1,8/host2\` (the repository and results on a shared folder).
+set -euo pipefail
+for f in "\$(dirname "\$0")"/*.jobs; do
+    echo "[jobs] \$f: \$(grep -c . "\$f") jobs" >&2
+    parallel --will-cite --halt now,fail=1 "\$@" < "\$f"
+done
+RUN
+    chmod +x "$jobs_dir/run.sh"
+    if ((slurm)); then
+        submit="$jobs_dir/submit.sh"
+        printf '#!/usr/bin/env bash\n# Submits one Slurm job array per stage, each after the one before succeeded.\nset -euo pipefail\ncd "$(dirname "$0")"\nprev=""\n' > "$submit"
+        for f in "$jobs_dir"/*.jobs; do
+            stage_name=$(basename "$f" .jobs) count=$(grep -c . "$f")
+            cat > "$jobs_dir/$stage_name.sbatch" <<SBATCH
+#!/usr/bin/env bash
+#SBATCH --job-name=aeris-$stage_name
+#SBATCH --array=1-$count
+#SBATCH --cpus-per-task=1
+#SBATCH --output=$jobs_dir/slurm-$stage_name-%a.out
+# Job \$SLURM_ARRAY_TASK_ID of $(basename "$f"): one line, self-contained and idempotent.
+set -euo pipefail
+line=\$(sed -n "\${SLURM_ARRAY_TASK_ID}p" $(q "$f"))
+exec bash -c "\$line"
+SBATCH
+            echo "prev=\$(sbatch --parsable \${prev:+--dependency=afterok:\$prev} $stage_name.sbatch)" >> "$submit"
+            echo "echo \"submitted $stage_name: \$prev\"" >> "$submit"
+        done
+        chmod +x "$submit"
+        say "wrote $(cat "$jobs_dir"/*.jobs | grep -c .) jobs, their sbatch scripts and $submit"
+    else
+        say "wrote $(cat "$jobs_dir"/*.jobs | grep -c .) jobs to $jobs_dir (run: $jobs_dir/run.sh -j N)"
+    fi
+    exit 0
+fi
+
+# Collections of a fleet over DDS run one at a time; everything else --parallel at a time.
+run_stage "1 TD3 behavior controller" 1-td3.jobs
+grep -q "trainer td3" "$commands" || echo "trainer td3 --preset $preset --seed 1 --out $td3" >> "$commands"
+parallel_all=$parallel parallel=1
+run_stage "2 frozen logs (collect.sh)" 2-log.jobs
+parallel=$parallel_all
+grep -q "collect.sh" "$commands" || echo "launch_scripts/collect.sh --preset $preset --checkpoint $td3/td3_best.safetensors --out $log" >> "$commands"
+run_stage "3 offline training" 3-train.jobs
+grep -q "trainer train" "$commands" || echo "trainer train --algo ALGO --bag $log --preset $preset --seed SEED --threads 1 --out $runs/ALGO/seedSEED   # ALGO in $methods, SEED in $seeds" >> "$commands"
+run_stage "4 evaluation" 4-evaluate.jobs
+grep -q "trainer evaluate" "$commands" || echo "trainer evaluate --policy RUN/$checkpoint.safetensors --episodes $episodes --support-bag $log --out $results/eval/random_m3/ALGO_seedSEED.json   # scale: --uavs M --episodes $scale_episodes; roads: --roads launch_scripts/scenes/SCENE.yaml --uavs M --episodes $scale_episodes" >> "$commands"
+run_stage "5 critic probe and road trajectory" 5-probe.jobs
+grep -q "trainer critic-probe" "$commands" || echo "trainer critic-probe --bag $log --run RUN ... --out $results/critic_probe.json   # every trained run" >> "$commands"
 grep -q "trainer trajectory" "$commands" || echo "trainer trajectory --policy $runs/star_crdt/seed$first_seed/$checkpoint.safetensors --roads $scenes_dir/helsinki_grid.yaml --out $trajectory" >> "$commands"
+start=$SECONDS
+bash "$jobs_dir/6-report.jobs"
+printf '6 report\t%s\tran\n' "$((SECONDS - start))" >> "$times"
 grep -q "trainer report" "$commands" || echo "trainer report --results $results --runs $runs --preset $preset --td3 $td3 --log $log" >> "$commands"
 
 if ((export_default)); then

@@ -24,6 +24,8 @@ command -v ip >/dev/null 2>&1 || need_apt+=(iproute2)
 command -v zstd >/dev/null 2>&1 || need_apt+=(zstd)
 # openssl makes the DDS Security keystore (security.sh); libssl-dev builds ros2-client's security feature.
 command -v openssl >/dev/null 2>&1 || need_apt+=(openssl)
+# GNU parallel runs pipeline.sh's job files (locally, or over --sshlogin hosts).
+command -v parallel >/dev/null 2>&1 || need_apt+=(parallel)
 for pkg in libssl-dev pkg-config libfontconfig1-dev libfreetype-dev fonts-dejavu-core; do
     dpkg -s "$pkg" >/dev/null 2>&1 || need_apt+=("$pkg")
 done

@@ -1,7 +1,8 @@
 //! `pipeline.sh --preset smoke` end to end: TD3 → a log through the node graph → eight offline methods ×
 //! two seeds → evaluation (random mobility with the support test, scale M = 3..8, the three road scenes at
 //! M = 3 and 6) at the last checkpoints → a report with every method, the critic probe, the road table and
-//! the road trajectory plot; run again, it redoes nothing.
+//! the road trajectory plot; run again, it redoes nothing. Then the same protocol as job files: Slurm arrays
+//! that name every job once, and GNU parallel with 2 jobs at a time reporting the sequential run's tables.
 
 use aeris_sitl::*;
 use std::process::Command;
@@ -25,18 +26,10 @@ fn smoke_pipeline_runs_end_to_end_and_reports_every_method() {
         "--td3",
         &p("td3"),
         "--no-build",
+        "--parallel",
+        "1",
     ];
-    let run = |label: &str| {
-        let log = dir.path().join(format!("{label}.log"));
-        let mut cmd = Command::new(workspace_root().join("launch_scripts/pipeline.sh"));
-        let file = std::fs::File::create(&log).unwrap();
-        cmd.args(args).env("ROS_DOMAIN_ID", unique_domain().to_string()).stdout(file.try_clone().unwrap()).stderr(file);
-        let mut child = ChildGuard::spawn("pipeline", &mut cmd).unwrap();
-        let status = child.wait_for(Duration::from_secs(900)).unwrap();
-        let text = std::fs::read_to_string(&log).unwrap_or_default();
-        assert!(status.success(), "{label}: {text}");
-        text
-    };
+    let run = |label: &str| run_logged(dir.path(), label, workspace_root().join("launch_scripts/pipeline.sh"), &args);
     run("first");
     let report = std::fs::read_to_string(dir.path().join("results/REPORT.md")).unwrap();
     for method in
@@ -104,11 +97,83 @@ fn smoke_pipeline_runs_end_to_end_and_reports_every_method() {
     let second = run("second");
     for stage in [
         "1 TD3 behavior controller: already done",
-        "2 frozen log (collect.sh): already done",
+        "2 frozen logs (collect.sh): already done",
         "3 offline training: already done",
-        "3b critic probe: already done",
         "4 evaluation: already done",
+        "5 critic probe and road trajectory: already done",
     ] {
         assert!(second.contains(stage), "{stage}:\n{second}");
     }
+
+    // The same protocol as job files: first as Slurm arrays (checked, not submitted: no cluster here), then
+    // run stage by stage through GNU parallel with 2 jobs at a time into fresh folders.
+    let p2 = |s: &str| dir.path().join("jobs_run").join(s).display().to_string();
+    let (results2, runs2, log2, td3_2) = (p2("results"), p2("runs"), p2("log"), p2("td3"));
+    let base =
+        ["--preset", "smoke", "--results", &results2, "--runs", &runs2, "--log", &log2, "--td3", &td3_2, "--no-build"];
+    let pipeline = workspace_root().join("launch_scripts/pipeline.sh");
+    let slurm = dir.path().join("slurm");
+    run_logged(dir.path(), "slurm", pipeline.clone(), &[&base[..], &["--slurm", slurm.to_str().unwrap()]].concat());
+    let mut job_lines = Vec::new();
+    for entry in std::fs::read_dir(&slurm).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|x| x == "sbatch") {
+            let check = Command::new("bash").arg("-n").arg(&path).status().unwrap();
+            assert!(check.success(), "{} does not parse", path.display());
+            let text = std::fs::read_to_string(&path).unwrap();
+            let jobs = std::fs::read_to_string(path.with_extension("jobs")).unwrap();
+            let count = jobs.lines().filter(|l| !l.is_empty()).count();
+            assert!(text.contains(&format!("#SBATCH --array=1-{count}\n")), "{}: array of {count}", path.display());
+            job_lines.extend(jobs.lines().map(str::to_string));
+        }
+    }
+    let unique: std::collections::BTreeSet<&String> = job_lines.iter().collect();
+    // TD3, the log, 16 trainings, 12 × 18 evaluations, the probe, the trajectory and the report.
+    assert_eq!((job_lines.len(), unique.len()), (1 + 1 + 16 + 12 * 18 + 2 + 1, job_lines.len()), "every job once");
+    assert!(std::fs::read_to_string(slurm.join("submit.sh")).unwrap().contains("--dependency=afterok:"));
+
+    let jobs = dir.path().join("jobs");
+    run_logged(dir.path(), "jobs", pipeline, &[&base[..], &["--jobs", jobs.to_str().unwrap()]].concat());
+    run_logged(dir.path(), "parallel", jobs.join("run.sh"), &["-j", "2"]);
+    let sequential = report_tables(&std::fs::read_to_string(dir.path().join("results/REPORT.md")).unwrap());
+    // The second run's folders are the first's under jobs_run/.
+    let parallel = std::fs::read_to_string(dir.path().join("jobs_run/results/REPORT.md")).unwrap();
+    let parallel = report_tables(&parallel.replace("jobs_run/", ""));
+    assert!(sequential.len() > 100, "tables found: {}", sequential.len());
+    let differing: Vec<_> = sequential.iter().zip(&parallel).filter(|(a, b)| a != b).take(5).collect();
+    assert!(
+        sequential.len() == parallel.len() && differing.is_empty(),
+        "the job files with parallel -j 2 must report what the sequential run did: {} vs {} rows, first differing \
+         {differing:#?}",
+        sequential.len(),
+        parallel.len()
+    );
+}
+
+/// Runs `program ARGS` to success within 15 minutes, its output in DIR/LABEL.log, and returns that output.
+fn run_logged(dir: &std::path::Path, label: &str, program: std::path::PathBuf, args: &[&str]) -> String {
+    let log = dir.join(format!("{label}.log"));
+    let file = std::fs::File::create(&log).unwrap();
+    let mut cmd = Command::new(program);
+    cmd.args(args).env("ROS_DOMAIN_ID", unique_domain().to_string()).stdout(file.try_clone().unwrap()).stderr(file);
+    let mut child = ChildGuard::spawn(label, &mut cmd).unwrap();
+    let status = child.wait_for(Duration::from_secs(900)).unwrap();
+    let text = std::fs::read_to_string(&log).unwrap_or_default();
+    assert!(status.success(), "{label}: {text}");
+    text
+}
+
+/// The report's table rows outside the sections that time this machine (stage times, training time).
+fn report_tables(report: &str) -> Vec<String> {
+    let mut rows = Vec::new();
+    let mut timed = false;
+    for line in report.lines() {
+        if line.starts_with("## ") {
+            timed = line.contains("(this machine)");
+        }
+        if !timed && line.starts_with('|') {
+            rows.push(line.to_string());
+        }
+    }
+    rows
 }

@@ -44,12 +44,17 @@ pub fn run(bag: &Path, runs: &[PathBuf], checkpoint: &str, slots: usize, out: Op
         bag.display(),
         probe.slots.len()
     )?;
-    writeln!(md, "| actor | logged past actions | no past actions | own past actions |\n|---|---|---|---|")?;
+    writeln!(
+        md,
+        "| actor | logged past actions | no past actions | own past actions | own, true return-to-go |\n\
+         |---|---|---|---|---|"
+    )?;
     for r in &rows {
-        writeln!(md, "| {} | {:.4} | {:.4} | {:.4} |", r.name, r.logged_history, r.no_action_history, r.own_history)?;
+        let (a, b, c, d) = (r.logged_history, r.no_action_history, r.own_history, r.own_history_true_return);
+        writeln!(md, "| {} | {a:.4} | {b:.4} | {c:.4} | {d:.4} |", r.name)?;
     }
     for (name, e) in &baselines {
-        writeln!(md, "| {name} | {e:.4} | | |")?;
+        writeln!(md, "| {name} | {e:.4} | | | |")?;
     }
     if let Some(path) = out {
         let json = serde_json::json!({ "slots": probe.slots.len(), "checkpoint": checkpoint, "actors": rows, "baselines": baselines });
