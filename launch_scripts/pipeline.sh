@@ -15,7 +15,7 @@
 #
 # Defaults: RESULTS=results/<preset>, RUNS=results/local/<preset>/runs, LOG=bags/local/log_<preset>_m3,
 # TD3=results/local/td3_<preset>. Presets: smoke (2 seeds, 5 + 2 evaluation episodes, minutes),
-# cpu (3 seeds, 50 episodes at M=3, 10 per scale point; hours on 2 cores), paper (3 seeds, 50 + 50).
+# cpu (5 seeds, 50 episodes at M=3, 10 per scale point; hours on 2 cores), paper (5 seeds, 50 + 50).
 # --export-default copies STAR-CRDT seed 1's deployed (last) checkpoint to launch_scripts/models/ (demo.sh's fleet).
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
@@ -39,8 +39,8 @@ while (($#)); do
 done
 case "$preset" in
     smoke) : "${seeds:=1 2}"; episodes=5; scale_episodes=2 ;;
-    cpu) : "${seeds:=1 2 3}"; episodes=50; scale_episodes=10 ;;
-    paper) : "${seeds:=1 2 3}"; episodes=50; scale_episodes=50 ;;
+    cpu) : "${seeds:=1 2 3 4 5}"; episodes=50; scale_episodes=10 ;;
+    paper) : "${seeds:=1 2 3 4 5}"; episodes=50; scale_episodes=50 ;;
     *) echo "pipeline.sh: --preset smoke|cpu|paper is required" >&2; exit 2 ;;
 esac
 : "${results:=$root/results/$preset}" "${runs:=$root/results/local/$preset/runs}"

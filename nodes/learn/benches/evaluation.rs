@@ -64,7 +64,7 @@ fn main() {
     let mut kinds: Vec<(&str, String, u64)> = vec![
         ("heuristic", "heuristic".into(), 10),
         ("MLP 256-256", mlp(&dir, n).display().to_string(), 10),
-        ("Transformer cpu (R, o, a)", transformer(&dir, "cpu", base.clone()).display().to_string(), 2),
+        ("Transformer d 128 × 3, K 20, (R, o, a)", transformer(&dir, "cpu", base.clone()).display().to_string(), 2),
         (
             "Transformer cpu (R, o)",
             transformer(&dir, "cpu_noact", TransformerConfig { past_actions: false, ..base.clone() })
@@ -75,15 +75,15 @@ fn main() {
     ];
     if !quick {
         let paper = TransformerConfig { context: 50, d_model: 256, layers: 6, heads: 8, ..base };
-        kinds.push(("Transformer paper (R, o, a)", transformer(&dir, "paper", paper).display().to_string(), 1));
+        kinds.push(("Transformer paper, K 50, (R, o, a)", transformer(&dir, "paper", paper).display().to_string(), 1));
     }
     let episodes = if quick { 10 } else { 50 };
     println!("M = 3, horizon {}, {episodes} episodes batched ({} rows), 2 threads", cfg.horizon, episodes * 3);
-    println!("{:<28} {:>16} {:>16} {:>9}", "actor", "batch 1 ep/s", "batched ep/s", "speed-up");
+    println!("{:<36} {:>16} {:>16} {:>9}", "actor", "batch 1 ep/s", "batched ep/s", "speed-up");
     for (name, spec, alone_episodes) in &kinds {
         let alone = one_at_a_time(&cfg, spec, *alone_episodes);
         let together = batched(&cfg, spec, episodes as u64);
-        println!("{name:<28} {alone:>16.2} {together:>16.2} {:>8.1}×", together / alone);
+        println!("{name:<36} {alone:>16.2} {together:>16.2} {:>8.1}×", together / alone);
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -280,9 +280,10 @@ impl Default for OfflineConfig {
 }
 
 impl OfflineConfig {
-    /// `paper`: Table I sizes (for a GPU). `cpu`: the eight-method comparison for one seed in about an hour
-    /// on 2 cores — Transformer 128 wide, 3 layers, 4 heads, context 20; critics 256-256; 48 windows per
-    /// batch; 2,500 steps. `smoke`: seconds, for tests.
+    /// `paper`: Table I sizes (for a GPU). `cpu`: the eight-method comparison for one seed in about 20
+    /// minutes on 2 cores — Transformer 128 wide, 3 layers, 4 heads, context 1 without action tokens (the
+    /// validation pilots: every longer local history flew worse, see README "Experiment protocol");
+    /// critics 256-256; 48 windows per batch; 2,500 steps. `smoke`: seconds, for tests.
     pub fn preset(name: &str) -> Result<Self, LearnError> {
         let paper = OfflineConfig::default();
         Ok(match name {
@@ -295,11 +296,13 @@ impl OfflineConfig {
                 validation_slots: 256,
                 validation_critic_steps: 2_000,
                 critic_hidden: vec![256, 256],
+                // Context 1 and no action tokens: chosen on TD3's validation episodes (README).
                 transformer: TransformerSize {
-                    context: 20,
+                    context: 1,
                     d_model: 128,
                     layers: 3,
                     heads: 4,
+                    past_actions: false,
                     ..TransformerSize::default()
                 },
                 dt: DtConfig { warmup_steps: 250, ..DtConfig::default() },

@@ -39,3 +39,15 @@ echo done
 # (train crr crr && evaluate crr && train omiga omiga && evaluate omiga) &
 # wait
 # echo done
+
+# Pilots 2-4 (2026-12-15, sixth session), same log, seed 1, cpu preset, last checkpoints, the same 20 TD3
+# validation episodes; scripts kept in results/local/:
+#   pilot_noact.sh  DT, CRDT, STAR-CRDT with transformer.past_actions: false (dt_noact, crdt_noact, star_crdt_noact)
+#   rtg.sh dt_noact star_crdt_noact   the same weights with the sidecar's target_return set to 70 / 150 / 250
+#                                     (the log's mean / ... / best local return is 70.6 / - / 502.9) -> rtg/
+#   pilot_ctx.sh    DT without action tokens at context 5 and 1 (dt_ctx5, dt_ctx1)
+#   pilot_ctx1.sh   CRDT and STAR-CRDT without action tokens at context 1 (crdt_ctx1, star_crdt_ctx1)
+# e.g. train dt_noact dt --algo-config <(printf 'transformer:\n  past_actions: false\n')
+#      trainer evaluate --policy results/local/pilot/runs/dt_noact/last.safetensors --episodes 20 --seed 131271185 --out dt_noact.json
+# The actor probe over the pilots' runs (held-out log slots, log data only):
+#   trainer actor-probe --bag bags/local/log_cpu_m3 --run results/local/pilot/runs/{dt,dt_noact,dt_ctx5,dt_ctx1,crdt,crdt_noact,star_crdt,star_crdt_noact,bc,crr,td3_bc,omiga} --out actor_probe.json > actor_probe.md
