@@ -1,11 +1,14 @@
 //! Gradient steps per second of every offline algorithm at the `cpu` and `paper` presets, on the committed
-//! 3-UAV sample log (real observation and state sizes), and STAR-CRDT's cost per step relative to CRDT.
+//! 3-UAV sample log (real observation and state sizes), STAR-CRDT's cost per step relative to CRDT, and
+//! where a STAR-CRDT step goes: the CPU-side batch assembly (sampling slots, gathering the transition batch
+//! and the windows into tensors) against the whole step.
 //!
 //! Run: `cargo bench -p aeris-learn --bench offline_steps` (`-- --preset cpu`, `-- --threads N`,
 //! `-- --quick`). A table is printed; nothing is asserted.
 
 use aeris_bag::dataset::load_dataset;
 use aeris_bag::reader::{Bag, ReadMode};
+use aeris_learn::offline::data::ReturnToGo;
 use aeris_learn::offline::{self, OfflineConfig, OfflineData, ALGORITHMS};
 use rand::SeedableRng;
 use std::time::Instant;
@@ -51,6 +54,23 @@ fn main() {
             "{:<7} STAR-CRDT / CRDT cost per step: {:.2}x (goal <= 1.5x)",
             preset,
             per_step["star_crdt"] / per_step["crdt"]
+        );
+        // The batches one STAR-CRDT step assembles: a transition batch for its critics, windows for its actor.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let reps = if quick { 5 } else { 50 };
+        let t = Instant::now();
+        for _ in 0..reps {
+            let _ = data.transitions(&data.sample_slots(&mut rng, cfg.batch_size), Device::Cpu);
+            let slots = data.sample_slots(&mut rng, cfg.window_slots(data.num_uavs));
+            let _ = data.windows(&slots, cfg.transformer.context, ReturnToGo::Logged, Device::Cpu);
+        }
+        let assembly = t.elapsed().as_secs_f64() / reps as f64;
+        println!(
+            "{:<7} STAR-CRDT batch assembly {:.2} ms of a {:.1} ms step ({:.1}%, goal <= 10%)",
+            preset,
+            assembly * 1e3,
+            per_step["star_crdt"] * 1e3,
+            100.0 * assembly / per_step["star_crdt"]
         );
     }
 }
