@@ -66,11 +66,18 @@ fn main() {
         ("MLP 256-256", mlp(&dir, n).display().to_string(), 10),
         ("Transformer d 128 × 3, K 20, (R, o, a)", transformer(&dir, "cpu", base.clone()).display().to_string(), 2),
         (
-            "Transformer cpu (R, o)",
+            "Transformer d 128 × 3, K 20, (R, o)",
             transformer(&dir, "cpu_noact", TransformerConfig { past_actions: false, ..base.clone() })
                 .display()
                 .to_string(),
             2,
+        ),
+        (
+            "Transformer cpu preset, K 1, (R, o)",
+            transformer(&dir, "cpu_k1", TransformerConfig { context: 1, past_actions: false, ..base.clone() })
+                .display()
+                .to_string(),
+            4,
         ),
     ];
     if !quick {
