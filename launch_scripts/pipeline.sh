@@ -46,7 +46,7 @@ esac
 : "${results:=$root/results/$preset}" "${runs:=$root/results/local/$preset/runs}"
 : "${log:=$root/bags/local/log_${preset}_m3}" "${td3:=$root/results/local/td3_$preset}"
 methods="star_crdt crdt dt bc td3_bc crr omiga omar"
-# The pre-registered selection rule (README "Experiment protocol"): every method deploys its last
+# The pre-registered selection rule (README "Experiment protocol and results"): every method deploys its last
 # checkpoint. The log-only IQL score picks best.safetensors, kept only as a diagnostic.
 checkpoint=last
 scale_uavs="3 4 5 6 8"

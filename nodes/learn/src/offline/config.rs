@@ -98,7 +98,7 @@ pub struct StarCrdtConfig {
     /// the critic probe of the cpu log (log data only) by the rule fixed beforehand — the κ of
     /// {0, 0.5, 1, 2, 4} with the most realized gain per case for the IQL critic at the cpu budget — which
     /// picked 0: the gate lifts the pick precision from 0.50 to 0.57 but shuts 86% of the corrections, and
-    /// the realized gain per case falls from 0.023 to 0.020 (README "Critic probe").
+    /// the realized gain per case falls from 0.023 to 0.020 (docs/learning.md "Critic probe").
     pub uncertainty_kappa: f64,
 }
 
@@ -282,7 +282,7 @@ impl Default for OfflineConfig {
 impl OfflineConfig {
     /// `paper`: Table I sizes (for a GPU). `cpu`: the eight-method comparison for one seed in about 20
     /// minutes on 2 cores — Transformer 128 wide, 3 layers, 4 heads, context 1 without action tokens (the
-    /// validation pilots: every longer local history flew worse, see README "Experiment protocol");
+    /// validation pilots: every longer local history flew worse, see README "Experiment protocol and results");
     /// critics 256-256; 48 windows per batch; 2,500 steps. `smoke`: seconds, for tests.
     pub fn preset(name: &str) -> Result<Self, LearnError> {
         let paper = OfflineConfig::default();
