@@ -15,7 +15,7 @@ impl BatchedWorld {
         // Each world fits the limit (World::new checks); the batch must too.
         let (bytes, _) = cfg.estimated_bytes();
         let total = bytes.saturating_mul(episodes as u128) as f64;
-        if total > cfg.memory_limit_mb * 1024.0 * 1024.0 {
+        if total > cfg.memory_limit_bytes() {
             let reason = format!(
                 "holds {episodes} worlds of about {:.1} MiB each, {:.1} GiB in all: split the batch or raise it",
                 bytes as f64 / 1048576.0,

@@ -315,7 +315,7 @@ impl WorldConfig {
             );
         }
         let (bytes, key) = self.estimated_bytes();
-        let limit = self.memory_limit_mb * MIB;
+        let limit = self.memory_limit_bytes();
         if bytes as f64 > limit {
             return invalid(
                 key,
@@ -337,6 +337,13 @@ impl WorldConfig {
 }
 
 const MIB: f64 = 1024.0 * 1024.0;
+
+impl WorldConfig {
+    /// `memory_limit_mb` in bytes: what a world, a batch of worlds or a replay buffer may need at most.
+    pub fn memory_limit_bytes(&self) -> f64 {
+        self.memory_limit_mb * MIB
+    }
+}
 
 #[cfg(test)]
 mod tests {

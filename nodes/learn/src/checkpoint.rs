@@ -282,11 +282,17 @@ impl BatchPolicy for LearnedPolicy {
         }
         let raw = Tensor::from_slice(observations).view([r as i64, n as i64]);
         let obs = self.sidecar.normalization.apply(&raw);
+        // A Transformer keeps each row's normalized observation in its history (r × n values).
+        let normalized = match &self.net {
+            Net::Transformer { .. } => {
+                Vec::<f32>::try_from(obs.reshape([-1])).map_err(|e| PolicyError::Failed(e.to_string()))?
+            }
+            Net::Mlp(_) => Vec::new(),
+        };
         let out: Tensor = tch::no_grad(|| match &self.net {
             Net::Mlp(actor) => actor.forward(&obs),
             Net::Transformer { net, return_scale, .. } => {
                 let k = net.config.context;
-                let normalized = Vec::<f32>::try_from(obs.reshape([-1])).unwrap_or_default();
                 let (mut rtgs, mut obss) = (vec![0.0f32; r * k], vec![0.0f32; r * k * n]);
                 let (mut acts, mut ts, mut valid) =
                     (vec![0.0f32; r * k * ACTION_SIZE], vec![0i64; r * k], vec![false; r * k]);
@@ -296,7 +302,7 @@ impl BatchPolicy for LearnedPolicy {
                     if row.slot > 0 {
                         row.rtg -= observations[i * n + self.reward_index] as f64;
                     }
-                    let o = normalized.get(i * n..(i + 1) * n).map(<[f32]>::to_vec).unwrap_or_default();
+                    let o = normalized[i * n..(i + 1) * n].to_vec();
                     row.steps.push_back(Step {
                         rtg: (row.rtg / return_scale) as f32,
                         obs: o,

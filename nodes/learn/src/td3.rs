@@ -272,7 +272,7 @@ pub fn train(
     let mut agent = Agent::new(cfg, obs_len, state_len, m, device)?;
     let replay_bytes = Replay::estimated_bytes(cfg.replay_capacity, state_len, m * ACTION_SIZE);
     // The buffer sizes with the fleet: the world's memory limit bounds it too, before it is allocated.
-    if replay_bytes as f64 > world_cfg.memory_limit_mb * 1048576.0 {
+    if replay_bytes as f64 > world_cfg.memory_limit_bytes() {
         return Err(LearnError::Other(format!(
             "TD3 config: `replay_capacity` ({}) of {state_len}-value states at M = {m} needs about {:.1} GiB, above \
              the world's memory_limit_mb = {}: lower replay_capacity or raise memory_limit_mb",
