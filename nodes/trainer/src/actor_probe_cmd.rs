@@ -1,11 +1,12 @@
 //! `trainer actor-probe`: how much a trained actor's predictions lean on its window's past actions
 //! (`aeris_learn::offline::actor_probe`), on each run's own held-out log episodes.
 
+use crate::probe_cmd::{split_for, Split};
 use aeris_bag::dataset::load_dataset;
 use aeris_bag::reader::{Bag, ReadMode};
 use aeris_learn::checkpoint::LearnedPolicy;
+use aeris_learn::offline;
 use aeris_learn::offline::actor_probe::{ActorProbe, ActorProbeRow};
-use aeris_learn::offline::{self, OfflineData};
 use anyhow::{Context, Result};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -18,24 +19,21 @@ pub fn run(bag: &Path, runs: &[PathBuf], checkpoint: &str, slots: usize, out: Op
     let dataset = load_dataset(&opened, ReadMode::Salvage, false)?;
     let mut rows: Vec<ActorProbeRow> = Vec::new();
     let mut baselines = Vec::new();
-    let mut split: Option<((u64, u64), OfflineData, ActorProbe)> = None;
+    let mut cache: Option<Split<ActorProbe>> = None;
     for run in runs {
         let (algorithm, cfg) = offline::read_run(run)?;
-        let key = (cfg.validation_fraction.to_bits(), cfg.seed);
-        if split.as_ref().is_none_or(|(k, ..)| *k != key) {
-            let data = OfflineData::new(&dataset, cfg.validation_fraction, cfg.seed)?;
-            let probe = ActorProbe::new(&data, slots, cfg.seed);
-            baselines = probe.baselines(&data);
-            split = Some((key, data, probe));
-        }
-        let (_, data, probe) = split.as_ref().expect("just built");
+        let Split { data, probe, .. } = split_for(&mut cache, &dataset, &cfg, |d| {
+            let probe = ActorProbe::new(d, slots, cfg.seed);
+            baselines = probe.baselines(d);
+            Ok(probe)
+        })?;
         let path = run.join(format!("{checkpoint}.safetensors"));
         let policy =
             LearnedPolicy::load(&path, data.observation_len).with_context(|| format!("loading {}", path.display()))?;
         let name = format!("{algorithm} ({})", run.display());
         rows.push(probe.score(&name, &policy, data));
     }
-    let (_, _, probe) = split.as_ref().expect("at least one run");
+    let probe = &cache.as_ref().expect("at least one run").probe;
     let mut md = String::new();
     writeln!(
         md,

@@ -34,27 +34,32 @@ struct Row {
     reports: Vec<ProbeReport>,
 }
 
-/// The split and the probe of one (validation_fraction, seed): all that `OfflineData::new` and
-/// `CriticProbe::new` read of a config, so the runs of one training seed share one build.
-struct Split {
+/// The split of one (validation_fraction, seed) and a probe built on it: all that `OfflineData::new` and
+/// the probes read of a config, so the runs of one training seed share one build (critic and actor probes).
+pub struct Split<P> {
     key: (u64, u64),
-    data: OfflineData,
-    probe: CriticProbe,
+    pub data: OfflineData,
+    pub probe: P,
 }
 
-fn split_for<'s>(
-    cache: &'s mut Option<Split>,
+/// The cached split for `cfg`, rebuilt (with `make` for its probe) when the key changes.
+pub fn split_for<'s, P>(
+    cache: &'s mut Option<Split<P>>,
     dataset: &Dataset,
     cfg: &OfflineConfig,
-    args: &ProbeArgs,
-) -> Result<&'s Split> {
+    make: impl FnOnce(&OfflineData) -> Result<P>,
+) -> Result<&'s Split<P>> {
     let key = (cfg.validation_fraction.to_bits(), cfg.seed);
     if cache.as_ref().is_none_or(|s| s.key != key) {
         let data = OfflineData::new(dataset, cfg.validation_fraction, cfg.seed)?;
-        let probe = CriticProbe::new(dataset, &data, args.world, args.slots, args.variants, cfg.seed)?;
+        let probe = make(&data)?;
         *cache = Some(Split { key, data, probe });
     }
     Ok(cache.as_ref().expect("just built"))
+}
+
+fn critic_probe(dataset: &Dataset, data: &OfflineData, args: &ProbeArgs, seed: u64) -> Result<CriticProbe> {
+    Ok(CriticProbe::new(dataset, data, args.world, args.slots, args.variants, seed)?)
 }
 
 /// `method/seedN` of a pipeline run folder (its last two components).
@@ -74,7 +79,8 @@ pub fn run(args: ProbeArgs) -> Result<String> {
     for run in args.runs {
         let (_, cfg) = offline::read_run(run)?;
         // The run's own split: its critics never trained on these held-out slots.
-        let Split { data, probe, .. } = split_for(&mut cache, &dataset, &cfg, &args)?;
+        let Split { data, probe, .. } =
+            split_for(&mut cache, &dataset, &cfg, |d| critic_probe(&dataset, d, &args, cfg.seed))?;
         exactness.push(probe.reward_error);
         for (label, critic) in offline::run_critics(run, data, device)? {
             let reports = probe.score(&|s, _, a| critic.q_target.forward(s, a), data.reward_scale, args.kappas, device);
@@ -83,7 +89,8 @@ pub fn run(args: ProbeArgs) -> Result<String> {
     }
     if !args.fit.is_empty() {
         let cfg = &args.config;
-        let Split { data, probe, .. } = split_for(&mut cache, &dataset, cfg, &args)?;
+        let Split { data, probe, .. } =
+            split_for(&mut cache, &dataset, cfg, |d| critic_probe(&dataset, d, &args, cfg.seed))?;
         exactness.push(probe.reward_error);
         aeris_learn::seed_torch(cfg.seed);
         let mut critic = IqlCritic::new(data.state_len, data.joint_action_len(), cfg, device)?;
