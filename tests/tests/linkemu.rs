@@ -73,7 +73,14 @@ fn configured_loss_and_delay_are_what_the_probes_see() {
         after.frames_in - before.frames_in
     );
     assert!((0.08..=0.12).contains(&loss), "measured loss {loss}");
-    assert_eq!(after.dropped - before.dropped, 2000 - got.len() as u64, "the relay's counter is the probes' loss");
+    // The relay also carries a few frames that are not probes (ARP): its drops are the probes' losses
+    // plus at most those.
+    let (dropped, lost) = (after.dropped - before.dropped, 2000 - got.len() as u64);
+    let others = after.frames_in - before.frames_in - 2000;
+    assert!(
+        (lost..=lost + others).contains(&dropped),
+        "relay dropped {dropped}, probes lost {lost}, {others} other frames"
+    );
 
     // 50 ms ± 10 ms delay (normal jitter, reordering allowed): 1,000 probes.
     emu.set(
