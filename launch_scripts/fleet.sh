@@ -82,11 +82,12 @@ if [ -n "$record" ]; then
     "$bin/recorder" --out "$record" --uavs "$uavs" $compress >"$out/recorder.log" 2>&1 &
     recorder_pid=$!
 fi
-noise_params=()
-[ -n "$noise" ] && noise_params=(-p "action_noise_std:=$noise" -p "noise_seed:=$noise_seed")
+actor_params=()
+[ -n "$record" ] && actor_params=(-p wait_for_recorder:=true)
+[ -n "$noise" ] && actor_params+=(-p "action_noise_std:=$noise" -p "noise_seed:=$noise_seed")
 for ((u = 0; u < uavs; u++)); do
     mapfile -t own_params < <(params_of "uav$u")
-    "$bin/actor" "${common[@]}" --policy "$policy" --ros-args -r "__ns:=/uav$u" "${own_params[@]}" "${noise_params[@]}" \
+    "$bin/actor" "${common[@]}" --policy "$policy" --ros-args -r "__ns:=/uav$u" "${own_params[@]}" "${actor_params[@]}" \
         >"$out/actor$u.log" 2>&1 &
     pids+=($!)
     names+=("actor /uav$u")

@@ -38,13 +38,25 @@ fn rosbags_decodes_every_message_of_a_bag_recorded_from_a_live_fleet() {
     let bag = Bag::open(&bag_dir).unwrap();
     let (msgs, report) = bag.read_all(ReadMode::Strict).unwrap();
     assert!(report.is_complete());
-    // 2 episodes × 100 slots × (3 observations + 3 actions + state + clock) + 2 summaries.
-    assert_eq!(msgs.len(), 2 * 100 * 8 + 2);
-    let theirs = python(&["read", bag_dir.to_str().unwrap()]);
     let mut ours = std::collections::BTreeMap::<String, u64>::new();
     for m in &msgs {
         *ours.entry(m.topic.clone()).or_default() += 1;
     }
+    // 2 episodes × 100 slots of each UAV's observation and action, the state and the clock; 2 summaries.
+    // An observation the world re-sent (no action within retry_ms on a loaded machine) is recorded too, and
+    // so is the action an actor repeats for it unless the copies queued up: a UAV's observations may exceed
+    // 200 and its actions lie between 200 and its observations. Nothing may be missing.
+    let count = |topic: &str| ours.get(topic).copied().unwrap_or(0);
+    let mut expected: std::collections::BTreeMap<String, u64> =
+        [("/world/state".to_string(), 200), ("/clock".to_string(), 200), ("/world/episode".to_string(), 2)].into();
+    for u in 0..3 {
+        let (observations, actions) = (count(&format!("/uav{u}/observation")), count(&format!("/uav{u}/action")));
+        let in_range = observations >= 200 && (200..=observations).contains(&actions);
+        expected.insert(format!("/uav{u}/observation"), if in_range { observations } else { 200 });
+        expected.insert(format!("/uav{u}/action"), if in_range { actions } else { 200 });
+    }
+    assert_eq!(ours, expected, "messages per topic in the live bag");
+    let theirs = python(&["read", bag_dir.to_str().unwrap()]);
     for key in ["counts", "anyreader_counts"] {
         let counts: std::collections::BTreeMap<String, u64> = serde_json::from_value(theirs[key].clone()).unwrap();
         assert_eq!(counts, ours, "{key}");

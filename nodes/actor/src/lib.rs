@@ -23,6 +23,11 @@ pub struct ActorNodeParams {
     pub action_noise_std: f64,
     /// Seed of that noise; each UAV draws from `noise_seed + uav_id`.
     pub noise_seed: u64,
+    /// A recorder is on the domain: answer nothing until both the world and the recorder match our action
+    /// writer (at most `startup_timeout_s`), so the bag holds every action from the first slot.
+    pub wait_for_recorder: bool,
+    /// How long `wait_for_recorder` waits before acting anyway.
+    pub startup_timeout_s: f64,
 }
 
 impl Default for ActorNodeParams {
@@ -33,6 +38,8 @@ impl Default for ActorNodeParams {
             world: WorldConfig::default(),
             action_noise_std: 0.0,
             noise_seed: 0,
+            wait_for_recorder: false,
+            startup_timeout_s: 30.0,
         }
     }
 }
@@ -88,12 +95,29 @@ pub fn run(params: ActorNodeParams, ros: &RosArgs) -> Result<()> {
             params.noise_seed.wrapping_add(uav_id as u64),
         ));
     }
-    let observations = node.subscription::<UavObservation>("observation", qos::OBSERVATION)?;
     let actions = node.publisher::<UavAction>("action", qos::ACTION)?;
-    tracing::info!("{} acting for UAV {uav_id} with policy {}", node.fully_qualified_name(), policy.name());
     let spinner = node.spinner()?;
     let executor = smol::Executor::new();
     executor.spawn(spinner).detach();
+    if params.wait_for_recorder {
+        // The world sees us once our observation reader exists, so that reader comes after the match.
+        let timeout = Duration::from_secs_f64(params.startup_timeout_s.max(0.0));
+        let matched = smol::block_on(executor.run(async {
+            let start = std::time::Instant::now();
+            while actions.get_subscription_count(&node.node) < 2 {
+                if start.elapsed() >= timeout || Shutdown::requested() {
+                    return false;
+                }
+                smol::Timer::after(Duration::from_millis(10)).await;
+            }
+            true
+        }));
+        if !matched {
+            tracing::warn!("UAV {uav_id}: world and recorder not both matched within {timeout:?}: acting anyway");
+        }
+    }
+    let observations = node.subscription::<UavObservation>("observation", qos::OBSERVATION)?;
+    tracing::info!("{} acting for UAV {uav_id} with policy {}", node.fully_qualified_name(), policy.name());
     let mut log = RateLimitedLog::new(Duration::from_secs(2));
     let mut memory = SlotMemory::default();
     let mut world_publisher = None;

@@ -78,6 +78,11 @@ impl<M: RosMessage + 'static> Recorded for Recording<M> {
 const RECORD_QOS: aeris_ros::ros2_client::QosProfile =
     qos::reliable_volatile().durability(Durability::Volatile).history(History::KeepLast { depth: 1000 });
 
+/// On SIGINT/SIGTERM the recorder keeps taking samples until none arrived for `SHUTDOWN_QUIET`, for at most
+/// `SHUTDOWN_DRAIN_MAX`.
+const SHUTDOWN_QUIET: Duration = Duration::from_millis(300);
+const SHUTDOWN_DRAIN_MAX: Duration = Duration::from_secs(3);
+
 fn subscribe(node: &mut RosNode, bag: &mut BagWriter, topic: &str) -> Result<Option<Box<dyn Recorded>>> {
     let Some(spec) = aeris_topic_spec(topic) else { return Ok(None) };
     let id = bag.add_topic(spec)?;
@@ -146,9 +151,20 @@ fn run() -> Result<()> {
             total += n;
             bag.tick()?;
             if Shutdown::requested() || flags.duration_s.is_some_and(|d| started.elapsed().as_secs_f64() >= d) {
-                // Take what arrived meanwhile, then stop.
-                for r in &recorded {
-                    total += r.drain(&mut bag)?;
+                // Samples of the publishers' last moments may still be in flight or in the socket: take
+                // what arrives until the domain has been quiet for a while, then stop.
+                let mut quiet_since = Instant::now();
+                let give_up = Instant::now() + SHUTDOWN_DRAIN_MAX;
+                while quiet_since.elapsed() < SHUTDOWN_QUIET && Instant::now() < give_up {
+                    let mut late = 0;
+                    for r in &recorded {
+                        late += r.drain(&mut bag)?;
+                    }
+                    if late > 0 {
+                        total += late;
+                        quiet_since = Instant::now();
+                    }
+                    smol::Timer::after(Duration::from_millis(5)).await;
                 }
                 return Ok::<(), anyhow::Error>(());
             }

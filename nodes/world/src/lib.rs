@@ -144,7 +144,8 @@ async fn wait_for_actors(node: &RosNode, io: &Io, timeout: Duration, recorder: b
             && io.actions.iter().all(|s| s.get_publisher_count(&node.node) > 0)
             && (!recorder
                 || (io.state.get_subscription_count(&node.node) > 0
-                    && io.episode.get_subscription_count(&node.node) > 0));
+                    && io.episode.get_subscription_count(&node.node) > 0
+                    && io.clock.get_subscription_count(&node.node) > 0));
         if matched {
             return true;
         }
