@@ -77,7 +77,7 @@ fn main() {
     let domain = unique_domain();
     let bag_dir = dir.path().join("fleet6");
     let mut recorder = spawn_recorder(domain, &bag_dir, &["--uavs", "6"], &dir.path().join("rec.log")).unwrap();
-    let _actors = spawn_actors(domain, 0..6, &[], dir.path());
+    let _actors = spawn_actors(domain, 0..6, ACTOR_RECORDED, dir.path());
     let (eps, horizon) = if quick { (2, 200) } else { (10, 200) };
     let args: Vec<String> =
         ["--uavs", "6", "--episodes", &eps.to_string(), "--horizon", &horizon.to_string(), "--timeout-ms", "5000"]

@@ -180,6 +180,9 @@ pub fn spawn_actor(domain: u16, uav: usize, extra: &[&str], log: &Path) -> Resul
     spawn_node(&format!("actor{uav}"), "actor", domain, &args, log)
 }
 
+/// Actor arguments for a recorded fleet: act only once the world and the recorder matched the action writer.
+pub const ACTOR_RECORDED: &[&str] = &["--ros-args", "-p", "wait_for_recorder:=true", "--"];
+
 /// Starts the actors of `uavs`, each logging to `dir/actorN.log`.
 pub fn spawn_actors(domain: u16, uavs: std::ops::Range<usize>, extra: &[&str], dir: &Path) -> Vec<ChildGuard> {
     uavs.map(|u| spawn_actor(domain, u, extra, &dir.join(format!("actor{u}.log"))).expect("actor starts")).collect()

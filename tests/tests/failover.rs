@@ -16,7 +16,7 @@ fn a_killed_world_resumes_from_its_last_completed_episode_without_losing_or_dupl
     let (episodes, horizon, seed) = (4u64, 60usize, 31u64);
     let bag = dir.path().join("bag");
     let mut recorder = spawn_recorder(domain, &bag, &["--uavs", "3"], &dir.path().join("recorder.log")).unwrap();
-    let _actors = spawn_actors(domain, 0..3, &[], dir.path());
+    let _actors = spawn_actors(domain, 0..3, ACTOR_RECORDED, dir.path());
     let metrics = dir.path().join("metrics.jsonl");
     let args = |resume: bool| -> Vec<String> {
         let mut a: Vec<String> = [

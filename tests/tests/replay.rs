@@ -31,7 +31,7 @@ fn record_play_record_gives_the_same_messages_and_rosbags_reads_the_markers() {
     let domain = unique_domain();
     let mut recorder =
         spawn_recorder(domain, &first, &["--uavs", "3", "--markers"], &dir.path().join("rec1.log")).unwrap();
-    let _actors = spawn_actors(domain, 0..3, &[], dir.path());
+    let _actors = spawn_actors(domain, 0..3, ACTOR_RECORDED, dir.path());
     let args: Vec<String> = [
         "--uavs",
         "3",
