@@ -89,8 +89,23 @@ fn bad_input_is_a_clear_error() {
     let out = dir.path().join("run");
     let out_s = out.to_str().unwrap();
     let bag = sample_bag();
-    fails_with(&["train", "--algo", "sac", "--bag", &bag, "--out", out_s], "unknown algorithm `sac`");
-    fails_with(&["train", "--algo", "bc", "--bag", &bag, "--preset", "huge", "--out", out_s], "unknown preset `huge`");
+    // A name that is not a method or preset is refused while parsing (clap's usage error, status 2), before
+    // the bag is read or the run folder made.
+    for (args, expected) in [
+        (["--algo", "sac", "--preset", "smoke"], "invalid value 'sac' for '--algo <ALGORITHM>'"),
+        (["--algo", "bc", "--preset", "huge"], "invalid value 'huge' for '--preset <PRESET>'"),
+    ] {
+        let result = Command::new(binary("trainer"))
+            .arg("train")
+            .args(args)
+            .args(["--bag", &bag, "--out", out_s, "--no-ros"])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&result.stderr);
+        assert_eq!(result.status.code(), Some(2), "{stderr}");
+        assert!(stderr.contains(expected) && stderr.contains("possible values"), "expected `{expected}`: {stderr}");
+        assert!(!out.exists(), "a refused run leaves no folder behind");
+    }
     let cfg = dir.path().join("algo.yaml");
     std::fs::write(&cfg, "star_crdt:\n  lambda_qq: 0.3\n").unwrap();
     fails_with(

@@ -11,6 +11,9 @@ pub mod td3;
 
 pub use checkpoint::{LearnedPolicy, Sidecar};
 
+/// The budget presets every offline algorithm and TD3 share (`OfflineConfig::preset`, `Td3Config::preset`).
+pub const PRESETS: [&str; 3] = ["smoke", "cpu", "paper"];
+
 #[derive(Debug, thiserror::Error)]
 pub enum LearnError {
     #[error("checkpoint {path}: {reason}")]

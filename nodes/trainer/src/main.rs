@@ -14,6 +14,7 @@ mod train_cmd;
 mod trajectory_cmd;
 
 use anyhow::{Context, Result};
+use clap::builder::PossibleValuesParser;
 use clap::{Parser, Subcommand};
 use isac::WorldConfig;
 use std::path::PathBuf;
@@ -68,14 +69,12 @@ enum Command {
     },
     /// Train an offline algorithm on a recorded bag (best/last checkpoints, curve.csv, curve.png, resumable).
     Train {
-        /// star_crdt | crdt | dt | bc | td3_bc | crr | omiga | omar
-        #[arg(long = "algo")]
+        #[arg(long = "algo", value_parser = PossibleValuesParser::new(aeris_learn::offline::ALGORITHMS))]
         algorithm: String,
         /// The log: a bag folder or a lone .mcap file.
         #[arg(long)]
         bag: PathBuf,
-        /// smoke | cpu | paper
-        #[arg(long, default_value = "smoke")]
+        #[arg(long, default_value = "smoke", value_parser = PossibleValuesParser::new(aeris_learn::PRESETS))]
         preset: String,
         /// YAML (or JSON) file overriding any hyperparameter of the preset (OfflineConfig names).
         #[arg(long)]
@@ -132,7 +131,7 @@ enum Command {
         #[arg(long)]
         reward_model: bool,
         /// With --fit: the preset and config overlay of the fitted critics.
-        #[arg(long, default_value = "cpu")]
+        #[arg(long, default_value = "cpu", value_parser = PossibleValuesParser::new(aeris_learn::PRESETS))]
         preset: String,
         #[arg(long)]
         algo_config: Option<PathBuf>,
@@ -176,15 +175,14 @@ enum Command {
     },
     /// Print the hyperparameters of a preset (YAML), the starting point of an --algo-config file.
     Config {
-        #[arg(long, default_value = "cpu")]
+        #[arg(long, default_value = "cpu", value_parser = PossibleValuesParser::new(aeris_learn::PRESETS))]
         preset: String,
     },
     /// Train the TD3 behavior controller online, in-process (checkpoints, curve.csv, curve.png).
     Td3 {
         #[command(flatten)]
         world: WorldArgs,
-        /// smoke | cpu | paper
-        #[arg(long, default_value = "smoke")]
+        #[arg(long, default_value = "smoke", value_parser = PossibleValuesParser::new(aeris_learn::PRESETS))]
         preset: String,
         /// YAML or JSON file with TD3 hyperparameters overriding the preset's (SPEC §4 names).
         #[arg(long)]
@@ -243,7 +241,7 @@ enum Command {
         /// The training runs (`results/local/<preset>/runs`).
         #[arg(long)]
         runs: PathBuf,
-        #[arg(long)]
+        #[arg(long, value_parser = PossibleValuesParser::new(aeris_learn::PRESETS))]
         preset: String,
         /// The TD3 run folder (its training time goes into the stage table).
         #[arg(long)]
