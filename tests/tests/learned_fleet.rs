@@ -1,4 +1,5 @@
-//! A learned actor deployed as real actor nodes over DDS acts exactly as the same checkpoint in-process.
+//! A learned actor deployed as real actor nodes over DDS acts exactly as the same checkpoint in-process (the
+//! evaluator and `aeris-sim`).
 
 use aeris_learn::checkpoint::{self, Architecture, Normalization, Sidecar};
 use aeris_learn::nets::{MlpActor, MlpConfig};
@@ -90,4 +91,10 @@ fn a_trained_star_crdt_transformer_flies_the_same_over_dds_as_in_the_evaluator()
             .unwrap();
     println!("{}", isac::format_table(&over_dds));
     assert_eq!(over_dds, evaluator.episodes, "{log}");
+    // And the in-process runner a user calls, with the same checkpoint.
+    let metrics = dir.path().join("sim.jsonl");
+    let seed = aeris_learn::seeds::EVALUATION_RUN_SEED.to_string();
+    let sim_args = ["--policy", &policy_arg, "--episodes", "2", "--seed", &seed, "--horizon", "60", "--metrics"];
+    run_to_end("aeris-sim", &[&sim_args[..], &[metrics.to_str().unwrap()]].concat(), Duration::from_secs(120)).unwrap();
+    assert_eq!(read_reports(&metrics).unwrap(), over_dds, "aeris-sim --policy CHECKPOINT");
 }

@@ -3,7 +3,7 @@
 
 use anyhow::{Context, Result};
 use clap::Parser;
-use isac::{format_table, rollouts, EpisodeReport, HeuristicPolicy, Policy, World, WorldConfig};
+use isac::{format_table, rollouts, EpisodeReport, Policy, World, WorldConfig};
 use std::io::Write;
 use std::path::PathBuf;
 
@@ -22,10 +22,11 @@ struct Args {
     /// Slots per episode (overrides the config file).
     #[arg(long)]
     horizon: Option<usize>,
-    /// World config YAML (SPEC §1 defaults for every key it leaves out).
+    /// World config YAML (the defaults for every key it leaves out).
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Policy for every UAV.
+    /// Policy for every UAV: `heuristic`, or a checkpoint (`.safetensors` with its `.json` sidecar), as the
+    /// actor node takes it.
     #[arg(long, default_value = "heuristic")]
     policy: String,
     /// Write one JSON line per episode here.
@@ -53,12 +54,10 @@ fn run(args: Args) -> Result<()> {
     }
     cfg.validate()?;
     let mut world = World::new(cfg.clone())?;
-    let mut policies: Vec<Box<dyn Policy>> = (0..cfg.num_uavs)
-        .map(|_| match args.policy.as_str() {
-            "heuristic" => Ok(Box::new(HeuristicPolicy::new(&cfg)) as Box<dyn Policy>),
-            other => anyhow::bail!("unknown policy `{other}` (available: heuristic)"),
-        })
-        .collect::<Result<_>>()?;
+    // One libtorch thread, as each actor node runs, so a checkpoint's numbers equal the fleet's.
+    aeris_learn::set_threads(1);
+    let mut policies: Vec<Box<dyn Policy>> =
+        (0..cfg.num_uavs).map(|_| aeris_learn::policy_from_spec(&args.policy, &cfg)).collect::<Result<_, _>>()?;
     let reports: Vec<EpisodeReport> = rollouts(&mut world, &mut policies, args.seed, 0..args.episodes)?;
     if let Some(path) = &args.metrics {
         let mut file = std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
