@@ -1,6 +1,6 @@
 //! `trainer`: the offline side of AERIS. `inspect` summarizes a recorded bag; `train` runs one offline
-//! algorithm on a bag; `td3` trains the behavior controller online in-process; `eval` runs any policy on
-//! held-out episodes in-process.
+//! algorithm on a bag; `td3` trains the behavior controller online in-process; `evaluate` (alias `eval`)
+//! runs any policy on held-out episodes in-process.
 
 mod actor_probe_cmd;
 mod capture_cmd;
@@ -210,7 +210,10 @@ enum Command {
         #[arg(long, default_value_t = 5)]
         episodes: u64,
     },
-    /// Evaluate a policy on held-out episodes into a JSON file (per-episode metrics, optional support test).
+    /// Run a policy on held-out episodes in-process, all episodes in lockstep with one network call per slot;
+    /// print the metrics table, optionally write the JSON evaluation (per-episode metrics, support test) and
+    /// JSON lines per episode.
+    #[command(visible_alias = "eval")]
     Evaluate {
         #[command(flatten)]
         world: WorldArgs,
@@ -230,8 +233,15 @@ enum Command {
         /// Percentile of the log's own k-NN distances that bounds support.
         #[arg(long, default_value_t = 95.0)]
         support_percentile: f64,
+        /// Slots per episode (default: the world config's).
         #[arg(long)]
-        out: PathBuf,
+        horizon: Option<usize>,
+        /// Write the evaluation as JSON here (whole or not at all).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Write one JSON line per episode here.
+        #[arg(long)]
+        metrics: Option<PathBuf>,
     },
     /// Write REPORT.md and its plots from a pipeline's results folder.
     Report {
@@ -249,24 +259,6 @@ enum Command {
         /// The frozen log's bag (its recording time goes into the stage table).
         #[arg(long)]
         log: Option<PathBuf>,
-    },
-    /// Run a policy (heuristic or a checkpoint) on held-out evaluation episodes, in-process.
-    Eval {
-        #[command(flatten)]
-        world: WorldArgs,
-        /// `heuristic` or a checkpoint path.
-        #[arg(long, default_value = "heuristic")]
-        policy: String,
-        #[arg(long, default_value_t = 10)]
-        episodes: u64,
-        /// Run seed of the episodes (default: the evaluation seed, disjoint from training and logs).
-        #[arg(long, default_value_t = aeris_learn::seeds::EVALUATION_RUN_SEED)]
-        seed: u64,
-        #[arg(long)]
-        horizon: Option<usize>,
-        /// Write one JSON line per episode here.
-        #[arg(long)]
-        metrics: Option<PathBuf>,
     },
     /// Draw one rollout top-down and in 3-D (PNG, plus the positions as CSV beside it).
     Trajectory {
@@ -390,9 +382,24 @@ fn run(cli: Cli, ros: aeris_ros::RosArgs) -> Result<()> {
             aeris_learn::set_threads(threads);
             println!("{}", td3_cmd::run(&world, &cfg, &out, cuda)?);
         }
-        Command::Evaluate { world, policy, episodes, seed, support_bag, support_k, support_percentile, out } => {
+        Command::Evaluate {
+            world,
+            policy,
+            episodes,
+            seed,
+            support_bag,
+            support_k,
+            support_percentile,
+            horizon,
+            out,
+            metrics,
+        } => {
             aeris_learn::set_threads(1);
-            let cfg = world.load()?;
+            let mut cfg = world.load()?;
+            if let Some(t) = horizon {
+                cfg.horizon = t;
+                cfg.validate()?;
+            }
             let support = match support_bag {
                 Some(bag) => {
                     let opened =
@@ -405,13 +412,20 @@ fn run(cli: Cli, ros: aeris_ros::RosArgs) -> Result<()> {
                 None => None,
             };
             let evaluation = aeris_learn::evaluation::evaluate(&cfg, &policy, episodes, seed, support.as_ref())?;
-            if let Some(dir) = out.parent() {
-                std::fs::create_dir_all(dir)?;
+            if let Some(out) = &out {
+                if let Some(dir) = out.parent() {
+                    std::fs::create_dir_all(dir)?;
+                }
+                // Written whole or not at all, so a resumed pipeline never reads half a file.
+                let tmp = out.with_extension("tmp");
+                std::fs::write(&tmp, serde_json::to_string_pretty(&evaluation)?)?;
+                std::fs::rename(&tmp, out)?;
             }
-            // Written whole or not at all, so a resumed pipeline never reads half a file.
-            let tmp = out.with_extension("tmp");
-            std::fs::write(&tmp, serde_json::to_string_pretty(&evaluation)?)?;
-            std::fs::rename(&tmp, &out)?;
+            if let Some(path) = &metrics {
+                let lines = evaluation.episodes.iter().map(|r| serde_json::to_string(r).map(|s| s + "\n"));
+                std::fs::write(path, lines.collect::<Result<String, _>>()?)
+                    .with_context(|| format!("writing {}", path.display()))?;
+            }
             println!(
                 "policy {policy}, M = {}, {} episodes, seed {seed}, {:.0} s",
                 cfg.num_uavs, episodes, evaluation.seconds
@@ -435,25 +449,6 @@ fn run(cli: Cli, ros: aeris_ros::RosArgs) -> Result<()> {
         Command::Risk { world, run, sigmas, episodes } => {
             aeris_learn::set_threads(1);
             println!("{}", risk_cmd::run(&world.load()?, &run, &sigmas, episodes)?);
-        }
-        Command::Eval { world, policy, episodes, seed, horizon, metrics } => {
-            let mut cfg = world.load()?;
-            if let Some(t) = horizon {
-                cfg.horizon = t;
-            }
-            aeris_learn::set_threads(1);
-            let mut w = isac::World::new(cfg.clone())?;
-            let mut policies = (0..cfg.num_uavs)
-                .map(|_| aeris_learn::policy_from_spec(&policy, &cfg))
-                .collect::<Result<Vec<_>, _>>()?;
-            let reports = isac::rollouts(&mut w, &mut policies, seed, 0..episodes)?;
-            if let Some(path) = metrics {
-                let text: String =
-                    reports.iter().map(|r| serde_json::to_string(r).map(|s| s + "\n")).collect::<Result<_, _>>()?;
-                std::fs::write(path, text)?;
-            }
-            println!("policy {policy}, M = {}, seed {seed}", cfg.num_uavs);
-            print!("{}", isac::format_table(&reports));
         }
     }
     Ok(())
