@@ -52,6 +52,16 @@ impl ChildGuard {
         self.child.as_ref().map_or(0, Child::id)
     }
 
+    /// The child's exit status if it has exited (reaping it), `None` while it runs.
+    pub fn try_wait(&mut self) -> Result<Option<ExitStatus>> {
+        let child = self.child.as_mut().context("child already reaped")?;
+        let status = child.try_wait()?;
+        if status.is_some() {
+            self.child = None;
+        }
+        Ok(status)
+    }
+
     /// Waits for the child to exit, failing (and killing it) after `deadline`.
     pub fn wait_for(&mut self, deadline: Duration) -> Result<ExitStatus> {
         let start = Instant::now();

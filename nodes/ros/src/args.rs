@@ -1,6 +1,7 @@
 //! ROS 2 command-line conventions, which ros2-client leaves to the application: everything after
-//! `--ros-args` (up to a lone `--`) is `-r __ns:=`, `-r __node:=`, `-r from:=to`, `-p name:=value`
-//! and `--params-file FILE`; the rest is the program's own arguments.
+//! `--ros-args` (up to a lone `--`) is `-r __ns:=`, `-r __node:=`, `-r from:=to`, `-p name:=value`,
+//! `--params-file FILE`, `-e ENCLAVE`, `--log-level [NAME:=]LEVEL` and `--enable-/--disable-rosout-logs`;
+//! the rest is the program's own arguments.
 
 use std::path::PathBuf;
 
@@ -10,8 +11,15 @@ pub enum ArgsError {
     MissingValue { flag: String },
     #[error("--ros-args: `{0}` is not of the form name:=value")]
     NotAssignment(String),
-    #[error("--ros-args: unknown flag `{0}` (known: -r/--remap, -p/--param, --params-file, -e/--enclave)")]
+    #[error(
+        "--ros-args: unknown or unsupported flag `{0}` (supported: -r/--remap, -p/--param, --params-file, \
+        -e/--enclave, --log-level, --enable-rosout-logs, --disable-rosout-logs)"
+    )]
     UnknownFlag(String),
+    #[error(
+        "--ros-args: --log-level `{0}` is not [NAME:=]LEVEL with LEVEL one of debug, info, warn, error, fatal, unset"
+    )]
+    BadLogLevel(String),
     #[error("--ros-args: parameter `{name}` has a value that is not YAML: {reason}")]
     BadValue { name: String, reason: String },
 }
@@ -31,6 +39,10 @@ pub struct RosArgs {
     pub params_files: Vec<PathBuf>,
     /// `-e/--enclave /uav0/actor`: the SROS2 enclave whose keys this node uses when DDS Security is on.
     pub enclave: Option<String>,
+    /// `--log-level [NAME:=]LEVEL`, in order.
+    pub log_levels: Vec<crate::logging::LogLevel>,
+    /// `--enable-rosout-logs` / `--disable-rosout-logs` (the last one wins); unset means on, as in ROS 2.
+    pub rosout: Option<bool>,
 }
 
 impl RosArgs {
@@ -78,6 +90,9 @@ pub fn split_ros_args<I: IntoIterator<Item = String>>(argv: I) -> Result<(Vec<St
                 }
                 "--params-file" => ros.params_files.push(PathBuf::from(value(&flag)?)),
                 "-e" | "--enclave" => ros.enclave = Some(value(&flag)?),
+                "--log-level" => ros.log_levels.push(crate::logging::LogLevel::parse(&value(&flag)?)?),
+                "--enable-rosout-logs" => ros.rosout = Some(true),
+                "--disable-rosout-logs" => ros.rosout = Some(false),
                 other => return Err(ArgsError::UnknownFlag(other.to_string())),
             }
         }
@@ -90,6 +105,7 @@ pub fn parse_command_line<F: clap::Parser>() -> Result<(F, RosArgs), ArgsError> 
     let mut argv = std::env::args();
     let program = argv.next().unwrap_or_default();
     let (own, ros) = split_ros_args(argv)?;
+    crate::logging::apply_log_levels(&ros.log_levels)?;
     Ok((F::parse_from(std::iter::once(program).chain(own)), ros))
 }
 
@@ -151,7 +167,13 @@ mod tests {
     fn bad_ros_arguments_are_clear_errors() {
         assert_eq!(split(&["--ros-args", "-p"]), Err(ArgsError::MissingValue { flag: "-p".into() }));
         assert_eq!(split(&["--ros-args", "-p", "x=3"]), Err(ArgsError::NotAssignment("x=3".into())));
-        assert_eq!(split(&["--ros-args", "--log-level", "x"]), Err(ArgsError::UnknownFlag("--log-level".into())));
+        assert_eq!(split(&["--ros-args", "--log-level", "x"]), Err(ArgsError::BadLogLevel("x".into())));
+        assert_eq!(
+            split(&["--ros-args", "--log-file-name", "f"]),
+            Err(ArgsError::UnknownFlag("--log-file-name".into()))
+        );
+        let (_, ros) = split(&["--ros-args", "--log-level", "debug", "--disable-rosout-logs"]).unwrap();
+        assert_eq!((ros.log_levels.len(), ros.rosout), (1, Some(false)));
         assert!(matches!(split(&["--ros-args", "-p", "x:=[1,"]), Err(ArgsError::BadValue { .. })));
     }
 }

@@ -3,15 +3,18 @@
 //! `ROS_DOMAIN_ID`, and clean shutdown on SIGINT/SIGTERM.
 
 pub mod args;
+pub mod logging;
 pub mod params;
 
 pub use args::{parse_command_line, split_ros_args, RosArgs};
+pub use logging::init_logging;
 pub use ros2_client;
 
 use aeris_msgs::RosMessage;
 use ros2_client::qos::{Durability, History, WhenFull};
 use ros2_client::{
-    Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, Subscription,
+    Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, RosoutRaw,
+    Subscription,
 };
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::OnceLock;
@@ -158,7 +161,15 @@ impl RosNode {
         let context = Context::with_options(options).map_err(|e| RosError::Dds(format!("{e:?}")))?;
         let node_name = NodeName::new(&namespace, &name)
             .map_err(|e| RosError::Name { name: format!("{namespace}/{name}"), reason: format!("{e:?}") })?;
-        let node = context.new_node(node_name, NodeOptions::new()).map_err(|e| RosError::Dds(format!("{e:?}")))?;
+        let rosout = ros.rosout.unwrap_or(true);
+        let node = context
+            .new_node(node_name, NodeOptions::new().enable_rosout(rosout))
+            .map_err(|e| RosError::Dds(format!("{e:?}")))?;
+        if rosout {
+            // rcl's logger name: the fully qualified node name with dots, without the leading one.
+            let logger = ros.fully_qualified_name(&namespace, &name).trim_start_matches('/').replace('/', ".");
+            logging::publish_rosout(node.logging_handle().rosout_writer(), logger);
+        }
         Ok(RosNode { context, node, namespace, name, remaps: ros.clone() })
     }
 
@@ -215,6 +226,13 @@ impl RosNode {
     }
 }
 
+impl Drop for RosNode {
+    fn drop(&mut self) {
+        // The rosout writer must not outlive the participant it belongs to.
+        logging::stop_rosout();
+    }
+}
+
 /// Set by SIGINT/SIGTERM; nodes finish the slot in hand, drop their participant (so peers see them
 /// leave) and exit.
 pub struct Shutdown;
@@ -254,21 +272,6 @@ pub fn exit_on_error<E: std::fmt::Display>(program: &str, result: Result<(), E>)
         eprintln!("{program}: error: {e}");
         std::process::exit(1);
     }
-}
-
-/// Logging to stderr, filtered by `RUST_LOG`. The default keeps RustDDS and ros2-client to warnings and
-/// hides the two modules whose only errors in normal runs are the harmless teardown lines ("Cannot remove
-/// Reader/Writer", "Cannot notify spin task to stop") and the discovery database's "Inconsistent topic
-/// update" for `/clock`: ros2-client's spinner always reads `/clock` as `builtin_interfaces/Time`, while ROS 2
-/// (and the world node) publish `rosgraph_msgs/Clock` there, so the two never match and RustDDS complains.
-pub fn init_logging() {
-    let _ = tracing_subscriber::fmt()
-        .with_writer(std::io::stderr)
-        .with_ansi(false)
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info,rustdds=warn,ros2_client=warn,ros2_client::distributions=error,rustdds::dds::pubsub=off,rustdds::discovery::discovery_db=off,ros2_client::node=off".into()),
-        )
-        .try_init();
 }
 
 /// Logs at most once per `every` for one kind of event, counting what it skipped (bad input must not flood
