@@ -5,6 +5,7 @@
 //! Besides the types: CDR (de)serialization with the DDS encapsulation header, the rosbag2 `ros2msg` schema
 //! text of every type, and the versioned layout of the local observation vector.
 
+pub mod contract;
 pub mod layout;
 pub mod msgdef;
 

@@ -4,6 +4,7 @@
 
 use crate::reader::{Bag, RawMessage, ReadMode, ReadReport};
 use crate::BagError;
+use aeris_msgs::contract::Topic;
 use aeris_msgs::{from_cdr, EpisodeSummary, UavObservation, WorldState};
 use std::collections::BTreeMap;
 
@@ -110,10 +111,6 @@ impl Dataset {
     }
 }
 
-fn uav_of_topic(topic: &str) -> Option<usize> {
-    topic.strip_suffix("/observation")?.rsplit('/').next()?.strip_prefix("uav")?.parse().ok()
-}
-
 /// Rebuilds the dataset of a bag. `keep_incomplete` keeps cut episodes (marked `complete: false`).
 pub fn load_dataset(bag: &Bag, mode: ReadMode, keep_incomplete: bool) -> Result<Dataset, BagError> {
     let mut builder = DatasetBuilder::default();
@@ -143,8 +140,8 @@ impl DatasetBuilder {
     pub fn push(&mut self, topic: &str, data: &[u8]) {
         let report = &mut self.report;
         *report.topic_counts.entry(topic.to_string()).or_default() += 1;
-        match topic {
-            "/world/state" => match from_cdr::<WorldState>(data) {
+        match Topic::parse_namespaced(topic).map(|(_, t)| t) {
+            Some(Topic::State) => match from_cdr::<WorldState>(data) {
                 Ok(s) if s.slot == 0 && restarts(&self.states, s.episode) => {
                     // A restarted world (failover) replays the episode it was cut off in from slot 0: the
                     // cut-off copy is dropped so the episode is in the dataset once, whole.
@@ -161,21 +158,18 @@ impl DatasetBuilder {
                 },
                 Err(_) => report.undecodable += 1,
             },
-            "/world/episode" => match from_cdr::<EpisodeSummary>(data) {
+            Some(Topic::Episode) => match from_cdr::<EpisodeSummary>(data) {
                 Ok(s) => report.summaries.push(s),
                 Err(_) => report.undecodable += 1,
             },
-            t => {
-                if let Some(uav) = uav_of_topic(t) {
-                    match from_cdr::<UavObservation>(data) {
-                        // The first observation of a slot is what the actor acted on; repeats are re-sends.
-                        Ok(o) => {
-                            self.observations.entry((o.episode, o.slot, uav)).or_insert(o.features);
-                        }
-                        Err(_) => report.undecodable += 1,
-                    }
+            Some(Topic::Observation(uav)) => match from_cdr::<UavObservation>(data) {
+                // The first observation of a slot is what the actor acted on; repeats are re-sends.
+                Ok(o) => {
+                    self.observations.entry((o.episode, o.slot, uav)).or_insert(o.features);
                 }
-            }
+                Err(_) => report.undecodable += 1,
+            },
+            _ => {}
         }
     }
 

@@ -6,6 +6,7 @@ pub mod reader;
 pub mod rihs;
 pub mod writer;
 
+use aeris_msgs::contract::{Durability, Topic, TopicVisitor};
 pub use aeris_msgs::EpisodeSummary;
 pub use dataset::{load_dataset, Dataset, DatasetReport, Episode};
 pub use reader::{Bag, RawMessage, ReadMode, ReadReport};
@@ -27,24 +28,23 @@ pub enum BagError {
     Unsupported(String),
 }
 
-/// The AERIS topic contract (SPEC §2) as bag topics: name, type and the QoS their publishers offer.
-pub fn aeris_topic_spec(topic: &str) -> Option<TopicSpec> {
-    use aeris_msgs::{Clock, EpisodeSummary, MarkerArray, UavAction, UavObservation, WorldState};
-    use metadata::QosProfile;
-    let depth = 10;
-    Some(match topic {
-        "/world/state" => TopicSpec::of::<WorldState>(topic, QosProfile::reliable(depth, false)),
-        "/world/episode" => TopicSpec::of::<EpisodeSummary>(topic, QosProfile::reliable(depth, true)),
-        "/clock" => TopicSpec::of::<Clock>(topic, QosProfile::reliable(depth, false)),
-        "/world/markers" => TopicSpec::of::<MarkerArray>(topic, QosProfile::reliable(depth, false)),
-        t if t.starts_with("/uav") && t.ends_with("/observation") => {
-            TopicSpec::of::<UavObservation>(topic, QosProfile::reliable(depth, true))
+/// An AERIS topic ([`aeris_msgs::contract`]) as the bag records it: name, type and the QoS its publishers offer.
+pub fn topic_spec(topic: Topic) -> TopicSpec {
+    struct Spec;
+    impl TopicVisitor for Spec {
+        type Output = TopicSpec;
+        fn visit<M: aeris_msgs::RosMessage + 'static>(self, topic: Topic) -> TopicSpec {
+            let qos = topic.qos();
+            let latched = qos.durability == Durability::TransientLocal;
+            TopicSpec::of::<M>(&topic.name(), metadata::QosProfile::reliable(qos.depth as u32, latched))
         }
-        t if t.starts_with("/uav") && t.ends_with("/action") => {
-            TopicSpec::of::<UavAction>(topic, QosProfile::reliable(depth, false))
-        }
-        _ => return None,
-    })
+    }
+    topic.visit(Spec)
+}
+
+/// [`topic_spec`] of a topic name, if it is an AERIS topic.
+pub fn aeris_topic_spec(name: &str) -> Option<TopicSpec> {
+    Topic::parse(name).map(topic_spec)
 }
 
 /// Runs `episodes` in-process episodes (seeded like the world node) and logs them into `writer` with the
@@ -59,14 +59,12 @@ pub fn record_in_process(
 ) -> Result<Vec<isac::EpisodeReport>, Box<dyn std::error::Error>> {
     use aeris_msgs::{to_cdr, UavAction};
     let m = world.num_uavs();
-    let obs_topics: Vec<TopicId> = (0..m)
-        .map(|u| writer.add_topic(aeris_topic_spec(&format!("/uav{u}/observation")).expect("known topic")))
-        .collect::<Result<_, _>>()?;
-    let act_topics: Vec<TopicId> = (0..m)
-        .map(|u| writer.add_topic(aeris_topic_spec(&format!("/uav{u}/action")).expect("known topic")))
-        .collect::<Result<_, _>>()?;
-    let state_topic = writer.add_topic(aeris_topic_spec("/world/state").expect("known topic"))?;
-    let episode_topic = writer.add_topic(aeris_topic_spec("/world/episode").expect("known topic"))?;
+    let obs_topics: Vec<TopicId> =
+        (0..m).map(|u| writer.add_topic(topic_spec(Topic::Observation(u)))).collect::<Result<_, _>>()?;
+    let act_topics: Vec<TopicId> =
+        (0..m).map(|u| writer.add_topic(topic_spec(Topic::Action(u)))).collect::<Result<_, _>>()?;
+    let state_topic = writer.add_topic(topic_spec(Topic::State))?;
+    let episode_topic = writer.add_topic(topic_spec(Topic::Episode))?;
     let mut reports = Vec::new();
     for episode in episodes {
         let seed = isac::episode_seed(run_seed, episode);

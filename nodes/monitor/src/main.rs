@@ -1,7 +1,9 @@
-//! `aeris-topic`: `list` the topics (and their ROS types) seen on the domain, or `echo` one AERIS topic as
-//! YAML documents in the style of `ros2 topic echo`.
+//! `aeris-topic`: `list` the topics seen on the domain (`-t`: with their ROS types) like `ros2 topic list`, or
+//! `echo` one AERIS topic as YAML documents in the style of `ros2 topic echo`.
 
-use aeris_msgs::{Clock, EpisodeSummary, RosMessage, TrainerProgress, UavAction, UavObservation, WorldState};
+use aeris_msgs::contract::CLOCK;
+use aeris_msgs::contract::{Topic, TopicVisitor};
+use aeris_msgs::RosMessage;
 use aeris_ros::{parse_command_line, qos, RosNode, Shutdown};
 use anyhow::{bail, Result};
 use clap::{Parser, Subcommand};
@@ -21,8 +23,11 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// Topics seen on the domain, with their types (`-t`-style output of `ros2 topic list`).
+    /// Topics seen on the domain by ROS name, like `ros2 topic list` (services' request/reply topics hidden).
     List {
+        /// Print each topic's type after its name.
+        #[arg(short = 't', long)]
+        show_types: bool,
         /// How long to listen for discovery before printing.
         #[arg(long, default_value_t = 2.0)]
         wait_s: f64,
@@ -47,6 +52,34 @@ fn ros_type_name(dds: &str) -> String {
     }
 }
 
+/// `ros2 topic list` lines from DDS topics (name, DDS type): ROS topics only (`rt/` prefix dropped; `rq/`/`rr/`
+/// service topics hidden), sorted, once each; with `show_types` each name is followed by its types.
+fn topic_list(dds_topics: impl IntoIterator<Item = (String, String)>, show_types: bool) -> Vec<String> {
+    let mut types: std::collections::BTreeMap<String, std::collections::BTreeSet<String>> = Default::default();
+    for (dds_name, dds_type) in dds_topics {
+        let Some(name) = dds_name.strip_prefix("rt") else { continue };
+        let ty = ros_type_name(&dds_type);
+        // ros2-client's spinner in every node reads /clock as builtin_interfaces/Time: not a topic of the
+        // graph, and it would list /clock twice.
+        if name == CLOCK && ty == "builtin_interfaces/msg/Time" {
+            continue;
+        }
+        types.entry(name.to_string()).or_default().insert(ty);
+    }
+    types
+        .into_iter()
+        .map(
+            |(name, tys)| {
+                if show_types {
+                    format!("{name} [{}]", tys.into_iter().collect::<Vec<_>>().join(", "))
+                } else {
+                    name
+                }
+            },
+        )
+        .collect()
+}
+
 fn main() {
     aeris_ros::init_logging();
     aeris_ros::exit_on_error("aeris-topic", run().map_err(|e| format!("{e:#}")));
@@ -57,35 +90,37 @@ fn run() -> Result<()> {
     Shutdown::install()?;
     let mut node = RosNode::new("/", &format!("aeris_topic_{}", std::process::id()), &ros)?;
     match cli.command {
-        Command::List { wait_s } => {
+        Command::List { show_types, wait_s } => {
             let spinner = node.spinner()?;
             let executor = smol::Executor::new();
             executor.spawn(spinner).detach();
             smol::block_on(executor.run(smol::Timer::after(Duration::from_secs_f64(wait_s))));
-            let mut topics: Vec<(String, String)> =
-                node.context.discovered_topics().into_iter().map(|t| (t.name, ros_type_name(&t.type_name))).collect();
-            topics.sort();
-            topics.dedup();
-            for (name, ty) in topics {
-                println!("{name} [{ty}]");
+            let discovered = node.context.discovered_topics().into_iter().map(|t| (t.name, t.type_name));
+            for line in topic_list(discovered, show_types) {
+                println!("{line}");
             }
             Ok(())
         }
         Command::Echo { topic, count, timeout_s } => {
+            let Some(known) = Topic::parse(&topic) else {
+                bail!("`{topic}` is not an AERIS topic (known: {})", aeris_msgs::contract::KNOWN)
+            };
             let timeout = timeout_s.map(Duration::from_secs_f64);
-            match topic.as_str() {
-                t if t.ends_with("/observation") => echo::<UavObservation>(&mut node, t, count, timeout),
-                t if t.ends_with("/action") => echo::<UavAction>(&mut node, t, count, timeout),
-                "/world/state" => echo::<WorldState>(&mut node, &topic, count, timeout),
-                "/world/episode" => echo::<EpisodeSummary>(&mut node, &topic, count, timeout),
-                "/clock" => echo::<Clock>(&mut node, &topic, count, timeout),
-                "/trainer/progress" => echo::<TrainerProgress>(&mut node, &topic, count, timeout),
-                other => bail!(
-                    "`{other}` is not an AERIS topic (known: /uavN/observation, /uavN/action, /world/state, \
-                        /world/episode, /clock, /trainer/progress)"
-                ),
-            }
+            known.visit(Echo { node: &mut node, count, timeout })
         }
+    }
+}
+
+struct Echo<'a> {
+    node: &'a mut RosNode,
+    count: Option<usize>,
+    timeout: Option<Duration>,
+}
+
+impl TopicVisitor for Echo<'_> {
+    type Output = Result<()>;
+    fn visit<M: RosMessage + 'static>(self, topic: Topic) -> Result<()> {
+        echo::<M>(self.node, &topic.name(), self.count, self.timeout)
     }
 }
 
@@ -128,4 +163,28 @@ fn echo<M: RosMessage + 'static>(
             }
         }
     }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn topic_list_prints_ros_names_like_ros2_topic_list() {
+        let dds = [
+            ("rt/uav0/action", "aeris_msgs::msg::dds_::UavAction_"),
+            ("rq/world/list_parametersRequest", "rcl_interfaces::srv::dds_::ListParameters_Request_"),
+            ("rr/world/list_parametersReply", "rcl_interfaces::srv::dds_::ListParameters_Response_"),
+            ("rt/clock", "rosgraph_msgs::msg::dds_::Clock_"),
+            ("rt/clock", "builtin_interfaces::msg::dds_::Time_"),
+            ("rt/uav0/action", "aeris_msgs::msg::dds_::UavAction_"),
+            ("ros_discovery_info", "rmw_dds_common::msg::dds_::ParticipantEntitiesInfo_"),
+        ]
+        .map(|(n, t)| (n.to_string(), t.to_string()));
+        assert_eq!(topic_list(dds.clone(), false), ["/clock", "/uav0/action"]);
+        assert_eq!(
+            topic_list(dds, true),
+            ["/clock [rosgraph_msgs/msg/Clock]", "/uav0/action [aeris_msgs/msg/UavAction]"]
+        );
+    }
 }

@@ -7,9 +7,8 @@
 
 use aeris_bag::metadata::{QosField, QosProfile as BagQos};
 use aeris_bag::reader::{Bag, RawMessage, ReadMode};
-use aeris_msgs::{
-    from_cdr, Clock, EpisodeSummary, MarkerArray, RosMessage, TrainerProgress, UavAction, UavObservation, WorldState,
-};
+use aeris_msgs::contract::{Topic, TopicVisitor};
+use aeris_msgs::{from_cdr, Clock, RosMessage};
 use aeris_ros::ros2_client::qos::{Durability, History};
 use aeris_ros::ros2_client::{Publisher, QosProfile};
 use aeris_ros::{parse_command_line, qos, RosNode, Shutdown};
@@ -101,28 +100,26 @@ fn recorded_qos(bag: &Bag, topic: &str) -> QosProfile {
             };
             base.durability(durability).history(history)
         }
-        None => match topic {
-            t if t.ends_with("/observation") => qos::OBSERVATION,
-            "/world/episode" => qos::EPISODE,
-            _ => qos::reliable_volatile(),
-        },
+        None => Topic::parse(topic).map_or(qos::reliable_volatile(), |t| qos::profile(t.qos())),
     }
 }
 
 fn publisher_for(node: &mut RosNode, topic: &str, type_name: &str, qos: QosProfile) -> Result<Option<Box<dyn Replay>>> {
-    fn typed<M: RosMessage + 'static>(node: &mut RosNode, topic: &str, qos: QosProfile) -> Result<Box<dyn Replay>> {
-        Ok(Box::new(Typed::<M> { publisher: node.publisher::<M>(topic, qos)?, topic: topic.to_string() }))
+    struct Publish<'a> {
+        node: &'a mut RosNode,
+        topic: &'a str,
+        qos: QosProfile,
     }
-    Ok(Some(match type_name {
-        t if t == UavObservation::type_name() => typed::<UavObservation>(node, topic, qos)?,
-        t if t == UavAction::type_name() => typed::<UavAction>(node, topic, qos)?,
-        t if t == WorldState::type_name() => typed::<WorldState>(node, topic, qos)?,
-        t if t == EpisodeSummary::type_name() => typed::<EpisodeSummary>(node, topic, qos)?,
-        t if t == Clock::type_name() => typed::<Clock>(node, topic, qos)?,
-        t if t == MarkerArray::type_name() => typed::<MarkerArray>(node, topic, qos)?,
-        t if t == TrainerProgress::type_name() => typed::<TrainerProgress>(node, topic, qos)?,
-        _ => return Ok(None),
-    }))
+    impl TopicVisitor for Publish<'_> {
+        type Output = Result<Box<dyn Replay>>;
+        // The bag's own topic name, whatever topic of the contract has this type.
+        fn visit<M: RosMessage + 'static>(self, _: Topic) -> Self::Output {
+            let publisher = self.node.publisher::<M>(self.topic, self.qos)?;
+            Ok(Box::new(Typed::<M> { publisher, topic: self.topic.to_string() }))
+        }
+    }
+    let Some(of_type) = Topic::of_type(type_name) else { return Ok(None) };
+    Ok(Some(of_type.visit(Publish { node, topic, qos })?))
 }
 
 fn main() {
@@ -171,7 +168,7 @@ fn run() -> Result<()> {
     for (topic, ty) in &skipped {
         eprintln!("player: skipping {topic}: type `{ty}` is not one this player knows");
     }
-    let clock = if flags.clock { Some(node.publisher::<Clock>("/clock", qos::CLOCK)?) } else { None };
+    let clock = if flags.clock { Some(node.publisher::<Clock>(aeris_ros::topics::CLOCK, qos::CLOCK)?) } else { None };
     let spinner = node.spinner()?;
     std::thread::spawn(move || smol::block_on(spinner));
 

@@ -3,8 +3,9 @@
 //! bag then lacks its summary and metadata.yaml, and the reader's salvage mode recovers the rest); SIGINT or
 //! SIGTERM finishes the bag (summary, metadata.yaml) and exits 0.
 
-use aeris_bag::{aeris_topic_spec, BagWriter, TopicId, WriterOptions};
-use aeris_msgs::{to_cdr, Clock, EpisodeSummary, MarkerArray, RosMessage, UavAction, UavObservation, WorldState};
+use aeris_bag::{topic_spec, BagWriter, TopicId, WriterOptions};
+use aeris_msgs::contract::{Topic, TopicVisitor};
+use aeris_msgs::{to_cdr, RosMessage};
 use aeris_ros::ros2_client::qos::{Durability, History};
 use aeris_ros::ros2_client::Subscription;
 use aeris_ros::{parse_command_line, qos, RosNode, Shutdown};
@@ -84,19 +85,21 @@ const SHUTDOWN_QUIET: Duration = Duration::from_millis(300);
 const SHUTDOWN_DRAIN_MAX: Duration = Duration::from_secs(3);
 
 fn subscribe(node: &mut RosNode, bag: &mut BagWriter, topic: &str) -> Result<Option<Box<dyn Recorded>>> {
-    let Some(spec) = aeris_topic_spec(topic) else { return Ok(None) };
-    let id = bag.add_topic(spec)?;
-    fn rec<M: RosMessage + 'static>(node: &mut RosNode, topic: &str, id: TopicId) -> Result<Box<dyn Recorded>> {
-        Ok(Box::new(Recording::<M> { topic: topic.to_string(), sub: node.subscription::<M>(topic, RECORD_QOS)?, id }))
+    let Some(topic) = Topic::parse(topic) else { return Ok(None) };
+    struct Subscribe<'a> {
+        node: &'a mut RosNode,
+        id: TopicId,
     }
-    Ok(Some(match topic {
-        "/world/state" => rec::<WorldState>(node, topic, id)?,
-        "/world/episode" => rec::<EpisodeSummary>(node, topic, id)?,
-        "/clock" => rec::<Clock>(node, topic, id)?,
-        "/world/markers" => rec::<MarkerArray>(node, topic, id)?,
-        t if t.ends_with("/observation") => rec::<UavObservation>(node, topic, id)?,
-        _ => rec::<UavAction>(node, topic, id)?,
-    }))
+    impl TopicVisitor for Subscribe<'_> {
+        type Output = Result<Box<dyn Recorded>>;
+        fn visit<M: RosMessage + 'static>(self, topic: Topic) -> Self::Output {
+            let name = topic.name();
+            let sub = self.node.subscription::<M>(&name, RECORD_QOS)?;
+            Ok(Box::new(Recording::<M> { topic: name, sub, id: self.id }))
+        }
+    }
+    let id = bag.add_topic(topic_spec(topic))?;
+    Ok(Some(topic.visit(Subscribe { node, id })?))
 }
 
 fn main() {
@@ -118,20 +121,16 @@ fn run() -> Result<()> {
     let mut bag = BagWriter::create(&flags.out, options)?;
     let mut wanted: Vec<String> = flags.topics.clone();
     if let Some(m) = flags.uavs {
-        for u in 0..m {
-            wanted.push(format!("/uav{u}/observation"));
-            wanted.push(format!("/uav{u}/action"));
-        }
-        wanted.extend(["/world/state", "/world/episode", "/clock"].map(String::from));
+        wanted.extend(Topic::fleet(m).into_iter().map(Topic::name));
     }
     if flags.markers {
-        wanted.push("/world/markers".into());
+        wanted.push(Topic::Markers.name());
     }
     let mut recorded: Vec<Box<dyn Recorded>> = Vec::new();
     for t in &wanted {
         match subscribe(&mut node, &mut bag, t)? {
             Some(r) => recorded.push(r),
-            None => anyhow::bail!("`{t}` is not an AERIS topic this recorder knows"),
+            None => anyhow::bail!("`{t}` is not an AERIS topic (known: {})", aeris_msgs::contract::KNOWN),
         }
     }
     let discover = flags.topics.is_empty();
@@ -180,7 +179,7 @@ fn run() -> Result<()> {
                 seen.dedup();
                 for t in seen {
                     // The scene markers are most of a bag's bytes and no training input: only on request.
-                    let unwanted_markers = t == "/world/markers" && !flags.markers;
+                    let unwanted_markers = Topic::parse(&t) == Some(Topic::Markers) && !flags.markers;
                     if unwanted_markers
                         || recorded.iter().any(|r| r.topic() == t)
                         || !filter.as_ref().is_none_or(|f| f.is_match(&t))

@@ -86,50 +86,49 @@ pub fn domain_id_from_env() -> Result<u16, RosError> {
     }
 }
 
-/// QoS of the AERIS topics (SPEC §2): reliable, keep-last 10; TransientLocal where a late joiner must see the
-/// last value (a restarted actor gets the current observation at once), volatile elsewhere.
+/// The ros2-client QoS of the AERIS topics ([`aeris_msgs::contract`]): reliable (a full writer waits up to
+/// 100 ms), keep-last, volatile or transient-local as the contract says.
 pub mod qos {
     use super::*;
+    use aeris_msgs::contract::{self, Topic, TopicQos};
 
-    pub const DEPTH: usize = 10;
-
-    pub const fn reliable_volatile() -> QosProfile {
+    pub const fn profile(q: TopicQos) -> QosProfile {
+        let durability = match q.durability {
+            contract::Durability::Volatile => Durability::Volatile,
+            contract::Durability::TransientLocal => Durability::TransientLocal,
+        };
         QosProfile::publisher_default()
             .reliability_reliable(WhenFull::Wait(Duration::from_millis(100)))
-            .durability(Durability::Volatile)
-            .history(History::KeepLast { depth: DEPTH })
+            .durability(durability)
+            .history(History::KeepLast { depth: q.depth })
     }
 
-    pub const fn reliable_latched() -> QosProfile {
-        reliable_volatile().durability(Durability::TransientLocal)
+    pub const fn reliable_volatile() -> QosProfile {
+        profile(TopicQos::volatile())
     }
 
-    /// `/uavN/observation`
-    pub const OBSERVATION: QosProfile = reliable_latched();
-    /// `/uavN/action`
-    pub const ACTION: QosProfile = reliable_volatile();
-    /// `/world/state`
-    pub const STATE: QosProfile = reliable_volatile();
-    /// `/world/episode`: a monitor started late still sees the last summary.
-    pub const EPISODE: QosProfile = reliable_latched();
+    pub const OBSERVATION: QosProfile = profile(Topic::Observation(0).qos());
+    pub const ACTION: QosProfile = profile(Topic::Action(0).qos());
+    pub const STATE: QosProfile = profile(Topic::State.qos());
+    pub const EPISODE: QosProfile = profile(Topic::Episode.qos());
     /// `/clock`: ROS 2 publishes it best-effort-compatible; reliable readers and writers both match this.
-    pub const CLOCK: QosProfile = reliable_volatile();
+    pub const CLOCK: QosProfile = profile(Topic::Clock.qos());
     /// `/world/markers`: what RViz2's MarkerArray display subscribes with by default.
-    pub const MARKERS: QosProfile = reliable_volatile();
+    pub const MARKERS: QosProfile = profile(Topic::Markers.qos());
+    pub const TRAINER_PROGRESS: QosProfile = profile(Topic::TrainerProgress.qos());
 }
 
-/// The topic names of SPEC §2.
+/// The topic names of the contract, as the nodes use them.
 pub mod topics {
+    use aeris_msgs::contract::Topic;
+    pub use aeris_msgs::contract::{CLOCK, EPISODE, MARKERS, STATE, TRAINER_PROGRESS};
+
     pub fn observation(uav: usize) -> String {
-        format!("/uav{uav}/observation")
+        Topic::Observation(uav).name()
     }
     pub fn action(uav: usize) -> String {
-        format!("/uav{uav}/action")
+        Topic::Action(uav).name()
     }
-    pub const STATE: &str = "/world/state";
-    pub const EPISODE: &str = "/world/episode";
-    pub const CLOCK: &str = "/clock";
-    pub const MARKERS: &str = "/world/markers";
 
     /// The UAV index of a namespace like `/uav3`.
     pub fn uav_of_namespace(ns: &str) -> Option<usize> {

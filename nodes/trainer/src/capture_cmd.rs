@@ -4,8 +4,9 @@
 //! the same dataset (its digest is printed, as `trainer inspect` prints a bag's).
 
 use aeris_bag::dataset::DatasetBuilder;
-use aeris_bag::{aeris_topic_spec, BagWriter, TopicId, WriterOptions};
-use aeris_msgs::{to_cdr, EpisodeSummary, RosMessage, UavObservation, WorldState};
+use aeris_bag::{topic_spec, BagWriter, TopicId, WriterOptions};
+use aeris_msgs::contract::{Topic, TopicVisitor};
+use aeris_msgs::{to_cdr, RosMessage};
 use aeris_ros::ros2_client::qos::{Durability, History};
 use aeris_ros::ros2_client::Subscription;
 use aeris_ros::{qos, RosArgs, RosNode, Shutdown};
@@ -22,13 +23,13 @@ trait Source {
     fn drain(&mut self, out: &mut Vec<(TopicId, String, Vec<u8>)>);
 }
 
-struct Topic<M: RosMessage> {
+struct Captured<M: RosMessage> {
     name: String,
     id: TopicId,
     sub: Subscription<M>,
 }
 
-impl<M: RosMessage + 'static> Source for Topic<M> {
+impl<M: RosMessage + 'static> Source for Captured<M> {
     fn drain(&mut self, out: &mut Vec<(TopicId, String, Vec<u8>)>) {
         while let Ok(Some((msg, _))) = self.sub.take() {
             if let Ok(bytes) = to_cdr(&msg) {
@@ -38,10 +39,22 @@ impl<M: RosMessage + 'static> Source for Topic<M> {
     }
 }
 
-fn topic<M: RosMessage + 'static>(node: &mut RosNode, bag: &mut BagWriter, name: &str) -> Result<Box<dyn Source>> {
-    let spec = aeris_topic_spec(name).context("an AERIS topic")?;
-    let id = bag.add_topic(spec)?;
-    Ok(Box::new(Topic::<M> { name: name.to_string(), id, sub: node.subscription::<M>(name, CAPTURE_QOS)? }))
+/// A reader of `topic` whose messages also go into `bag`.
+fn source(node: &mut RosNode, bag: &mut BagWriter, topic: Topic) -> Result<Box<dyn Source>> {
+    struct Subscribe<'a> {
+        node: &'a mut RosNode,
+        id: TopicId,
+    }
+    impl TopicVisitor for Subscribe<'_> {
+        type Output = Result<Box<dyn Source>>;
+        fn visit<M: RosMessage + 'static>(self, topic: Topic) -> Self::Output {
+            let name = topic.name();
+            let sub = self.node.subscription::<M>(&name, CAPTURE_QOS)?;
+            Ok(Box::new(Captured::<M> { name, id: self.id, sub }))
+        }
+    }
+    let id = bag.add_topic(topic_spec(topic))?;
+    topic.visit(Subscribe { node, id })
 }
 
 pub fn run(out: &Path, uavs: usize, episodes: Option<usize>, idle_timeout_s: f64, ros: &RosArgs) -> Result<String> {
@@ -51,13 +64,9 @@ pub fn run(out: &Path, uavs: usize, episodes: Option<usize>, idle_timeout_s: f64
     let mut node = RosNode::new("/", "trainer_capture", ros)?;
     let mut bag =
         BagWriter::create(out, WriterOptions::default()).with_context(|| format!("creating {}", out.display()))?;
-    let mut sources = vec![
-        topic::<WorldState>(&mut node, &mut bag, "/world/state")?,
-        topic::<EpisodeSummary>(&mut node, &mut bag, "/world/episode")?,
-    ];
-    for u in 0..uavs {
-        sources.push(topic::<UavObservation>(&mut node, &mut bag, &format!("/uav{u}/observation"))?);
-    }
+    // What the dataset is built from: the world's state and summaries and each UAV's observations.
+    let used = [Topic::State, Topic::Episode].into_iter().chain((0..uavs).map(Topic::Observation));
+    let mut sources = used.map(|t| source(&mut node, &mut bag, t)).collect::<Result<Vec<_>>>()?;
     let spinner = node.spinner()?;
     std::thread::spawn(move || smol::block_on(spinner));
     let mut builder = DatasetBuilder::default();

@@ -37,7 +37,8 @@ struct ProgressTopic {
 impl ProgressTopic {
     fn new(ros: &RosArgs) -> Result<Self> {
         let mut node = RosNode::new("/", "trainer", ros)?;
-        let publisher = node.publisher::<TrainerProgress>("/trainer/progress", qos::reliable_volatile())?;
+        let publisher =
+            node.publisher::<TrainerProgress>(aeris_ros::topics::TRAINER_PROGRESS, qos::TRAINER_PROGRESS)?;
         let spinner = node.spinner()?;
         // Discovery runs on its own thread; the training loop only publishes.
         std::thread::spawn(move || smol::block_on(spinner));

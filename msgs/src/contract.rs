@@ -1,0 +1,209 @@
+//! The AERIS topic contract, the one place that says which topics a fleet has: each topic's name, message
+//! type and QoS. The nodes (through `aeris_ros::qos`), the recorder, player, monitor, bag writer, dataset
+//! builder and trainer capture all read it, so a new topic is one new variant here.
+
+use crate::{Clock, EpisodeSummary, MarkerArray, RosMessage, TrainerProgress, UavAction, UavObservation, WorldState};
+
+pub const STATE: &str = "/world/state";
+pub const EPISODE: &str = "/world/episode";
+pub const CLOCK: &str = "/clock";
+pub const MARKERS: &str = "/world/markers";
+pub const TRAINER_PROGRESS: &str = "/trainer/progress";
+
+/// History depth of every AERIS topic.
+pub const DEPTH: usize = 10;
+
+/// Every AERIS topic is reliable with keep-last [`DEPTH`]; durability is what differs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Durability {
+    Volatile,
+    /// A late joiner gets the last sample (a restarted actor its current observation at once).
+    TransientLocal,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TopicQos {
+    pub depth: usize,
+    pub durability: Durability,
+}
+
+impl TopicQos {
+    pub const fn volatile() -> Self {
+        TopicQos { depth: DEPTH, durability: Durability::Volatile }
+    }
+
+    pub const fn latched() -> Self {
+        TopicQos { depth: DEPTH, durability: Durability::TransientLocal }
+    }
+}
+
+/// One AERIS topic.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Topic {
+    /// `/uavN/observation` (`UavObservation`): the world's local observation for UAV N, latched.
+    Observation(usize),
+    /// `/uavN/action` (`UavAction`): UAV N's actor's answer.
+    Action(usize),
+    /// `/world/state` (`WorldState`): the global state, joint action and reward of each slot.
+    State,
+    /// `/world/episode` (`EpisodeSummary`): one per episode, latched so a late monitor sees the last one.
+    Episode,
+    /// `/clock` (`rosgraph_msgs/Clock`): simulated time, for `use_sim_time` consumers.
+    Clock,
+    /// `/world/markers` (`visualization_msgs/MarkerArray`): the scene, for RViz2 and Foxglove.
+    Markers,
+    /// `/trainer/progress` (`TrainerProgress`): an offline training run's progress.
+    TrainerProgress,
+}
+
+/// Generic code over the message type of a topic: [`Topic::visit`] calls `visit::<M>` with the topic's type.
+pub trait TopicVisitor {
+    type Output;
+    fn visit<M: RosMessage + 'static>(self, topic: Topic) -> Self::Output;
+}
+
+impl Topic {
+    /// The topics a world node with `uavs` UAVs publishes or reads (markers only on request).
+    pub fn fleet(uavs: usize) -> Vec<Topic> {
+        let per_uav = (0..uavs).flat_map(|u| [Topic::Observation(u), Topic::Action(u)]);
+        per_uav.chain([Topic::State, Topic::Episode, Topic::Clock]).collect()
+    }
+
+    pub fn name(self) -> String {
+        match self {
+            Topic::Observation(u) => format!("/uav{u}/observation"),
+            Topic::Action(u) => format!("/uav{u}/action"),
+            Topic::State => STATE.into(),
+            Topic::Episode => EPISODE.into(),
+            Topic::Clock => CLOCK.into(),
+            Topic::Markers => MARKERS.into(),
+            Topic::TrainerProgress => TRAINER_PROGRESS.into(),
+        }
+    }
+
+    /// The topic a (fully qualified) name is, if it is an AERIS topic.
+    pub fn parse(name: &str) -> Option<Topic> {
+        let uav_topic = |suffix: &str| -> Option<usize> {
+            let index = name.strip_prefix("/uav")?.strip_suffix(suffix)?;
+            // Canonical indices only: `/uav01/action` is not UAV 1's topic.
+            index.parse().ok().filter(|u: &usize| u.to_string() == index)
+        };
+        Some(match name {
+            STATE => Topic::State,
+            EPISODE => Topic::Episode,
+            CLOCK => Topic::Clock,
+            MARKERS => Topic::Markers,
+            TRAINER_PROGRESS => Topic::TrainerProgress,
+            _ => match (uav_topic("/observation"), uav_topic("/action")) {
+                (Some(u), _) => Topic::Observation(u),
+                (_, Some(u)) => Topic::Action(u),
+                _ => return None,
+            },
+        })
+    }
+
+    /// Like [`Topic::parse`] for a topic under a namespace: `/fleet_a/uav0/action` is `("/fleet_a",
+    /// Action(0))`, `/world/state` is `("", State)`.
+    pub fn parse_namespaced(name: &str) -> Option<(&str, Topic)> {
+        let starts = name.match_indices('/').map(|(i, _)| i);
+        starts.filter_map(|i| Some((&name[..i], Topic::parse(&name[i..])?))).next()
+    }
+
+    pub const fn qos(self) -> TopicQos {
+        match self {
+            Topic::Observation(_) | Topic::Episode => TopicQos::latched(),
+            Topic::Action(_) | Topic::State | Topic::Clock | Topic::Markers | Topic::TrainerProgress => {
+                TopicQos::volatile()
+            }
+        }
+    }
+
+    /// The UAV a per-UAV topic belongs to.
+    pub fn uav(self) -> Option<usize> {
+        match self {
+            Topic::Observation(u) | Topic::Action(u) => Some(u),
+            _ => None,
+        }
+    }
+
+    /// Calls `visitor` with this topic's message type.
+    pub fn visit<V: TopicVisitor>(self, visitor: V) -> V::Output {
+        match self {
+            Topic::Observation(_) => visitor.visit::<UavObservation>(self),
+            Topic::Action(_) => visitor.visit::<UavAction>(self),
+            Topic::State => visitor.visit::<WorldState>(self),
+            Topic::Episode => visitor.visit::<EpisodeSummary>(self),
+            Topic::Clock => visitor.visit::<Clock>(self),
+            Topic::Markers => visitor.visit::<MarkerArray>(self),
+            Topic::TrainerProgress => visitor.visit::<TrainerProgress>(self),
+        }
+    }
+
+    /// A topic whose message type is `type_name` (`pkg/msg/Type`), for code that dispatches on the type of
+    /// a recorded topic whatever its name.
+    pub fn of_type(type_name: &str) -> Option<Topic> {
+        let one_of_each =
+            [Topic::Observation(0), Topic::Action(0), Topic::State, Topic::Episode, Topic::Clock, Topic::Markers];
+        one_of_each.into_iter().chain([Topic::TrainerProgress]).find(|t| t.type_name() == type_name)
+    }
+
+    /// `pkg/msg/Type`
+    pub fn type_name(self) -> String {
+        struct TypeName;
+        impl TopicVisitor for TypeName {
+            type Output = String;
+            fn visit<M: RosMessage + 'static>(self, _: Topic) -> String {
+                M::type_name()
+            }
+        }
+        self.visit(TypeName)
+    }
+}
+
+/// For error messages: the topics this contract knows, as patterns.
+pub const KNOWN: &str =
+    "/uavN/observation, /uavN/action, /world/state, /world/episode, /clock, /world/markers, /trainer/progress";
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_parse_back_to_their_topics() {
+        let all = Topic::fleet(12).into_iter().chain([Topic::Markers, Topic::TrainerProgress]);
+        for topic in all {
+            assert_eq!(Topic::parse(&topic.name()), Some(topic), "{topic:?}");
+        }
+        for not_ours in ["/uav/action", "/uav01/action", "/uavx/observation", "/rosout", "/uav1/actions", "uav1/action"]
+        {
+            assert_eq!(Topic::parse(not_ours), None, "{not_ours}");
+        }
+        assert_eq!(Topic::Markers.type_name(), "visualization_msgs/msg/MarkerArray");
+        assert_eq!(Topic::Observation(3).type_name(), "aeris_msgs/msg/UavObservation");
+        assert_eq!(Topic::Observation(0).qos().durability, Durability::TransientLocal);
+        assert_eq!(Topic::fleet(3).len(), 9);
+        assert_eq!(Topic::of_type("aeris_msgs/msg/UavAction"), Some(Topic::Action(0)));
+        assert_eq!(Topic::of_type("std_msgs/msg/String"), None);
+        assert_eq!(Topic::parse_namespaced("/fleet_a/uav2/observation"), Some(("/fleet_a", Topic::Observation(2))));
+        assert_eq!(Topic::parse_namespaced("/a/b/world/state"), Some(("/a/b", Topic::State)));
+        assert_eq!(Topic::parse_namespaced("/clock"), Some(("", Topic::Clock)));
+        assert_eq!(Topic::parse_namespaced("/fleet_a/uav2/observations"), None);
+    }
+
+    #[test]
+    fn the_documented_topic_table_is_this_contract() {
+        let doc = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/ros2.md")).unwrap();
+        let all = [Topic::Observation(0), Topic::Action(0), Topic::State, Topic::Episode, Topic::Clock];
+        for topic in all.into_iter().chain([Topic::Markers, Topic::TrainerProgress]) {
+            let name = topic.name().replace("uav0", "uavN");
+            let row = doc.lines().find(|l| l.starts_with(&format!("| `{name}` |")));
+            let row = row.unwrap_or_else(|| panic!("docs/ros2.md has no row for {name}"));
+            let durability = match topic.qos().durability {
+                Durability::Volatile => "volatile",
+                Durability::TransientLocal => "transient-local",
+            };
+            let qos = format!("reliable, keep-last {}, {durability} |", topic.qos().depth);
+            assert!(row.contains(&format!("| `{}` |", topic.type_name())) && row.ends_with(&qos), "{row}");
+        }
+    }
+}
