@@ -1,40 +1,59 @@
-//! Control-slot latency across test hosts (network namespaces and veth links, one host per actor, the world
-//! on its own): observations out → all actions in → state out, at M = 3 and 6, with no added delay and with
-//! 50 ms ± 10 ms of `tc netem` delay on every actor link. Where the kernel has no sch_netem the delay rows say
-//! so instead of a number.
+//! Control-slot latency across test hosts (network namespaces, one host per actor, the world on its own):
+//! observations out → all actions in → state out, at M = 3 and 6, on veth links to a kernel bridge and on
+//! the userspace link emulator with no impairment, 10 ms ± 2 ms and 50 ms ± 10 ms of delay on every actor
+//! link (each direction), and 10% loss on every link (each direction).
 //!
-//! Run (root, iproute2): `cargo bench -p aeris-sitl --bench multihost_slot` (`-- --quick`: 50 slots).
+//! Run (root, iproute2, /dev/net/tun): `cargo bench -p aeris-sitl --bench multihost_slot` (`-- --quick`: 50
+//! slots).
 
+use aeris_sitl::linkemu::Impairment;
 use aeris_sitl::netns::HostFleet;
 use aeris_sitl::*;
+use std::time::Duration;
 
 fn percentile(sorted: &[u64], p: f64) -> f64 {
     let i = ((sorted.len() as f64 - 1.0) * p).round() as usize;
     sorted[i] as f64 / 1000.0
 }
 
+/// A link setting of one table row: which hosts get `impairment` (both directions); `None` = veth links.
+struct Row {
+    label: &'static str,
+    links: Option<(Impairment, bool)>,
+}
+
+fn delay(ms: u64, jitter_ms: u64) -> Impairment {
+    Impairment { delay: Duration::from_millis(ms), jitter: Duration::from_millis(jitter_ms), ..Default::default() }
+}
+
 fn main() {
     let quick = std::env::args().any(|a| a == "--quick");
     let horizon = if quick { 50 } else { 200 };
-    println!(
-        "{:>4} {:>20} {:>8} {:>12} {:>10} {:>10}",
-        "M", "actor links", "slots", "median ms", "p99 ms", "fallbacks"
-    );
+    let rows = [
+        Row { label: "veth, none", links: None },
+        Row { label: "emulated, none", links: Some((Impairment::default(), false)) },
+        Row { label: "10 ms ± 2 ms delay", links: Some((delay(10, 2), false)) },
+        Row { label: "50 ms ± 10 ms delay", links: Some((delay(50, 10), false)) },
+        Row { label: "10% loss", links: Some((Impairment { loss: 0.1, ..Default::default() }, true)) },
+    ];
+    println!("{:>4} {:>20} {:>8} {:>12} {:>10} {:>10}", "M", "links", "slots", "median ms", "p99 ms", "fallbacks");
     for m in [3usize, 6] {
-        for delayed in [false, true] {
+        for (i, row) in rows.iter().enumerate() {
             let _lock = fleet_lock();
             let domain = unique_domain();
-            let fleet = HostFleet::start(&format!("b{m}{}", u8::from(delayed)), m, domain);
-            let label = if delayed { "50 ms ± 10 ms delay" } else { "no added delay" };
-            if delayed {
-                if let Err(e) = (1..=m).try_for_each(|h| fleet.net.netem(h, &["delay", "50ms", "10ms"])) {
-                    println!(
-                        "{m:>4} {label:>20}   unavailable here: {}",
-                        format!("{e:#}").lines().next().unwrap_or("")
-                    );
-                    continue;
+            let label = format!("b{m}{i}");
+            let fleet = match &row.links {
+                None => HostFleet::start(&label, m, domain),
+                Some((impairment, world_too)) => {
+                    let fleet = HostFleet::start_emulated(&label, m, domain, 5);
+                    // Delay rows shape the actor links; the loss row every link, the world's included.
+                    let first = if *world_too { 0 } else { 1 };
+                    for h in first..=m {
+                        fleet.emulator().set(h, Some(impairment.clone()), Some(impairment.clone()));
+                    }
+                    fleet
                 }
-            }
+            };
             let latency = fleet.dir.path().join("latency.txt");
             let args: Vec<String> = [
                 "--uavs",
@@ -56,7 +75,8 @@ fn main() {
                 std::fs::read_to_string(&latency).unwrap().lines().map(|l| l.parse().unwrap()).collect();
             us.sort_unstable();
             println!(
-                "{m:>4} {label:>20} {:>8} {:>12.3} {:>10.3} {:>10}",
+                "{m:>4} {:>20} {:>8} {:>12.3} {:>10.3} {:>10}",
+                row.label,
                 us.len(),
                 percentile(&us, 0.5),
                 percentile(&us, 0.99),

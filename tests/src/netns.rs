@@ -1,6 +1,7 @@
 //! Test hosts made of Linux network namespaces: each "host" is a namespace with one veth link to a switch
-//! namespace holding a bridge, so DDS discovery (multicast) and data cross real links that `tc netem` can
-//! degrade, and nothing leaves the namespaces the test made. Needs root (CI runs as root) and iproute2.
+//! namespace holding a bridge (or a TAP on the userspace link emulator, which impairs what the kernel's
+//! missing sch_netem would), so DDS discovery (multicast) and data cross real links, and nothing leaves the
+//! namespaces the test made. Needs root (CI runs as root) and iproute2.
 
 use anyhow::{bail, Context, Result};
 use std::process::Command;
@@ -68,60 +69,9 @@ impl TestNetwork {
         format!("v{h}")
     }
 
-    /// `ip netns exec HOST program args...` as a Command.
-    pub fn command(&self, h: usize, program: &std::path::Path) -> Command {
-        let mut c = Command::new("ip");
-        c.args(["netns", "exec", &self.hosts[h]]).arg(program);
-        c
-    }
-
-    /// Runs `tc` inside host `h` (e.g. `qdisc add dev v1 root netem loss 10%`).
-    pub fn tc(&self, h: usize, args: &[&str]) -> Result<()> {
-        let out = Command::new("ip")
-            .args(["netns", "exec", &self.hosts[h], "tc"])
-            .args(args)
-            .output()
-            .context("running tc")?;
-        if !out.status.success() {
-            bail!("tc {} on {}: {}", args.join(" "), self.hosts[h], String::from_utf8_lossy(&out.stderr).trim());
-        }
-        Ok(())
-    }
-}
-
-impl TestNetwork {
-    /// `tc` in the switch namespace: on port `pH` it shapes traffic *toward* host H.
-    pub fn tc_switch(&self, args: &[&str]) -> Result<()> {
-        let switch = format!("{}-sw", self.prefix);
-        let out =
-            Command::new("ip").args(["netns", "exec", &switch, "tc"]).args(args).output().context("running tc")?;
-        if !out.status.success() {
-            bail!("tc {} on {switch}: {}", args.join(" "), String::from_utf8_lossy(&out.stderr).trim());
-        }
-        Ok(())
-    }
-
-    /// The same netem discipline on both directions of host `h`'s link (`netem` arguments, e.g. `loss 10%`).
-    pub fn netem(&self, h: usize, netem: &[&str]) -> Result<()> {
-        let (host, port) = (self.link(h), format!("p{h}"));
-        let mut a = vec!["qdisc", "replace", "dev", host.as_str(), "root", "netem"];
-        a.extend_from_slice(netem);
-        self.tc(h, &a)?;
-        let mut b = vec!["qdisc", "replace", "dev", port.as_str(), "root", "netem"];
-        b.extend_from_slice(netem);
-        self.tc_switch(&b)
-    }
-
     /// Cuts host `h` off (its link down: no carrier on either end) or reconnects it.
     pub fn set_link(&self, h: usize, up: bool) -> Result<()> {
         ip(&["-n", &self.hosts[h], "link", "set", &self.link(h), if up { "up" } else { "down" }])
-    }
-
-    /// Removes the netem disciplines of host `h`'s link.
-    pub fn clear(&self, h: usize) -> Result<()> {
-        let (host, port) = (self.link(h), format!("p{h}"));
-        self.tc(h, &["qdisc", "del", "dev", &host, "root"])?;
-        self.tc_switch(&["qdisc", "del", "dev", &port, "root"])
     }
 }
 
@@ -133,22 +83,57 @@ impl Drop for TestNetwork {
     }
 }
 
+/// The links of a [`HostFleet`]: veth pairs to a kernel bridge (which can be cut), or TAPs switched by the userspace [`LinkEmulator`](crate::linkemu::LinkEmulator).
+pub enum Links {
+    Veth(TestNetwork),
+    Emulated { emulator: crate::linkemu::LinkEmulator, hosts: crate::linkemu::Hosts },
+}
+
+impl Links {
+    fn namespace(&self, h: usize) -> &str {
+        match self {
+            Links::Veth(net) => &net.hosts[h],
+            Links::Emulated { hosts, .. } => &hosts.names[h],
+        }
+    }
+}
+
 /// A fleet across test hosts: host 0 is the world's, host u + 1 runs `/uav{u}/actor`; logs in `dir`.
 pub struct HostFleet {
-    pub net: TestNetwork,
+    // Declared first so the actors stop before their namespaces go.
     _actors: Vec<crate::ChildGuard>,
+    pub links: Links,
     pub dir: crate::TempDir,
 }
 
 impl HostFleet {
-    /// Makes `uavs + 1` hosts and starts one heuristic actor on each but the first.
+    /// Makes `uavs + 1` hosts on veth links and starts one heuristic actor on each but the first.
     pub fn start(label: &str, uavs: usize, domain: u16) -> HostFleet {
         let net = TestNetwork::new(label, uavs + 1).expect("network namespaces (needs root and iproute2)");
+        HostFleet::with_links(Links::Veth(net), label, uavs, domain)
+    }
+
+    /// Makes `uavs + 1` hosts on the userspace link emulator (its random streams seeded with `seed`), with
+    /// no impairment until the test sets one, and starts the actors.
+    pub fn start_emulated(label: &str, uavs: usize, domain: u16, seed: u64) -> HostFleet {
+        let hosts = crate::linkemu::Hosts::new(label, uavs + 1).expect("network namespaces (needs root)");
+        let subnet = (crate::unique_domain() % 250) as u8;
+        let emulator = crate::linkemu::LinkEmulator::start(&hosts.names, subnet, seed).expect("TAPs and the relay");
+        for ns in &hosts.names {
+            // DDS discovery multicast goes out of the TAP.
+            let out = Command::new("ip").args(["-n", ns, "route", "add", "224.0.0.0/4", "dev", "tap0"]).output();
+            assert!(out.is_ok_and(|o| o.status.success()), "multicast route in {ns}");
+        }
+        HostFleet::with_links(Links::Emulated { emulator, hosts }, label, uavs, domain)
+    }
+
+    fn with_links(links: Links, label: &str, uavs: usize, domain: u16) -> HostFleet {
         let dir = crate::TempDir::new(&format!("multihost-{label}")).unwrap();
-        let actors = (0..uavs)
+        let mut fleet = HostFleet { _actors: Vec::new(), links, dir };
+        fleet._actors = (0..uavs)
             .map(|u| {
-                let log = std::fs::File::create(dir.path().join(format!("actor{u}.log"))).unwrap();
-                let mut cmd = net.command(u + 1, &crate::binary("actor"));
+                let log = std::fs::File::create(fleet.dir.path().join(format!("actor{u}.log"))).unwrap();
+                let mut cmd = fleet.command(u + 1, &crate::binary("actor"));
                 cmd.args(["--ros-args", "-r", &format!("__ns:=/uav{u}")])
                     .env("ROS_DOMAIN_ID", domain.to_string())
                     .stdout(log.try_clone().unwrap())
@@ -156,7 +141,30 @@ impl HostFleet {
                 crate::ChildGuard::spawn(&format!("actor{u}"), &mut cmd).unwrap()
             })
             .collect();
-        HostFleet { net, _actors: actors, dir }
+        fleet
+    }
+
+    /// `ip netns exec HOST program` as a Command.
+    pub fn command(&self, h: usize, program: &std::path::Path) -> Command {
+        let mut c = Command::new("ip");
+        c.args(["netns", "exec", self.links.namespace(h)]).arg(program);
+        c
+    }
+
+    /// The veth network (tests that cut links with `ip link` or shape them with tc).
+    pub fn net(&self) -> &TestNetwork {
+        match &self.links {
+            Links::Veth(net) => net,
+            Links::Emulated { .. } => panic!("this fleet runs on the link emulator, not veth links"),
+        }
+    }
+
+    /// The link emulator (tests that impair links without netem).
+    pub fn emulator(&self) -> &crate::linkemu::LinkEmulator {
+        match &self.links {
+            Links::Emulated { emulator, .. } => emulator,
+            Links::Veth(_) => panic!("this fleet runs on veth links, not the link emulator"),
+        }
     }
 
     /// Runs the world on host 0 with `args` (plus `--metrics`) to the end: its reports, wall seconds and
@@ -165,7 +173,7 @@ impl HostFleet {
         let metrics = self.dir.path().join("metrics.jsonl");
         let log_path = self.dir.path().join("world.log");
         let log = std::fs::File::create(&log_path).unwrap();
-        let mut cmd = self.net.command(0, &crate::binary("world"));
+        let mut cmd = self.command(0, &crate::binary("world"));
         cmd.args(["--metrics", metrics.to_str().unwrap()])
             .args(args)
             .env("ROS_DOMAIN_ID", domain.to_string())

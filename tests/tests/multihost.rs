@@ -1,7 +1,9 @@
-//! A fleet across test hosts (network namespaces joined by veth links to a bridge): the world on one host,
-//! each actor on its own, DDS discovery by multicast over the links. Then the links misbehave (tc netem):
-//! loss, delay with jitter, a partition of one actor; the world keeps its lockstep and counts every fallback.
+//! A fleet across test hosts (network namespaces joined by veth links to a bridge, or by the userspace link
+//! emulator): the world on one host, each actor on its own, DDS discovery by multicast over the links. Then
+//! the links misbehave: loss, delay with jitter, reordering, duplication and burst loss (the emulator), a
+//! partition of one actor (a veth link down); the world keeps its lockstep and counts every fallback.
 
+use aeris_sitl::linkemu::{Burst, Impairment};
 use aeris_sitl::netns::HostFleet;
 use aeris_sitl::*;
 use std::time::Duration;
@@ -48,54 +50,125 @@ fn a_fleet_across_hosts_flies_exactly_as_in_process() {
     assert_eq!(reports, reference);
 }
 
-// Loss and delay need the kernel's sch_netem; the kernel of this project's machines (and CI's) has none
-// (`tc qdisc ... netem` answers "Specified qdisc kind is unknown", and no tc action modules either), so these
-// two run only where it exists: `cargo test --release -p aeris-sitl --test multihost -- --ignored`.
+// Loss and delay run on the userspace link emulator (aeris_sitl::linkemu): this kernel has no sch_netem.
+fn impaired(impairment: Impairment) -> Option<Impairment> {
+    Some(impairment)
+}
+
+/// Frames dropped, delayed and duplicated over all hosts' links, both directions.
+fn link_totals(f: &HostFleet, hosts: usize) -> (u64, u64, u64) {
+    (0..hosts).fold((0, 0, 0), |(d, l, u), h| {
+        let (egress, ingress) = f.emulator().counters(h);
+        (
+            d + egress.dropped + ingress.dropped,
+            l + egress.delayed + ingress.delayed,
+            u + egress.duplicated + ingress.duplicated,
+        )
+    })
+}
+
+/// The reports with the stale-action counts cleared: a re-sent observation's second answer arrives after
+/// the slot closed and is counted as stale, which is the lockstep doing its job, not a change of flight.
+fn flight(reports: &[isac::EpisodeReport]) -> Vec<isac::EpisodeReport> {
+    reports.iter().map(|r| isac::EpisodeReport { stale_actions: 0, ..r.clone() }).collect()
+}
+
+fn heuristic_reference(horizon: usize, episodes: u64) -> Vec<isac::EpisodeReport> {
+    let cfg = isac::WorldConfig { horizon, ..Default::default() };
+    in_process(&cfg, 21, episodes, &|_| Box::new(isac::HeuristicPolicy::new(&cfg)))
+}
+
 #[test]
-#[ignore = "needs the sch_netem qdisc, absent from this kernel"]
 fn ten_percent_loss_on_every_link_keeps_the_lockstep() {
     let _lock = fleet_lock();
     let domain = unique_domain();
-    let f = start_actors("l", 3, domain);
+    let f = HostFleet::start_emulated("l", 3, domain, 11);
+    let loss = Impairment { loss: 0.10, ..Default::default() };
     for h in 0..4 {
-        f.net.netem(h, &["loss", "10%"]).unwrap();
+        f.emulator().set(h, impaired(loss.clone()), impaired(loss.clone()));
     }
     let (reports, seconds, _) = run_world(&f, domain, &args(3, 2, 50, 1000));
     let slots: usize = reports.iter().map(|r| r.slots).sum();
     let fallbacks: u64 = reports.iter().map(|r| r.fallback_timeout).sum();
+    let (dropped, _, _) = link_totals(&f, 4);
     println!(
-        "10% loss on all 4 links (both directions): {slots} slots in {seconds:.1} s ({:.1} slots/s), {fallbacks} \
-        timeout fallbacks",
+        "10% loss on all 4 links (both directions): {slots} slots in {seconds:.1} s ({:.1} slots/s), {dropped} \
+        frames dropped, {fallbacks} timeout fallbacks",
         slots as f64 / seconds
     );
     assert_eq!(slots, 100, "every slot completed");
-    // Reliable QoS retransmits within the 1 s deadline: losses cost time, not actions.
-    assert!(fallbacks <= 5, "{fallbacks} fallbacks");
+    assert!(dropped > 100, "the links did lose frames: {dropped}");
+    // Reliable QoS retransmits and the world re-sends observations within the 1 s deadline: losses cost
+    // time, not actions, and the flight is the in-process one.
+    assert_eq!(fallbacks, 0);
+    assert_eq!(flight(&reports), heuristic_reference(50, 2), "loss changes timing, not the flight");
 }
 
 #[test]
-#[ignore = "needs the sch_netem qdisc, absent from this kernel"]
 fn fifty_ms_delay_with_jitter_slows_the_slot_and_loses_nothing() {
     let _lock = fleet_lock();
     let domain = unique_domain();
-    let f = start_actors("d", 3, domain);
+    let f = HostFleet::start_emulated("d", 3, domain, 12);
+    let delay =
+        Impairment { delay: Duration::from_millis(50), jitter: Duration::from_millis(10), ..Default::default() };
     for h in 1..4 {
-        f.net.netem(h, &["delay", "50ms", "10ms"]).unwrap();
+        f.emulator().set(h, impaired(delay.clone()), impaired(delay.clone()));
     }
     let (reports, seconds, _) = run_world(&f, domain, &args(3, 1, 40, 2000));
     let fallbacks: u64 = reports.iter().map(|r| r.fallback_timeout).sum();
+    let (_, delayed, _) = link_totals(&f, 4);
     println!(
-        "50 ms ± 10 ms each way on the actor links: 40 slots in {seconds:.1} s ({:.0} ms/slot), {fallbacks} fallbacks",
+        "50 ms ± 10 ms each way on the actor links: 40 slots in {seconds:.1} s ({:.0} ms/slot), {delayed} frames \
+        delayed, {fallbacks} fallbacks",
         1000.0 * seconds / 40.0
     );
     assert_eq!(reports[0].slots, 40);
     assert_eq!(fallbacks, 0);
-    let cfg = isac::WorldConfig { horizon: 40, ..Default::default() };
-    assert_eq!(
-        reports,
-        in_process(&cfg, 21, 1, &|_| Box::new(isac::HeuristicPolicy::new(&cfg))),
-        "delay changes timing, not the flight"
+    // Observation out and action back cross the delayed link twice: at least 100 ms a slot.
+    assert!(seconds >= 40.0 * 0.1, "{seconds} s for 40 slots");
+    assert_eq!(flight(&reports), heuristic_reference(40, 1), "delay changes timing, not the flight");
+}
+
+#[test]
+fn reordering_duplication_and_a_burst_on_one_actor_keep_the_flight() {
+    let _lock = fleet_lock();
+    let domain = unique_domain();
+    let f = HostFleet::start_emulated("r", 3, domain, 13);
+    // Every link: 5 ± 3 ms with reordering and 1% duplication; UAV 0's link: bursts of loss (mean burst 5
+    // frames, 30% of frames lost in the long run) for 3 s from the first slot.
+    let shaky = Impairment {
+        delay: Duration::from_millis(5),
+        jitter: Duration::from_millis(3),
+        reorder: true,
+        duplicate: 0.01,
+        ..Default::default()
+    };
+    for h in 0..4 {
+        f.emulator().set(h, impaired(shaky.clone()), impaired(shaky.clone()));
+    }
+    let burst = Burst { p_good_to_bad: 0.086, p_bad_to_good: 0.2, loss_good: 0.0, loss_bad: 1.0 };
+    let bursty = Impairment { burst: Some(burst), ..shaky.clone() };
+    let (reports, seconds, _) = std::thread::scope(|s| {
+        let emulator = f.emulator();
+        s.spawn(move || {
+            std::thread::sleep(Duration::from_secs(2));
+            emulator.set(1, impaired(bursty.clone()), impaired(bursty));
+            std::thread::sleep(Duration::from_secs(3));
+            emulator.set(1, impaired(shaky.clone()), impaired(shaky));
+        });
+        run_world(&f, domain, &args(3, 2, 60, 2000))
+    });
+    let fallbacks: u64 = reports.iter().map(|r| r.fallback_timeout).sum();
+    let stale: u64 = reports.iter().map(|r| r.stale_actions).sum();
+    let (dropped, delayed, duplicated) = link_totals(&f, 4);
+    println!(
+        "reordering + 1% duplication everywhere, 30% burst loss on UAV 0 for 3 s: 120 slots in {seconds:.1} s, \
+        {dropped} dropped, {delayed} delayed, {duplicated} duplicated frames; {stale} stale actions, {fallbacks} \
+        fallbacks"
     );
+    assert!(duplicated > 0 && delayed > 0, "the links did duplicate and delay");
+    assert_eq!(fallbacks, 0);
+    assert_eq!(flight(&reports), heuristic_reference(60, 2), "reordered, doubled and lost frames change nothing");
 }
 
 #[test]
@@ -105,7 +178,7 @@ fn a_partitioned_actor_falls_back_then_rejoins() {
     let f = start_actors("p", 3, domain);
     let bag = f.dir.path().join("bag");
     let log = std::fs::File::create(f.dir.path().join("recorder.log")).unwrap();
-    let mut rec = f.net.command(0, &binary("recorder"));
+    let mut rec = f.command(0, &binary("recorder"));
     rec.args(["--out", bag.to_str().unwrap(), "--uavs", "3"])
         .env("ROS_DOMAIN_ID", domain.to_string())
         .stdout(log.try_clone().unwrap())
@@ -115,7 +188,7 @@ fn a_partitioned_actor_falls_back_then_rejoins() {
     let mut world_args = args(3, 1, 150, 300);
     world_args.extend(["--real-time-factor", "10"].map(String::from));
     world_args.extend(["--ros-args", "-p", "wait_for_recorder:=true"].map(String::from));
-    let net = &f.net;
+    let net = f.net();
     let (partition_start, partition_end) = std::thread::scope(|s| {
         let cut = s.spawn(|| {
             std::thread::sleep(Duration::from_secs(5));
