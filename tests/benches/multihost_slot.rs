@@ -45,7 +45,7 @@ fn main() {
             let fleet = match &row.links {
                 None => HostFleet::start(&label, m, domain),
                 Some((impairment, world_too)) => {
-                    let fleet = HostFleet::start_emulated(&label, m, domain, 5);
+                    let fleet = HostFleet::start_emulated(&label, m, domain, 5, false);
                     // Delay rows shape the actor links; the loss row every link, the world's included.
                     let first = if *world_too { 0 } else { 1 };
                     for h in first..=m {

@@ -110,13 +110,15 @@ impl HostFleet {
     /// Makes `uavs + 1` hosts on veth links and starts one heuristic actor on each but the first.
     pub fn start(label: &str, uavs: usize, domain: u16) -> HostFleet {
         let net = TestNetwork::new(label, uavs + 1).expect("network namespaces (needs root and iproute2)");
-        HostFleet::with_links(Links::Veth(net), label, uavs, domain)
+        HostFleet::with_links(Links::Veth(net), label, uavs, domain, &[])
     }
 
     /// Makes `uavs + 1` hosts on the userspace link emulator (its random streams seeded with `seed`), with
-    /// no impairment until the test sets one, and starts the actors.
-    pub fn start_emulated(label: &str, uavs: usize, domain: u16, seed: u64) -> HostFleet {
-        let hosts = crate::linkemu::Hosts::new(label, uavs + 1).expect("network namespaces (needs root)");
+    /// no impairment until the test sets one, and starts the actors. With `recorder`, one more host (index
+    /// `uavs + 1`) for a recorder, and the actors wait for it (`wait_for_recorder`).
+    pub fn start_emulated(label: &str, uavs: usize, domain: u16, seed: u64, recorder: bool) -> HostFleet {
+        let count = uavs + 1 + usize::from(recorder);
+        let hosts = crate::linkemu::Hosts::new(label, count).expect("network namespaces (needs root)");
         let subnet = (crate::unique_domain() % 250) as u8;
         let emulator = crate::linkemu::LinkEmulator::start(&hosts.names, subnet, seed).expect("TAPs and the relay");
         for ns in &hosts.names {
@@ -124,17 +126,19 @@ impl HostFleet {
             let out = Command::new("ip").args(["-n", ns, "route", "add", "224.0.0.0/4", "dev", "tap0"]).output();
             assert!(out.is_ok_and(|o| o.status.success()), "multicast route in {ns}");
         }
-        HostFleet::with_links(Links::Emulated { emulator, hosts }, label, uavs, domain)
+        let actor_args = if recorder { crate::ACTOR_RECORDED } else { &[] };
+        HostFleet::with_links(Links::Emulated { emulator, hosts }, label, uavs, domain, actor_args)
     }
 
-    fn with_links(links: Links, label: &str, uavs: usize, domain: u16) -> HostFleet {
+    fn with_links(links: Links, label: &str, uavs: usize, domain: u16, actor_args: &[&str]) -> HostFleet {
         let dir = crate::TempDir::new(&format!("multihost-{label}")).unwrap();
         let mut fleet = HostFleet { _actors: Vec::new(), links, dir };
         fleet._actors = (0..uavs)
             .map(|u| {
                 let log = std::fs::File::create(fleet.dir.path().join(format!("actor{u}.log"))).unwrap();
                 let mut cmd = fleet.command(u + 1, &crate::binary("actor"));
-                cmd.args(["--ros-args", "-r", &format!("__ns:=/uav{u}")])
+                cmd.args(actor_args)
+                    .args(["--ros-args", "-r", &format!("__ns:=/uav{u}")])
                     .env("ROS_DOMAIN_ID", domain.to_string())
                     .stdout(log.try_clone().unwrap())
                     .stderr(log);

@@ -82,7 +82,7 @@ fn heuristic_reference(horizon: usize, episodes: u64) -> Vec<isac::EpisodeReport
 fn ten_percent_loss_on_every_link_keeps_the_lockstep() {
     let _lock = fleet_lock();
     let domain = unique_domain();
-    let f = HostFleet::start_emulated("l", 3, domain, 11);
+    let f = HostFleet::start_emulated("l", 3, domain, 11, false);
     let loss = Impairment { loss: 0.10, ..Default::default() };
     for h in 0..4 {
         f.emulator().set(h, impaired(loss.clone()), impaired(loss.clone()));
@@ -108,7 +108,7 @@ fn ten_percent_loss_on_every_link_keeps_the_lockstep() {
 fn fifty_ms_delay_with_jitter_slows_the_slot_and_loses_nothing() {
     let _lock = fleet_lock();
     let domain = unique_domain();
-    let f = HostFleet::start_emulated("d", 3, domain, 12);
+    let f = HostFleet::start_emulated("d", 3, domain, 12, false);
     let delay =
         Impairment { delay: Duration::from_millis(50), jitter: Duration::from_millis(10), ..Default::default() };
     for h in 1..4 {
@@ -133,7 +133,7 @@ fn fifty_ms_delay_with_jitter_slows_the_slot_and_loses_nothing() {
 fn reordering_duplication_and_a_burst_on_one_actor_keep_the_flight() {
     let _lock = fleet_lock();
     let domain = unique_domain();
-    let f = HostFleet::start_emulated("r", 3, domain, 13);
+    let f = HostFleet::start_emulated("r", 3, domain, 13, false);
     // Every link: 5 ± 3 ms with reordering and 1% duplication; UAV 0's link: bursts of loss (mean burst 5
     // frames, 30% of frames lost in the long run) for 3 s from the first slot.
     let shaky = Impairment {
@@ -169,6 +169,82 @@ fn reordering_duplication_and_a_burst_on_one_actor_keep_the_flight() {
     assert!(duplicated > 0 && delayed > 0, "the links did duplicate and delay");
     assert_eq!(fallbacks, 0);
     assert_eq!(flight(&reports), heuristic_reference(60, 2), "reordered, doubled and lost frames change nothing");
+}
+
+#[test]
+fn a_blackout_of_the_worlds_link_and_a_lossy_recorder_lose_no_episode_and_no_message() {
+    let _lock = fleet_lock();
+    let domain = unique_domain();
+    let f = HostFleet::start_emulated("b", 3, domain, 14, true);
+    let recorder_host = 4;
+    let lossy = Impairment { loss: 0.10, ..Default::default() };
+    f.emulator().set(recorder_host, impaired(lossy.clone()), impaired(lossy));
+    let bag = f.dir.path().join("bag");
+    let log = std::fs::File::create(f.dir.path().join("recorder.log")).unwrap();
+    let mut rec = f.command(recorder_host, &binary("recorder"));
+    rec.args(["--out", bag.to_str().unwrap(), "--uavs", "3"])
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .stdout(log.try_clone().unwrap())
+        .stderr(log);
+    let mut recorder = ChildGuard::spawn("recorder", &mut rec).unwrap();
+    // 20 slots a second for 6 s; the world's link goes dark for 2 s in the middle. A 10 s action deadline:
+    // the actors' answers wait out the blackout instead of timing out.
+    let (episodes, horizon) = (2, 60);
+    let mut world_args = args(3, episodes, horizon, 10_000);
+    world_args.extend(["--real-time-factor", "20"].map(String::from));
+    world_args.extend(["--ros-args", "-p", "wait_for_recorder:=true"].map(String::from));
+    let blackout =
+        Impairment { blackouts: vec![(Duration::from_secs(4), Duration::from_secs(6))], ..Default::default() };
+    f.emulator().set(0, impaired(blackout.clone()), impaired(blackout));
+    let (reports, seconds, _) = run_world(&f, domain, &world_args);
+    std::thread::sleep(Duration::from_millis(500));
+    recorder.interrupt_and_wait(Duration::from_secs(20)).unwrap();
+    let (world_out, world_in) = f.emulator().counters(0);
+    let (recorder_out, recorder_in) = f.emulator().counters(recorder_host);
+    let opened = aeris_bag::Bag::open(&bag).unwrap();
+    let (msgs, _) = opened.read_all(aeris_bag::ReadMode::Strict).unwrap();
+    let ds = aeris_bag::load_dataset(&opened, aeris_bag::ReadMode::Strict, false).unwrap();
+    let states = msgs.iter().filter(|m| m.topic == "/world/state").count();
+    println!(
+        "2 s blackout of the world's link, 10% loss on the recorder's: {} slots in {seconds:.1} s, {} + {} world \
+        frames and {} + {} recorder frames dropped; the bag: {} messages, {states} states, {} episodes",
+        reports.iter().map(|r| r.slots).sum::<usize>(),
+        world_out.dropped,
+        world_in.dropped,
+        recorder_out.dropped,
+        recorder_in.dropped,
+        msgs.len(),
+        ds.episodes.len()
+    );
+    assert!(world_out.dropped + world_in.dropped > 0, "the blackout did drop frames");
+    assert!(recorder_out.dropped + recorder_in.dropped > 0, "the recorder's link did lose frames");
+    assert_eq!(flight(&reports), heuristic_reference(horizon, episodes), "no episode lost, doubled or changed");
+    // The bag against the in-process run: every slot once, every episode complete, the same rewards.
+    let recorded: std::collections::BTreeSet<(u32, u32)> = msgs
+        .iter()
+        .filter(|m| m.topic == "/world/state")
+        .map(|m| aeris_msgs::from_cdr::<aeris_msgs::WorldState>(&m.data).map(|s| (s.episode, s.slot)).unwrap())
+        .collect();
+    let missing: Vec<(u64, usize)> = (0..episodes)
+        .flat_map(|e| (0..horizon).map(move |t| (e, t)))
+        .filter(|&(e, t)| !recorded.contains(&(e as u32, t as u32)))
+        .collect();
+    assert_eq!(states, episodes as usize * horizon, "(episode, slot) missing from the bag: {missing:?}");
+    assert_eq!(ds.episodes.len(), episodes as usize, "{:?}", ds.report.incomplete);
+    let cfg = isac::WorldConfig { horizon, ..Default::default() };
+    let mut world = isac::World::new(cfg.clone()).unwrap();
+    let mut policies: Vec<Box<dyn isac::Policy>> =
+        (0..3).map(|_| Box::new(isac::HeuristicPolicy::new(&cfg)) as Box<dyn isac::Policy>).collect();
+    let dir = TempDir::new("reference-bag").unwrap();
+    let mut writer = aeris_bag::BagWriter::create(&dir.path().join("bag"), Default::default()).unwrap();
+    aeris_bag::record_in_process(&mut writer, &mut world, &mut policies, 21, 0..episodes).unwrap();
+    writer.finish().unwrap();
+    let reference = aeris_bag::Bag::open(&dir.path().join("bag")).unwrap();
+    let reference = aeris_bag::load_dataset(&reference, aeris_bag::ReadMode::Strict, false).unwrap();
+    for (got, want) in ds.episodes.iter().zip(&reference.episodes) {
+        assert_eq!(got.rewards, want.rewards, "episode {}", want.episode);
+        assert_eq!(got.joint_actions, want.joint_actions, "episode {}", want.episode);
+    }
 }
 
 #[test]

@@ -37,6 +37,10 @@ pub struct WorldNodeParams {
     pub retry_ms: u64,
     /// How long to wait for every actor to be discovered before the first slot.
     pub startup_timeout_s: f64,
+    /// How long the participant stays after the last episode, so a reliable reader that lost one of the
+    /// last samples (a lossy link) gets it resent: RustDDS repeats its heartbeat every 100 ms while a
+    /// reader is behind, and a writer that is gone resends nothing.
+    pub linger_s: f64,
     /// 0: as fast as the actors answer; 1: one slot per `slot_seconds` of wall time.
     pub real_time_factor: f64,
     /// JSON lines, one per episode.
@@ -68,6 +72,7 @@ impl Default for WorldNodeParams {
             action_timeout_ms: 1000,
             retry_ms: 50,
             startup_timeout_s: 30.0,
+            linger_s: 1.0,
             real_time_factor: 0.0,
             metrics_out: None,
             latency_out: None,
@@ -92,6 +97,7 @@ impl WorldNodeParams {
             self.startup_timeout_s.is_finite() && self.startup_timeout_s >= 0.0,
             "parameter `startup_timeout_s` must be >= 0"
         );
+        anyhow::ensure!(self.linger_s.is_finite() && self.linger_s >= 0.0, "parameter `linger_s` must be >= 0");
         anyhow::ensure!(
             !self.resume || self.metrics_out.is_some(),
             "parameter `resume` needs `metrics_out`: the episodes file it resumes from"
@@ -341,8 +347,10 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
         let text: String = latencies_us.iter().map(|us| format!("{us}\n")).collect();
         std::fs::write(path, text).with_context(|| format!("writing {path}"))?;
     }
-    // Give reliable readers (recorder, monitors) a moment to take the last samples before we leave.
-    smol::Timer::after(Duration::from_millis(200)).await;
+    let linger = async {
+        smol::Timer::after(Duration::from_secs_f64(params.linger_s)).await;
+    };
+    smol::future::or(linger, Shutdown::wait()).await;
     Ok(reports)
 }
 
