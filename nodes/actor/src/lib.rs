@@ -77,7 +77,7 @@ impl SlotMemory {
 }
 
 pub fn run(params: ActorNodeParams, ros: &RosArgs) -> Result<()> {
-    let mut node = RosNode::new("/uav0", "actor", ros)?;
+    let mut node = RosNode::with_parameters("/uav0", "actor", ros, &params)?;
     let uav_id = match params.uav_id {
         Some(id) => id,
         None => match aeris_ros::topics::uav_of_namespace(&node.namespace) {

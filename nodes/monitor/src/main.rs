@@ -4,6 +4,7 @@
 use aeris_msgs::contract::CLOCK;
 use aeris_msgs::contract::{Topic, TopicVisitor};
 use aeris_msgs::RosMessage;
+use aeris_ros::ros2_client::{Name, ParameterValue, ServiceMapping, ServiceTypeName};
 use aeris_ros::{parse_command_line, qos, RosNode, Shutdown};
 use anyhow::{bail, Result};
 use clap::{Parser, Subcommand};
@@ -32,6 +33,14 @@ enum Command {
         #[arg(long, default_value_t = 2.0)]
         wait_s: f64,
     },
+    /// A node's parameters through its parameter services, like `ros2 param list|get`.
+    Param {
+        #[command(subcommand)]
+        action: ParamAction,
+        /// How long to wait for the node's parameter services.
+        #[arg(long, default_value_t = 10.0, global = true)]
+        wait_s: f64,
+    },
     /// Print the messages of one topic as YAML documents separated by `---`.
     Echo {
         topic: String,
@@ -42,6 +51,14 @@ enum Command {
         #[arg(long)]
         timeout_s: Option<f64>,
     },
+}
+
+#[derive(Subcommand, Debug)]
+enum ParamAction {
+    /// The names of NODE's parameters (e.g. `/world`, `/uav0/actor`).
+    List { node: String },
+    /// The value of NODE's parameter NAME.
+    Get { node: String, name: String },
 }
 
 /// `pkg::msg::dds_::Type_` → `pkg/msg/Type`.
@@ -101,6 +118,7 @@ fn run() -> Result<()> {
             }
             Ok(())
         }
+        Command::Param { action, wait_s } => param(&mut node, action, Duration::from_secs_f64(wait_s)),
         Command::Echo { topic, count, timeout_s } => {
             let Some(known) = Topic::parse(&topic) else {
                 bail!("`{topic}` is not an AERIS topic (known: {})", aeris_msgs::contract::KNOWN)
@@ -109,6 +127,84 @@ fn run() -> Result<()> {
             known.visit(Echo { node: &mut node, count, timeout })
         }
     }
+}
+
+/// Calls NODE's `list_parameters` or `get_parameters` service.
+fn param(node: &mut RosNode, action: ParamAction, wait: Duration) -> Result<()> {
+    use aeris_ros::ros2_client::rcl_interfaces::{
+        GetParametersRequest, GetParametersResponse, ListParametersRequest, ListParametersResponse,
+    };
+    let (target, service, type_name) = match &action {
+        ParamAction::List { node, .. } => (node.clone(), "list_parameters", "ListParameters"),
+        ParamAction::Get { node, .. } => (node.clone(), "get_parameters", "GetParameters"),
+    };
+    let name = Name::parse(&format!("{}/{service}", target.trim_end_matches('/')))
+        .map_err(|e| anyhow::anyhow!("`{target}` is not a node name: {e:?}"))?;
+    let qos = aeris_ros::ros2_client::QosProfile::publisher_default()
+        .history(aeris_ros::ros2_client::qos::History::KeepLast { depth: 1 });
+    let service_type = ServiceTypeName::new("rcl_interfaces", type_name);
+    let spinner = node.spinner()?;
+    let executor = smol::Executor::new();
+    executor.spawn(spinner).detach();
+    macro_rules! call {
+        ($req:ty, $resp:ty, $request:expr) => {{
+            let client = node
+                .node
+                .create_client::<$req, $resp>(ServiceMapping::Enhanced, &name, &service_type, qos.clone(), qos.clone())
+                .map_err(|e| anyhow::anyhow!("parameter client for {target}: {e:?}"))?;
+            smol::block_on(executor.run(async {
+                let found = smol::future::or(
+                    async {
+                        client.wait_for_service(&node.node).await;
+                        true
+                    },
+                    async {
+                        smol::Timer::after(wait).await;
+                        false
+                    },
+                );
+                if !found.await {
+                    bail!("node `{target}` answers no {service} service within {wait:?} (is it running?)");
+                }
+                let call = smol::future::or(async { Some(client.async_call_service($request).await) }, async {
+                    smol::Timer::after(wait).await;
+                    None
+                });
+                match call.await {
+                    Some(Ok(response)) => Ok(response),
+                    Some(Err(e)) => bail!("{service} on {target} failed: {e:?}"),
+                    None => bail!("{service} on {target}: no answer within {wait:?}"),
+                }
+            }))?
+        }};
+    }
+    match action {
+        ParamAction::List { .. } => {
+            let request = ListParametersRequest { prefixes: Vec::new(), depth: 0 };
+            let response: ListParametersResponse = call!(ListParametersRequest, ListParametersResponse, request);
+            let mut names = response.result.names;
+            names.sort();
+            for n in names {
+                println!("  {n}");
+            }
+        }
+        ParamAction::Get { name: parameter, .. } => {
+            let request = GetParametersRequest { names: vec![parameter.clone()] };
+            let response: GetParametersResponse = call!(GetParametersRequest, GetParametersResponse, request);
+            let Some(raw) = response.values.into_iter().next() else {
+                bail!("{target} returned no value for `{parameter}`")
+            };
+            match ParameterValue::from(raw) {
+                ParameterValue::NotSet => bail!("parameter `{parameter}` of {target} is not set (or not declared)"),
+                ParameterValue::Boolean(b) => println!("Boolean value is: {b}"),
+                ParameterValue::Integer(i) => println!("Integer value is: {i}"),
+                ParameterValue::Double(d) => println!("Double value is: {d}"),
+                ParameterValue::String(t) => println!("String value is: {t}"),
+                other => println!("{other:?}"),
+            }
+        }
+    }
+    Ok(())
 }
 
 struct Echo<'a> {

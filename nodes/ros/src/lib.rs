@@ -32,6 +32,8 @@ pub enum RosError {
     Signal(String),
     #[error("DDS Security: {0}")]
     Security(String),
+    #[error("parameters: {0}")]
+    Params(String),
 }
 
 /// DDS Security the SROS2 way: `ROS_SECURITY_ENABLE=true` turns it on, `ROS_SECURITY_KEYSTORE` is the
@@ -146,8 +148,21 @@ pub struct RosNode {
 }
 
 impl RosNode {
-    /// `namespace`/`name` unless the `--ros-args` remap them (`__ns`, `__node`).
+    /// `namespace`/`name` unless the `--ros-args` remap them (`__ns`, `__node`), declaring no parameters.
     pub fn new(default_namespace: &str, default_name: &str, ros: &RosArgs) -> Result<RosNode, RosError> {
+        RosNode::with_parameters(default_namespace, default_name, ros, &())
+    }
+
+    /// A node that declares every setting of `settings` as a read-only ROS parameter
+    /// ([`params::ros_parameters`]), so `ros2 param list|get` (and `aeris-topic param`) answer through the
+    /// standard parameter services. Read-only because a node applies its settings once, at start; a set
+    /// request is refused with that reason. (ros2-client's describe service has no descriptions.)
+    pub fn with_parameters<P: serde::Serialize>(
+        default_namespace: &str,
+        default_name: &str,
+        ros: &RosArgs,
+        settings: &P,
+    ) -> Result<RosNode, RosError> {
         let namespace = ros.namespace.clone().unwrap_or_else(|| default_namespace.to_string());
         let name = ros.node_name.clone().unwrap_or_else(|| default_name.to_string());
         let domain = domain_id_from_env()?;
@@ -161,9 +176,25 @@ impl RosNode {
         let node_name = NodeName::new(&namespace, &name)
             .map_err(|e| RosError::Name { name: format!("{namespace}/{name}"), reason: format!("{e:?}") })?;
         let rosout = ros.rosout.unwrap_or(true);
-        let node = context
-            .new_node(node_name, NodeOptions::new().enable_rosout(rosout))
-            .map_err(|e| RosError::Dds(format!("{e:?}")))?;
+        let mut options = NodeOptions::new().enable_rosout(rosout);
+        let declared = params::ros_parameters(settings).map_err(|e| RosError::Params(e.to_string()))?;
+        let declared: Vec<_> = declared.into_iter().filter(|p| !p.name.is_empty()).collect();
+        let values: std::collections::HashMap<String, ros2_client::ParameterValue> =
+            declared.iter().map(|p| (p.name.clone(), p.value.clone())).collect();
+        for p in declared {
+            options = options.declare_parameter(&p.name, p.value);
+        }
+        // The validator also sees the declarations: their own value passes, any other is refused.
+        let options =
+            options.parameter_validator(Box::new(move |name: &str, value: &ros2_client::ParameterValue| match values
+                .get(name)
+            {
+                Some(declared) if declared != value => {
+                    Err(format!("parameter `{name}` is read-only: the node applies its settings at start; restart it"))
+                }
+                _ => Ok(()),
+            }));
+        let node = context.new_node(node_name, options).map_err(|e| RosError::Dds(format!("{e:?}")))?;
         if rosout {
             // rcl's logger name: the fully qualified node name with dots, without the leading one.
             let logger = ros.fully_qualified_name(&namespace, &name).trim_start_matches('/').replace('/', ".");

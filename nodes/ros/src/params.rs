@@ -202,3 +202,94 @@ mod tests {
         assert!(err.contains("parameter `uav_id`"), "{err}");
     }
 }
+
+/// A node's resolved settings as ROS 2 parameters: every leaf of `settings` (nested structs and maps as
+/// dotted names, `world.num_uavs`) with the ROS type its value has. A `null` is declared unset; a list of
+/// booleans, integers, numbers or strings becomes that array type; anything else (a list of mixed or nested
+/// values) is declared as its YAML text.
+pub fn ros_parameters<P: serde::Serialize>(settings: &P) -> Result<Vec<ros2_client::Parameter>, ParamsError> {
+    let tree = serde_yaml::to_value(settings)
+        .map_err(|e| ParamsError::Invalid { path: "<settings>".into(), reason: e.to_string() })?;
+    let mut out = Vec::new();
+    flatten(&tree, "", &mut out);
+    Ok(out)
+}
+
+fn flatten(value: &Value, name: &str, out: &mut Vec<ros2_client::Parameter>) {
+    use ros2_client::ParameterValue as P;
+    let yaml_text = |v: &Value| serde_yaml::to_string(v).unwrap_or_default().trim_end().to_string();
+    let leaf = match value {
+        Value::Mapping(map) => {
+            for (key, v) in map {
+                let key = key.as_str().map_or_else(|| yaml_text(key), str::to_string);
+                flatten(v, &if name.is_empty() { key.clone() } else { format!("{name}.{key}") }, out);
+            }
+            return;
+        }
+        Value::Tagged(tagged) => return flatten(&tagged.value, name, out),
+        Value::Null => P::NotSet,
+        Value::Bool(b) => P::Boolean(*b),
+        Value::Number(n) => n.as_i64().map_or_else(|| P::Double(n.as_f64().unwrap_or(f64::NAN)), P::Integer),
+        Value::String(text) => P::String(text.clone()),
+        Value::Sequence(items) => {
+            let all = |f: fn(&Value) -> bool| items.iter().all(f);
+            if items.is_empty() || all(Value::is_string) {
+                P::StringArray(items.iter().filter_map(|v| v.as_str().map(str::to_string)).collect())
+            } else if all(Value::is_bool) {
+                P::BooleanArray(items.iter().filter_map(Value::as_bool).collect())
+            } else if all(Value::is_i64) {
+                P::IntegerArray(items.iter().filter_map(Value::as_i64).collect())
+            } else if all(Value::is_number) {
+                P::DoubleArray(items.iter().filter_map(Value::as_f64).collect())
+            } else {
+                P::String(yaml_text(value))
+            }
+        }
+    };
+    out.push(ros2_client::Parameter { name: name.to_string(), value: leaf });
+}
+
+#[cfg(test)]
+mod declared {
+    use super::*;
+    use ros2_client::ParameterValue as P;
+
+    #[test]
+    fn settings_become_typed_dotted_parameters() {
+        #[derive(serde::Serialize)]
+        struct Inner {
+            num_uavs: usize,
+            weights: Vec<f64>,
+        }
+        #[derive(serde::Serialize)]
+        struct Settings {
+            policy: String,
+            uav_id: Option<u32>,
+            noise: f64,
+            on: bool,
+            world: Inner,
+            sizes: Vec<u32>,
+        }
+        let s = Settings {
+            policy: "heuristic".into(),
+            uav_id: None,
+            noise: 0.5,
+            on: true,
+            world: Inner { num_uavs: 3, weights: vec![1.0, 0.5] },
+            sizes: vec![256, 256],
+        };
+        let got: Vec<(String, String)> =
+            ros_parameters(&s).unwrap().into_iter().map(|p| (p.name, format!("{:?}", p.value))).collect();
+        let want = [
+            ("policy", P::String("heuristic".into())),
+            ("uav_id", P::NotSet),
+            ("noise", P::Double(0.5)),
+            ("on", P::Boolean(true)),
+            ("world.num_uavs", P::Integer(3)),
+            ("world.weights", P::DoubleArray(vec![1.0, 0.5])),
+            ("sizes", P::IntegerArray(vec![256, 256])),
+        ]
+        .map(|(n, v)| (n.to_string(), format!("{v:?}")));
+        assert_eq!(got, want);
+    }
+}

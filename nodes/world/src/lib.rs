@@ -120,7 +120,7 @@ struct Io {
 pub fn run(params: WorldNodeParams, ros: &RosArgs) -> Result<Vec<EpisodeReport>> {
     params.validate()?;
     let m = params.world.num_uavs;
-    let mut node = RosNode::new("/", "world", ros)?;
+    let mut node = RosNode::with_parameters("/", "world", ros, &params)?;
     let io = Io {
         observations: (0..m)
             .map(|u| node.publisher(&topics::observation(u), qos::OBSERVATION))

@@ -1,0 +1,61 @@
+//! Declared ROS 2 parameters: a running world and actor answer the standard parameter services from another
+//! participant (`aeris-topic param list|get`, which calls `list_parameters` / `get_parameters` as `ros2 param`
+//! does) with the settings they resolved at start.
+
+use aeris_sitl::*;
+use std::process::Command;
+
+fn aeris_topic(domain: u16, args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(binary("aeris-topic"))
+        .args(args)
+        .args(["--wait-s", "30"])
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .output()
+        .unwrap();
+    (out.status.success(), String::from_utf8_lossy(&out.stdout).into(), String::from_utf8_lossy(&out.stderr).into())
+}
+
+#[test]
+fn a_running_world_and_actor_answer_the_parameter_services() {
+    let _lock = fleet_lock();
+    let dir = TempDir::new("params").unwrap();
+    let domain = unique_domain();
+    let _actor = spawn_actor(domain, 0, &["--policy", "heuristic"], &dir.path().join("actor0.log")).unwrap();
+    // 300 slots at 10 slots/s: the world is up for the whole test, and killed when it ends.
+    let args: Vec<String> = ["--uavs", "1", "--episodes", "1", "--horizon", "300", "--real-time-factor", "10"]
+        .map(String::from)
+        .into_iter()
+        .chain(["--ros-args", "-p", "world.reward.collision:=7.5"].map(String::from))
+        .collect();
+    let _world = spawn_world(domain, &args, &dir.path().join("world.log")).unwrap();
+
+    let (ok, names, err) = aeris_topic(domain, &["param", "list", "/world"]);
+    assert!(ok, "{err}");
+    let names: Vec<&str> = names.lines().map(str::trim).collect();
+    for expected in ["action_timeout_ms", "seed", "world.num_uavs", "world.reward.collision", "linger_s"] {
+        assert!(names.contains(&expected), "/world lists no `{expected}`: {names:?}");
+    }
+    let get = |node: &str, name: &str| {
+        let (ok, out, err) = aeris_topic(domain, &["param", "get", node, name]);
+        assert!(ok, "{node} {name}: {err}");
+        out.trim().to_string()
+    };
+    assert_eq!(get("/world", "world.num_uavs"), "Integer value is: 1");
+    assert_eq!(get("/world", "world.reward.collision"), "Double value is: 7.5", "the -p override, as resolved");
+    assert_eq!(get("/world", "real_time_factor"), "Double value is: 10");
+
+    let (ok, names, err) = aeris_topic(domain, &["param", "list", "/uav0/actor"]);
+    assert!(ok, "{err}");
+    assert!(names.lines().any(|l| l.trim() == "policy") && names.lines().any(|l| l.trim() == "world.horizon"));
+    assert_eq!(get("/uav0/actor", "policy"), "String value is: heuristic");
+
+    // A node that is not there is a clear error, not a hang.
+    let out = Command::new(binary("aeris-topic"))
+        .args(["param", "list", "/nobody", "--wait-s", "1"])
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("node `/nobody` answers no list_parameters service within 1s"), "{stderr}");
+}
