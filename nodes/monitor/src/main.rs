@@ -11,6 +11,17 @@ use clap::{Parser, Subcommand};
 use futures::StreamExt;
 use std::time::{Duration, Instant};
 
+/// `println!` that ends the program quietly when stdout is closed (`aeris-topic echo … | head`), as the
+/// `ros2` CLI does, instead of panicking.
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        if writeln!(std::io::stdout(), $($arg)*).is_err() {
+            std::process::exit(0);
+        }
+    }};
+}
+
 #[derive(Parser, Debug)]
 #[command(
     name = "aeris-topic",
@@ -114,7 +125,7 @@ fn run() -> Result<()> {
             smol::block_on(executor.run(smol::Timer::after(Duration::from_secs_f64(wait_s))));
             let discovered = node.context.discovered_topics().into_iter().map(|t| (t.name, t.type_name));
             for line in topic_list(discovered, show_types) {
-                println!("{line}");
+                out!("{line}");
             }
             Ok(())
         }
@@ -185,7 +196,7 @@ fn param(node: &mut RosNode, action: ParamAction, wait: Duration) -> Result<()> 
             let mut names = response.result.names;
             names.sort();
             for n in names {
-                println!("  {n}");
+                out!("  {n}");
             }
         }
         ParamAction::Get { name: parameter, .. } => {
@@ -196,11 +207,11 @@ fn param(node: &mut RosNode, action: ParamAction, wait: Duration) -> Result<()> 
             };
             match ParameterValue::from(raw) {
                 ParameterValue::NotSet => bail!("parameter `{parameter}` of {target} is not set (or not declared)"),
-                ParameterValue::Boolean(b) => println!("Boolean value is: {b}"),
-                ParameterValue::Integer(i) => println!("Integer value is: {i}"),
-                ParameterValue::Double(d) => println!("Double value is: {d}"),
-                ParameterValue::String(t) => println!("String value is: {t}"),
-                other => println!("{other:?}"),
+                ParameterValue::Boolean(b) => out!("Boolean value is: {b}"),
+                ParameterValue::Integer(i) => out!("Integer value is: {i}"),
+                ParameterValue::Double(d) => out!("Double value is: {d}"),
+                ParameterValue::String(t) => out!("String value is: {t}"),
+                other => out!("{other:?}"),
             }
         }
     }
@@ -252,7 +263,7 @@ fn echo<M: RosMessage + 'static>(
                 None => continue,
                 Some(None) => return Ok(()),
                 Some(Some(Ok((msg, _)))) => {
-                    println!("{}---", serde_yaml::to_string(&msg)?);
+                    out!("{}---", serde_yaml::to_string(&msg)?);
                     seen += 1;
                 }
                 Some(Some(Err(e))) => eprintln!("undecodable {}: {e:?}", M::type_name()),
