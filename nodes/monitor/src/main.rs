@@ -1,5 +1,6 @@
-//! `aeris-topic`: `list` the topics seen on the domain (`-t`: with their ROS types) like `ros2 topic list`, or
-//! `echo` one AERIS topic as YAML documents in the style of `ros2 topic echo`.
+//! `aeris-topic`: `list` the topics seen on the domain (`-t`: with their ROS types) like `ros2 topic list`,
+//! `echo` one AERIS topic as YAML documents in the style of `ros2 topic echo`, `hz` its rate, and `param
+//! list|get` a node's parameters.
 
 use aeris_msgs::contract::CLOCK;
 use aeris_msgs::contract::{Topic, TopicVisitor};
@@ -43,6 +44,16 @@ enum Command {
         /// How long to listen for discovery before printing.
         #[arg(long, default_value_t = 2.0)]
         wait_s: f64,
+    },
+    /// The rate of one topic, like `ros2 topic hz`: once a second, the mean rate and the min / max / standard
+    /// deviation of the gaps between messages over the last `--window` messages.
+    Hz {
+        topic: String,
+        #[arg(long, default_value_t = 100)]
+        window: usize,
+        /// Stop after this many seconds.
+        #[arg(long)]
+        timeout_s: Option<f64>,
     },
     /// A node's parameters through its parameter services, like `ros2 param list|get`.
     Param {
@@ -131,12 +142,59 @@ fn run() -> Result<()> {
         }
         Command::Param { action, wait_s } => param(&mut node, action, Duration::from_secs_f64(wait_s)),
         Command::Echo { topic, count, timeout_s } => {
-            let Some(known) = Topic::parse(&topic) else {
-                bail!("`{topic}` is not an AERIS topic (known: {})", aeris_msgs::contract::KNOWN)
-            };
             let timeout = timeout_s.map(Duration::from_secs_f64);
-            known.visit(Echo { node: &mut node, count, timeout })
+            known_topic(&topic)?.visit(Receive { node: &mut node, count, timeout, what: Receiver::Echo })
         }
+        Command::Hz { topic, window, timeout_s } => {
+            let timeout = timeout_s.map(Duration::from_secs_f64);
+            let what = Receiver::Hz { window: window.max(2), arrivals: Vec::new(), last_report: Instant::now() };
+            known_topic(&topic)?.visit(Receive { node: &mut node, count: None, timeout, what })
+        }
+    }
+}
+
+fn known_topic(topic: &str) -> Result<Topic> {
+    Topic::parse(topic)
+        .ok_or_else(|| anyhow::anyhow!("`{topic}` is not an AERIS topic (known: {})", aeris_msgs::contract::KNOWN))
+}
+
+/// The gaps between consecutive arrivals: (mean rate in Hz, min, max, standard deviation in seconds).
+fn rate_stats(arrivals: &[Instant]) -> Option<(f64, f64, f64, f64)> {
+    let gaps: Vec<f64> = arrivals.windows(2).map(|w| (w[1] - w[0]).as_secs_f64()).collect();
+    if gaps.is_empty() {
+        return None;
+    }
+    let mean = gaps.iter().sum::<f64>() / gaps.len() as f64;
+    let var = gaps.iter().map(|g| (g - mean).powi(2)).sum::<f64>() / gaps.len() as f64;
+    let (min, max) = gaps.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &g| (lo.min(g), hi.max(g)));
+    Some((1.0 / mean, min, max, var.sqrt()))
+}
+
+/// What to do with each message of a topic.
+enum Receiver {
+    Echo,
+    Hz { window: usize, arrivals: Vec<Instant>, last_report: Instant },
+}
+
+impl Receiver {
+    fn take<M: serde::Serialize>(&mut self, msg: &M) -> Result<()> {
+        match self {
+            Receiver::Echo => out!("{}---", serde_yaml::to_string(msg)?),
+            Receiver::Hz { window, arrivals, last_report } => {
+                arrivals.push(Instant::now());
+                if arrivals.len() > *window + 1 {
+                    arrivals.remove(0);
+                }
+                if last_report.elapsed() >= Duration::from_secs(1) {
+                    *last_report = Instant::now();
+                    if let Some((rate, min, max, std)) = rate_stats(arrivals) {
+                        let n = arrivals.len() - 1;
+                        out!("average rate: {rate:.3}\n\tmin: {min:.3}s max: {max:.3}s std dev: {std:.5}s window: {n}");
+                    }
+                }
+            }
+        }
+        Ok(())
     }
 }
 
@@ -218,24 +276,26 @@ fn param(node: &mut RosNode, action: ParamAction, wait: Duration) -> Result<()> 
     Ok(())
 }
 
-struct Echo<'a> {
+struct Receive<'a> {
     node: &'a mut RosNode,
     count: Option<usize>,
     timeout: Option<Duration>,
+    what: Receiver,
 }
 
-impl TopicVisitor for Echo<'_> {
+impl TopicVisitor for Receive<'_> {
     type Output = Result<()>;
     fn visit<M: RosMessage + 'static>(self, topic: Topic) -> Result<()> {
-        echo::<M>(self.node, &topic.name(), self.count, self.timeout)
+        receive::<M>(self.node, &topic.name(), self.count, self.timeout, self.what)
     }
 }
 
-fn echo<M: RosMessage + 'static>(
+fn receive<M: RosMessage + 'static>(
     node: &mut RosNode,
     topic: &str,
     count: Option<usize>,
     timeout: Option<Duration>,
+    mut what: Receiver,
 ) -> Result<()> {
     // A volatile reader matches both volatile and latched writers.
     let sub = node.subscription::<M>(topic, qos::reliable_volatile())?;
@@ -263,7 +323,7 @@ fn echo<M: RosMessage + 'static>(
                 None => continue,
                 Some(None) => return Ok(()),
                 Some(Some(Ok((msg, _)))) => {
-                    out!("{}---", serde_yaml::to_string(&msg)?);
+                    what.take(&msg)?;
                     seen += 1;
                 }
                 Some(Some(Err(e))) => eprintln!("undecodable {}: {e:?}", M::type_name()),
@@ -275,6 +335,19 @@ fn echo<M: RosMessage + 'static>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn rate_stats_are_those_of_the_gaps() {
+        let t0 = Instant::now();
+        let at = |ms: u64| t0 + Duration::from_millis(ms);
+        let (rate, min, max, std) = rate_stats(&[at(0), at(100), at(300), at(400)]).unwrap();
+        assert!(
+            (rate - 7.5).abs() < 1e-9 && (min - 0.1).abs() < 1e-9 && (max - 0.2).abs() < 1e-9,
+            "{rate} {min} {max}"
+        );
+        assert!((std - (0.02f64 / 9.0).sqrt()).abs() < 1e-9, "{std}");
+        assert_eq!(rate_stats(&[t0]), None);
+    }
 
     #[test]
     fn topic_list_prints_ros_names_like_ros2_topic_list() {
