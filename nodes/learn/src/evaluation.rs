@@ -31,6 +31,26 @@ pub struct SupportSummary {
 impl JointActionSupport {
     /// `joint_actions`: every logged joint action (each `dim` values, clipped to the box as applied).
     pub fn new(joint_actions: &[Vec<f32>], k: usize, percentile: f64) -> Result<Self, LearnError> {
+        Self::build(joint_actions, k, percentile, None)
+    }
+
+    /// [`Self::new`] with the threshold already known (a cached result of `new` on the same log, k and
+    /// percentile): the log's own k-NN distances cost O(n²) and do not change between evaluations.
+    pub fn with_threshold(
+        joint_actions: &[Vec<f32>],
+        k: usize,
+        percentile: f64,
+        threshold: f64,
+    ) -> Result<Self, LearnError> {
+        Self::build(joint_actions, k, percentile, Some(threshold))
+    }
+
+    fn build(
+        joint_actions: &[Vec<f32>],
+        k: usize,
+        percentile: f64,
+        threshold: Option<f64>,
+    ) -> Result<Self, LearnError> {
         let n = joint_actions.len();
         if k == 0 || n <= k {
             return Err(LearnError::Other(format!(
@@ -47,6 +67,10 @@ impl JointActionSupport {
         let flat: Vec<f32> = joint_actions.iter().flatten().map(|v| v.clamp(-1.0, 1.0)).collect();
         let actions = Tensor::from_slice(&flat).view([n as i64, dim as i64]);
         let mut support = JointActionSupport { actions, k, percentile, threshold: 0.0 };
+        if let Some(threshold) = threshold {
+            support.threshold = threshold;
+            return Ok(support);
+        }
         // Each logged action is its own nearest neighbour at distance 0: ask for the (k+1)-th.
         let own = support.kth_distance(&support.actions.shallow_clone(), k + 1);
         let sorted = own.sort(0, false).0;

@@ -9,6 +9,7 @@ mod plot;
 mod probe_cmd;
 mod report;
 mod risk_cmd;
+mod support_cache;
 mod td3_cmd;
 mod train_cmd;
 mod trajectory_cmd;
@@ -407,7 +408,7 @@ fn run(cli: Cli, ros: aeris_ros::RosArgs) -> Result<()> {
                     let data = aeris_bag::dataset::load_dataset(&opened, aeris_bag::reader::ReadMode::Salvage, false)?;
                     let actions: Vec<Vec<f32>> =
                         data.episodes.iter().flat_map(|e| e.joint_actions.iter().cloned()).collect();
-                    Some(aeris_learn::evaluation::JointActionSupport::new(&actions, support_k, support_percentile)?)
+                    Some(support_cache::support(&bag, &actions, support_k, support_percentile)?)
                 }
                 None => None,
             };
