@@ -243,6 +243,10 @@ enum Command {
         /// Write one JSON line per episode here.
         #[arg(long)]
         metrics: Option<PathBuf>,
+        /// libtorch threads (1 gives the actor nodes' numbers bit for bit; more only speeds up the support
+        /// test's one-time threshold).
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
     },
     /// Write REPORT.md and its plots from a pipeline's results folder.
     Report {
@@ -394,8 +398,9 @@ fn run(cli: Cli, ros: aeris_ros::RosArgs) -> Result<()> {
             horizon,
             out,
             metrics,
+            threads,
         } => {
-            aeris_learn::set_threads(1);
+            aeris_learn::set_threads(threads.max(1));
             let mut cfg = world.load()?;
             if let Some(t) = horizon {
                 cfg.horizon = t;
