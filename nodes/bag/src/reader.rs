@@ -239,7 +239,11 @@ impl Bag {
         }
         drop(reader);
         let offset = cursor.position();
-        let stopped = stopped.or(decompress_problem).map(|why| (offset, why));
+        // A writer killed between two chunks leaves a file that ends cleanly at a record boundary: only the
+        // footer and the closing magic say that the file was finished.
+        let unfinished = (stopped.is_none() && !bytes.ends_with(mcap::MAGIC))
+            .then(|| "the file ends without MCAP's footer and closing magic: its writer did not finish it".to_string());
+        let stopped = stopped.or(decompress_problem).or(unfinished).map(|why| (offset, why));
         match (stopped, mode) {
             (Some((offset, why)), ReadMode::Strict) => Err(corrupt(offset, messages, why)),
             (stopped, _) => Ok(FileReport { path: path.to_path_buf(), messages, stopped }),
