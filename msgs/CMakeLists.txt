@@ -14,6 +14,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/WorldState.msg"
   "msg/EpisodeSummary.msg"
   "msg/TrainerProgress.msg"
+  "msg/RecorderStatus.msg"
   DEPENDENCIES builtin_interfaces geometry_msgs std_msgs
 )
 

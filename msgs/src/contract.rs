@@ -2,13 +2,17 @@
 //! type and QoS. The nodes (through `aeris_ros::qos`), the recorder, player, monitor, bag writer, dataset
 //! builder and trainer capture all read it, so a new topic is one new variant here.
 
-use crate::{Clock, EpisodeSummary, MarkerArray, RosMessage, TrainerProgress, UavAction, UavObservation, WorldState};
+use crate::{
+    Clock, EpisodeSummary, MarkerArray, RecorderStatus, RosMessage, TrainerProgress, UavAction, UavObservation,
+    WorldState,
+};
 
 pub const STATE: &str = "/world/state";
 pub const EPISODE: &str = "/world/episode";
 pub const CLOCK: &str = "/clock";
 pub const MARKERS: &str = "/world/markers";
 pub const TRAINER_PROGRESS: &str = "/trainer/progress";
+pub const RECORDER_STATUS: &str = "/recorder/status";
 
 /// History depth of every AERIS topic.
 pub const DEPTH: usize = 10;
@@ -54,6 +58,9 @@ pub enum Topic {
     Markers,
     /// `/trainer/progress` (`TrainerProgress`): an offline training run's progress.
     TrainerProgress,
+    /// `/recorder/status` (`RecorderStatus`): what a recording node has written, per topic and publisher;
+    /// latched, so a world that asks late gets the last count.
+    RecorderStatus,
 }
 
 /// Generic code over the message type of a topic: [`Topic::visit`] calls `visit::<M>` with the topic's type.
@@ -78,6 +85,7 @@ impl Topic {
             Topic::Clock => CLOCK.into(),
             Topic::Markers => MARKERS.into(),
             Topic::TrainerProgress => TRAINER_PROGRESS.into(),
+            Topic::RecorderStatus => RECORDER_STATUS.into(),
         }
     }
 
@@ -94,6 +102,7 @@ impl Topic {
             CLOCK => Topic::Clock,
             MARKERS => Topic::Markers,
             TRAINER_PROGRESS => Topic::TrainerProgress,
+            RECORDER_STATUS => Topic::RecorderStatus,
             _ => match (uav_topic("/observation"), uav_topic("/action")) {
                 (Some(u), _) => Topic::Observation(u),
                 (_, Some(u)) => Topic::Action(u),
@@ -111,7 +120,7 @@ impl Topic {
 
     pub const fn qos(self) -> TopicQos {
         match self {
-            Topic::Observation(_) | Topic::Episode => TopicQos::latched(),
+            Topic::Observation(_) | Topic::Episode | Topic::RecorderStatus => TopicQos::latched(),
             Topic::Action(_) | Topic::State | Topic::Clock | Topic::Markers | Topic::TrainerProgress => {
                 TopicQos::volatile()
             }
@@ -136,6 +145,7 @@ impl Topic {
             Topic::Clock => visitor.visit::<Clock>(self),
             Topic::Markers => visitor.visit::<MarkerArray>(self),
             Topic::TrainerProgress => visitor.visit::<TrainerProgress>(self),
+            Topic::RecorderStatus => visitor.visit::<RecorderStatus>(self),
         }
     }
 
@@ -144,7 +154,10 @@ impl Topic {
     pub fn of_type(type_name: &str) -> Option<Topic> {
         let one_of_each =
             [Topic::Observation(0), Topic::Action(0), Topic::State, Topic::Episode, Topic::Clock, Topic::Markers];
-        one_of_each.into_iter().chain([Topic::TrainerProgress]).find(|t| t.type_name() == type_name)
+        one_of_each
+            .into_iter()
+            .chain([Topic::TrainerProgress, Topic::RecorderStatus])
+            .find(|t| t.type_name() == type_name)
     }
 
     /// `pkg/msg/Type`
@@ -162,7 +175,8 @@ impl Topic {
 
 /// For error messages: the topics this contract knows, as patterns.
 pub const KNOWN: &str =
-    "/uavN/observation, /uavN/action, /world/state, /world/episode, /clock, /world/markers, /trainer/progress";
+    "/uavN/observation, /uavN/action, /world/state, /world/episode, /clock, /world/markers, /trainer/progress, \
+     /recorder/status";
 
 #[cfg(test)]
 mod tests {
@@ -170,7 +184,7 @@ mod tests {
 
     #[test]
     fn names_parse_back_to_their_topics() {
-        let all = Topic::fleet(12).into_iter().chain([Topic::Markers, Topic::TrainerProgress]);
+        let all = Topic::fleet(12).into_iter().chain([Topic::Markers, Topic::TrainerProgress, Topic::RecorderStatus]);
         for topic in all {
             assert_eq!(Topic::parse(&topic.name()), Some(topic), "{topic:?}");
         }
@@ -194,7 +208,7 @@ mod tests {
     fn the_documented_topic_table_is_this_contract() {
         let doc = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/ros2.md")).unwrap();
         let all = [Topic::Observation(0), Topic::Action(0), Topic::State, Topic::Episode, Topic::Clock];
-        for topic in all.into_iter().chain([Topic::Markers, Topic::TrainerProgress]) {
+        for topic in all.into_iter().chain([Topic::Markers, Topic::TrainerProgress, Topic::RecorderStatus]) {
             let name = topic.name().replace("uav0", "uavN");
             let row = doc.lines().find(|l| l.starts_with(&format!("| `{name}` |")));
             let row = row.unwrap_or_else(|| panic!("docs/ros2.md has no row for {name}"));

@@ -11,7 +11,9 @@ pub mod msgdef;
 
 include!(concat!(env!("OUT_DIR"), "/generated.rs"));
 
-pub use self::aeris_msgs::msg::{EpisodeSummary, TrainerProgress, UavAction, UavObservation, WorldState};
+pub use self::aeris_msgs::msg::{
+    EpisodeSummary, RecorderStatus, TrainerProgress, UavAction, UavObservation, WorldState,
+};
 pub use self::builtin_interfaces::msg::Duration;
 pub use self::builtin_interfaces::msg::Time;
 pub use self::geometry_msgs::msg::Point;
@@ -214,6 +216,7 @@ mod tests {
         check::<WorldState>();
         check::<EpisodeSummary>();
         check::<TrainerProgress>();
+        check::<RecorderStatus>();
         check::<Header>();
         check::<Time>();
         check::<Point>();

@@ -73,8 +73,8 @@ fn rosbags_decodes_every_message_of_a_bag_recorded_from_a_live_fleet() {
     }
     assert_eq!(
         rihs.as_object().unwrap().len(),
-        5,
-        "UavObservation, UavAction, WorldState, EpisodeSummary, TrainerProgress"
+        6,
+        "UavObservation, UavAction, WorldState, EpisodeSummary, TrainerProgress, RecorderStatus"
     );
 }
 

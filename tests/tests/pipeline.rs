@@ -135,6 +135,25 @@ fn smoke_pipeline_runs_end_to_end_and_reports_every_method() {
     let jobs = dir.path().join("jobs");
     run_logged(dir.path(), "jobs", pipeline, &[&base[..], &["--jobs", jobs.to_str().unwrap()]].concat());
     run_logged(dir.path(), "parallel", jobs.join("run.sh"), &["-j", "2"]);
+    // Stage by stage, so a difference names where the two runs parted.
+    let first = dir.path();
+    let second = dir.path().join("jobs_run");
+    let same_bytes = |rel: &str| std::fs::read(first.join(rel)).ok() == std::fs::read(second.join(rel)).ok();
+    assert!(same_bytes("td3/td3_best.safetensors"), "stage 1: the TD3 checkpoints differ");
+    assert!(same_bytes("log.run/metrics.jsonl"), "stage 2: the log fleets' episode metrics differ");
+    let digest = |log: &std::path::Path| {
+        let out = Command::new(binary("trainer")).arg("inspect").arg(log).output().unwrap();
+        let text = String::from_utf8_lossy(&out.stdout).into_owned();
+        text.lines().find(|l| l.starts_with("dataset digest")).map(str::to_string).unwrap_or(text)
+    };
+    let (digest1, digest2) = (digest(&first.join("log")), digest(&second.join("log")));
+    assert_eq!(digest1, digest2, "stage 2: the same flights were recorded into different datasets");
+    let runs: Vec<String> = ["star_crdt", "crdt", "dt", "bc", "td3_bc", "crr", "omiga", "omar"]
+        .iter()
+        .flat_map(|a| [1, 2].map(|s| format!("runs/{a}/seed{s}/last.safetensors")))
+        .collect();
+    let differing_runs: Vec<&String> = runs.iter().filter(|r| !same_bytes(r)).collect();
+    assert!(differing_runs.is_empty(), "stage 3: trained from the same log, these runs differ: {differing_runs:?}");
     let sequential = report_tables(&std::fs::read_to_string(dir.path().join("results/REPORT.md")).unwrap());
     // The second run's folders are the first's under jobs_run/.
     let parallel = std::fs::read_to_string(dir.path().join("jobs_run/results/REPORT.md")).unwrap();

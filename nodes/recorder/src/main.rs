@@ -4,11 +4,9 @@
 //! SIGTERM finishes the bag (summary, metadata.yaml) and exits 0.
 
 use aeris_bag::{topic_spec, BagWriter, TopicId, WriterOptions};
-use aeris_msgs::contract::{Topic, TopicVisitor};
-use aeris_msgs::{to_cdr, RosMessage};
-use aeris_ros::ros2_client::qos::{Durability, History};
-use aeris_ros::ros2_client::Subscription;
-use aeris_ros::{parse_command_line, qos, RosNode, Shutdown};
+use aeris_msgs::contract::Topic;
+use aeris_ros::tap::{tap, StatusTally, Tap};
+use aeris_ros::{parse_command_line, RateLimitedLog, RosNode, Shutdown};
 use anyhow::{Context, Result};
 use clap::Parser;
 use std::path::PathBuf;
@@ -44,62 +42,39 @@ struct Flags {
     duration_s: Option<f64>,
 }
 
-trait Recorded {
-    fn topic(&self) -> &str;
-    /// Writes every message waiting on the subscription; returns how many.
-    fn drain(&self, bag: &mut BagWriter) -> Result<usize>;
-}
-
-struct Recording<M: RosMessage + 'static> {
-    topic: String,
-    sub: Subscription<M>,
+/// A topic being recorded: its reader and its bag channel.
+struct Recorded {
+    tap: Box<dyn Tap>,
     id: TopicId,
 }
 
-impl<M: RosMessage + 'static> Recorded for Recording<M> {
-    fn topic(&self) -> &str {
-        &self.topic
-    }
-
-    fn drain(&self, bag: &mut BagWriter) -> Result<usize> {
+impl Recorded {
+    /// Writes every sample waiting into the bag and the tally; returns how many.
+    fn drain(&self, bag: &mut BagWriter, tally: &mut StatusTally, log: &mut RateLimitedLog) -> Result<usize> {
         let mut n = 0;
-        while let Ok(Some((msg, info))) = self.sub.take() {
-            let now =
-                std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64);
-            let received = info.received_timestamp().map_or(now, |t| t.to_nanos().max(0) as u64);
-            let published = info.source_timestamp().map_or(received, |t| t.to_nanos().max(0) as u64);
-            bag.write(self.id, received, published, &to_cdr(&msg)?)?;
-            n += 1;
+        loop {
+            match self.tap.take() {
+                Ok(Some(sample)) => {
+                    bag.write(self.id, sample.received_ns, sample.published_ns, &sample.cdr)?;
+                    tally.count(self.tap.topic(), sample.publisher);
+                    n += 1;
+                }
+                Ok(None) => return Ok(n),
+                Err(e) => log.warn(|| e),
+            }
         }
-        Ok(n)
     }
 }
-
-/// The recorder's readers keep a deep queue so bursts are not overwritten before they are written.
-const RECORD_QOS: aeris_ros::ros2_client::QosProfile =
-    qos::reliable_volatile().durability(Durability::Volatile).history(History::KeepLast { depth: 1000 });
 
 /// On SIGINT/SIGTERM the recorder keeps taking samples until none arrived for `SHUTDOWN_QUIET`, for at most
 /// `SHUTDOWN_DRAIN_MAX`.
 const SHUTDOWN_QUIET: Duration = Duration::from_millis(300);
 const SHUTDOWN_DRAIN_MAX: Duration = Duration::from_secs(3);
 
-fn subscribe(node: &mut RosNode, bag: &mut BagWriter, topic: &str) -> Result<Option<Box<dyn Recorded>>> {
+fn subscribe(node: &mut RosNode, bag: &mut BagWriter, topic: &str) -> Result<Option<Recorded>> {
     let Some(topic) = Topic::parse(topic) else { return Ok(None) };
-    struct Subscribe<'a> {
-        node: &'a mut RosNode,
-        id: TopicId,
-    }
-    impl TopicVisitor for Subscribe<'_> {
-        type Output = Result<Box<dyn Recorded>>;
-        fn visit<M: RosMessage + 'static>(self, topic: Topic) -> Self::Output {
-            let name = topic.name();
-            let sub = self.node.subscription::<M>(&name, RECORD_QOS)?;
-            Ok(Box::new(Recording::<M> { topic: name, sub, id: self.id }))
-        }
-    }
     let id = bag.add_topic(topic_spec(topic))?;
-    Ok(Some(topic.visit(Subscribe { node, id })?))
+    Ok(Some(Recorded { tap: tap(node, topic)?, id }))
 }
 
 fn main() {
@@ -126,7 +101,7 @@ fn run() -> Result<()> {
     if flags.markers {
         wanted.push(Topic::Markers.name());
     }
-    let mut recorded: Vec<Box<dyn Recorded>> = Vec::new();
+    let mut recorded: Vec<Recorded> = Vec::new();
     for t in &wanted {
         match subscribe(&mut node, &mut bag, t)? {
             Some(r) => recorded.push(r),
@@ -134,6 +109,8 @@ fn run() -> Result<()> {
         }
     }
     let discover = flags.topics.is_empty();
+    let mut tally = StatusTally::new(&mut node, &flags.out.display().to_string())?;
+    let mut log = RateLimitedLog::new(Duration::from_secs(2));
     let spinner = node.spinner()?;
     let executor = smol::Executor::new();
     executor.spawn(spinner).detach();
@@ -145,10 +122,11 @@ fn run() -> Result<()> {
         loop {
             let mut n = 0;
             for r in &recorded {
-                n += r.drain(&mut bag)?;
+                n += r.drain(&mut bag, &mut tally, &mut log)?;
             }
             total += n;
             bag.tick()?;
+            tally.tick();
             if Shutdown::requested() || flags.duration_s.is_some_and(|d| started.elapsed().as_secs_f64() >= d) {
                 // Samples of the publishers' last moments may still be in flight or in the socket: take
                 // what arrives until the domain has been quiet for a while, then stop.
@@ -157,8 +135,9 @@ fn run() -> Result<()> {
                 while quiet_since.elapsed() < SHUTDOWN_QUIET && Instant::now() < give_up {
                     let mut late = 0;
                     for r in &recorded {
-                        late += r.drain(&mut bag)?;
+                        late += r.drain(&mut bag, &mut tally, &mut log)?;
                     }
+                    tally.tick();
                     if late > 0 {
                         total += late;
                         quiet_since = Instant::now();
@@ -179,9 +158,14 @@ fn run() -> Result<()> {
                 seen.dedup();
                 for t in seen {
                     // The scene markers are most of a bag's bytes and no training input: only on request.
-                    let unwanted_markers = Topic::parse(&t) == Some(Topic::Markers) && !flags.markers;
-                    if unwanted_markers
-                        || recorded.iter().any(|r| r.topic() == t)
+                    // A recording node's status is about the bag, not in it.
+                    let unwanted = match Topic::parse(&t) {
+                        Some(Topic::Markers) => !flags.markers,
+                        Some(Topic::RecorderStatus) => true,
+                        _ => false,
+                    };
+                    if unwanted
+                        || recorded.iter().any(|r| r.tap.topic() == t)
                         || !filter.as_ref().is_none_or(|f| f.is_match(&t))
                     {
                         continue;
@@ -198,6 +182,7 @@ fn run() -> Result<()> {
         }
     }))?;
     let meta = bag.finish()?;
+    tally.finish();
     tracing::info!("bag {} finished: {} messages", flags.out.display(), meta.rosbag2_bagfile_information.message_count);
     drop(recorded);
     drop(node);

@@ -5,6 +5,7 @@
 pub mod args;
 pub mod logging;
 pub mod params;
+pub mod tap;
 
 pub use args::{parse_command_line, split_ros_args, RosArgs};
 pub use logging::init_logging;
@@ -118,12 +119,13 @@ pub mod qos {
     /// `/world/markers`: what RViz2's MarkerArray display subscribes with by default.
     pub const MARKERS: QosProfile = profile(Topic::Markers.qos());
     pub const TRAINER_PROGRESS: QosProfile = profile(Topic::TrainerProgress.qos());
+    pub const RECORDER_STATUS: QosProfile = profile(Topic::RecorderStatus.qos());
 }
 
 /// The topic names of the contract, as the nodes use them.
 pub mod topics {
     use aeris_msgs::contract::Topic;
-    pub use aeris_msgs::contract::{CLOCK, EPISODE, MARKERS, STATE, TRAINER_PROGRESS};
+    pub use aeris_msgs::contract::{CLOCK, EPISODE, MARKERS, RECORDER_STATUS, STATE, TRAINER_PROGRESS};
 
     pub fn observation(uav: usize) -> String {
         Topic::Observation(uav).name()

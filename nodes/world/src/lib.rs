@@ -6,9 +6,9 @@
 //! lost in discovery or on a lossy link costs latency, not a fallback. At the deadline a UAV without a
 //! valid action gets the fallback, and the episode summary counts it.
 
-use aeris_msgs::{Clock, EpisodeSummary, MarkerArray, UavAction, UavObservation, WorldState};
+use aeris_msgs::{Clock, EpisodeSummary, MarkerArray, RecorderStatus, UavAction, UavObservation, WorldState};
 use aeris_ros::ros2_client::{Publisher, Subscription};
-use aeris_ros::{qos, topics, RateLimitedLog, RosArgs, RosNode, Shutdown};
+use aeris_ros::{qos, tap, topics, RateLimitedLog, RosArgs, RosNode, Shutdown};
 use anyhow::{Context as _, Result};
 use futures::{FutureExt, StreamExt};
 use isac::messages::{observation_message, scene_markers, stamp, state_message};
@@ -17,6 +17,7 @@ use isac::{
     FALLBACK_ACTION,
 };
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::io::Write as _;
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -46,8 +47,12 @@ pub struct WorldNodeParams {
     /// JSON lines, one per episode.
     pub metrics_out: Option<String>,
     /// Also wait for a recorder (a second reader of every observation and a reader of the state) before
-    /// the first slot, so the bag starts with slot 0.
+    /// the first slot, so the bag starts with slot 0, and after the last episode until the recorder's
+    /// `/recorder/status` counts every sample this world published, so the bag ends with the last one.
     pub wait_for_recorder: bool,
+    /// The longest the world waits at the end for the recorder to count every sample (then it warns and
+    /// leaves).
+    pub recorder_timeout_s: f64,
     /// Control-slot latency of every slot in microseconds (observations out → all actions in → state
     /// out), one per line, for the latency benchmark.
     pub latency_out: Option<String>,
@@ -77,6 +82,7 @@ impl Default for WorldNodeParams {
             metrics_out: None,
             latency_out: None,
             wait_for_recorder: false,
+            recorder_timeout_s: 30.0,
             publish_markers: true,
             rebind_after_slots: 3,
             resume: false,
@@ -99,6 +105,10 @@ impl WorldNodeParams {
         );
         anyhow::ensure!(self.linger_s.is_finite() && self.linger_s >= 0.0, "parameter `linger_s` must be >= 0");
         anyhow::ensure!(
+            self.recorder_timeout_s.is_finite() && self.recorder_timeout_s >= 0.0,
+            "parameter `recorder_timeout_s` must be >= 0"
+        );
+        anyhow::ensure!(
             !self.resume || self.metrics_out.is_some(),
             "parameter `resume` needs `metrics_out`: the episodes file it resumes from"
         );
@@ -113,6 +123,34 @@ struct Io {
     episode: Publisher<EpisodeSummary>,
     clock: Publisher<Clock>,
     markers: Option<Publisher<MarkerArray>>,
+    /// Read only with `wait_for_recorder`.
+    recorder_status: Option<Subscription<RecorderStatus>>,
+}
+
+/// What this world published, per (topic, publisher GID in hex), to compare with a recorder's status.
+#[derive(Default)]
+struct Sent(BTreeMap<(String, String), u64>);
+
+impl Sent {
+    fn publish<M: serde::Serialize + std::fmt::Debug>(&mut self, publisher: &Publisher<M>, topic: &str, msg: M) {
+        match publisher.publish(msg) {
+            Ok(()) => *self.0.entry((topic.to_string(), tap::gid_hex(publisher.gid()))).or_default() += 1,
+            Err(e) => tracing::warn!("publishing on {topic} failed: {e:?}"),
+        }
+    }
+
+    /// Whether `status` counts every sample we sent on each topic it records (topics it does not record at
+    /// all are not its business).
+    fn all_recorded_by(&self, status: &RecorderStatus) -> bool {
+        let mut received: BTreeMap<(&str, &str), u64> = BTreeMap::new();
+        for ((t, p), n) in status.topics.iter().zip(&status.publishers).zip(&status.received) {
+            received.insert((t.as_str(), p.as_str()), *n);
+        }
+        self.0
+            .iter()
+            .filter(|((topic, _), _)| status.topics.contains(topic))
+            .all(|((topic, gid), sent)| received.get(&(topic.as_str(), gid.as_str())).is_some_and(|got| got >= sent))
+    }
 }
 
 /// Runs the world node until its episodes are done or a shutdown signal arrives; returns the reports of
@@ -130,6 +168,11 @@ pub fn run(params: WorldNodeParams, ros: &RosArgs) -> Result<Vec<EpisodeReport>>
         episode: node.publisher(topics::EPISODE, qos::EPISODE)?,
         clock: node.publisher(topics::CLOCK, qos::CLOCK)?,
         markers: if params.publish_markers { Some(node.publisher(topics::MARKERS, qos::MARKERS)?) } else { None },
+        recorder_status: if params.wait_for_recorder {
+            Some(node.subscription(topics::RECORDER_STATUS, qos::RECORDER_STATUS)?)
+        } else {
+            None
+        },
     };
     let spinner = node.spinner()?;
     let executor = smol::Executor::new();
@@ -199,6 +242,7 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
     let started = Instant::now();
     let mut slots_done: u64 = 0;
     let mut latencies_us: Vec<u64> = Vec::new();
+    let mut sent = Sent::default();
 
     for episode in first_episode..last_episode {
         let seed = episode_seed(params.seed, episode);
@@ -213,7 +257,7 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
             let slot_started = Instant::now();
             let messages: Vec<UavObservation> = (0..m).map(|uav| observation_message(&world, uav, episode)).collect();
             for (uav, msg) in messages.iter().enumerate() {
-                publish(&io.observations[uav], msg.clone(), "observation");
+                sent.publish(&io.observations[uav], &topics::observation(uav), msg.clone());
             }
 
             let mut chosen: Vec<Option<Action>> = vec![None; m];
@@ -228,7 +272,7 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
                 }
                 if now >= next_retry {
                     for uav in (0..m).filter(|&u| chosen[u].is_none()) {
-                        publish(&io.observations[uav], messages[uav].clone(), "observation");
+                        sent.publish(&io.observations[uav], &topics::observation(uav), messages[uav].clone());
                     }
                     next_retry = now + retry;
                 }
@@ -315,10 +359,10 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
             let global_state = world.global_state();
             let outcome = world.step(&joint)?;
             acc.add(cfg, &outcome, &status);
-            publish(&io.state, state_message(&world, episode, global_state, &outcome, &status), "state");
-            publish(&io.clock, Clock { clock: stamp(cfg, episode, slot + 1).stamp }, "clock");
+            sent.publish(&io.state, topics::STATE, state_message(&world, episode, global_state, &outcome, &status));
+            sent.publish(&io.clock, topics::CLOCK, Clock { clock: stamp(cfg, episode, slot + 1).stamp });
             if let Some(markers) = &io.markers {
-                publish(markers, scene_markers(&world, episode), "markers");
+                sent.publish(markers, topics::MARKERS, scene_markers(&world, episode));
             }
             latencies_us.push(slot_started.elapsed().as_micros() as u64);
             slots_done += 1;
@@ -329,7 +373,7 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
             }
         }
         let report = acc.finish(episode, seed, m);
-        publish(&io.episode, report.to_msg(stamp(cfg, episode + 1, 0)), "episode");
+        sent.publish(&io.episode, topics::EPISODE, report.to_msg(stamp(cfg, episode + 1, 0)));
         if let Some(file) = metrics_file.as_mut() {
             writeln!(file, "{}", serde_json::to_string(&report)?)?;
             file.flush()?;
@@ -347,6 +391,9 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
         let text: String = latencies_us.iter().map(|us| format!("{us}\n")).collect();
         std::fs::write(path, text).with_context(|| format!("writing {path}"))?;
     }
+    if let Some(status) = &io.recorder_status {
+        wait_until_recorded(status, &sent, Duration::from_secs_f64(params.recorder_timeout_s)).await;
+    }
     let linger = async {
         smol::Timer::after(Duration::from_secs_f64(params.linger_s)).await;
     };
@@ -354,9 +401,29 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
     Ok(reports)
 }
 
-fn publish<M: serde::Serialize + std::fmt::Debug>(publisher: &Publisher<M>, msg: M, what: &str) {
-    if let Err(e) = publisher.publish(msg) {
-        tracing::warn!("publishing {what} failed: {e:?}");
+/// Waits until every recorder that reported a status counts all we sent (a recorder's reader may lag
+/// behind a fast world on a loaded machine, and the samples it has not acknowledged leave with our
+/// participant), or `timeout`.
+async fn wait_until_recorded(status: &Subscription<RecorderStatus>, sent: &Sent, timeout: Duration) {
+    let start = Instant::now();
+    let mut latest: BTreeMap<String, RecorderStatus> = BTreeMap::new();
+    loop {
+        while let Ok(Some((msg, info))) = status.take() {
+            latest.insert(tap::gid_hex(info.publisher_gid()), msg);
+        }
+        let behind: Vec<&str> = latest.values().filter(|s| !sent.all_recorded_by(s)).map(|s| s.bag.as_str()).collect();
+        if !latest.is_empty() && behind.is_empty() {
+            return;
+        }
+        if start.elapsed() >= timeout || Shutdown::requested() {
+            if latest.is_empty() {
+                tracing::warn!("no recorder status within {timeout:?}: leaving without knowing the bag is complete");
+            } else {
+                tracing::warn!("after {timeout:?} these bags still lack samples of ours: {behind:?}; leaving");
+            }
+            return;
+        }
+        smol::Timer::after(Duration::from_millis(10)).await;
     }
 }
 

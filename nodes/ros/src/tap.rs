@@ -1,0 +1,136 @@
+//! What recording nodes (`recorder`, `trainer capture`) share: a reader of any contract topic whose samples
+//! come out as CDR bytes with their times and publisher, and the tally of what was written that they
+//! publish on `/recorder/status`, so a world node can stay until its last samples are in the bag.
+
+use crate::{qos, topics, RosError, RosNode};
+use aeris_msgs::contract::{Topic, TopicVisitor};
+use aeris_msgs::{to_cdr, Header, RecorderStatus, RosMessage, Time};
+use ros2_client::qos::{Durability, History};
+use ros2_client::{Gid, Publisher, QosProfile, Subscription};
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+/// A recording reader keeps a deep queue, so a burst is not overwritten before it is written.
+pub const TAP_QOS: QosProfile =
+    qos::reliable_volatile().durability(Durability::Volatile).history(History::KeepLast { depth: 1000 });
+
+/// One sample as a bag stores it.
+pub struct Sample {
+    pub cdr: Vec<u8>,
+    /// When this process received it (ns since the epoch; now if DDS did not say).
+    pub received_ns: u64,
+    /// The publisher's source timestamp (the receive time if it sent none).
+    pub published_ns: u64,
+    pub publisher: Gid,
+}
+
+/// A reader of one topic, whatever its message type.
+pub trait Tap {
+    fn topic(&self) -> &str;
+    /// The next waiting sample; `Ok(None)` when none is waiting, `Err` naming the problem for one that
+    /// could not be decoded (it is consumed).
+    fn take(&self) -> Result<Option<Sample>, String>;
+}
+
+struct Typed<M: RosMessage + 'static> {
+    name: String,
+    sub: Subscription<M>,
+}
+
+impl<M: RosMessage + 'static> Tap for Typed<M> {
+    fn topic(&self) -> &str {
+        &self.name
+    }
+
+    fn take(&self) -> Result<Option<Sample>, String> {
+        let Some((msg, info)) = self.sub.take().map_err(|e| format!("{}: undecodable sample: {e:?}", self.name))?
+        else {
+            return Ok(None);
+        };
+        let received_ns = info.received_timestamp().map_or_else(now_ns, |t| t.to_nanos().max(0) as u64);
+        let published_ns = info.source_timestamp().map_or(received_ns, |t| t.to_nanos().max(0) as u64);
+        let cdr = to_cdr(&msg).map_err(|e| format!("{}: re-encoding a sample: {e}", self.name))?;
+        Ok(Some(Sample { cdr, received_ns, published_ns, publisher: info.publisher_gid() }))
+    }
+}
+
+/// A reader of `topic` with [`TAP_QOS`].
+pub fn tap(node: &mut RosNode, topic: Topic) -> Result<Box<dyn Tap>, RosError> {
+    struct Subscribe<'a>(&'a mut RosNode);
+    impl TopicVisitor for Subscribe<'_> {
+        type Output = Result<Box<dyn Tap>, RosError>;
+        fn visit<M: RosMessage + 'static>(self, topic: Topic) -> Self::Output {
+            let name = topic.name();
+            let sub = self.0.subscription::<M>(&name, TAP_QOS)?;
+            Ok(Box::new(Typed::<M> { name, sub }))
+        }
+    }
+    topic.visit(Subscribe(node))
+}
+
+fn now_ns() -> u64 {
+    SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64)
+}
+
+/// A publisher's GID as `/recorder/status` writes it: its 16 bytes in hex.
+pub fn gid_hex(gid: Gid) -> String {
+    gid.to_bytes16().iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// Counts what a recording node wrote, per (topic, publisher), and publishes it on `/recorder/status`
+/// when it changed, at most every `MIN_INTERVAL`.
+pub struct StatusTally {
+    publisher: Publisher<RecorderStatus>,
+    bag: String,
+    counts: BTreeMap<(String, String), u64>,
+    changed: bool,
+    last_sent: Option<Instant>,
+}
+
+impl StatusTally {
+    const MIN_INTERVAL: Duration = Duration::from_millis(20);
+
+    pub fn new(node: &mut RosNode, bag: &str) -> Result<Self, RosError> {
+        let publisher = node.publisher(topics::RECORDER_STATUS, qos::RECORDER_STATUS)?;
+        Ok(StatusTally { publisher, bag: bag.to_string(), counts: BTreeMap::new(), changed: true, last_sent: None })
+    }
+
+    pub fn count(&mut self, topic: &str, publisher: Gid) {
+        *self.counts.entry((topic.to_string(), gid_hex(publisher))).or_default() += 1;
+        self.changed = true;
+    }
+
+    /// Publishes the counts if they changed and the last status is old enough.
+    pub fn tick(&mut self) {
+        if self.changed && self.last_sent.is_none_or(|t| t.elapsed() >= Self::MIN_INTERVAL) {
+            self.send(false);
+        }
+    }
+
+    /// Publishes the final counts with `finished` set.
+    pub fn finish(&mut self) {
+        self.send(true);
+    }
+
+    fn send(&mut self, finished: bool) {
+        let now = now_ns();
+        let msg = RecorderStatus {
+            header: Header {
+                stamp: Time { sec: (now / 1_000_000_000) as i32, nanosec: (now % 1_000_000_000) as u32 },
+                frame_id: String::new(),
+            },
+            bag: self.bag.clone(),
+            topics: self.counts.keys().map(|(t, _)| t.clone()).collect(),
+            publishers: self.counts.keys().map(|(_, p)| p.clone()).collect(),
+            received: self.counts.values().copied().collect(),
+            finished,
+        };
+        match self.publisher.publish(msg) {
+            Ok(()) => {
+                self.changed = false;
+                self.last_sent = Some(Instant::now());
+            }
+            Err(e) => tracing::warn!("publishing {}: {e:?}", topics::RECORDER_STATUS),
+        }
+    }
+}
