@@ -43,8 +43,11 @@ pub struct ChildGuard {
 }
 
 impl ChildGuard {
+    /// Spawns `command` as the leader of its own process group, so that dropping the guard also ends
+    /// what a script child started (a fleet's nodes), not only the script.
     pub fn spawn(name: &str, command: &mut Command) -> Result<Self> {
-        let child = command.spawn().with_context(|| format!("spawning {name}"))?;
+        use std::os::unix::process::CommandExt as _;
+        let child = command.process_group(0).spawn().with_context(|| format!("spawning {name}"))?;
         Ok(ChildGuard { name: name.to_string(), child: Some(child) })
     }
 
@@ -72,9 +75,7 @@ impl ChildGuard {
                 return Ok(status);
             }
             if start.elapsed() > deadline {
-                let _ = child.kill();
-                let _ = child.wait();
-                self.child = None;
+                self.kill();
                 bail!("{} did not finish within {:?}", self.name, deadline);
             }
             std::thread::sleep(Duration::from_millis(20));
@@ -90,8 +91,11 @@ impl ChildGuard {
         Ok(())
     }
 
+    /// SIGKILLs the child's whole process group and reaps the child.
     pub fn kill(&mut self) {
         if let Some(mut child) = self.child.take() {
+            // SAFETY: kill(2) with a negative pid signals the group the child leads; no memory is shared.
+            unsafe { libc::kill(-(child.id() as libc::pid_t), libc::SIGKILL) };
             let _ = child.kill();
             let _ = child.wait();
         }

@@ -218,12 +218,9 @@ pub fn in_netns<T: Send + 'static>(ns: &str, f: impl FnOnce() -> T + Send + 'sta
     .map_err(|_| anyhow::anyhow!("the thread in {ns} panicked"))?
 }
 
+/// `ip -n NS ARGS`.
 fn ip(ns: &str, args: &[&str]) -> Result<()> {
-    let out = std::process::Command::new("ip").arg("-n").arg(ns).args(args).output().context("running ip")?;
-    if !out.status.success() {
-        bail!("ip -n {ns} {}: {}", args.join(" "), String::from_utf8_lossy(&out.stderr).trim());
-    }
-    Ok(())
+    crate::netns::ip(&[&["-n", ns], args].concat())
 }
 
 impl LinkEmulator {
@@ -379,10 +376,7 @@ impl Hosts {
         let mut made = Hosts { names: Vec::new() };
         for h in 0..hosts {
             let name = format!("{prefix}-e{h}");
-            let out = std::process::Command::new("ip").args(["netns", "add", &name]).output().context("running ip")?;
-            if !out.status.success() {
-                bail!("ip netns add {name}: {}", String::from_utf8_lossy(&out.stderr).trim());
-            }
+            crate::netns::ip(&["netns", "add", &name])?;
             made.names.push(name);
         }
         Ok(made)
@@ -392,7 +386,7 @@ impl Hosts {
 impl Drop for Hosts {
     fn drop(&mut self) {
         for name in &self.names {
-            let _ = std::process::Command::new("ip").args(["netns", "del", name]).output();
+            let _ = crate::netns::ip(&["netns", "del", name]);
         }
     }
 }

@@ -6,7 +6,8 @@
 use anyhow::{bail, Context, Result};
 use std::process::Command;
 
-fn ip(args: &[&str]) -> Result<()> {
+/// Runs `ip ARGS` (iproute2), failing with its error output.
+pub(crate) fn ip(args: &[&str]) -> Result<()> {
     let out = Command::new("ip").args(args).output().context("running ip (iproute2)")?;
     if !out.status.success() {
         bail!("ip {}: {}", args.join(" "), String::from_utf8_lossy(&out.stderr).trim());
@@ -78,7 +79,7 @@ impl TestNetwork {
 impl Drop for TestNetwork {
     fn drop(&mut self) {
         for ns in self.hosts.iter().chain(std::iter::once(&format!("{}-sw", self.prefix))) {
-            let _ = Command::new("ip").args(["netns", "del", ns]).output();
+            let _ = ip(&["netns", "del", ns]);
         }
     }
 }
@@ -123,8 +124,7 @@ impl HostFleet {
         let emulator = crate::linkemu::LinkEmulator::start(&hosts.names, subnet, seed).expect("TAPs and the relay");
         for ns in &hosts.names {
             // DDS discovery multicast goes out of the TAP.
-            let out = Command::new("ip").args(["-n", ns, "route", "add", "224.0.0.0/4", "dev", "tap0"]).output();
-            assert!(out.is_ok_and(|o| o.status.success()), "multicast route in {ns}");
+            ip(&["-n", ns, "route", "add", "224.0.0.0/4", "dev", "tap0"]).expect("multicast route");
         }
         let actor_args = if recorder { crate::ACTOR_RECORDED } else { &[] };
         HostFleet::with_links(Links::Emulated { emulator, hosts }, label, uavs, domain, actor_args)

@@ -45,14 +45,21 @@ fn a_fleet_across_hosts_flies_exactly_as_in_process() {
     let reference = in_process(&cfg, 21, 2, &|_| Box::new(isac::HeuristicPolicy::new(&cfg)));
     println!(
         "3 actors on 3 hosts, world on a fourth: 200 slots in {seconds:.1} s, fallbacks {}",
-        reports.iter().map(|r| r.fallback_timeout).sum::<u64>()
+        timeout_fallbacks(&reports)
     );
     assert_eq!(reports, reference);
 }
 
 // Loss and delay run on the userspace link emulator (aeris_sitl::linkemu): this kernel has no sch_netem.
-fn impaired(impairment: Impairment) -> Option<Impairment> {
-    Some(impairment)
+/// Sets `impairment` on both directions of each link of `hosts`.
+fn impair(f: &HostFleet, hosts: std::ops::Range<usize>, impairment: &Impairment) {
+    for h in hosts {
+        f.emulator().set(h, Some(impairment.clone()), Some(impairment.clone()));
+    }
+}
+
+fn timeout_fallbacks(reports: &[isac::EpisodeReport]) -> u64 {
+    reports.iter().map(|r| r.fallback_timeout).sum()
 }
 
 /// Frames dropped, delayed and duplicated over all hosts' links, both directions.
@@ -84,12 +91,10 @@ fn ten_percent_loss_on_every_link_keeps_the_lockstep() {
     let domain = unique_domain();
     let f = HostFleet::start_emulated("l", 3, domain, 11, false);
     let loss = Impairment { loss: 0.10, ..Default::default() };
-    for h in 0..4 {
-        f.emulator().set(h, impaired(loss.clone()), impaired(loss.clone()));
-    }
+    impair(&f, 0..4, &loss);
     let (reports, seconds, _) = run_world(&f, domain, &args(3, 2, 50, 1000));
     let slots: usize = reports.iter().map(|r| r.slots).sum();
-    let fallbacks: u64 = reports.iter().map(|r| r.fallback_timeout).sum();
+    let fallbacks = timeout_fallbacks(&reports);
     let (dropped, _, _) = link_totals(&f, 4);
     println!(
         "10% loss on all 4 links (both directions): {slots} slots in {seconds:.1} s ({:.1} slots/s), {dropped} \
@@ -111,11 +116,9 @@ fn fifty_ms_delay_with_jitter_slows_the_slot_and_loses_nothing() {
     let f = HostFleet::start_emulated("d", 3, domain, 12, false);
     let delay =
         Impairment { delay: Duration::from_millis(50), jitter: Duration::from_millis(10), ..Default::default() };
-    for h in 1..4 {
-        f.emulator().set(h, impaired(delay.clone()), impaired(delay.clone()));
-    }
+    impair(&f, 1..4, &delay);
     let (reports, seconds, _) = run_world(&f, domain, &args(3, 1, 40, 2000));
-    let fallbacks: u64 = reports.iter().map(|r| r.fallback_timeout).sum();
+    let fallbacks = timeout_fallbacks(&reports);
     let (_, delayed, _) = link_totals(&f, 4);
     println!(
         "50 ms ± 10 ms each way on the actor links: 40 slots in {seconds:.1} s ({:.0} ms/slot), {delayed} frames \
@@ -143,22 +146,20 @@ fn reordering_duplication_and_a_burst_on_one_actor_keep_the_flight() {
         duplicate: 0.01,
         ..Default::default()
     };
-    for h in 0..4 {
-        f.emulator().set(h, impaired(shaky.clone()), impaired(shaky.clone()));
-    }
+    impair(&f, 0..4, &shaky);
     let burst = Burst { p_good_to_bad: 0.086, p_bad_to_good: 0.2, loss_good: 0.0, loss_bad: 1.0 };
     let bursty = Impairment { burst: Some(burst), ..shaky.clone() };
     let (reports, seconds, _) = std::thread::scope(|s| {
         let emulator = f.emulator();
         s.spawn(move || {
             std::thread::sleep(Duration::from_secs(2));
-            emulator.set(1, impaired(bursty.clone()), impaired(bursty));
+            emulator.set(1, Some(bursty.clone()), Some(bursty));
             std::thread::sleep(Duration::from_secs(3));
-            emulator.set(1, impaired(shaky.clone()), impaired(shaky));
+            emulator.set(1, Some(shaky.clone()), Some(shaky));
         });
         run_world(&f, domain, &args(3, 2, 60, 2000))
     });
-    let fallbacks: u64 = reports.iter().map(|r| r.fallback_timeout).sum();
+    let fallbacks = timeout_fallbacks(&reports);
     let stale: u64 = reports.iter().map(|r| r.stale_actions).sum();
     let (dropped, delayed, duplicated) = link_totals(&f, 4);
     println!(
@@ -178,7 +179,7 @@ fn a_blackout_of_the_worlds_link_and_a_lossy_recorder_lose_no_episode_and_no_mes
     let f = HostFleet::start_emulated("b", 3, domain, 14, true);
     let recorder_host = 4;
     let lossy = Impairment { loss: 0.10, ..Default::default() };
-    f.emulator().set(recorder_host, impaired(lossy.clone()), impaired(lossy));
+    impair(&f, recorder_host..recorder_host + 1, &lossy);
     let bag = f.dir.path().join("bag");
     let log = std::fs::File::create(f.dir.path().join("recorder.log")).unwrap();
     let mut rec = f.command(recorder_host, &binary("recorder"));
@@ -195,7 +196,7 @@ fn a_blackout_of_the_worlds_link_and_a_lossy_recorder_lose_no_episode_and_no_mes
     world_args.extend(["--ros-args", "-p", "wait_for_recorder:=true"].map(String::from));
     let blackout =
         Impairment { blackouts: vec![(Duration::from_secs(4), Duration::from_secs(6))], ..Default::default() };
-    f.emulator().set(0, impaired(blackout.clone()), impaired(blackout));
+    impair(&f, 0..1, &blackout);
     let (reports, seconds, _) = run_world(&f, domain, &world_args);
     std::thread::sleep(Duration::from_millis(500));
     recorder.interrupt_and_wait(Duration::from_secs(20)).unwrap();

@@ -407,14 +407,7 @@ fn run(cli: Cli, ros: aeris_ros::RosArgs) -> Result<()> {
                 cfg.validate()?;
             }
             let support = match support_bag {
-                Some(bag) => {
-                    let opened =
-                        aeris_bag::reader::Bag::open(&bag).with_context(|| format!("opening {}", bag.display()))?;
-                    let data = aeris_bag::dataset::load_dataset(&opened, aeris_bag::reader::ReadMode::Salvage, false)?;
-                    let actions: Vec<Vec<f32>> =
-                        data.episodes.iter().flat_map(|e| e.joint_actions.iter().cloned()).collect();
-                    Some(support_cache::support(&bag, &actions, support_k, support_percentile)?)
-                }
+                Some(bag) => Some(support_cache::support(&bag, support_k, support_percentile)?),
                 None => None,
             };
             let evaluation = aeris_learn::evaluation::evaluate(&cfg, &policy, episodes, seed, support.as_ref())?;

@@ -1,15 +1,17 @@
-//! The support test's threshold, computed once per log: it is the percentile of the log's own k-NN
-//! distances, O(n²) in the log's joint actions (minutes for a 1,000-episode log), and the same for every
-//! policy evaluated against that log. Cached in the system temp folder, keyed by the bag's files (path, size,
-//! modification time), k, the percentile and the action count; a cached value is the very number `new`
-//! computed, so the OOD ratios do not change.
+//! The support test against a log, computed once per log. Its threshold is the percentile of the log's own
+//! k-NN distances, O(n²) in the log's joint actions (minutes for a 1,000-episode log), and reading the log's
+//! joint actions means decoding the whole bag (about 30 s for 1,000 episodes); both are the same for every
+//! policy evaluated against that log. Both are cached in the system temp folder, keyed by the bag's files
+//! (path, size, modification time) and, for the threshold, k, the percentile and the action count. A cached
+//! value is the very one computed (f32 and f64 bits), so the OOD ratios do not change.
 
 use aeris_learn::evaluation::JointActionSupport;
 use anyhow::{Context, Result};
 use std::hash::{Hash, Hasher};
 use std::path::{Path, PathBuf};
 
-fn cache_file(bag: &Path, k: usize, percentile: f64, n: usize) -> Result<PathBuf> {
+/// A hash of the bag's identity: its resolved path and each file's path, size and modification time.
+fn bag_hasher(bag: &Path) -> Result<std::collections::hash_map::DefaultHasher> {
     let mut hasher = std::collections::hash_map::DefaultHasher::new();
     let bag = bag.canonicalize().with_context(|| format!("resolving {}", bag.display()))?;
     bag.hash(&mut hasher);
@@ -23,28 +25,91 @@ fn cache_file(bag: &Path, k: usize, percentile: f64, n: usize) -> Result<PathBuf
         let meta = std::fs::metadata(&f)?;
         (f, meta.len(), meta.modified().ok()).hash(&mut hasher);
     }
-    (k, percentile.to_bits(), n).hash(&mut hasher);
-    Ok(std::env::temp_dir().join("aeris-support-threshold").join(format!("{:016x}.bits", hasher.finish())))
+    Ok(hasher)
 }
 
-/// The support test of `actions` (the joint actions of `bag`), its threshold from the cache when there.
-pub fn support(bag: &Path, actions: &[Vec<f32>], k: usize, percentile: f64) -> Result<JointActionSupport> {
-    let path = cache_file(bag, k, percentile, actions.len())?;
+fn cache_dir() -> PathBuf {
+    std::env::temp_dir().join("aeris-support-threshold")
+}
+
+/// Writes `bytes` to `path` through a temporary file, so a reader never sees half of it; a cache that
+/// cannot be written only costs time next run.
+fn store(path: &Path, bytes: &[u8]) {
+    let tmp = path.with_extension(format!("tmp{}", std::process::id()));
+    let written = std::fs::create_dir_all(cache_dir())
+        .and_then(|_| std::fs::write(&tmp, bytes))
+        .and_then(|_| std::fs::rename(&tmp, path));
+    if let Err(e) = written {
+        eprintln!("trainer: not cached ({}): {e}", path.display());
+    }
+}
+
+/// The joint actions of every episode of `bag` (salvage mode), from the cache when there.
+fn log_joint_actions(bag: &Path) -> Result<Vec<Vec<f32>>> {
+    let path = cache_dir().join(format!("{:016x}.actions", bag_hasher(bag)?.finish()));
+    if let Some(actions) = std::fs::read(&path).ok().and_then(|b| decode_actions(&b)) {
+        return Ok(actions);
+    }
+    let opened = aeris_bag::reader::Bag::open(bag).with_context(|| format!("opening {}", bag.display()))?;
+    let data = aeris_bag::dataset::load_dataset(&opened, aeris_bag::reader::ReadMode::Salvage, false)?;
+    let actions: Vec<Vec<f32>> = data.episodes.iter().flat_map(|e| e.joint_actions.iter().cloned()).collect();
+    store(&path, &encode_actions(&actions));
+    Ok(actions)
+}
+
+/// Row count and width (u64 little-endian), then the rows' f32 values little-endian.
+fn encode_actions(actions: &[Vec<f32>]) -> Vec<u8> {
+    let width = actions.first().map_or(0, Vec::len);
+    let mut bytes = Vec::with_capacity(16 + actions.len() * width * 4);
+    bytes.extend((actions.len() as u64).to_le_bytes());
+    bytes.extend((width as u64).to_le_bytes());
+    for v in actions.iter().flatten() {
+        bytes.extend(v.to_le_bytes());
+    }
+    bytes
+}
+
+/// `None` for anything but a whole file `encode_actions` wrote.
+fn decode_actions(bytes: &[u8]) -> Option<Vec<Vec<f32>>> {
+    let word = |i: usize| Some(u64::from_le_bytes(bytes.get(i * 8..i * 8 + 8)?.try_into().ok()?) as usize);
+    let (rows, width) = (word(0)?, word(1)?);
+    let values = bytes.get(16..)?;
+    if values.len() != rows.checked_mul(width)?.checked_mul(4)? {
+        return None;
+    }
+    let floats: Vec<f32> = values.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+    Some(floats.chunks(width.max(1)).take(rows).map(<[f32]>::to_vec).collect())
+}
+
+/// The support test of the joint actions of `bag`, its inputs from the cache when there.
+pub fn support(bag: &Path, k: usize, percentile: f64) -> Result<JointActionSupport> {
+    let actions = log_joint_actions(bag)?;
+    let mut hasher = bag_hasher(bag)?;
+    (k, percentile.to_bits(), actions.len()).hash(&mut hasher);
+    let path = cache_dir().join(format!("{:016x}.bits", hasher.finish()));
     // Stored as the f64's bits, so the value read back is exactly the one computed.
     let cached = std::fs::read_to_string(&path).ok().and_then(|t| t.trim().parse::<u64>().ok()).map(f64::from_bits);
     if let Some(threshold) = cached.filter(|t| t.is_finite()) {
-        return Ok(JointActionSupport::with_threshold(actions, k, percentile, threshold)?);
+        return Ok(JointActionSupport::with_threshold(&actions, k, percentile, threshold)?);
     }
-    let support = JointActionSupport::new(actions, k, percentile)?;
-    // A cache that cannot be written only costs time next run.
-    if let Some(dir) = path.parent() {
-        let tmp = path.with_extension(format!("tmp{}", std::process::id()));
-        let written = std::fs::create_dir_all(dir)
-            .and_then(|_| std::fs::write(&tmp, support.threshold.to_bits().to_string()))
-            .and_then(|_| std::fs::rename(&tmp, &path));
-        if let Err(e) = written {
-            eprintln!("trainer: support threshold not cached ({}): {e}", path.display());
-        }
-    }
+    let support = JointActionSupport::new(&actions, k, percentile)?;
+    store(&path, support.threshold.to_bits().to_string().as_bytes());
     Ok(support)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cached_actions_read_back_bit_for_bit_and_damaged_files_are_not_used() {
+        let actions = vec![vec![0.5, -1.0, f32::MIN_POSITIVE], vec![1e-30, 0.0, -0.0]];
+        let bytes = encode_actions(&actions);
+        let back = decode_actions(&bytes).unwrap();
+        let bits = |a: &[Vec<f32>]| a.iter().flatten().map(|v| v.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&back), bits(&actions));
+        assert_eq!(decode_actions(&bytes[..bytes.len() - 1]), None, "truncated");
+        assert_eq!(decode_actions(&bytes[..10]), None, "no header");
+        assert_eq!(decode_actions(&encode_actions(&[])), Some(vec![]));
+    }
 }
