@@ -71,9 +71,15 @@ impl Recorded {
 const SHUTDOWN_QUIET: Duration = Duration::from_millis(300);
 const SHUTDOWN_DRAIN_MAX: Duration = Duration::from_secs(3);
 
-fn subscribe(node: &mut RosNode, bag: &mut BagWriter, topic: &str) -> Result<Option<Recorded>> {
+fn subscribe(
+    node: &mut RosNode,
+    bag: &mut BagWriter,
+    tally: &mut StatusTally,
+    topic: &str,
+) -> Result<Option<Recorded>> {
     let Some(topic) = Topic::parse(topic) else { return Ok(None) };
     let id = bag.add_topic(topic_spec(topic))?;
+    tally.recording(&topic.name());
     Ok(Some(Recorded { tap: tap(node, topic)?, id }))
 }
 
@@ -101,15 +107,15 @@ fn run() -> Result<()> {
     if flags.markers {
         wanted.push(Topic::Markers.name());
     }
+    let mut tally = StatusTally::new(&mut node, &flags.out.display().to_string())?;
     let mut recorded: Vec<Recorded> = Vec::new();
     for t in &wanted {
-        match subscribe(&mut node, &mut bag, t)? {
+        match subscribe(&mut node, &mut bag, &mut tally, t)? {
             Some(r) => recorded.push(r),
             None => anyhow::bail!("`{t}` is not an AERIS topic (known: {})", aeris_msgs::contract::KNOWN),
         }
     }
     let discover = flags.topics.is_empty();
-    let mut tally = StatusTally::new(&mut node, &flags.out.display().to_string())?;
     let mut log = RateLimitedLog::new(Duration::from_secs(2));
     let spinner = node.spinner()?;
     let executor = smol::Executor::new();
@@ -170,7 +176,7 @@ fn run() -> Result<()> {
                     {
                         continue;
                     }
-                    if let Some(r) = subscribe(&mut node, &mut bag, &t)? {
+                    if let Some(r) = subscribe(&mut node, &mut bag, &mut tally, &t)? {
                         tracing::info!("recording {t}");
                         recorded.push(r);
                     }

@@ -95,6 +95,13 @@ impl StatusTally {
         Ok(StatusTally { publisher, bag: bag.to_string(), counts: BTreeMap::new(), changed: true, last_sent: None })
     }
 
+    /// Lists `topic` as recorded before any of its samples arrived (an entry with no publisher and 0), so
+    /// a world does not take a recorder that has heard nothing of a topic yet for one that skips it.
+    pub fn recording(&mut self, topic: &str) {
+        self.counts.entry((topic.to_string(), String::new())).or_default();
+        self.changed = true;
+    }
+
     pub fn count(&mut self, topic: &str, publisher: Gid) {
         *self.counts.entry((topic.to_string(), gid_hex(publisher))).or_default() += 1;
         self.changed = true;

@@ -21,11 +21,12 @@ pub fn run(out: &Path, uavs: usize, episodes: Option<usize>, idle_timeout_s: f64
         BagWriter::create(out, WriterOptions::default()).with_context(|| format!("creating {}", out.display()))?;
     // What the dataset is built from: the world's state and summaries and each UAV's observations.
     let used = [Topic::State, Topic::Episode].into_iter().chain((0..uavs).map(Topic::Observation));
+    let mut tally = StatusTally::new(&mut node, &out.display().to_string())?;
     let mut sources = Vec::new();
     for topic in used {
         sources.push((bag.add_topic(topic_spec(topic))?, tap(&mut node, topic)?));
+        tally.recording(&topic.name());
     }
-    let mut tally = StatusTally::new(&mut node, &out.display().to_string())?;
     let mut log = RateLimitedLog::new(Duration::from_secs(2));
     let spinner = node.spinner()?;
     std::thread::spawn(move || smol::block_on(spinner));

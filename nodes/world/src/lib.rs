@@ -531,3 +531,37 @@ mod registry_tests {
         assert_eq!(r.check(0, 7), Registration::Impostor, "the old publisher is now the impostor");
     }
 }
+
+#[cfg(test)]
+mod recorder_wait_tests {
+    use super::*;
+
+    fn status(entries: &[(&str, &str, u64)]) -> RecorderStatus {
+        RecorderStatus {
+            topics: entries.iter().map(|e| e.0.to_string()).collect(),
+            publishers: entries.iter().map(|e| e.1.to_string()).collect(),
+            received: entries.iter().map(|e| e.2).collect(),
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn the_world_waits_for_each_of_its_own_samples_on_the_topics_a_recorder_records() {
+        let sent = Sent(BTreeMap::from([
+            (("/world/state".to_string(), "aa".to_string()), 600),
+            (("/uav0/observation".to_string(), "bb".to_string()), 612),
+        ]));
+        // A recorder lists a topic it has heard nothing of yet with an empty publisher: still behind.
+        let nothing_yet = status(&[("/world/state", "", 0), ("/uav0/observation", "", 0)]);
+        assert!(!sent.all_recorded_by(&nothing_yet));
+        let behind = status(&[("/world/state", "aa", 599), ("/uav0/observation", "bb", 612)]);
+        assert!(!sent.all_recorded_by(&behind), "one state short");
+        let done = status(&[("/world/state", "aa", 600), ("/uav0/observation", "bb", 612)]);
+        assert!(sent.all_recorded_by(&done));
+        // Samples of another publisher (a world that was killed and restarted) do not count for ours.
+        let other = status(&[("/world/state", "old", 900), ("/uav0/observation", "bb", 612)]);
+        assert!(!sent.all_recorded_by(&other));
+        // A recorder that does not record a topic at all is not waited on for it.
+        assert!(sent.all_recorded_by(&status(&[("/world/state", "aa", 600)])));
+    }
+}
