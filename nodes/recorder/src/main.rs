@@ -5,7 +5,7 @@
 
 use aeris_bag::{topic_spec, BagWriter, TopicId, WriterOptions};
 use aeris_msgs::contract::Topic;
-use aeris_ros::tap::{tap, StatusTally, Tap};
+use aeris_ros::tap::{drain, tap, StatusTally, Tap};
 use aeris_ros::{parse_command_line, RateLimitedLog, RosNode, Shutdown};
 use anyhow::{Context, Result};
 use clap::Parser;
@@ -51,18 +51,7 @@ struct Recorded {
 impl Recorded {
     /// Writes every sample waiting into the bag and the tally; returns how many.
     fn drain(&self, bag: &mut BagWriter, tally: &mut StatusTally, log: &mut RateLimitedLog) -> Result<usize> {
-        let mut n = 0;
-        loop {
-            match self.tap.take() {
-                Ok(Some(sample)) => {
-                    bag.write(self.id, sample.received_ns, sample.published_ns, &sample.cdr)?;
-                    tally.count(self.tap.topic(), sample.publisher);
-                    n += 1;
-                }
-                Ok(None) => return Ok(n),
-                Err(e) => log.warn(|| e),
-            }
-        }
+        Ok(drain(self.tap.as_ref(), tally, log, |s| bag.write(self.id, s.received_ns, s.published_ns, &s.cdr))?)
     }
 }
 

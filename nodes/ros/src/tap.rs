@@ -2,17 +2,16 @@
 //! come out as CDR bytes with their times and publisher, and the tally of what was written that they
 //! publish on `/recorder/status`, so a world node can stay until its last samples are in the bag.
 
-use crate::{qos, topics, RosError, RosNode};
+use crate::{qos, topics, RateLimitedLog, RosError, RosNode};
 use aeris_msgs::contract::{Topic, TopicVisitor};
 use aeris_msgs::{to_cdr, Header, RecorderStatus, RosMessage, Time};
-use ros2_client::qos::{Durability, History};
+use ros2_client::qos::History;
 use ros2_client::{Gid, Publisher, QosProfile, Subscription};
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 /// A recording reader keeps a deep queue, so a burst is not overwritten before it is written.
-pub const TAP_QOS: QosProfile =
-    qos::reliable_volatile().durability(Durability::Volatile).history(History::KeepLast { depth: 1000 });
+pub const TAP_QOS: QosProfile = qos::reliable_volatile().history(History::KeepLast { depth: 1000 });
 
 /// One sample as a bag stores it.
 pub struct Sample {
@@ -66,6 +65,28 @@ pub fn tap(node: &mut RosNode, topic: Topic) -> Result<Box<dyn Tap>, RosError> {
         }
     }
     topic.visit(Subscribe(node))
+}
+
+/// Takes every sample waiting on `tap` and hands it to `write`, then counts it in `tally`; a sample that
+/// cannot be decoded is logged (rate-limited) and skipped. Returns how many were written.
+pub fn drain<E>(
+    tap: &dyn Tap,
+    tally: &mut StatusTally,
+    log: &mut RateLimitedLog,
+    mut write: impl FnMut(&Sample) -> Result<(), E>,
+) -> Result<usize, E> {
+    let mut n = 0;
+    loop {
+        match tap.take() {
+            Ok(Some(sample)) => {
+                write(&sample)?;
+                tally.count(tap.topic(), sample.publisher);
+                n += 1;
+            }
+            Ok(None) => return Ok(n),
+            Err(e) => log.warn(|| e),
+        }
+    }
 }
 
 fn now_ns() -> u64 {

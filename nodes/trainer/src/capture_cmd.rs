@@ -6,7 +6,7 @@
 use aeris_bag::dataset::DatasetBuilder;
 use aeris_bag::{topic_spec, BagWriter, WriterOptions};
 use aeris_msgs::contract::Topic;
-use aeris_ros::tap::{tap, StatusTally};
+use aeris_ros::tap::{drain, tap, StatusTally};
 use aeris_ros::{RateLimitedLog, RosArgs, RosNode, Shutdown};
 use anyhow::{Context, Result};
 use std::path::Path;
@@ -38,18 +38,11 @@ pub fn run(out: &Path, uavs: usize, episodes: Option<usize>, idle_timeout_s: f64
     loop {
         let mut taken = 0usize;
         for (id, tap) in &sources {
-            loop {
-                match tap.take() {
-                    Ok(Some(sample)) => {
-                        bag.write(*id, sample.received_ns, sample.published_ns, &sample.cdr)?;
-                        builder.push(tap.topic(), &sample.cdr);
-                        tally.count(tap.topic(), sample.publisher);
-                        taken += 1;
-                    }
-                    Ok(None) => break,
-                    Err(e) => log.warn(|| e),
-                }
-            }
+            taken += drain(tap.as_ref(), &mut tally, &mut log, |sample| {
+                bag.write(*id, sample.received_ns, sample.published_ns, &sample.cdr)?;
+                builder.push(tap.topic(), &sample.cdr);
+                anyhow::Ok(())
+            })?;
         }
         tally.tick();
         received += taken;

@@ -1,18 +1,19 @@
 //! The support test against a log, computed once per log. Its threshold is the percentile of the log's own
 //! k-NN distances, O(n²) in the log's joint actions (minutes for a 1,000-episode log), and reading the log's
-//! joint actions means decoding the whole bag (about 30 s for 1,000 episodes); both are the same for every
+//! joint actions means decoding the whole bag (about 3 s for 1,000 episodes); both are the same for every
 //! policy evaluated against that log. Both are cached in the system temp folder, keyed by the bag's files
 //! (path, size, modification time) and, for the threshold, k, the percentile and the action count. A cached
 //! value is the very one computed (f32 and f64 bits), so the OOD ratios do not change.
 
 use aeris_learn::evaluation::JointActionSupport;
 use anyhow::{Context, Result};
+use std::collections::hash_map::DefaultHasher;
 use std::hash::{Hash, Hasher};
 use std::path::{Path, PathBuf};
 
 /// A hash of the bag's identity: its resolved path and each file's path, size and modification time.
-fn bag_hasher(bag: &Path) -> Result<std::collections::hash_map::DefaultHasher> {
-    let mut hasher = std::collections::hash_map::DefaultHasher::new();
+fn bag_hasher(bag: &Path) -> Result<DefaultHasher> {
+    let mut hasher = DefaultHasher::new();
     let bag = bag.canonicalize().with_context(|| format!("resolving {}", bag.display()))?;
     bag.hash(&mut hasher);
     let mut files: Vec<PathBuf> = if bag.is_dir() {
@@ -44,9 +45,10 @@ fn store(path: &Path, bytes: &[u8]) {
     }
 }
 
-/// The joint actions of every episode of `bag` (salvage mode), from the cache when there.
-fn log_joint_actions(bag: &Path) -> Result<Vec<Vec<f32>>> {
-    let path = cache_dir().join(format!("{:016x}.actions", bag_hasher(bag)?.finish()));
+/// The joint actions of every episode of `bag` (salvage mode), from the cache when there; `bag_key` is
+/// [`bag_hasher`] of it.
+fn log_joint_actions(bag: &Path, bag_key: &DefaultHasher) -> Result<Vec<Vec<f32>>> {
+    let path = cache_dir().join(format!("{:016x}.actions", bag_key.finish()));
     if let Some(actions) = std::fs::read(&path).ok().and_then(|b| decode_actions(&b)) {
         return Ok(actions);
     }
@@ -83,8 +85,9 @@ fn decode_actions(bytes: &[u8]) -> Option<Vec<Vec<f32>>> {
 
 /// The support test of the joint actions of `bag`, its inputs from the cache when there.
 pub fn support(bag: &Path, k: usize, percentile: f64) -> Result<JointActionSupport> {
-    let actions = log_joint_actions(bag)?;
-    let mut hasher = bag_hasher(bag)?;
+    let bag_key = bag_hasher(bag)?;
+    let actions = log_joint_actions(bag, &bag_key)?;
+    let mut hasher = bag_key.clone();
     (k, percentile.to_bits(), actions.len()).hash(&mut hasher);
     let path = cache_dir().join(format!("{:016x}.bits", hasher.finish()));
     // Stored as the f64's bits, so the value read back is exactly the one computed.
