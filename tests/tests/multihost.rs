@@ -80,6 +80,14 @@ fn flight(reports: &[isac::EpisodeReport]) -> Vec<isac::EpisodeReport> {
     reports.iter().map(|r| isac::EpisodeReport { stale_actions: 0, ..r.clone() }).collect()
 }
 
+/// Action deadline for the tests that lose frames. Under 10% loss on every link a slot's latency has a long
+/// tail, because a reliable reader releases samples in order: a lost observation or action holds back the
+/// re-sent ones until the heartbeat/ACKNACK round repairs it. Measured over 1,000 slots (M = 3, the
+/// `loss_tail` example), idle and beside two busy loops: P(slot > 100/200/300/400/500 ms) = 0.45 / 0.16 / 0.05
+/// / 0.018 / 0.005, longest 666 ms and 860 ms; the tail shrinks about 3× per 100 ms. A 1 s deadline was hit
+/// once in a 100-slot CI run (stop 23); 3 s leaves about 20 more factors of 3.
+const LOSSY_DEADLINE_MS: u64 = 3000;
+
 fn heuristic_reference(horizon: usize, episodes: u64) -> Vec<isac::EpisodeReport> {
     let cfg = isac::WorldConfig { horizon, ..Default::default() };
     in_process(&cfg, 21, episodes, &|_| Box::new(isac::HeuristicPolicy::new(&cfg)))
@@ -92,19 +100,29 @@ fn ten_percent_loss_on_every_link_keeps_the_lockstep() {
     let f = HostFleet::start_emulated("l", 3, domain, 11, false);
     let loss = Impairment { loss: 0.10, ..Default::default() };
     impair(&f, 0..4, &loss);
-    let (reports, seconds, _) = run_world(&f, domain, &args(3, 2, 50, 1000));
+    let latency = f.dir.path().join("latency.txt");
+    let mut world_args = args(3, 2, 50, LOSSY_DEADLINE_MS);
+    world_args.extend(["--ros-args".into(), "-p".into(), format!("latency_out:={}", latency.display())]);
+    let (reports, seconds, _) = run_world(&f, domain, &world_args);
     let slots: usize = reports.iter().map(|r| r.slots).sum();
     let fallbacks = timeout_fallbacks(&reports);
     let (dropped, _, _) = link_totals(&f, 4);
+    let longest_ms = std::fs::read_to_string(&latency)
+        .expect("latency file")
+        .lines()
+        .map(|l| l.parse::<u64>().expect("latency in µs"))
+        .max()
+        .unwrap_or(0) as f64
+        / 1000.0;
     println!(
-        "10% loss on all 4 links (both directions): {slots} slots in {seconds:.1} s ({:.1} slots/s), {dropped} \
-        frames dropped, {fallbacks} timeout fallbacks",
+        "10% loss on all 4 links (both directions): {slots} slots in {seconds:.1} s ({:.1} slots/s), longest \
+        slot {longest_ms:.0} ms, {dropped} frames dropped, {fallbacks} timeout fallbacks",
         slots as f64 / seconds
     );
     assert_eq!(slots, 100, "every slot completed");
     assert!(dropped > 100, "the links did lose frames: {dropped}");
-    // Reliable QoS retransmits and the world re-sends observations within the 1 s deadline: losses cost
-    // time, not actions, and the flight is the in-process one.
+    // Reliable QoS retransmits and the world re-sends observations within the deadline: losses cost time,
+    // not actions, and the flight is the in-process one.
     assert_eq!(fallbacks, 0);
     assert_eq!(flight(&reports), heuristic_reference(50, 2), "loss changes timing, not the flight");
 }
@@ -157,7 +175,7 @@ fn reordering_duplication_and_a_burst_on_one_actor_keep_the_flight() {
             std::thread::sleep(Duration::from_secs(3));
             emulator.set(1, Some(shaky.clone()), Some(shaky));
         });
-        run_world(&f, domain, &args(3, 2, 60, 2000))
+        run_world(&f, domain, &args(3, 2, 60, LOSSY_DEADLINE_MS))
     });
     let fallbacks = timeout_fallbacks(&reports);
     let stale: u64 = reports.iter().map(|r| r.stale_actions).sum();
