@@ -12,15 +12,15 @@ use aeris_ros::{qos, tap, topics, RateLimitedLog, RosArgs, RosNode, Shutdown};
 use anyhow::{Context as _, Result};
 use futures::{FutureExt, StreamExt};
 use isac::messages::{observation_message, scene_markers, stamp, state_message};
-use isac::{
-    episode_seed, resolve_action, Action, ActionStatus, EpisodeAccumulator, EpisodeReport, World, WorldConfig,
-    FALLBACK_ACTION,
-};
+use isac::{episode_seed, EpisodeAccumulator, EpisodeReport, World, WorldConfig};
 use serde::{Deserialize, Serialize};
+use slot::{ClosedSlot, PublisherRegistry, SlotCollector, Verdict};
 use std::collections::BTreeMap;
 use std::io::Write as _;
 use std::path::Path;
 use std::time::{Duration, Instant};
+
+pub mod slot;
 
 /// Every setting of the world node; each is a ROS parameter (`-p episodes:=5`, `-p world.num_uavs:=6`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -260,102 +260,40 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
                 sent.publish(&io.observations[uav], &topics::observation(uav), msg.clone());
             }
 
-            let mut chosen: Vec<Option<Action>> = vec![None; m];
-            let mut reason = vec![ActionStatus::Timeout; m];
+            let mut collector = SlotCollector::new(&mut registry, episode, slot as u64);
             let deadline = Instant::now() + Duration::from_millis(params.action_timeout_ms);
             let retry = Duration::from_millis(params.retry_ms);
             let mut next_retry = Instant::now() + retry;
-            while chosen.iter().any(Option::is_none) {
+            while !collector.is_complete() {
                 let now = Instant::now();
                 if now >= deadline {
                     break;
                 }
                 if now >= next_retry {
-                    for uav in (0..m).filter(|&u| chosen[u].is_none()) {
+                    for uav in collector.missing() {
                         sent.publish(&io.observations[uav], &topics::observation(uav), messages[uav].clone());
                     }
                     next_retry = now + retry;
                 }
                 let wake = FutureExt::map(smol::Timer::at(deadline.min(next_retry)), |_| None);
                 let Some((uav, received)) = smol::future::or(incoming.next(), wake).await else { continue };
-                let (msg, publisher) = match received {
-                    Ok((msg, info)) => (msg, info.publisher_gid()),
+                let topic = topics::action(uav);
+                let verdict = match &received {
+                    Ok((msg, info)) => collector.offer(uav, info.publisher_gid(), msg),
                     Err(e) => {
-                        acc.count_rejected(ActionStatus::Malformed);
-                        reason[uav] = ActionStatus::Malformed;
-                        bad_input_log.warn(|| format!("undecodable action on {}: {e:?}", topics::action(uav)));
-                        continue;
+                        bad_input_log.warn(|| format!("undecodable action on {topic}: {e:?}"));
+                        collector.offer_undecodable(uav)
                     }
                 };
-                match registry.check(uav, publisher) {
-                    Registration::Registered | Registration::Unbound => {}
-                    Registration::Impostor => {
-                        acc.count_impostor();
-                        bad_input_log.warn(|| {
-                            format!(
-                                "impostor on {}: publisher {publisher:?} is not the one \
-                            registered for UAV {uav}; rejected",
-                                topics::action(uav)
-                            )
-                        });
-                        continue;
-                    }
-                }
-                if (msg.episode as u64, msg.slot as usize) != (episode, slot) {
-                    if (msg.episode as u64, msg.slot as usize) < (episode, slot) {
-                        acc.count_stale();
-                    } else {
-                        acc.count_rejected(ActionStatus::Malformed);
-                        bad_input_log.warn(|| {
-                            format!(
-                                "action from the future on {}: episode {} slot {} (now {episode}/{slot})",
-                                topics::action(uav),
-                                msg.episode,
-                                msg.slot
-                            )
-                        });
-                    }
-                    continue;
-                }
-                if chosen[uav].is_some() {
-                    continue; // a repeat of an action already taken for this slot
-                }
-                if msg.uav_id as usize != uav {
-                    acc.count_rejected(ActionStatus::Malformed);
-                    reason[uav] = ActionStatus::Malformed;
-                    bad_input_log.warn(|| format!("action on {} claims uav_id {}", topics::action(uav), msg.uav_id));
-                    continue;
-                }
-                match resolve_action(&msg.action) {
-                    (action, ActionStatus::Accepted) => {
-                        chosen[uav] = Some(action);
-                        if let Some(previous) = registry.register(uav, publisher) {
-                            tracing::info!(
-                                "UAV {uav}: publisher {publisher:?} registered for {} (replacing \
-                                {previous:?}, silent {} slots)",
-                                topics::action(uav),
-                                params.rebind_after_slots
-                            );
-                        }
-                    }
-                    (_, why) => {
-                        acc.count_rejected(why);
-                        reason[uav] = why;
-                        bad_input_log
-                            .warn(|| format!("rejected action on {} ({why:?}): {:?}", topics::action(uav), msg.action));
-                    }
+                verdict.count_into(&mut acc);
+                if let Ok((msg, info)) = &received {
+                    log_verdict(&mut bad_input_log, &verdict, &topic, msg, info.publisher_gid(), (episode, slot));
                 }
             }
-            let status: Vec<ActionStatus> = chosen
-                .iter()
-                .zip(&reason)
-                .map(|(c, r)| if c.is_some() { ActionStatus::Accepted } else { *r })
-                .collect();
-            registry.end_slot(&chosen);
+            let ClosedSlot { joint, status } = collector.close();
             for (uav, s) in status.iter().enumerate().filter(|(_, s)| s.is_fallback()) {
                 bad_input_log.warn(|| format!("UAV {uav} falls back in episode {episode} slot {slot}: {s:?}"));
             }
-            let joint: Vec<Action> = chosen.iter().map(|c| c.unwrap_or(FALLBACK_ACTION)).collect();
             let global_state = world.global_state();
             let outcome = world.step(&joint)?;
             acc.add(cfg, &outcome, &status);
@@ -427,49 +365,28 @@ async fn wait_until_recorded(status: &Subscription<RecorderStatus>, sent: &Sent,
     }
 }
 
-/// Which publisher speaks for each UAV. Without DDS Security anyone on the domain can publish on
-/// `/uavN/action`; binding each UAV to the first publisher whose valid action was taken keeps a second
-/// process from steering it (trust on first use), while a restarted actor (a new publisher after the
-/// registered one went silent) can take over.
-struct PublisherRegistry<G> {
-    registered: Vec<Option<G>>,
-    silent_slots: Vec<u32>,
-    rebind_after_slots: u32,
-}
-
-#[derive(Debug, PartialEq, Eq)]
-enum Registration {
-    /// No publisher registered for this UAV yet.
-    Unbound,
-    /// The registered publisher, or a newcomer after the registered one fell silent.
-    Registered,
-    Impostor,
-}
-
-impl<G: PartialEq + Copy> PublisherRegistry<G> {
-    fn new(uavs: usize, rebind_after_slots: u32) -> Self {
-        PublisherRegistry { registered: vec![None; uavs], silent_slots: vec![0; uavs], rebind_after_slots }
-    }
-
-    fn check(&self, uav: usize, publisher: G) -> Registration {
-        match self.registered[uav] {
-            None => Registration::Unbound,
-            Some(r) if r == publisher => Registration::Registered,
-            Some(_) if self.silent_slots[uav] >= self.rebind_after_slots => Registration::Registered,
-            Some(_) => Registration::Impostor,
+/// Says what was done with a dropped, rejected or rebinding action message (rejections rate-limited).
+fn log_verdict<G: std::fmt::Debug>(
+    log: &mut RateLimitedLog,
+    verdict: &Verdict<G>,
+    topic: &str,
+    msg: &UavAction,
+    publisher: G,
+    (episode, slot): (u64, usize),
+) {
+    match verdict {
+        Verdict::Accepted { replaced: Some(previous) } => {
+            tracing::info!("{topic}: publisher {publisher:?} registered, replacing the silent {previous:?}")
         }
-    }
-
-    /// Binds `uav` to `publisher` (after its valid action was taken); returns the publisher it replaced.
-    fn register(&mut self, uav: usize, publisher: G) -> Option<G> {
-        let previous = self.registered[uav].replace(publisher);
-        previous.filter(|p| *p != publisher)
-    }
-
-    fn end_slot<A>(&mut self, chosen: &[Option<A>]) {
-        for (silent, c) in self.silent_slots.iter_mut().zip(chosen) {
-            *silent = if c.is_some() { 0 } else { silent.saturating_add(1) };
+        Verdict::Accepted { replaced: None } | Verdict::Repeat | Verdict::Stale => {}
+        Verdict::Impostor => {
+            log.warn(|| format!("impostor on {topic}: publisher {publisher:?} is not the registered one"))
         }
+        Verdict::Future { episode: e, slot: t } => {
+            log.warn(|| format!("action from the future on {topic}: episode {e} slot {t} (now {episode}/{slot})"))
+        }
+        Verdict::WrongUav { claimed } => log.warn(|| format!("action on {topic} claims uav_id {claimed}")),
+        Verdict::Rejected(why) => log.warn(|| format!("rejected action on {topic} ({why:?}): {:?}", msg.action)),
     }
 }
 
@@ -506,30 +423,6 @@ fn completed_episodes(path: &Path, first_episode: u64) -> Result<u64> {
         file.set_len(good_bytes as u64)?;
     }
     Ok(done)
-}
-
-#[cfg(test)]
-mod registry_tests {
-    use super::*;
-
-    #[test]
-    fn first_valid_publisher_owns_the_uav_until_it_falls_silent() {
-        let mut r = PublisherRegistry::new(2, 3);
-        assert_eq!(r.check(0, 7), Registration::Unbound);
-        assert_eq!(r.register(0, 7), None);
-        assert_eq!(r.check(0, 7), Registration::Registered);
-        assert_eq!(r.check(0, 8), Registration::Impostor);
-        assert_eq!(r.check(1, 8), Registration::Unbound, "UAVs are bound separately");
-        // Two silent slots are not enough to take over; the third is.
-        r.end_slot(&[None::<()>, None]);
-        r.end_slot(&[None::<()>, None]);
-        assert_eq!(r.check(0, 8), Registration::Impostor);
-        r.end_slot(&[None::<()>, None]);
-        assert_eq!(r.check(0, 8), Registration::Registered);
-        assert_eq!(r.register(0, 8), Some(7));
-        r.end_slot(&[Some(()), None]);
-        assert_eq!(r.check(0, 7), Registration::Impostor, "the old publisher is now the impostor");
-    }
 }
 
 #[cfg(test)]
