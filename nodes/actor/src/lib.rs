@@ -86,8 +86,8 @@ pub fn run(params: ActorNodeParams, ros: &RosArgs) -> Result<()> {
         },
     };
     // One libtorch thread: every actor node of a fleet shares the machine's cores.
-    aeris_learn::set_threads(1);
-    let mut policy = aeris_learn::policy_from_spec(&params.policy, &params.world)?;
+    aeris_policy::set_threads(1);
+    let mut policy = aeris_policy::policy_from_spec(&params.policy, &params.world)?;
     if params.action_noise_std > 0.0 {
         policy = Box::new(isac::NoisyPolicy::new(
             policy,

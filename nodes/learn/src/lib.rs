@@ -1,48 +1,19 @@
-//! Learning on libtorch through `tch` (SPEC §4): networks, self-describing checkpoints, the learned-policy
-//! adapter behind `isac::Policy`, and the online TD3 behavior controller. No ROS in here.
+//! Learning on libtorch through `tch`: the online TD3 behavior controller, the offline algorithms, replay and
+//! evaluation. No ROS in here. The networks, checkpoints and the learned-policy adapter a deployed actor
+//! needs live in `aeris-policy` (re-exported here), so the actor links none of this crate.
 
-pub mod checkpoint;
+pub use aeris_policy::{
+    batch_policy_from_spec, checkpoint, device, nets, policy_from_spec, set_threads, LearnError, LearnedPolicy, Sidecar,
+};
+
 pub mod evaluation;
-pub mod nets;
 pub mod offline;
 pub mod replay;
 pub mod seeds;
 pub mod td3;
 
-pub use checkpoint::{LearnedPolicy, Sidecar};
-
 /// The budget presets every offline algorithm and TD3 share (`OfflineConfig::preset`, `Td3Config::preset`).
 pub const PRESETS: [&str; 3] = ["smoke", "cpu", "paper"];
-
-#[derive(Debug, thiserror::Error)]
-pub enum LearnError {
-    #[error("checkpoint {path}: {reason}")]
-    Checkpoint { path: String, reason: String },
-    #[error("checkpoint {path} does not fit: {reason}")]
-    Mismatch { path: String, reason: String },
-    #[error(transparent)]
-    World(#[from] isac::WorldError),
-    #[error(transparent)]
-    Config(#[from] isac::ConfigError),
-    #[error(transparent)]
-    Torch(#[from] tch::TchError),
-    #[error("{0}")]
-    Other(String),
-}
-
-/// CPU unless `cuda` is asked for and present.
-pub fn device(cuda: bool) -> tch::Device {
-    if cuda && tch::Cuda::is_available() {
-        tch::Device::Cuda(0)
-    } else {
-        tch::Device::Cpu
-    }
-}
-
-/// Intra-op threads of libtorch for this process (one per actor node: they share the cores).
-pub fn set_threads(n: usize) {
-    tch::set_num_threads(n.max(1) as i32);
-}
 
 /// Seeds libtorch's generator (weights init, noise) for a reproducible run.
 pub fn seed_torch(seed: u64) {
@@ -65,39 +36,6 @@ pub fn soft_update(target: &mut tch::nn::VarStore, source: &tch::nn::VarStore, t
             }
         }
     });
-}
-
-/// The policy a `policy` setting names: `heuristic`, or the path of a checkpoint (`.safetensors` with its
-/// `.json` sidecar). One object per UAV; learned ones run libtorch on the calling thread.
-pub fn policy_from_spec(spec: &str, world: &isac::WorldConfig) -> Result<Box<dyn isac::Policy>, LearnError> {
-    match spec {
-        "heuristic" => Ok(Box::new(isac::HeuristicPolicy::new(world))),
-        path => Ok(Box::new(load_checkpoint_spec(path, world)?)),
-    }
-}
-
-fn load_checkpoint_spec(spec: &str, world: &isac::WorldConfig) -> Result<LearnedPolicy, LearnError> {
-    let p = std::path::Path::new(spec);
-    let (weights, _) = checkpoint::checkpoint_paths(p);
-    if !weights.exists() {
-        return Err(LearnError::Other(format!(
-            "unknown policy `{spec}`: not `heuristic` and no checkpoint {} exists",
-            weights.display()
-        )));
-    }
-    LearnedPolicy::load(p, world.observation_layout().len())
-}
-
-/// [`policy_from_spec`] for many rows at once (batched evaluation): a checkpoint acts on every row in one
-/// network call per slot; the heuristic runs one instance per row.
-pub fn batch_policy_from_spec(spec: &str, world: &isac::WorldConfig) -> Result<Box<dyn isac::BatchPolicy>, LearnError> {
-    match spec {
-        "heuristic" => {
-            let world = world.clone();
-            Ok(Box::new(isac::PerRow::new(Box::new(move || Box::new(isac::HeuristicPolicy::new(&world))))))
-        }
-        path => Ok(Box::new(load_checkpoint_spec(path, world)?)),
-    }
 }
 
 /// `base` with the keys of a YAML (or JSON) document laid over it, nested sections merged key by key;

@@ -1,0 +1,73 @@
+//! What a deployed actor needs from learning, and no more: the actor networks (MLP and return-conditioned
+//! Transformer), self-describing checkpoints (safetensors weights + JSON sidecar) and the learned-policy
+//! adapter behind `isac::Policy`. The offline algorithms and the bag stack are in `aeris-learn`, which
+//! builds on this crate; the `actor` node links only this one.
+
+pub mod checkpoint;
+pub mod nets;
+
+pub use checkpoint::{LearnedPolicy, Sidecar};
+
+/// Why a checkpoint could not be loaded or run, and (in `aeris-learn`) why learning failed.
+#[derive(Debug, thiserror::Error)]
+pub enum LearnError {
+    #[error("checkpoint {path}: {reason}")]
+    Checkpoint { path: String, reason: String },
+    #[error("checkpoint {path} does not fit: {reason}")]
+    Mismatch { path: String, reason: String },
+    #[error(transparent)]
+    World(#[from] isac::WorldError),
+    #[error(transparent)]
+    Config(#[from] isac::ConfigError),
+    #[error(transparent)]
+    Torch(#[from] tch::TchError),
+    #[error("{0}")]
+    Other(String),
+}
+
+/// CPU unless `cuda` is asked for and present.
+pub fn device(cuda: bool) -> tch::Device {
+    if cuda && tch::Cuda::is_available() {
+        tch::Device::Cuda(0)
+    } else {
+        tch::Device::Cpu
+    }
+}
+
+/// Intra-op threads of libtorch for this process (one per actor node: they share the cores).
+pub fn set_threads(n: usize) {
+    tch::set_num_threads(n.max(1) as i32);
+}
+
+/// The policy a `policy` setting names: `heuristic`, or the path of a checkpoint (`.safetensors` with its
+/// `.json` sidecar). One object per UAV; learned ones run libtorch on the calling thread.
+pub fn policy_from_spec(spec: &str, world: &isac::WorldConfig) -> Result<Box<dyn isac::Policy>, LearnError> {
+    match spec {
+        "heuristic" => Ok(Box::new(isac::HeuristicPolicy::new(world))),
+        path => Ok(Box::new(load_checkpoint_spec(path, world)?)),
+    }
+}
+
+fn load_checkpoint_spec(spec: &str, world: &isac::WorldConfig) -> Result<LearnedPolicy, LearnError> {
+    let p = std::path::Path::new(spec);
+    let (weights, _) = checkpoint::checkpoint_paths(p);
+    if !weights.exists() {
+        return Err(LearnError::Other(format!(
+            "unknown policy `{spec}`: not `heuristic` and no checkpoint {} exists",
+            weights.display()
+        )));
+    }
+    LearnedPolicy::load(p, world.observation_layout().len())
+}
+
+/// [`policy_from_spec`] for many rows at once (batched evaluation): a checkpoint acts on every row in one
+/// network call per slot; the heuristic runs one instance per row.
+pub fn batch_policy_from_spec(spec: &str, world: &isac::WorldConfig) -> Result<Box<dyn isac::BatchPolicy>, LearnError> {
+    match spec {
+        "heuristic" => {
+            let world = world.clone();
+            Ok(Box::new(isac::PerRow::new(Box::new(move || Box::new(isac::HeuristicPolicy::new(&world))))))
+        }
+        path => Ok(Box::new(load_checkpoint_spec(path, world)?)),
+    }
+}
