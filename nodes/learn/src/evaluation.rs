@@ -96,7 +96,59 @@ impl JointActionSupport {
         Tensor::cat(&chunks, 0)
     }
 
-    /// The OOD ratio of `joint_actions` (flat, `dim` values each).
+    /// Which query rows lie outside the support: fewer than `k` logged joint actions within the threshold,
+    /// which is the same as "the k-th nearest is farther than the threshold" without selecting the k-th
+    /// (the selection cost most of a support test). Squared distances come from one f32 matrix product
+    /// per chunk; a row whose count f32 rounding could change (a logged action within `band` of the
+    /// threshold) is decided again from exact f64 differences, so the verdicts are those of exact distances.
+    fn outside(&self, queries: &Tensor) -> Vec<bool> {
+        let (q, dim) = (queries.size()[0], self.dim() as i64);
+        // ‖q − x‖² ≤ T² ⇔ ‖x‖² − 2 q·x ≤ T² − ‖q‖²: the left side for every (q, x) in one matrix product of
+        // [q, 1] and [−2x, ‖x‖²]ᵀ, so the n-wide rows are touched only by the product and one comparison.
+        let logged_sq = (&self.actions * &self.actions).sum_dim_intlist(1, false, Kind::Float).unsqueeze(1);
+        let logged_aug = Tensor::cat(&[&self.actions * -2.0, logged_sq], 1).tr().contiguous();
+        let threshold_sq = self.threshold * self.threshold;
+        // |f32 error| of ‖q‖² + ‖x‖² − 2 q·x for values in [−1, 1]: a few ulps of its magnitude (≤ 4 dim),
+        // with a wide margin.
+        let band = 64.0 * f32::EPSILON as f64 * 4.0 * dim as f64;
+        let k = self.k as i64;
+        let mut verdicts = Vec::with_capacity(q as usize);
+        for start in (0..q).step_by(256) {
+            let rows = queries.narrow(0, start, (q - start).min(256));
+            let c = rows.size()[0];
+            // Per row: how many logged actions may be within the threshold (the upper edge of the band).
+            let (partial, bound) = tch::no_grad(|| {
+                let rows_sq = (&rows * &rows).sum_dim_intlist(1, false, Kind::Float).unsqueeze(1);
+                let partial = Tensor::cat(&[rows.shallow_clone(), Tensor::ones([c, 1], (Kind::Float, Device::Cpu))], 1)
+                    .matmul(&logged_aug);
+                (partial, rows_sq.neg() + threshold_sq)
+            });
+            let maybe_near =
+                counts(&tch::no_grad(|| partial.le_tensor(&(&bound + band)).sum_dim_intlist(1, false, Kind::Int64)));
+            for (i, &maybe_near) in maybe_near.iter().enumerate() {
+                verdicts.push(
+                    maybe_near < k || {
+                        // Possibly inside: surely so if k are within the lower edge of the band, else decide exactly.
+                        let i = i as i64;
+                        let near = tch::no_grad(|| partial.get(i).le_tensor(&(bound.get(i) - band)).sum(Kind::Int64));
+                        near.int64_value(&[]) < k && self.exactly_outside(&rows.get(i), threshold_sq)
+                    },
+                );
+            }
+        }
+        verdicts
+    }
+
+    /// `outside` for one row from f64 differences (no cancellation).
+    fn exactly_outside(&self, row: &Tensor, threshold_sq: f64) -> bool {
+        tch::no_grad(|| {
+            let diff = self.actions.to_kind(Kind::Double) - row.to_kind(Kind::Double).unsqueeze(0);
+            let d2 = (&diff * &diff).sum_dim_intlist(1, false, Kind::Double);
+            d2.le(threshold_sq).sum(Kind::Int64).int64_value(&[]) < self.k as i64
+        })
+    }
+
+    /// The OOD ratio of `joint_actions` (flat, `dim` values each; clipped to the box, as applied).
     pub fn test(&self, joint_actions: &[f32]) -> Result<SupportSummary, LearnError> {
         let dim = self.dim();
         if joint_actions.is_empty() || !joint_actions.len().is_multiple_of(dim) {
@@ -106,18 +158,22 @@ impl JointActionSupport {
             )));
         }
         let q = (joint_actions.len() / dim) as i64;
-        let d =
-            self.kth_distance(&Tensor::from_slice(joint_actions).view([q, dim as i64]).to_device(Device::Cpu), self.k);
-        let outside = d.gt(self.threshold).to_kind(Kind::Float).mean(Kind::Float).double_value(&[]);
+        let clipped: Vec<f32> = joint_actions.iter().map(|v| v.clamp(-1.0, 1.0)).collect();
+        let queries = Tensor::from_slice(&clipped).view([q, dim as i64]).to_device(Device::Cpu);
+        let outside = self.outside(&queries).iter().filter(|&&o| o).count();
         Ok(SupportSummary {
             k: self.k,
             percentile: self.percentile,
             threshold: self.threshold,
             logged_actions: self.actions.size()[0] as usize,
             tested_actions: q as usize,
-            ood_ratio: outside,
+            ood_ratio: outside as f64 / q as f64,
         })
     }
+}
+
+fn counts(t: &Tensor) -> Vec<i64> {
+    (0..t.size()[0]).map(|i| t.int64_value(&[i])).collect()
 }
 
 /// One policy on held-out episodes.
@@ -165,4 +221,45 @@ pub fn evaluate(
         support,
         seconds: started.elapsed().as_secs_f64(),
     })
+}
+
+#[cfg(test)]
+mod support_tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// Whether `query`'s k-th nearest logged action is farther than `threshold`, from f64 distances.
+    fn reference_outside(logged: &[Vec<f32>], query: &[f32], k: usize, threshold: f64) -> bool {
+        let mut d: Vec<f64> = logged
+            .iter()
+            .map(|x| x.iter().zip(query).map(|(a, b)| (*a as f64 - *b as f64).powi(2)).sum::<f64>().sqrt())
+            .collect();
+        d.sort_by(f64::total_cmp);
+        d[k - 1] > threshold
+    }
+
+    #[test]
+    fn the_counting_test_decides_every_row_as_exact_distances_do() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let dim = 6;
+        let logged: Vec<Vec<f32>> =
+            (0..1500).map(|_| (0..dim).map(|_| rng.random_range(-1.0f32..1.0)).collect()).collect();
+        let support = JointActionSupport::new(&logged, 5, 90.0).unwrap();
+        // New points, and the logged ones themselves: one of them has its k-th neighbour exactly at the
+        // threshold (it is the percentile's point), so ties at the threshold are tested too.
+        let fresh: Vec<Vec<f32>> =
+            (0..1500).map(|_| (0..dim).map(|_| rng.random_range(-1.2f32..1.2)).collect()).collect();
+        for queries in [&fresh, &logged] {
+            // As `test` does: actions are compared as applied, clipped to the box.
+            let clipped: Vec<Vec<f32>> =
+                queries.iter().map(|q| q.iter().map(|v| v.clamp(-1.0, 1.0)).collect()).collect();
+            let flat: Vec<f32> = clipped.iter().flatten().copied().collect();
+            let got = support.outside(&Tensor::from_slice(&flat).view([queries.len() as i64, dim as i64]));
+            let want: Vec<bool> = clipped.iter().map(|q| reference_outside(&logged, q, 5, support.threshold)).collect();
+            let outside = want.iter().filter(|&&o| o).count();
+            assert!(outside > 0 && outside < queries.len(), "both verdicts occur: {outside}");
+            let differ: Vec<usize> = (0..want.len()).filter(|&i| got[i] != want[i]).collect();
+            assert!(differ.is_empty(), "rows decided unlike exact distances: {differ:?}");
+        }
+    }
 }
