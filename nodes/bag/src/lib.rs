@@ -67,16 +67,14 @@ pub fn record_in_process(
     let episode_topic = writer.add_topic(topic_spec(Topic::Episode))?;
     let mut reports = Vec::new();
     for episode in episodes {
-        let seed = isac::episode_seed(run_seed, episode);
-        world.reset(seed);
+        let mut run = isac::EpisodeRun::start(world, run_seed, episode);
         for p in policies.iter_mut() {
             p.reset();
         }
-        let mut acc = isac::EpisodeAccumulator::default();
-        while !world.is_done() {
+        while !run.is_done() {
             let mut joint = Vec::with_capacity(m);
             for (uav, p) in policies.iter_mut().enumerate() {
-                let obs = isac::messages::observation_message(world, uav, episode);
+                let obs = isac::messages::observation_message(run.world(), uav, episode);
                 let t = obs.header.stamp.as_nanos() as u64;
                 writer.write(obs_topics[uav], t, t, &to_cdr(&obs)?)?;
                 let action = p.act(&obs.features)?;
@@ -90,14 +88,13 @@ pub fn record_in_process(
                 writer.write(act_topics[uav], t, t, &to_cdr(&msg)?)?;
                 joint.push(action);
             }
-            let global_state = world.global_state();
-            let outcome = world.step(&joint)?;
-            acc.add(world.config(), &outcome, &outcome.status);
-            let state = isac::messages::state_message(world, episode, global_state, &outcome, &outcome.status);
+            let global_state = run.world().global_state();
+            let (world, outcome) = run.step(&joint, None)?;
+            let state = isac::messages::state_message(world, episode, global_state, outcome, &outcome.status);
             let t = state.header.stamp.as_nanos() as u64;
             writer.write(state_topic, t, t, &to_cdr(&state)?)?;
         }
-        let report = acc.finish(episode, seed, m);
+        let report = run.finish();
         let header = isac::messages::stamp(world.config(), episode + 1, 0);
         let t = header.stamp.as_nanos() as u64;
         writer.write(episode_topic, t, t, &to_cdr(&report.to_msg(header))?)?;

@@ -8,6 +8,7 @@ pub mod action;
 pub mod batch;
 pub mod channel;
 pub mod config;
+pub mod episode;
 pub mod messages;
 pub mod metrics;
 pub mod mobility;
@@ -18,6 +19,7 @@ pub mod world;
 pub use action::{resolve_action, Action, ActionStatus, FALLBACK_ACTION};
 pub use batch::BatchedWorld;
 pub use config::{ConfigError, Mobility, RewardWeights, WorldConfig};
+pub use episode::EpisodeRun;
 pub use metrics::{format_table, EpisodeAccumulator, EpisodeReport};
 pub use policy::{BatchPolicy, HeuristicPolicy, NoisyPolicy, PerRow, Policy, PolicyError};
 pub use world::{SlotPositions, StepOutcome, World, WorldError};
@@ -129,22 +131,19 @@ fn rollout_observed(
     if policies.len() != m {
         return Err(RolloutError::PolicyCount { got: policies.len(), expected: m });
     }
-    world.reset(seed);
+    let mut run = EpisodeRun::with_seed(world, episode, seed);
     for p in policies.iter_mut() {
         p.reset();
     }
-    let mut observation = vec![0.0; world.observation_len()];
+    let mut observation = vec![0.0; run.world().observation_len()];
     let mut actions = vec![FALLBACK_ACTION; m];
-    let mut outcome = StepOutcome::default();
-    let mut acc = EpisodeAccumulator::default();
-    while !world.is_done() {
+    while !run.is_done() {
         for (uav, p) in policies.iter_mut().enumerate() {
-            world.observe_into(uav, &mut observation);
+            run.world().observe_into(uav, &mut observation);
             actions[uav] = p.act(&observation).map_err(|source| RolloutError::Policy { uav, source })?;
         }
-        world.step_into(&actions, &mut outcome)?;
-        acc.add(world.config(), &outcome, &outcome.status);
-        on_slot(world, &outcome);
+        let (world, outcome) = run.step(&actions, None)?;
+        on_slot(world, outcome);
     }
-    Ok(acc.finish(episode, seed, m))
+    Ok(run.finish())
 }

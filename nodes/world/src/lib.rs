@@ -12,7 +12,7 @@ use aeris_ros::{qos, tap, topics, RateLimitedLog, RosArgs, RosNode, Shutdown};
 use anyhow::{Context as _, Result};
 use futures::{FutureExt, StreamExt};
 use isac::messages::{observation_message, scene_markers, stamp, state_message};
-use isac::{episode_seed, EpisodeAccumulator, EpisodeReport, World, WorldConfig};
+use isac::{EpisodeReport, EpisodeRun, World, WorldConfig};
 use serde::{Deserialize, Serialize};
 use slot::{ClosedSlot, PublisherRegistry, SlotCollector, Verdict};
 use std::collections::BTreeMap;
@@ -245,17 +245,16 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
     let mut sent = Sent::default();
 
     for episode in first_episode..last_episode {
-        let seed = episode_seed(params.seed, episode);
-        world.reset(seed);
-        let mut acc = EpisodeAccumulator::default();
-        while !world.is_done() {
+        let mut run = EpisodeRun::start(&mut world, params.seed, episode);
+        while !run.is_done() {
             if Shutdown::requested() {
-                tracing::info!("shutdown requested: stopping in episode {episode} at slot {}", world.slot());
+                tracing::info!("shutdown requested: stopping in episode {episode} at slot {}", run.world().slot());
                 return Ok(reports);
             }
-            let slot = world.slot();
+            let slot = run.world().slot();
             let slot_started = Instant::now();
-            let messages: Vec<UavObservation> = (0..m).map(|uav| observation_message(&world, uav, episode)).collect();
+            let messages: Vec<UavObservation> =
+                (0..m).map(|uav| observation_message(run.world(), uav, episode)).collect();
             for (uav, msg) in messages.iter().enumerate() {
                 sent.publish(&io.observations[uav], &topics::observation(uav), msg.clone());
             }
@@ -285,7 +284,7 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
                         collector.offer_undecodable(uav)
                     }
                 };
-                verdict.count_into(&mut acc);
+                verdict.count_into(run.accumulator());
                 if let Ok((msg, info)) = &received {
                     log_verdict(&mut bad_input_log, &verdict, &topic, msg, info.publisher_gid(), (episode, slot));
                 }
@@ -294,13 +293,12 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
             for (uav, s) in status.iter().enumerate().filter(|(_, s)| s.is_fallback()) {
                 bad_input_log.warn(|| format!("UAV {uav} falls back in episode {episode} slot {slot}: {s:?}"));
             }
-            let global_state = world.global_state();
-            let outcome = world.step(&joint)?;
-            acc.add(cfg, &outcome, &status);
-            sent.publish(&io.state, topics::STATE, state_message(&world, episode, global_state, &outcome, &status));
+            let global_state = run.world().global_state();
+            let (world, outcome) = run.step(&joint, Some(&status))?;
+            sent.publish(&io.state, topics::STATE, state_message(world, episode, global_state, outcome, &status));
             sent.publish(&io.clock, topics::CLOCK, Clock { clock: stamp(cfg, episode, slot + 1).stamp });
             if let Some(markers) = &io.markers {
-                sent.publish(markers, topics::MARKERS, scene_markers(&world, episode));
+                sent.publish(markers, topics::MARKERS, scene_markers(world, episode));
             }
             latencies_us.push(slot_started.elapsed().as_micros() as u64);
             slots_done += 1;
@@ -310,7 +308,7 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
                 smol::Timer::at(due).await;
             }
         }
-        let report = acc.finish(episode, seed, m);
+        let report = run.finish();
         sent.publish(&io.episode, topics::EPISODE, report.to_msg(stamp(cfg, episode + 1, 0)));
         if let Some(file) = metrics_file.as_mut() {
             writeln!(file, "{}", serde_json::to_string(&report)?)?;
