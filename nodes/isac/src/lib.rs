@@ -12,6 +12,7 @@ pub mod episode;
 pub mod messages;
 pub mod metrics;
 pub mod mobility;
+pub mod overlay;
 pub mod policy;
 pub mod roads;
 pub mod world;

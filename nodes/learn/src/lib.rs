@@ -38,30 +38,12 @@ pub fn soft_update(target: &mut tch::nn::VarStore, source: &tch::nn::VarStore, t
     });
 }
 
-/// `base` with the keys of a YAML (or JSON) document laid over it, nested sections merged key by key;
-/// unknown keys are errors naming them (the config structs deny them). `what` names the file in errors.
+/// `base` with the keys of a YAML (or JSON) document laid over it ([`isac::overlay::overlay`], the one
+/// layering rule); unknown keys are errors naming them (the config structs deny them).
 pub fn overlay<T: serde::Serialize + serde::de::DeserializeOwned>(
     base: &T,
     text: &str,
     what: &str,
 ) -> Result<T, LearnError> {
-    fn merge(base: &mut serde_json::Value, over: serde_json::Value) {
-        match (base, over) {
-            (serde_json::Value::Object(b), serde_json::Value::Object(o)) => {
-                for (k, v) in o {
-                    match b.get_mut(&k) {
-                        Some(slot) => merge(slot, v),
-                        None => {
-                            b.insert(k, v);
-                        }
-                    }
-                }
-            }
-            (slot, v) => *slot = v,
-        }
-    }
-    let mut value = serde_json::to_value(base).map_err(|e| LearnError::Other(format!("{what}: {e}")))?;
-    let over: serde_json::Value = serde_yaml::from_str(text).map_err(|e| LearnError::Other(format!("{what}: {e}")))?;
-    merge(&mut value, over);
-    serde_json::from_value(value).map_err(|e| LearnError::Other(format!("{what}: {e}")))
+    isac::overlay::overlay(base, text, what).map_err(|e| LearnError::Other(e.to_string()))
 }

@@ -38,22 +38,7 @@ pub fn set_param(tree: &mut Value, name: &str, value: Value) {
     }
 }
 
-/// Merges `overlay` into `base`: mappings key by key, anything else replaced.
-pub fn merge(base: &mut Value, overlay: Value) {
-    match (base, overlay) {
-        (Value::Mapping(b), Value::Mapping(o)) => {
-            for (k, v) in o {
-                match b.get_mut(&k) {
-                    Some(existing) => merge(existing, v),
-                    None => {
-                        b.insert(k, v);
-                    }
-                }
-            }
-        }
-        (b, o) => *b = o,
-    }
-}
+pub use isac::overlay::merge;
 
 /// The `ros__parameters` that a params file gives the node `fqn` (e.g. `/uav0/actor`).
 pub fn params_from_file(path: &Path, fqn: &str) -> Result<Value, ParamsError> {
