@@ -1,6 +1,6 @@
 //! Declared ROS 2 parameters: a running world and actor answer the standard parameter services from another
 //! participant (`aeris-topic param list|get`, which calls `list_parameters` / `get_parameters` as `ros2 param`
-//! does) with the settings they resolved at start.
+//! does) with the settings they resolved at start; `aeris-topic node list` names both nodes.
 
 use aeris_sitl::*;
 use std::process::Command;
@@ -48,6 +48,16 @@ fn a_running_world_and_actor_answer_the_parameter_services() {
     assert!(ok, "{err}");
     assert!(names.lines().any(|l| l.trim() == "policy") && names.lines().any(|l| l.trim() == "world.horizon"));
     assert_eq!(get("/uav0/actor", "policy"), "String value is: heuristic");
+
+    // `aeris-topic node list`, like `ros2 node list`, from the participants' ros_discovery_info.
+    let out = Command::new(binary("aeris-topic"))
+        .args(["node", "list", "--wait-s", "3"])
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let nodes = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(nodes.lines().collect::<Vec<_>>(), ["/uav0/actor", "/world"], "node list:\n{nodes}");
 
     // A node that is not there is a clear error, not a hang.
     let out = Command::new(binary("aeris-topic"))

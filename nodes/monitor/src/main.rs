@@ -1,11 +1,11 @@
 //! `aeris-topic`: `list` the topics seen on the domain (`-t`: with their ROS types) like `ros2 topic list`,
-//! `echo` one AERIS topic as YAML documents in the style of `ros2 topic echo`, `hz` its rate, and `param
-//! list|get` a node's parameters.
+//! `echo` one AERIS topic as YAML documents in the style of `ros2 topic echo`, `hz` its rate, `node list`
+//! the nodes, and `param list|get` a node's parameters.
 
 use aeris_msgs::contract::CLOCK;
 use aeris_msgs::contract::{Topic, TopicVisitor};
 use aeris_msgs::RosMessage;
-use aeris_ros::ros2_client::{Name, ParameterValue, ServiceMapping, ServiceTypeName};
+use aeris_ros::ros2_client::{Name, NodeEvent, ParameterValue, ServiceMapping, ServiceTypeName};
 use aeris_ros::{parse_command_line, qos, RosNode, Shutdown};
 use anyhow::{bail, Result};
 use clap::{Parser, Subcommand};
@@ -55,6 +55,12 @@ enum Command {
         #[arg(long)]
         timeout_s: Option<f64>,
     },
+    /// The nodes on the domain, like `ros2 node list`: from the `ros_discovery_info` each participant
+    /// publishes (latched), so nodes of any ROS 2 implementation are listed.
+    Node {
+        #[command(subcommand)]
+        action: NodeAction,
+    },
     /// A node's parameters through its parameter services, like `ros2 param list|get`.
     Param {
         #[command(subcommand)]
@@ -72,6 +78,16 @@ enum Command {
         /// Stop after this many seconds.
         #[arg(long)]
         timeout_s: Option<f64>,
+    },
+}
+
+#[derive(Subcommand, Debug)]
+enum NodeAction {
+    /// Fully qualified names of the nodes seen, sorted, once each (this tool's own node hidden).
+    List {
+        /// How long to listen for discovery before printing.
+        #[arg(long, default_value_t = 2.0)]
+        wait_s: f64,
     },
 }
 
@@ -140,6 +156,12 @@ fn run() -> Result<()> {
             }
             Ok(())
         }
+        Command::Node { action: NodeAction::List { wait_s } } => {
+            for name in node_list(&mut node, Duration::from_secs_f64(wait_s))? {
+                out!("{name}");
+            }
+            Ok(())
+        }
         Command::Param { action, wait_s } => param(&mut node, action, Duration::from_secs_f64(wait_s)),
         Command::Echo { topic, count, timeout_s } => {
             let timeout = timeout_s.map(Duration::from_secs_f64);
@@ -151,6 +173,39 @@ fn run() -> Result<()> {
             known_topic(&topic)?.visit(Receive { node: &mut node, count: None, timeout, what })
         }
     }
+}
+
+/// Listens to `ros_discovery_info` for `wait` and returns the nodes seen (each participant's latest
+/// composition replaces its earlier one, so a node that left in the meantime is not listed).
+fn node_list(node: &mut RosNode, wait: Duration) -> Result<Vec<String>> {
+    let spinner = node.spinner()?;
+    let events = node.node.status_receiver().ok_or_else(|| anyhow::anyhow!("the node has no spinner"))?;
+    let executor = smol::Executor::new();
+    executor.spawn(spinner).detach();
+    let mut participants = std::collections::BTreeMap::new();
+    smol::block_on(executor.run(async {
+        let deadline = Instant::now() + wait;
+        loop {
+            let timer = futures::FutureExt::map(smol::Timer::at(deadline), |_| None);
+            match smol::future::or(futures::FutureExt::map(events.recv(), Result::ok), timer).await {
+                Some(NodeEvent::ParticipantEntities(info)) => {
+                    let names: Vec<String> = info.nodes().iter().map(|n| n.fully_qualified_name()).collect();
+                    participants.insert(info.gid(), names);
+                }
+                Some(NodeEvent::Graph(_)) => {}
+                None if Instant::now() >= deadline => break,
+                None => {}
+            }
+        }
+    }));
+    Ok(node_names(participants.into_values(), &node.node.fully_qualified_name()))
+}
+
+/// Sorted, deduplicated node names from each participant's list, without `own`.
+fn node_names(per_participant: impl IntoIterator<Item = Vec<String>>, own: &str) -> Vec<String> {
+    let names: std::collections::BTreeSet<String> =
+        per_participant.into_iter().flatten().filter(|n| n != own).collect();
+    names.into_iter().collect()
 }
 
 fn known_topic(topic: &str) -> Result<Topic> {
@@ -347,6 +402,16 @@ mod tests {
         );
         assert!((std - (0.02f64 / 9.0).sqrt()).abs() < 1e-9, "{std}");
         assert_eq!(rate_stats(&[t0]), None);
+    }
+
+    #[test]
+    fn node_list_is_sorted_once_each_without_this_tool() {
+        let seen = [
+            vec!["/world".to_string()],
+            vec!["/uav1/actor".to_string(), "/aeris_topic_7".to_string()],
+            vec!["/uav0/actor".to_string(), "/world".to_string()],
+        ];
+        assert_eq!(node_names(seen, "/aeris_topic_7"), ["/uav0/actor", "/uav1/actor", "/world"]);
     }
 
     #[test]
