@@ -3,8 +3,9 @@
 //!
 //! Run: `cargo bench -p aeris-sitl --bench bags` (`-- --quick` for smaller sizes).
 
-use aeris_bag::{aeris_topic_spec, record_in_process, Bag, BagWriter, ReadMode, WriterOptions};
+use aeris_bag::{aeris_topic_spec, Bag, BagWriter, ReadMode, WriterOptions};
 use aeris_msgs::{from_cdr, to_cdr, UavAction, UavObservation, WorldState};
+use aeris_sitl::record_in_process;
 use aeris_sitl::*;
 use std::process::Command;
 use std::time::{Duration, Instant};

@@ -4,7 +4,8 @@
 //!
 //! Run: `cargo bench -p aeris-sitl --bench player_rate`.
 
-use aeris_bag::{record_in_process, BagWriter, WriterOptions};
+use aeris_bag::{BagWriter, WriterOptions};
+use aeris_sitl::record_in_process;
 use aeris_sitl::{binary, unique_domain, TempDir};
 use std::process::Command;
 

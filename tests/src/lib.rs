@@ -3,8 +3,10 @@
 
 pub mod linkemu;
 pub mod netns;
+pub mod record;
 pub mod rogue;
 use anyhow::{bail, Context, Result};
+pub use record::record_in_process;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::OnceLock;

@@ -256,7 +256,7 @@ fn a_blackout_of_the_worlds_link_and_a_lossy_recorder_lose_no_episode_and_no_mes
         (0..3).map(|_| Box::new(isac::HeuristicPolicy::new(&cfg)) as Box<dyn isac::Policy>).collect();
     let dir = TempDir::new("reference-bag").unwrap();
     let mut writer = aeris_bag::BagWriter::create(&dir.path().join("bag"), Default::default()).unwrap();
-    aeris_bag::record_in_process(&mut writer, &mut world, &mut policies, 21, 0..episodes).unwrap();
+    aeris_sitl::record_in_process(&mut writer, &mut world, &mut policies, 21, 0..episodes).unwrap();
     writer.finish().unwrap();
     let reference = aeris_bag::Bag::open(&dir.path().join("bag")).unwrap();
     let reference = aeris_bag::load_dataset(&reference, aeris_bag::ReadMode::Strict, false).unwrap();

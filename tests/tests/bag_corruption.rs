@@ -2,6 +2,7 @@
 //! mutations of a real bag, each read in strict and salvage mode.
 
 use aeris_bag::*;
+use aeris_sitl::record_in_process;
 use isac::{HeuristicPolicy, Policy, World, WorldConfig};
 use rand::{Rng, SeedableRng};
 

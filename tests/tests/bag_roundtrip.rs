@@ -1,6 +1,7 @@
 //! Write → read → dataset, in-process (no DDS): the dataset holds exactly what the world computed.
 
 use aeris_bag::*;
+use aeris_sitl::record_in_process;
 use isac::{HeuristicPolicy, Policy, World, WorldConfig};
 
 fn temp(label: &str) -> std::path::PathBuf {

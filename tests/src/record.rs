@@ -1,0 +1,61 @@
+//! In-process episodes logged into a bag with the very messages the world node would publish: the
+//! reference bags of the tests and benchmarks, made without DDS.
+
+use aeris_bag::{topic_spec, BagWriter, TopicId};
+use aeris_msgs::contract::Topic;
+use aeris_msgs::{to_cdr, UavAction};
+
+/// Runs `episodes` in-process episodes (seeded like the world node) and logs them into `writer` with the
+/// very messages the world node would publish.
+/// Times are the simulation stamps (ns).
+pub fn record_in_process(
+    writer: &mut BagWriter,
+    world: &mut isac::World,
+    policies: &mut [Box<dyn isac::Policy>],
+    run_seed: u64,
+    episodes: std::ops::Range<u64>,
+) -> Result<Vec<isac::EpisodeReport>, Box<dyn std::error::Error>> {
+    let m = world.num_uavs();
+    let obs_topics: Vec<TopicId> =
+        (0..m).map(|u| writer.add_topic(topic_spec(Topic::Observation(u)))).collect::<Result<_, _>>()?;
+    let act_topics: Vec<TopicId> =
+        (0..m).map(|u| writer.add_topic(topic_spec(Topic::Action(u)))).collect::<Result<_, _>>()?;
+    let state_topic = writer.add_topic(topic_spec(Topic::State))?;
+    let episode_topic = writer.add_topic(topic_spec(Topic::Episode))?;
+    let mut reports = Vec::new();
+    for episode in episodes {
+        let mut run = isac::EpisodeRun::start(world, run_seed, episode);
+        for p in policies.iter_mut() {
+            p.reset();
+        }
+        while !run.is_done() {
+            let mut joint = Vec::with_capacity(m);
+            for (uav, p) in policies.iter_mut().enumerate() {
+                let obs = isac::messages::observation_message(run.world(), uav, episode);
+                let t = obs.header.stamp.as_nanos() as u64;
+                writer.write(obs_topics[uav], t, t, &to_cdr(&obs)?)?;
+                let action = p.act(&obs.features)?;
+                let msg = UavAction {
+                    header: obs.header.clone(),
+                    episode: obs.episode,
+                    slot: obs.slot,
+                    uav_id: uav as u32,
+                    action: action.to_vec(),
+                };
+                writer.write(act_topics[uav], t, t, &to_cdr(&msg)?)?;
+                joint.push(action);
+            }
+            let global_state = run.world().global_state();
+            let (world, outcome) = run.step(&joint, None)?;
+            let state = isac::messages::state_message(world, episode, global_state, outcome, &outcome.status);
+            let t = state.header.stamp.as_nanos() as u64;
+            writer.write(state_topic, t, t, &to_cdr(&state)?)?;
+        }
+        let report = run.finish();
+        let header = isac::messages::stamp(world.config(), episode + 1, 0);
+        let t = header.stamp.as_nanos() as u64;
+        writer.write(episode_topic, t, t, &to_cdr(&report.to_msg(header))?)?;
+        reports.push(report);
+    }
+    Ok(reports)
+}
