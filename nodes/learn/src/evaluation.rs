@@ -112,6 +112,8 @@ impl JointActionSupport {
         // with a wide margin.
         let band = 64.0 * f32::EPSILON as f64 * 4.0 * dim as f64;
         let k = self.k as i64;
+        // The f64 copy of the log for the exact decisions, made once and only if a row needs one.
+        let mut logged_f64: Option<Tensor> = None;
         let mut verdicts = Vec::with_capacity(q as usize);
         for start in (0..q).step_by(256) {
             let rows = queries.narrow(0, start, (q - start).min(256));
@@ -131,7 +133,10 @@ impl JointActionSupport {
                         // Possibly inside: surely so if k are within the lower edge of the band, else decide exactly.
                         let i = i as i64;
                         let near = tch::no_grad(|| partial.get(i).le_tensor(&(bound.get(i) - band)).sum(Kind::Int64));
-                        near.int64_value(&[]) < k && self.exactly_outside(&rows.get(i), threshold_sq)
+                        near.int64_value(&[]) < k && {
+                            let logged = logged_f64.get_or_insert_with(|| self.actions.to_kind(Kind::Double));
+                            self.exactly_outside(logged, &rows.get(i), threshold_sq)
+                        }
                     },
                 );
             }
@@ -139,10 +144,10 @@ impl JointActionSupport {
         verdicts
     }
 
-    /// `outside` for one row from f64 differences (no cancellation).
-    fn exactly_outside(&self, row: &Tensor, threshold_sq: f64) -> bool {
+    /// `outside` for one row from f64 differences (no cancellation); `logged_f64` is the log in f64.
+    fn exactly_outside(&self, logged_f64: &Tensor, row: &Tensor, threshold_sq: f64) -> bool {
         tch::no_grad(|| {
-            let diff = self.actions.to_kind(Kind::Double) - row.to_kind(Kind::Double).unsqueeze(0);
+            let diff = logged_f64 - row.to_kind(Kind::Double).unsqueeze(0);
             let d2 = (&diff * &diff).sum_dim_intlist(1, false, Kind::Double);
             d2.le(threshold_sq).sum(Kind::Int64).int64_value(&[]) < self.k as i64
         })
