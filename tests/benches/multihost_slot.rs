@@ -71,8 +71,7 @@ fn main() {
             .collect();
             let (reports, _, _) = fleet.run_world(domain, &args);
             let fallbacks: u64 = reports.map(|r| r.iter().map(|e| e.fallback_timeout).sum()).unwrap_or(0);
-            let mut us: Vec<u64> =
-                std::fs::read_to_string(&latency).unwrap().lines().map(|l| l.parse().unwrap()).collect();
+            let mut us: Vec<u64> = read_latencies_us(&latency).unwrap();
             us.sort_unstable();
             println!(
                 "{m:>4} {:>20} {:>8} {:>12.3} {:>10.3} {:>10}",

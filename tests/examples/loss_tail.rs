@@ -27,8 +27,7 @@ fn main() {
         .collect();
     let (reports, seconds, _) = fleet.run_world(domain, &args);
     let fallbacks: u64 = reports.expect("world metrics").iter().map(|r| r.fallback_timeout).sum();
-    let us: Vec<u64> =
-        std::fs::read_to_string(&latency).unwrap().lines().map(|l| l.parse().expect("latency in µs")).collect();
+    let us = read_latencies_us(&latency).expect("the world's latency file");
     println!("{} slots in {seconds:.1} s, {fallbacks} timeout fallbacks (10 s deadline)", us.len());
     println!("{:>10} {:>12}", "slot > ms", "fraction");
     for ms in (100..=1000).step_by(100) {

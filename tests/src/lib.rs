@@ -161,6 +161,12 @@ pub fn read_reports(path: &Path) -> Result<Vec<isac::EpisodeReport>> {
         .collect()
 }
 
+/// The per-slot control latencies (µs) a world wrote with `-p latency_out:=PATH`, one per line.
+pub fn read_latencies_us(path: &Path) -> Result<Vec<u64>> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    text.lines().map(|l| l.parse().with_context(|| format!("bad line in {}: {l}", path.display()))).collect()
+}
+
 /// A ROS domain id of its own for each fleet a test process starts, so parallel runs never cross.
 pub fn unique_domain() -> u16 {
     static NEXT: std::sync::atomic::AtomicU16 = std::sync::atomic::AtomicU16::new(0);

@@ -107,13 +107,7 @@ fn ten_percent_loss_on_every_link_keeps_the_lockstep() {
     let slots: usize = reports.iter().map(|r| r.slots).sum();
     let fallbacks = timeout_fallbacks(&reports);
     let (dropped, _, _) = link_totals(&f, 4);
-    let longest_ms = std::fs::read_to_string(&latency)
-        .expect("latency file")
-        .lines()
-        .map(|l| l.parse::<u64>().expect("latency in µs"))
-        .max()
-        .unwrap_or(0) as f64
-        / 1000.0;
+    let longest_ms = read_latencies_us(&latency).expect("latency file").into_iter().max().unwrap_or(0) as f64 / 1000.0;
     println!(
         "10% loss on all 4 links (both directions): {slots} slots in {seconds:.1} s ({:.1} slots/s), longest \
         slot {longest_ms:.0} ms, {dropped} frames dropped, {fallbacks} timeout fallbacks",
