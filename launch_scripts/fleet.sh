@@ -6,19 +6,21 @@
 #   fleet.sh --uavs 3 --episodes 3 --seed 1 [--policy heuristic] [--out DIR] [--domain ID]
 #            [--config world.yaml] [--params-file fleet.yaml] [--horizon T] [--timeout-ms MS]
 #            [--real-time-factor F] [--overlay-dir DIR] [--record BAG_DIR [--compress]]
-#            [--noise SIGMA [--noise-seed N]] [--no-build]
+#            [--noise SIGMA [--noise-seed N]] [--namespace /NS] [--no-build]
 #
 # DIR gets metrics.jsonl (one line per episode: the five paper metrics and fallback counts) and one log
 # per node. With --params-file every node reads the same ROS 2 params YAML (a `/**` base plus one section
 # per node, e.g. `/uav1/actor`). With --overlay-dir, node X also reads DIR/X.yaml (world.yaml, uav0.yaml, ...)
 # after the shared file: one base plus one file per UAV, as on real UAV computers. With --record the
 # recorder node writes every fleet topic into the rosbag2 bag BAG_DIR, complete before the script exits.
+# With --namespace /NS the whole fleet lives under /NS (the world and recorder in /NS, actors in /NS/uavN,
+# topics /NS/uav0/observation, /NS/world/state, ...), so fleets in different namespaces share a domain.
 set -uo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 
 uavs=3 episodes=3 seed=1 policy=heuristic out="" domain="${ROS_DOMAIN_ID:-0}" config="" params_file=""
-horizon="" timeout_ms="" rtf="" build=1 overlay_dir="" record="" compress="" noise="" noise_seed=0
-usage() { sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'; exit "${1:-0}"; }
+horizon="" timeout_ms="" rtf="" build=1 overlay_dir="" record="" compress="" noise="" noise_seed=0 ns=""
+usage() { sed -n '2,17p' "$0" | sed 's/^# \{0,1\}//'; exit "${1:-0}"; }
 while (($#)); do
     case "$1" in
         --uavs) uavs=$2; shift 2 ;;
@@ -38,12 +40,15 @@ while (($#)); do
         --compress) compress=--compress; shift ;;
         --noise) noise=$2; shift 2 ;;
         --noise-seed) noise_seed=$2; shift 2 ;;
+        --namespace) ns=${2%/}; shift 2 ;;
         --no-build) build=0; shift ;;
         -h|--help) usage 0 ;;
         *) echo "fleet.sh: unknown option $1" >&2; usage 2 ;;
     esac
 done
 [[ "$uavs" =~ ^[1-9][0-9]*$ ]] || { echo "fleet.sh: --uavs must be a positive integer, got '$uavs'" >&2; exit 2; }
+[[ -z "$ns" || "$ns" =~ ^(/[A-Za-z_][A-Za-z0-9_]*)+$ ]] ||
+    { echo "fleet.sh: --namespace must be an absolute ROS namespace like /fleet_a, got '$ns'" >&2; exit 2; }
 
 if ((build)); then
     (cd "$root" && cargo build --release --locked -q -p aeris-world -p aeris-actor -p aeris-recorder) || exit 1
@@ -79,7 +84,8 @@ trap cleanup EXIT
 
 recorder_pid=""
 if [ -n "$record" ]; then
-    "$bin/recorder" --out "$record" --uavs "$uavs" $compress >"$out/recorder.log" 2>&1 &
+    "$bin/recorder" --out "$record" --uavs "$uavs" $compress --ros-args -r "__ns:=${ns:-/}" \
+        >"$out/recorder.log" 2>&1 &
     recorder_pid=$!
 fi
 actor_params=()
@@ -87,10 +93,10 @@ actor_params=()
 [ -n "$noise" ] && actor_params+=(-p "action_noise_std:=$noise" -p "noise_seed:=$noise_seed")
 for ((u = 0; u < uavs; u++)); do
     mapfile -t own_params < <(params_of "uav$u")
-    "$bin/actor" "${common[@]}" --policy "$policy" --ros-args -r "__ns:=/uav$u" "${own_params[@]}" "${actor_params[@]}" \
-        >"$out/actor$u.log" 2>&1 &
+    "$bin/actor" "${common[@]}" --policy "$policy" --ros-args -r "__ns:=$ns/uav$u" "${own_params[@]}" \
+        "${actor_params[@]}" >"$out/actor$u.log" 2>&1 &
     pids+=($!)
-    names+=("actor /uav$u")
+    names+=("actor $ns/uav$u")
 done
 world_args=(--uavs "$uavs" --episodes "$episodes" --seed "$seed" --metrics "$out/metrics.jsonl")
 [ -n "$horizon" ] && world_args+=(--horizon "$horizon")
@@ -99,12 +105,14 @@ world_args=(--uavs "$uavs" --episodes "$episodes" --seed "$seed" --metrics "$out
 recorder_params=()
 [ -n "$record" ] && recorder_params=(-p wait_for_recorder:=true)
 mapfile -t own_params < <(params_of world)
-"$bin/world" "${common[@]}" "${world_args[@]}" --ros-args "${own_params[@]}" "${recorder_params[@]}" >"$out/world.out" 2>"$out/world.log" &
+"$bin/world" "${common[@]}" "${world_args[@]}" --ros-args -r "__ns:=${ns:-/}" "${own_params[@]}" "${recorder_params[@]}" \
+    >"$out/world.out" 2>"$out/world.log" &
 world_pid=$!
 pids+=("$world_pid")
 names+=("world")
 
-echo "fleet: $uavs UAVs, $episodes episodes, seed $seed, policy $policy, domain $ROS_DOMAIN_ID, logs in $out" >&2
+echo "fleet: $uavs UAVs, $episodes episodes, seed $seed, policy $policy, domain $ROS_DOMAIN_ID${ns:+, namespace $ns}, \
+logs in $out" >&2
 status=0
 while kill -0 "$world_pid" 2>/dev/null; do
     for i in "${!pids[@]}"; do

@@ -1,6 +1,10 @@
 //! The AERIS topic contract, the one place that says which topics a fleet has: each topic's name, message
 //! type and QoS. The nodes (through `aeris_ros::qos`), the recorder, player, monitor, bag writer, dataset
 //! builder and trainer capture all read it, so a new topic is one new variant here.
+//!
+//! Names are relative to a fleet's namespace: a world node in `/fleet_a` publishes `/fleet_a/world/state`
+//! and `/fleet_a/uav0/observation`, its actors live in `/fleet_a/uavN`, so two fleets share a domain
+//! without crosstalk. The constants and [`Topic::name`] are the names in the root namespace.
 
 use crate::{
     Clock, EpisodeSummary, MarkerArray, RecorderStatus, RosMessage, TrainerProgress, UavAction, UavObservation,
@@ -89,7 +93,22 @@ impl Topic {
         }
     }
 
-    /// The topic a (fully qualified) name is, if it is an AERIS topic.
+    /// The name relative to a fleet namespace: `uav0/observation`, `world/state`, `clock`.
+    pub fn relative_name(self) -> String {
+        self.name().split_off(1)
+    }
+
+    /// The fully qualified name in fleet namespace `namespace` (`/` or `` is the root).
+    pub fn name_in(self, namespace: &str) -> String {
+        format!("{}/{}", namespace.trim_end_matches('/'), self.relative_name())
+    }
+
+    /// The topic a fully qualified name is in fleet namespace `namespace`, if it is an AERIS topic there.
+    pub fn parse_in(namespace: &str, name: &str) -> Option<Topic> {
+        Topic::parse(name.strip_prefix(namespace.trim_end_matches('/'))?)
+    }
+
+    /// The topic a (fully qualified) name is in the root namespace, if it is an AERIS topic.
     pub fn parse(name: &str) -> Option<Topic> {
         let uav_topic = |suffix: &str| -> Option<usize> {
             let index = name.strip_prefix("/uav")?.strip_suffix(suffix)?;
@@ -202,6 +221,13 @@ mod tests {
         assert_eq!(Topic::parse_namespaced("/a/b/world/state"), Some(("/a/b", Topic::State)));
         assert_eq!(Topic::parse_namespaced("/clock"), Some(("", Topic::Clock)));
         assert_eq!(Topic::parse_namespaced("/fleet_a/uav2/observations"), None);
+        assert_eq!(Topic::State.relative_name(), "world/state");
+        assert_eq!(Topic::Action(4).name_in("/fleet_b/"), "/fleet_b/uav4/action");
+        assert_eq!(Topic::Clock.name_in("/"), "/clock");
+        assert_eq!(Topic::parse_in("/fleet_b", "/fleet_b/uav4/action"), Some(Topic::Action(4)));
+        assert_eq!(Topic::parse_in("/", "/uav4/action"), Some(Topic::Action(4)));
+        assert_eq!(Topic::parse_in("/fleet_b", "/fleet_a/uav4/action"), None);
+        assert_eq!(Topic::parse_in("/fleet", "/fleet_a/uav4/action"), None);
     }
 
     #[test]

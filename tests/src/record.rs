@@ -16,12 +16,14 @@ pub fn record_in_process(
     episodes: std::ops::Range<u64>,
 ) -> Result<Vec<isac::EpisodeReport>, Box<dyn std::error::Error>> {
     let m = world.num_uavs();
+    // In-process recording is of a fleet in the root namespace.
+    let spec = |topic: Topic| topic_spec(topic, &topic.name());
     let obs_topics: Vec<TopicId> =
-        (0..m).map(|u| writer.add_topic(topic_spec(Topic::Observation(u)))).collect::<Result<_, _>>()?;
+        (0..m).map(|u| writer.add_topic(spec(Topic::Observation(u)))).collect::<Result<_, _>>()?;
     let act_topics: Vec<TopicId> =
-        (0..m).map(|u| writer.add_topic(topic_spec(Topic::Action(u)))).collect::<Result<_, _>>()?;
-    let state_topic = writer.add_topic(topic_spec(Topic::State))?;
-    let episode_topic = writer.add_topic(topic_spec(Topic::Episode))?;
+        (0..m).map(|u| writer.add_topic(spec(Topic::Action(u)))).collect::<Result<_, _>>()?;
+    let state_topic = writer.add_topic(spec(Topic::State))?;
+    let episode_topic = writer.add_topic(spec(Topic::Episode))?;
     let mut reports = Vec::new();
     for episode in episodes {
         let mut run = isac::EpisodeRun::start(world, run_seed, episode);

@@ -2,6 +2,8 @@
 //! node while a second recorder records it, and the second bag holds the same messages — payload bytes and
 //! order — on every topic; PyPI rosbags decodes the markers with its own ROS 2 Jazzy types, the expected
 //! number per slot; and `trainer capture` builds, from the replayed topics, the dataset the file gives.
+//! The replay runs in another namespace (player, second recorder and capture all in `/replayed`), so the
+//! bag of the root fleet drives that namespace's topics.
 
 use aeris_bag::dataset::load_dataset;
 use aeris_bag::reader::{Bag, ReadMode};
@@ -60,10 +62,11 @@ fn record_play_record_gives_the_same_messages_and_rosbags_reads_the_markers() {
     let markers_per_slot = isac::messages::markers_per_slot(3, 6, 3);
     assert_eq!(recorded["/world/markers"].len(), episodes * horizon, "one MarkerArray per slot");
 
-    // 2. Play it on a fresh domain while a second recorder listens.
+    // 2. Play it into namespace /replayed on a fresh domain while a second recorder listens there.
     let domain = unique_domain();
-    let mut recorder =
-        spawn_recorder(domain, &second, &["--uavs", "3", "--markers"], &dir.path().join("rec2.log")).unwrap();
+    let in_ns = ["--ros-args", "-r", "__ns:=/replayed"];
+    let recorder_args = [&["--uavs", "3", "--markers"][..], &in_ns].concat();
+    let mut recorder = spawn_recorder(domain, &second, &recorder_args, &dir.path().join("rec2.log")).unwrap();
     // ... and the trainer builds its dataset from the same live topics.
     let third = dir.path().join("captured");
     let capture_log = dir.path().join("capture.log");
@@ -71,7 +74,11 @@ fn record_play_record_gives_the_same_messages_and_rosbags_reads_the_markers() {
         "capture",
         "trainer",
         domain,
-        &["capture", "--out", third.to_str().unwrap(), "--uavs", "3", "--episodes", &episodes.to_string()],
+        &[
+            &["capture", "--out", third.to_str().unwrap(), "--uavs", "3", "--episodes", &episodes.to_string()],
+            &in_ns[..],
+        ]
+        .concat(),
         &capture_log,
     )
     .unwrap();
@@ -80,7 +87,7 @@ fn record_play_record_gives_the_same_messages_and_rosbags_reads_the_markers() {
         "player",
         "player",
         domain,
-        &[first.to_str().unwrap(), "--delay-s", "2"],
+        &[&[first.to_str().unwrap(), "--delay-s", "2"][..], &in_ns].concat(),
         &dir.path().join("player.log"),
     )
     .unwrap();
@@ -93,7 +100,8 @@ fn record_play_record_gives_the_same_messages_and_rosbags_reads_the_markers() {
         "{}",
         std::fs::read_to_string(&capture_log).unwrap_or_default()
     );
-    let replayed = by_topic(&second);
+    let replayed: BTreeMap<String, Vec<Vec<u8>>> =
+        by_topic(&second).into_iter().map(|(t, m)| (t.strip_prefix("/replayed").unwrap().to_string(), m)).collect();
     // The dataset built live equals the one read from the recorded file.
     let from_file = load_dataset(&Bag::open(&first).unwrap(), ReadMode::Strict, false).unwrap();
     assert_eq!(from_file.episodes.len(), episodes);

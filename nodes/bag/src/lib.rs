@@ -28,21 +28,22 @@ pub enum BagError {
     Unsupported(String),
 }
 
-/// An AERIS topic ([`aeris_msgs::contract`]) as the bag records it: name, type and the QoS its publishers offer.
-pub fn topic_spec(topic: Topic) -> TopicSpec {
-    struct Spec;
-    impl TopicVisitor for Spec {
+/// An AERIS topic ([`aeris_msgs::contract`]) as the bag records it: its fully qualified `name` (the
+/// contract's names are namespace-relative), type and the QoS its publishers offer.
+pub fn topic_spec(topic: Topic, name: &str) -> TopicSpec {
+    struct Spec<'a>(&'a str);
+    impl TopicVisitor for Spec<'_> {
         type Output = TopicSpec;
         fn visit<M: aeris_msgs::RosMessage + 'static>(self, topic: Topic) -> TopicSpec {
             let qos = topic.qos();
             let latched = qos.durability == Durability::TransientLocal;
-            TopicSpec::of::<M>(&topic.name(), metadata::QosProfile::reliable(qos.depth as u32, latched))
+            TopicSpec::of::<M>(self.0, metadata::QosProfile::reliable(qos.depth as u32, latched))
         }
     }
-    topic.visit(Spec)
+    topic.visit(Spec(name))
 }
 
-/// [`topic_spec`] of a topic name, if it is an AERIS topic.
+/// [`topic_spec`] of a fully qualified topic name, if it is an AERIS topic in some namespace.
 pub fn aeris_topic_spec(name: &str) -> Option<TopicSpec> {
-    Topic::parse(name).map(topic_spec)
+    Topic::parse_namespaced(name).map(|(_, topic)| topic_spec(topic, name))
 }

@@ -165,12 +165,12 @@ fn run() -> Result<()> {
         Command::Param { action, wait_s } => param(&mut node, action, Duration::from_secs_f64(wait_s)),
         Command::Echo { topic, count, timeout_s } => {
             let timeout = timeout_s.map(Duration::from_secs_f64);
-            known_topic(&topic)?.visit(Receive { node: &mut node, count, timeout, what: Receiver::Echo })
+            known_topic(&topic)?.visit(Receive { node: &mut node, name: &topic, count, timeout, what: Receiver::Echo })
         }
         Command::Hz { topic, window, timeout_s } => {
             let timeout = timeout_s.map(Duration::from_secs_f64);
             let what = Receiver::Hz { window: window.max(2), arrivals: Vec::new(), last_report: Instant::now() };
-            known_topic(&topic)?.visit(Receive { node: &mut node, count: None, timeout, what })
+            known_topic(&topic)?.visit(Receive { node: &mut node, name: &topic, count: None, timeout, what })
         }
     }
 }
@@ -208,8 +208,12 @@ fn node_names(per_participant: impl IntoIterator<Item = Vec<String>>, own: &str)
     names.into_iter().collect()
 }
 
+/// The contract topic `topic` names in any fleet namespace (`/fleet_a/uav0/action`), or relative to this
+/// node's namespace (`uav0/action`), for its message type.
 fn known_topic(topic: &str) -> Result<Topic> {
-    Topic::parse(topic)
+    let absolute = if topic.starts_with('/') { topic.to_string() } else { format!("/{topic}") };
+    Topic::parse_namespaced(&absolute)
+        .map(|(_, t)| t)
         .ok_or_else(|| anyhow::anyhow!("`{topic}` is not an AERIS topic (known: {})", aeris_msgs::contract::KNOWN))
 }
 
@@ -333,6 +337,8 @@ fn param(node: &mut RosNode, action: ParamAction, wait: Duration) -> Result<()> 
 
 struct Receive<'a> {
     node: &'a mut RosNode,
+    /// The topic as the user named it (resolved in this node's namespace).
+    name: &'a str,
     count: Option<usize>,
     timeout: Option<Duration>,
     what: Receiver,
@@ -340,8 +346,8 @@ struct Receive<'a> {
 
 impl TopicVisitor for Receive<'_> {
     type Output = Result<()>;
-    fn visit<M: RosMessage + 'static>(self, topic: Topic) -> Result<()> {
-        receive::<M>(self.node, &topic.name(), self.count, self.timeout, self.what)
+    fn visit<M: RosMessage + 'static>(self, _: Topic) -> Result<()> {
+        receive::<M>(self.node, self.name, self.count, self.timeout, self.what)
     }
 }
 

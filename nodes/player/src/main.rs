@@ -100,7 +100,7 @@ fn recorded_qos(bag: &Bag, topic: &str) -> QosProfile {
             };
             base.durability(durability).history(history)
         }
-        None => Topic::parse(topic).map_or(qos::reliable_volatile(), |t| qos::profile(t.qos())),
+        None => Topic::parse_namespaced(topic).map_or(qos::reliable_volatile(), |(_, t)| qos::profile(t.qos())),
     }
 }
 
@@ -120,6 +120,16 @@ fn publisher_for(node: &mut RosNode, topic: &str, type_name: &str, qos: QosProfi
     }
     let Some(of_type) = Topic::of_type(type_name) else { return Ok(None) };
     Ok(Some(of_type.visit(Publish { node, topic, qos })?))
+}
+
+/// Where a recorded topic is played (before `-r` remaps): its recorded name, like `ros2 bag play`; but a
+/// player in a namespace (`-r __ns:=/fleet_b`) moves a recorded fleet's contract topics into it, so a bag
+/// of `/fleet_a` can drive `/fleet_b`.
+fn played_name(node: &RosNode, recorded: &str) -> String {
+    match Topic::parse_namespaced(recorded) {
+        Some((_, topic)) if !node.namespace.trim_end_matches('/').is_empty() => topic.relative_name(),
+        _ => recorded.to_string(),
+    }
 }
 
 fn main() {
@@ -156,7 +166,8 @@ fn run() -> Result<()> {
         if publishers.contains_key(&m.topic) || skipped.contains_key(&m.topic) {
             continue;
         }
-        match publisher_for(&mut node, &m.topic, &m.type_name, recorded_qos(&bag, &m.topic))? {
+        let target = played_name(&node, &m.topic);
+        match publisher_for(&mut node, &target, &m.type_name, recorded_qos(&bag, &m.topic))? {
             Some(p) => {
                 publishers.insert(m.topic.clone(), p);
             }
@@ -168,7 +179,10 @@ fn run() -> Result<()> {
     for (topic, ty) in &skipped {
         eprintln!("player: skipping {topic}: type `{ty}` is not one this player knows");
     }
-    let clock = if flags.clock { Some(node.publisher::<Clock>(aeris_ros::topics::CLOCK, qos::CLOCK)?) } else { None };
+    let clock = match flags.clock {
+        true => Some(node.publisher::<Clock>(&Topic::Clock.relative_name(), qos::CLOCK)?),
+        false => None,
+    };
     let spinner = node.spinner()?;
     std::thread::spawn(move || smol::block_on(spinner));
 

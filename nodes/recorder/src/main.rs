@@ -66,10 +66,11 @@ fn subscribe(
     tally: &mut StatusTally,
     topic: &str,
 ) -> Result<Option<Recorded>> {
-    let Some(topic) = Topic::parse(topic) else { return Ok(None) };
-    let id = bag.add_topic(topic_spec(topic))?;
-    tally.recording(&topic.name());
-    Ok(Some(Recorded { tap: tap(node, topic)?, id }))
+    let Some(topic) = node.contract_topic(topic) else { return Ok(None) };
+    let tap = tap(node, topic)?;
+    let id = bag.add_topic(topic_spec(topic, tap.topic()))?;
+    tally.recording(tap.topic());
+    Ok(Some(Recorded { tap, id }))
 }
 
 fn main() {
@@ -91,10 +92,10 @@ fn run() -> Result<()> {
     let mut bag = BagWriter::create(&flags.out, options)?;
     let mut wanted: Vec<String> = flags.topics.clone();
     if let Some(m) = flags.uavs {
-        wanted.extend(Topic::fleet(m).into_iter().map(Topic::name));
+        wanted.extend(Topic::fleet(m).into_iter().map(|t| node.topic_name(t)));
     }
     if flags.markers {
-        wanted.push(Topic::Markers.name());
+        wanted.push(node.topic_name(Topic::Markers));
     }
     let mut tally = StatusTally::new(&mut node, &flags.out.display().to_string())?;
     let mut recorded: Vec<Recorded> = Vec::new();
@@ -154,7 +155,7 @@ fn run() -> Result<()> {
                 for t in seen {
                     // The scene markers are most of a bag's bytes and no training input: only on request.
                     // A recording node's status is about the bag, not in it.
-                    let unwanted = match Topic::parse(&t) {
+                    let unwanted = match node.contract_topic(&t) {
                         Some(Topic::Markers) => !flags.markers,
                         Some(Topic::RecorderStatus) => true,
                         _ => false,

@@ -11,6 +11,7 @@ pub use args::{parse_command_line, split_ros_args, RosArgs};
 pub use logging::init_logging;
 pub use ros2_client;
 
+use aeris_msgs::contract::Topic;
 use aeris_msgs::RosMessage;
 use ros2_client::qos::{Durability, History, WhenFull};
 use ros2_client::{
@@ -122,18 +123,8 @@ pub mod qos {
     pub const RECORDER_STATUS: QosProfile = profile(Topic::RecorderStatus.qos());
 }
 
-/// The topic names of the contract, as the nodes use them.
+/// Namespaces of the contract's topics.
 pub mod topics {
-    use aeris_msgs::contract::Topic;
-    pub use aeris_msgs::contract::{CLOCK, EPISODE, MARKERS, RECORDER_STATUS, STATE, TRAINER_PROGRESS};
-
-    pub fn observation(uav: usize) -> String {
-        Topic::Observation(uav).name()
-    }
-    pub fn action(uav: usize) -> String {
-        Topic::Action(uav).name()
-    }
-
     /// The UAV index of a namespace like `/uav3`.
     pub fn uav_of_namespace(ns: &str) -> Option<usize> {
         ns.trim_end_matches('/').rsplit('/').next()?.strip_prefix("uav")?.parse().ok()
@@ -208,6 +199,20 @@ impl RosNode {
     /// `/ns/name`, the key of this node's section in a params file.
     pub fn fully_qualified_name(&self) -> String {
         self.remaps.fully_qualified_name(&self.namespace, &self.name)
+    }
+
+    /// The fully qualified name of a contract topic for this node: the contract's names are relative, so a
+    /// world (or recorder, player, monitor) in namespace `/fleet_a` uses `/fleet_a/world/state`.
+    pub fn topic_name(&self, topic: Topic) -> String {
+        self.resolve_topic(&topic.relative_name())
+    }
+
+    /// The contract topic `name` is in this node's namespace (a relative name is taken as in it).
+    pub fn contract_topic(&self, name: &str) -> Option<Topic> {
+        match name.strip_prefix('/') {
+            Some(_) => Topic::parse_in(&self.namespace, name),
+            None => Topic::parse(&format!("/{name}")),
+        }
     }
 
     /// Resolves a topic (relative names live in the node's namespace), then applies `-r` remaps.

@@ -2,7 +2,7 @@
 //! come out as CDR bytes with their times and publisher, and the tally of what was written that they
 //! publish on `/recorder/status`, so a world node can stay until its last samples are in the bag.
 
-use crate::{qos, topics, RateLimitedLog, RosError, RosNode};
+use crate::{qos, RateLimitedLog, RosError, RosNode};
 use aeris_msgs::contract::{Topic, TopicVisitor};
 use aeris_msgs::{to_cdr, Header, RecorderStatus, RosMessage, Time};
 use ros2_client::qos::History;
@@ -53,13 +53,14 @@ impl<M: RosMessage + 'static> Tap for Typed<M> {
     }
 }
 
-/// A reader of `topic` with [`TAP_QOS`].
+/// A reader of `topic` in `node`'s namespace with [`TAP_QOS`]; its [`Tap::topic`] is the fully qualified
+/// name.
 pub fn tap(node: &mut RosNode, topic: Topic) -> Result<Box<dyn Tap>, RosError> {
     struct Subscribe<'a>(&'a mut RosNode);
     impl TopicVisitor for Subscribe<'_> {
         type Output = Result<Box<dyn Tap>, RosError>;
         fn visit<M: RosMessage + 'static>(self, topic: Topic) -> Self::Output {
-            let name = topic.name();
+            let name = self.0.topic_name(topic);
             let sub = self.0.subscription::<M>(&name, TAP_QOS)?;
             Ok(Box::new(Typed::<M> { name, sub }))
         }
@@ -102,6 +103,8 @@ pub fn gid_hex(gid: Gid) -> String {
 /// when it changed, at most every `MIN_INTERVAL`.
 pub struct StatusTally {
     publisher: Publisher<RecorderStatus>,
+    /// The status topic's fully qualified name, for log lines.
+    topic: String,
     bag: String,
     counts: BTreeMap<(String, String), u64>,
     changed: bool,
@@ -112,8 +115,10 @@ impl StatusTally {
     const MIN_INTERVAL: Duration = Duration::from_millis(20);
 
     pub fn new(node: &mut RosNode, bag: &str) -> Result<Self, RosError> {
-        let publisher = node.publisher(topics::RECORDER_STATUS, qos::RECORDER_STATUS)?;
-        Ok(StatusTally { publisher, bag: bag.to_string(), counts: BTreeMap::new(), changed: true, last_sent: None })
+        let topic = node.topic_name(Topic::RecorderStatus);
+        let publisher = node.publisher(&topic, qos::RECORDER_STATUS)?;
+        let counts = BTreeMap::new();
+        Ok(StatusTally { publisher, topic, bag: bag.to_string(), counts, changed: true, last_sent: None })
     }
 
     /// Lists `topic` as recorded before any of its samples arrived (an entry with no publisher and 0), so
@@ -158,7 +163,7 @@ impl StatusTally {
                 self.changed = false;
                 self.last_sent = Some(Instant::now());
             }
-            Err(e) => tracing::warn!("publishing {}: {e:?}", topics::RECORDER_STATUS),
+            Err(e) => tracing::warn!("publishing {}: {e:?}", self.topic),
         }
     }
 }

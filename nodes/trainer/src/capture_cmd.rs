@@ -24,8 +24,9 @@ pub fn run(out: &Path, uavs: usize, episodes: Option<usize>, idle_timeout_s: f64
     let mut tally = StatusTally::new(&mut node, &out.display().to_string())?;
     let mut sources = Vec::new();
     for topic in used {
-        sources.push((bag.add_topic(topic_spec(topic))?, tap(&mut node, topic)?));
-        tally.recording(&topic.name());
+        let tap = tap(&mut node, topic)?;
+        tally.recording(tap.topic());
+        sources.push((bag.add_topic(topic_spec(topic, tap.topic()))?, tap));
     }
     let mut log = RateLimitedLog::new(Duration::from_secs(2));
     let spinner = node.spinner()?;

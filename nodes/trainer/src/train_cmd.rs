@@ -6,6 +6,7 @@ use crate::plot::{line_plot, Series};
 use aeris_bag::dataset::load_dataset;
 use aeris_bag::reader::{Bag, ReadMode};
 use aeris_learn::offline::{self, OfflineConfig, OfflineData, OfflineOutcome, Progress};
+use aeris_msgs::contract::Topic;
 use aeris_msgs::TrainerProgress;
 use aeris_ros::ros2_client;
 use aeris_ros::{qos, RosArgs, RosNode};
@@ -38,7 +39,7 @@ impl ProgressTopic {
     fn new(ros: &RosArgs) -> Result<Self> {
         let mut node = RosNode::new("/", "trainer", ros)?;
         let publisher =
-            node.publisher::<TrainerProgress>(aeris_ros::topics::TRAINER_PROGRESS, qos::TRAINER_PROGRESS)?;
+            node.publisher::<TrainerProgress>(&Topic::TrainerProgress.relative_name(), qos::TRAINER_PROGRESS)?;
         let spinner = node.spinner()?;
         // Discovery runs on its own thread; the training loop only publishes.
         std::thread::spawn(move || smol::block_on(spinner));

@@ -6,9 +6,10 @@
 //! lost in discovery or on a lossy link costs latency, not a fallback. At the deadline a UAV without a
 //! valid action gets the fallback, and the episode summary counts it.
 
+use aeris_msgs::contract::Topic;
 use aeris_msgs::{Clock, EpisodeSummary, MarkerArray, RecorderStatus, UavAction, UavObservation, WorldState};
 use aeris_ros::ros2_client::{Publisher, Subscription};
-use aeris_ros::{qos, tap, topics, RateLimitedLog, RosArgs, RosNode, Shutdown};
+use aeris_ros::{qos, tap, RateLimitedLog, RosArgs, RosNode, Shutdown};
 use anyhow::{Context as _, Result};
 use futures::{FutureExt, StreamExt};
 use isac::messages::{observation_message, scene_markers, stamp, state_message};
@@ -117,14 +118,33 @@ impl WorldNodeParams {
 }
 
 struct Io {
-    observations: Vec<Publisher<UavObservation>>,
+    observations: Vec<Out<UavObservation>>,
     actions: Vec<Subscription<UavAction>>,
-    state: Publisher<WorldState>,
-    episode: Publisher<EpisodeSummary>,
-    clock: Publisher<Clock>,
-    markers: Option<Publisher<MarkerArray>>,
+    /// The fully qualified name of each UAV's action topic, for log lines.
+    action_topics: Vec<String>,
+    state: Out<WorldState>,
+    episode: Out<EpisodeSummary>,
+    clock: Out<Clock>,
+    markers: Option<Out<MarkerArray>>,
     /// Read only with `wait_for_recorder`.
     recorder_status: Option<Subscription<RecorderStatus>>,
+}
+
+/// A publisher and the fully qualified name of its topic (the contract's names are namespace-relative).
+struct Out<M: serde::Serialize> {
+    publisher: Publisher<M>,
+    topic: String,
+}
+
+impl<M: aeris_msgs::RosMessage> Out<M> {
+    fn new(node: &mut RosNode, topic: Topic) -> Result<Self, aeris_ros::RosError> {
+        let name = node.topic_name(topic);
+        Ok(Out { publisher: node.publisher(&name, qos::profile(topic.qos()))?, topic: name })
+    }
+
+    fn get_subscription_count(&self, node: &RosNode) -> usize {
+        self.publisher.get_subscription_count(&node.node)
+    }
 }
 
 /// What this world published, per (topic, publisher GID in hex), to compare with a recorder's status.
@@ -132,10 +152,10 @@ struct Io {
 struct Sent(BTreeMap<(String, String), u64>);
 
 impl Sent {
-    fn publish<M: serde::Serialize + std::fmt::Debug>(&mut self, publisher: &Publisher<M>, topic: &str, msg: M) {
-        match publisher.publish(msg) {
-            Ok(()) => *self.0.entry((topic.to_string(), tap::gid_hex(publisher.gid()))).or_default() += 1,
-            Err(e) => tracing::warn!("publishing on {topic} failed: {e:?}"),
+    fn publish<M: aeris_msgs::RosMessage>(&mut self, out: &Out<M>, msg: M) {
+        match out.publisher.publish(msg) {
+            Ok(()) => *self.0.entry((out.topic.clone(), tap::gid_hex(out.publisher.gid()))).or_default() += 1,
+            Err(e) => tracing::warn!("publishing on {} failed: {e:?}", out.topic),
         }
     }
 
@@ -160,16 +180,17 @@ pub fn run(params: WorldNodeParams, ros: &RosArgs) -> Result<Vec<EpisodeReport>>
     let m = params.world.num_uavs;
     let mut node = RosNode::with_parameters("/", "world", ros, &params)?;
     let io = Io {
-        observations: (0..m)
-            .map(|u| node.publisher(&topics::observation(u), qos::OBSERVATION))
+        observations: (0..m).map(|u| Out::new(&mut node, Topic::Observation(u))).collect::<Result<_, _>>()?,
+        actions: (0..m)
+            .map(|u| node.subscription(&node.topic_name(Topic::Action(u)), qos::ACTION))
             .collect::<Result<_, _>>()?,
-        actions: (0..m).map(|u| node.subscription(&topics::action(u), qos::ACTION)).collect::<Result<_, _>>()?,
-        state: node.publisher(topics::STATE, qos::STATE)?,
-        episode: node.publisher(topics::EPISODE, qos::EPISODE)?,
-        clock: node.publisher(topics::CLOCK, qos::CLOCK)?,
-        markers: if params.publish_markers { Some(node.publisher(topics::MARKERS, qos::MARKERS)?) } else { None },
+        action_topics: (0..m).map(|u| node.topic_name(Topic::Action(u))).collect(),
+        state: Out::new(&mut node, Topic::State)?,
+        episode: Out::new(&mut node, Topic::Episode)?,
+        clock: Out::new(&mut node, Topic::Clock)?,
+        markers: if params.publish_markers { Some(Out::new(&mut node, Topic::Markers)?) } else { None },
         recorder_status: if params.wait_for_recorder {
-            Some(node.subscription(topics::RECORDER_STATUS, qos::RECORDER_STATUS)?)
+            Some(node.subscription(&node.topic_name(Topic::RecorderStatus), qos::RECORDER_STATUS)?)
         } else {
             None
         },
@@ -189,12 +210,12 @@ async fn wait_for_actors(node: &RosNode, io: &Io, timeout: Duration, recorder: b
     let start = Instant::now();
     let readers = if recorder { 2 } else { 1 };
     loop {
-        let matched = io.observations.iter().all(|p| p.get_subscription_count(&node.node) >= readers)
+        let matched = io.observations.iter().all(|p| p.get_subscription_count(node) >= readers)
             && io.actions.iter().all(|s| s.get_publisher_count(&node.node) > 0)
             && (!recorder
-                || (io.state.get_subscription_count(&node.node) > 0
-                    && io.episode.get_subscription_count(&node.node) > 0
-                    && io.clock.get_subscription_count(&node.node) > 0));
+                || (io.state.get_subscription_count(node) > 0
+                    && io.episode.get_subscription_count(node) > 0
+                    && io.clock.get_subscription_count(node) > 0));
         if matched {
             return true;
         }
@@ -256,7 +277,7 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
             let messages: Vec<UavObservation> =
                 (0..m).map(|uav| observation_message(run.world(), uav, episode)).collect();
             for (uav, msg) in messages.iter().enumerate() {
-                sent.publish(&io.observations[uav], &topics::observation(uav), msg.clone());
+                sent.publish(&io.observations[uav], msg.clone());
             }
 
             let mut collector = SlotCollector::new(&mut registry, episode, slot as u64);
@@ -270,13 +291,13 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
                 }
                 if now >= next_retry {
                     for uav in collector.missing() {
-                        sent.publish(&io.observations[uav], &topics::observation(uav), messages[uav].clone());
+                        sent.publish(&io.observations[uav], messages[uav].clone());
                     }
                     next_retry = now + retry;
                 }
                 let wake = FutureExt::map(smol::Timer::at(deadline.min(next_retry)), |_| None);
                 let Some((uav, received)) = smol::future::or(incoming.next(), wake).await else { continue };
-                let topic = topics::action(uav);
+                let topic = &io.action_topics[uav];
                 let verdict = match &received {
                     Ok((msg, info)) => collector.offer(uav, info.publisher_gid(), msg),
                     Err(e) => {
@@ -286,7 +307,7 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
                 };
                 verdict.count_into(run.accumulator());
                 if let Ok((msg, info)) = &received {
-                    log_verdict(&mut bad_input_log, &verdict, &topic, msg, info.publisher_gid(), (episode, slot));
+                    log_verdict(&mut bad_input_log, &verdict, topic, msg, info.publisher_gid(), (episode, slot));
                 }
             }
             let ClosedSlot { joint, status } = collector.close();
@@ -295,10 +316,10 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
             }
             let global_state = run.world().global_state();
             let (world, outcome) = run.step(&joint, Some(&status))?;
-            sent.publish(&io.state, topics::STATE, state_message(world, episode, global_state, outcome, &status));
-            sent.publish(&io.clock, topics::CLOCK, Clock { clock: stamp(cfg, episode, slot + 1).stamp });
+            sent.publish(&io.state, state_message(world, episode, global_state, outcome, &status));
+            sent.publish(&io.clock, Clock { clock: stamp(cfg, episode, slot + 1).stamp });
             if let Some(markers) = &io.markers {
-                sent.publish(markers, topics::MARKERS, scene_markers(world, episode));
+                sent.publish(markers, scene_markers(world, episode));
             }
             latencies_us.push(slot_started.elapsed().as_micros() as u64);
             slots_done += 1;
@@ -309,7 +330,7 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
             }
         }
         let report = run.finish();
-        sent.publish(&io.episode, topics::EPISODE, report.to_msg(stamp(cfg, episode + 1, 0)));
+        sent.publish(&io.episode, report.to_msg(stamp(cfg, episode + 1, 0)));
         if let Some(file) = metrics_file.as_mut() {
             writeln!(file, "{}", serde_json::to_string(&report)?)?;
             file.flush()?;
