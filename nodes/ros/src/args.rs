@@ -77,7 +77,8 @@ pub fn split_ros_args<I: IntoIterator<Item = String>>(argv: I) -> Result<(Vec<St
                 "-r" | "--remap" => {
                     let (from, to) = assignment(&value(&flag)?)?;
                     match from.as_str() {
-                        "__ns" => ros.namespace = Some(to),
+                        // `/fleet_a/` is `/fleet_a`, so a launch file can write `$(var namespace)/`.
+                        "__ns" => ros.namespace = Some(format!("/{}", to.trim_matches('/'))),
                         "__node" | "__name" => ros.node_name = Some(to),
                         _ => ros.remaps.push((from, to)),
                     }
@@ -160,6 +161,9 @@ mod tests {
     fn fully_qualified_names_follow_the_remaps() {
         let (_, ros) = split(&["--ros-args", "-r", "__ns:=/uav4/"]).unwrap();
         assert_eq!(ros.fully_qualified_name("/uav0", "actor"), "/uav4/actor");
+        assert_eq!(ros.namespace.as_deref(), Some("/uav4"));
+        let (_, root) = split(&["--ros-args", "-r", "__ns:=/"]).unwrap();
+        assert_eq!(root.namespace.as_deref(), Some("/"));
         assert_eq!(RosArgs::default().fully_qualified_name("/", "world"), "/world");
     }
 
