@@ -1,5 +1,6 @@
 //! Write → read → dataset, in-process (no DDS): the dataset holds exactly what the world computed.
 
+use aeris_bag::dataset::load_dataset_with_report;
 use aeris_bag::*;
 use aeris_sitl::record_in_process;
 use isac::{HeuristicPolicy, Policy, World, WorldConfig};
@@ -75,13 +76,13 @@ fn a_cut_bag_reports_its_incomplete_episode() {
     std::fs::remove_file(dir.join("metadata.yaml")).unwrap();
     let bag = Bag::open(&dir).unwrap();
     assert!(matches!(load_dataset(&bag, ReadMode::Strict, false), Err(BagError::Corrupt { .. })));
-    let ds = load_dataset(&bag, ReadMode::Salvage, false).unwrap();
-    assert!(!ds.report.read.is_complete());
+    let (ds, read) = load_dataset_with_report(&bag, ReadMode::Salvage, false).unwrap();
+    assert!(!read.is_complete());
     assert_eq!(ds.episodes.len(), 1, "the whole first episode is kept");
     assert_eq!(ds.report.incomplete.len(), 1, "{:?}", ds.report.incomplete);
     let kept = load_dataset(&bag, ReadMode::Salvage, true).unwrap();
     assert_eq!(kept.episodes.len(), 2);
     assert!(!kept.episodes[1].complete);
-    println!("{}", ds.report.read.describe());
+    println!("{}", read.describe());
     std::fs::remove_dir_all(dir).unwrap();
 }

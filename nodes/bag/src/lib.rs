@@ -1,4 +1,5 @@
-//! rosbag2 bags with MCAP storage, as ROS 2 Jazzy writes them (SPEC §3), and the offline dataset they hold.
+//! rosbag2 bags with MCAP storage, as ROS 2 Jazzy writes them (SPEC §3), and the offline dataset they hold
+//! (built by `aeris-dataset`).
 
 pub mod dataset;
 pub mod metadata;
@@ -26,6 +27,8 @@ pub enum BagError {
     Write { path: String, reason: String },
     #[error("unsupported bag: {0}")]
     Unsupported(String),
+    #[error("{0}")]
+    Dataset(#[from] aeris_dataset::DatasetError),
 }
 
 /// An AERIS topic ([`aeris_msgs::contract`]) as the bag records it: its fully qualified `name` (the

@@ -1,6 +1,7 @@
 //! `trainer inspect BAG`: what a bag holds as an offline dataset.
 
-use aeris_bag::{load_dataset, Bag, ReadMode};
+use aeris_bag::dataset::load_dataset_with_report;
+use aeris_bag::{Bag, ReadMode};
 use anyhow::Result;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -18,11 +19,11 @@ fn stats(values: &[f64]) -> (f64, f64, f64) {
 /// The summary `trainer inspect` prints.
 pub fn inspect(path: &Path, keep_incomplete: bool) -> Result<String> {
     let bag = Bag::open(path)?;
-    let ds = load_dataset(&bag, ReadMode::Salvage, keep_incomplete)?;
+    let (ds, read) = load_dataset_with_report(&bag, ReadMode::Salvage, keep_incomplete)?;
     let r = &ds.report;
     let mut s = String::new();
     writeln!(s, "bag: {}", path.display())?;
-    writeln!(s, "read: {}", r.read.describe())?;
+    writeln!(s, "read: {}", read.describe())?;
     writeln!(s, "topics:")?;
     for (topic, count) in &r.topic_counts {
         writeln!(s, "  {topic:<24} {count:>8}")?;
@@ -86,7 +87,7 @@ pub fn inspect(path: &Path, keep_incomplete: bool) -> Result<String> {
 /// How the log flies: per action dimension the mean, std and the fraction of values at the box's bounds
 /// (|a| ≥ 0.999, saturation), and the UAV's speed ‖(dx, dy, dz)‖ (1 = V_max), so a log that always flies
 /// flat out or steers its beams off the users shows before anyone trains on it.
-fn action_statistics(ds: &aeris_bag::dataset::Dataset) -> String {
+fn action_statistics(ds: &aeris_dataset::Dataset) -> String {
     const NAMES: [&str; 6] = ["dx", "dy", "dz", "δ₁", "δ₂", "ρ"];
     let actions: Vec<&[f32]> = ds
         .episodes

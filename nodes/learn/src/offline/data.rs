@@ -5,7 +5,7 @@
 
 use crate::checkpoint::Normalization;
 use crate::LearnError;
-use aeris_bag::dataset::Dataset;
+use aeris_dataset::Dataset;
 use aeris_msgs::layout::ACTION_SIZE;
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};

@@ -11,7 +11,7 @@
 
 use super::data::OfflineData;
 use crate::LearnError;
-use aeris_bag::dataset::Dataset;
+use aeris_dataset::Dataset;
 use aeris_msgs::layout::ACTION_SIZE;
 use isac::{Action, World, WorldConfig};
 use rand::seq::SliceRandom;
