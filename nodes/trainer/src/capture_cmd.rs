@@ -3,8 +3,8 @@
 //! and saves the messages it used as an MCAP bag that `trainer train --bag` reads. The same messages give
 //! the same dataset (its digest is printed, as `trainer inspect` prints a bag's).
 
-use aeris_dataset::DatasetBuilder;
 use aeris_bag::{topic_spec, BagWriter, WriterOptions};
+use aeris_dataset::DatasetBuilder;
 use aeris_msgs::contract::Topic;
 use aeris_ros::tap::{drain, tap, StatusTally};
 use aeris_ros::{RateLimitedLog, RosArgs, RosNode, Shutdown};
