@@ -72,10 +72,10 @@ impl JointActionSupport {
             return Ok(support);
         }
         // Each logged action is its own nearest neighbour at distance 0: ask for the (k+1)-th.
-        let own = support.kth_distance(&support.actions.shallow_clone(), k + 1);
-        let sorted = own.sort(0, false).0;
-        let index = ((percentile / 100.0) * (n - 1) as f64).round() as i64;
-        support.threshold = sorted.double_value(&[index]);
+        let mut own = support.own_kth_distances(k + 1, OWN_BLOCK);
+        own.sort_by(f64::total_cmp);
+        let index = ((percentile / 100.0) * (n - 1) as f64).round() as usize;
+        support.threshold = own[index];
         Ok(support)
     }
 
@@ -83,17 +83,85 @@ impl JointActionSupport {
         self.actions.size()[1] as usize
     }
 
-    /// Distance of each query row to its `k`-th nearest logged joint action, in chunks (memory stays small).
-    fn kth_distance(&self, queries: &Tensor, k: usize) -> Tensor {
-        let q = queries.size()[0];
-        let chunks: Vec<Tensor> = (0..q)
-            .step_by(1024)
-            .map(|start| {
-                let rows = queries.narrow(0, start, (q - start).min(1024));
-                tch::no_grad(|| Tensor::cdist(&rows, &self.actions, 2.0, None).kthvalue(k as i64, 1, false).0)
-            })
-            .collect();
-        Tensor::cat(&chunks, 0)
+    /// Each logged joint action's distance to its `k`-th nearest logged one (itself included, at 0), as
+    /// exact f64 differences give it. Blocks of `block.0` rows against `block.1` logged columns: squared
+    /// distances from one f32 matrix product per block (as in [`Self::outside`]); per row the `k + margin`
+    /// smallest are kept, merged from a block's top-k only for rows whose block minimum beats their current
+    /// cutoff, so most of the n² values are touched by the product and one minimum only. The row's own
+    /// block comes first: the log is in time order, so its neighbours in time give a tight cutoff early.
+    /// The kept candidates are then measured in f64; a row whose f32 rounding could have left out a closer
+    /// action (its k-th exact distance within [`f32_band`] of the cutoff) is measured in f64 against all.
+    fn own_kth_distances(&self, k: usize, block: (i64, i64)) -> Vec<f64> {
+        let (n, dim) = (self.actions.size()[0], self.dim());
+        let keep = (k + 8).min(n as usize);
+        let flat = Vec::<f32>::try_from(self.actions.reshape([-1])).expect("the log is f32");
+        let logged_sq = (&self.actions * &self.actions).sum_dim_intlist(1, false, Kind::Float);
+        let squares = Vec::<f32>::try_from(&logged_sq).expect("f32");
+        let logged_aug = Tensor::cat(&[&self.actions * -2.0, logged_sq.unsqueeze(1)], 1).tr().contiguous();
+        let band = f32_band(dim);
+        let exact_d2 = |a: usize, b: usize| -> f64 {
+            let (x, y) = (&flat[a * dim..(a + 1) * dim], &flat[b * dim..(b + 1) * dim]);
+            x.iter().zip(y).map(|(u, v)| (*u as f64 - *v as f64).powi(2)).sum()
+        };
+        let (rows_per_block, cols_per_block) = block;
+        let blocks = (n + cols_per_block - 1) / cols_per_block;
+        let mut out = Vec::with_capacity(n as usize);
+        for start in (0..n).step_by(rows_per_block as usize) {
+            let c = (n - start).min(rows_per_block);
+            let rows = self.actions.narrow(0, start, c);
+            let rows_aug = Tensor::cat(&[rows, Tensor::ones([c, 1], (Kind::Float, Device::Cpu))], 1);
+            // best[r]: (approximate squared distance, logged index), ascending, at most `keep`.
+            let mut best: Vec<Vec<(f32, usize)>> = vec![Vec::with_capacity(keep + 1); c as usize];
+            let first = start / cols_per_block;
+            for b in (0..blocks).map(|b| (first + b) % blocks) {
+                let (col0, w) = (b * cols_per_block, (n - b * cols_per_block).min(cols_per_block));
+                // ‖x‖² − 2 q·x for every (q, x) of the block; adding ‖q‖² gives the squared distance.
+                let partial = tch::no_grad(|| rows_aug.matmul(&logged_aug.narrow(1, col0, w)));
+                // Only rows whose block minimum beats their cutoff (the worst kept candidate; none while a
+                // row has fewer) can gain a candidate; each takes the block's `keep` smallest.
+                let mins = Vec::<f32>::try_from(tch::no_grad(|| partial.amin(1, false))).expect("f32");
+                let gaining: Vec<i64> = (0..c as usize)
+                    .filter(|&r| best[r].len() < keep || mins[r] + squares[start as usize + r] < best[r][keep - 1].0)
+                    .map(|r| r as i64)
+                    .collect();
+                if gaining.is_empty() {
+                    continue;
+                }
+                let (values, indices) = tch::no_grad(|| {
+                    let gaining = Tensor::from_slice(&gaining);
+                    partial.index_select(0, &gaining).topk(keep.min(w as usize) as i64, 1, false, true)
+                });
+                let values = Vec::<f32>::try_from(values.reshape([-1])).expect("f32");
+                let indices = Vec::<i64>::try_from(indices.reshape([-1])).expect("i64");
+                let per_row = values.len() / gaining.len();
+                for (g, &r) in gaining.iter().enumerate() {
+                    let (r, q2) = (r as usize, squares[start as usize + r as usize]);
+                    for j in g * per_row..(g + 1) * per_row {
+                        insert(&mut best[r], (values[j] + q2, (col0 + indices[j]) as usize), keep);
+                    }
+                }
+            }
+            for (r, row) in best.iter().enumerate() {
+                let i = start as usize + r;
+                let mut exact: Vec<f64> = row.iter().map(|&(_, j)| exact_d2(i, j)).collect();
+                exact.sort_by(f64::total_cmp);
+                let kth = exact[k - 1];
+                // An action left out had an approximate squared distance above the cutoff, so an exact one
+                // above cutoff − band: if the k-th kept is below that (or 0, as for a repeated action), none
+                // left out is closer.
+                let cutoff = row[row.len() - 1].0 as f64;
+                let all_kept = row.len() == n as usize;
+                let kth = if all_kept || kth == 0.0 || kth <= cutoff - band {
+                    kth
+                } else {
+                    let mut all: Vec<f64> = (0..n as usize).map(|j| exact_d2(i, j)).collect();
+                    all.select_nth_unstable_by(k - 1, f64::total_cmp);
+                    all[k - 1]
+                };
+                out.push(kth.sqrt());
+            }
+        }
+        out
     }
 
     /// Which query rows lie outside the support: fewer than `k` logged joint actions within the threshold,
@@ -108,9 +176,7 @@ impl JointActionSupport {
         let logged_sq = (&self.actions * &self.actions).sum_dim_intlist(1, false, Kind::Float).unsqueeze(1);
         let logged_aug = Tensor::cat(&[&self.actions * -2.0, logged_sq], 1).tr().contiguous();
         let threshold_sq = self.threshold * self.threshold;
-        // |f32 error| of ‖q‖² + ‖x‖² − 2 q·x for values in [−1, 1]: a few ulps of its magnitude (≤ 4 dim),
-        // with a wide margin.
-        let band = 64.0 * f32::EPSILON as f64 * 4.0 * dim as f64;
+        let band = f32_band(dim as usize);
         let k = self.k as i64;
         // The f64 copy of the log for the exact decisions, made once and only if a row needs one.
         let mut logged_f64: Option<Tensor> = None;
@@ -177,6 +243,26 @@ impl JointActionSupport {
     }
 }
 
+/// Blocks of [`JointActionSupport::own_kth_distances`]: 256 rows against 8,192 logged actions (8 MiB of
+/// f32 per product).
+const OWN_BLOCK: (i64, i64) = (256, 8192);
+
+/// |f32 error| of ‖q‖² + ‖x‖² − 2 q·x for `dim` values in [−1, 1]: a few ulps of its magnitude (≤ 4 dim),
+/// with a wide margin.
+fn f32_band(dim: usize) -> f64 {
+    64.0 * f32::EPSILON as f64 * 4.0 * dim as f64
+}
+
+/// Puts `candidate` into the ascending `row`, keeping its `keep` smallest.
+fn insert(row: &mut Vec<(f32, usize)>, candidate: (f32, usize), keep: usize) {
+    if row.len() == keep && candidate.0 >= row[keep - 1].0 {
+        return;
+    }
+    let at = row.partition_point(|c| c.0 <= candidate.0);
+    row.insert(at, candidate);
+    row.truncate(keep);
+}
+
 fn counts(t: &Tensor) -> Vec<i64> {
     (0..t.size()[0]).map(|i| t.int64_value(&[i])).collect()
 }
@@ -241,6 +327,40 @@ mod support_tests {
             .collect();
         d.sort_by(f64::total_cmp);
         d[k - 1] > threshold
+    }
+
+    #[test]
+    fn the_blocked_kth_distances_are_the_exact_ones() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let dim = 4;
+        // A random walk in time order, as a log is, with repeated actions (ties at distance 0) mixed in.
+        let mut at = vec![0.0f32; dim];
+        let logged: Vec<Vec<f32>> = (0..1300)
+            .map(|i| {
+                if i % 7 != 0 {
+                    at.iter_mut().for_each(|v| *v = (*v + rng.random_range(-0.1f32..0.1)).clamp(-1.0, 1.0));
+                }
+                at.clone()
+            })
+            .collect();
+        let support = JointActionSupport::with_threshold(&logged, 5, 90.0, 0.0).unwrap();
+        for k in [1, 6, 20] {
+            let want: Vec<f64> = logged
+                .iter()
+                .map(|q| {
+                    let mut d: Vec<f64> = logged
+                        .iter()
+                        .map(|x| x.iter().zip(q).map(|(a, b)| (*a as f64 - *b as f64).powi(2)).sum::<f64>())
+                        .collect();
+                    d.sort_by(f64::total_cmp);
+                    d[k - 1].sqrt()
+                })
+                .collect();
+            // Blocks that do not divide the log, and one block holding it all.
+            for block in [(64, 100), (300, 257), (2000, 5000)] {
+                assert_eq!(support.own_kth_distances(k, block), want, "k {k}, blocks {block:?}");
+            }
+        }
     }
 
     #[test]

@@ -1,6 +1,6 @@
 //! The support test against a log, computed once per log. Its threshold is the percentile of the log's own
-//! k-NN distances, O(n²) in the log's joint actions (minutes for a 1,000-episode log), and reading the log's
-//! joint actions means decoding the whole bag (about 3 s for 1,000 episodes); both are the same for every
+//! k-NN distances, O(n²) in the log's joint actions (about a minute for a 1,000-episode log), and reading
+//! the log's joint actions means decoding the whole bag (about 3 s for 1,000 episodes); both are the same for every
 //! policy evaluated against that log. Both are cached in the system temp folder, keyed by the bag's files
 //! (path, size, modification time) and, for the threshold, k, the percentile and the action count. A cached
 //! value is the very one computed (f32 and f64 bits), so the OOD ratios do not change.
@@ -88,7 +88,8 @@ pub fn support(bag: &Path, k: usize, percentile: f64) -> Result<JointActionSuppo
     let bag_key = bag_hasher(bag)?;
     let actions = log_joint_actions(bag, &bag_key)?;
     let mut hasher = bag_key.clone();
-    (k, percentile.to_bits(), actions.len()).hash(&mut hasher);
+    // The tag names how the threshold is computed (exact f64 k-th distances since it replaced f32 `cdist`).
+    ("exact-f64", k, percentile.to_bits(), actions.len()).hash(&mut hasher);
     let path = cache_dir().join(format!("{:016x}.bits", hasher.finish()));
     // Stored as the f64's bits, so the value read back is exactly the one computed.
     let cached = std::fs::read_to_string(&path).ok().and_then(|t| t.trim().parse::<u64>().ok()).map(f64::from_bits);
