@@ -49,15 +49,26 @@ fn a_running_world_and_actor_answer_the_parameter_services() {
     assert!(names.lines().any(|l| l.trim() == "policy") && names.lines().any(|l| l.trim() == "world.horizon"));
     assert_eq!(get("/uav0/actor", "policy"), "String value is: heuristic");
 
-    // `aeris-topic node list`, like `ros2 node list`, from the participants' ros_discovery_info.
-    let out = Command::new(binary("aeris-topic"))
-        .args(["node", "list", "--wait-s", "3"])
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let nodes = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(nodes.lines().collect::<Vec<_>>(), ["/uav0/actor", "/world"], "node list:\n{nodes}");
+    // `aeris-topic node list`, like `ros2 node list`, from the participants' ros_discovery_info. A new
+    // participant learns of an old one from its quick SPDP reply; if that datagram is lost (a loaded CI
+    // machine once listed only /world within 3 s), only the next periodic announcement (RustDDS: every
+    // 10 s) tells it, so a short listing is asked again, up to three times.
+    let list_nodes = || {
+        let out = Command::new(binary("aeris-topic"))
+            .args(["node", "list", "--wait-s", "4"])
+            .env("ROS_DOMAIN_ID", domain.to_string())
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        String::from_utf8_lossy(&out.stdout).lines().map(String::from).collect::<Vec<_>>()
+    };
+    let mut nodes = list_nodes();
+    for _ in 0..2 {
+        if nodes != ["/uav0/actor", "/world"] {
+            nodes = list_nodes();
+        }
+    }
+    assert_eq!(nodes, ["/uav0/actor", "/world"], "node list");
 
     // A node that is not there is a clear error, not a hang.
     let out = Command::new(binary("aeris-topic"))
