@@ -83,6 +83,14 @@ impl JointActionSupport {
         self.actions.size()[1] as usize
     }
 
+    /// ‖x‖² of each logged action, and the log as [−2x, ‖x‖²]ᵀ: a block of queries as [q, 1]
+    /// ([`with_ones`]) times it is ‖x‖² − 2 q·x for every (q, x), the squared distance less ‖q‖².
+    fn augmented_log(&self) -> (Tensor, Tensor) {
+        let logged_sq = (&self.actions * &self.actions).sum_dim_intlist(1, false, Kind::Float);
+        let augmented = Tensor::cat(&[&self.actions * -2.0, logged_sq.unsqueeze(1)], 1).tr().contiguous();
+        (logged_sq, augmented)
+    }
+
     /// Each logged joint action's distance to its `k`-th nearest logged one (itself included, at 0), as
     /// exact f64 differences give it. Blocks of `block.0` rows against `block.1` logged columns: squared
     /// distances from one f32 matrix product per block (as in [`Self::outside`]); per row the `k + margin`
@@ -95,9 +103,8 @@ impl JointActionSupport {
         let (n, dim) = (self.actions.size()[0], self.dim());
         let keep = (k + 8).min(n as usize);
         let flat = Vec::<f32>::try_from(self.actions.reshape([-1])).expect("the log is f32");
-        let logged_sq = (&self.actions * &self.actions).sum_dim_intlist(1, false, Kind::Float);
+        let (logged_sq, logged_aug) = self.augmented_log();
         let squares = Vec::<f32>::try_from(&logged_sq).expect("f32");
-        let logged_aug = Tensor::cat(&[&self.actions * -2.0, logged_sq.unsqueeze(1)], 1).tr().contiguous();
         let band = f32_band(dim);
         let exact_d2 = |a: usize, b: usize| -> f64 {
             let (x, y) = (&flat[a * dim..(a + 1) * dim], &flat[b * dim..(b + 1) * dim]);
@@ -108,8 +115,7 @@ impl JointActionSupport {
         let mut out = Vec::with_capacity(n as usize);
         for start in (0..n).step_by(rows_per_block as usize) {
             let c = (n - start).min(rows_per_block);
-            let rows = self.actions.narrow(0, start, c);
-            let rows_aug = Tensor::cat(&[rows, Tensor::ones([c, 1], (Kind::Float, Device::Cpu))], 1);
+            let rows_aug = with_ones(&self.actions.narrow(0, start, c));
             // best[r]: (approximate squared distance, logged index), ascending, at most `keep`.
             let mut best: Vec<Vec<(f32, usize)>> = vec![Vec::with_capacity(keep + 1); c as usize];
             let first = start / cols_per_block;
@@ -170,25 +176,22 @@ impl JointActionSupport {
     /// per chunk; a row whose count f32 rounding could change (a logged action within `band` of the
     /// threshold) is decided again from exact f64 differences, so the verdicts are those of exact distances.
     fn outside(&self, queries: &Tensor) -> Vec<bool> {
-        let (q, dim) = (queries.size()[0], self.dim() as i64);
+        let q = queries.size()[0];
         // ‖q − x‖² ≤ T² ⇔ ‖x‖² − 2 q·x ≤ T² − ‖q‖²: the left side for every (q, x) in one matrix product of
         // [q, 1] and [−2x, ‖x‖²]ᵀ, so the n-wide rows are touched only by the product and one comparison.
-        let logged_sq = (&self.actions * &self.actions).sum_dim_intlist(1, false, Kind::Float).unsqueeze(1);
-        let logged_aug = Tensor::cat(&[&self.actions * -2.0, logged_sq], 1).tr().contiguous();
+        let (_, logged_aug) = self.augmented_log();
         let threshold_sq = self.threshold * self.threshold;
-        let band = f32_band(dim as usize);
+        let band = f32_band(self.dim());
         let k = self.k as i64;
         // The f64 copy of the log for the exact decisions, made once and only if a row needs one.
         let mut logged_f64: Option<Tensor> = None;
         let mut verdicts = Vec::with_capacity(q as usize);
         for start in (0..q).step_by(256) {
             let rows = queries.narrow(0, start, (q - start).min(256));
-            let c = rows.size()[0];
             // Per row: how many logged actions may be within the threshold (the upper edge of the band).
             let (partial, bound) = tch::no_grad(|| {
                 let rows_sq = (&rows * &rows).sum_dim_intlist(1, false, Kind::Float).unsqueeze(1);
-                let partial = Tensor::cat(&[rows.shallow_clone(), Tensor::ones([c, 1], (Kind::Float, Device::Cpu))], 1)
-                    .matmul(&logged_aug);
+                let partial = with_ones(&rows).matmul(&logged_aug);
                 (partial, rows_sq.neg() + threshold_sq)
             });
             let maybe_near =
@@ -251,6 +254,11 @@ const OWN_BLOCK: (i64, i64) = (256, 8192);
 /// with a wide margin.
 fn f32_band(dim: usize) -> f64 {
     64.0 * f32::EPSILON as f64 * 4.0 * dim as f64
+}
+
+/// `rows` with a column of ones appended: the query side of [`JointActionSupport::augmented_log`].
+fn with_ones(rows: &Tensor) -> Tensor {
+    Tensor::cat(&[rows.shallow_clone(), Tensor::ones([rows.size()[0], 1], (Kind::Float, Device::Cpu))], 1)
 }
 
 /// Puts `candidate` into the ascending `row`, keeping its `keep` smallest.
