@@ -98,11 +98,6 @@ impl Topic {
         self.name().split_off(1)
     }
 
-    /// The fully qualified name in fleet namespace `namespace` (`/` or `` is the root).
-    pub fn name_in(self, namespace: &str) -> String {
-        format!("{}/{}", namespace.trim_end_matches('/'), self.relative_name())
-    }
-
     /// The topic a fully qualified name is in fleet namespace `namespace`, if it is an AERIS topic there.
     pub fn parse_in(namespace: &str, name: &str) -> Option<Topic> {
         Topic::parse(name.strip_prefix(namespace.trim_end_matches('/'))?)
@@ -222,8 +217,7 @@ mod tests {
         assert_eq!(Topic::parse_namespaced("/clock"), Some(("", Topic::Clock)));
         assert_eq!(Topic::parse_namespaced("/fleet_a/uav2/observations"), None);
         assert_eq!(Topic::State.relative_name(), "world/state");
-        assert_eq!(Topic::Action(4).name_in("/fleet_b/"), "/fleet_b/uav4/action");
-        assert_eq!(Topic::Clock.name_in("/"), "/clock");
+        assert_eq!(Topic::Clock.relative_name(), "clock");
         assert_eq!(Topic::parse_in("/fleet_b", "/fleet_b/uav4/action"), Some(Topic::Action(4)));
         assert_eq!(Topic::parse_in("/", "/uav4/action"), Some(Topic::Action(4)));
         assert_eq!(Topic::parse_in("/fleet_b", "/fleet_a/uav4/action"), None);

@@ -4,7 +4,7 @@
 //! SIGTERM finishes the bag (summary, metadata.yaml) and exits 0.
 
 use aeris_bag::{topic_spec, BagWriter, TopicId, WriterOptions};
-use aeris_msgs::contract::Topic;
+use aeris_msgs::contract::{self, Topic};
 use aeris_ros::tap::{drain, tap, StatusTally, Tap};
 use aeris_ros::{parse_command_line, RateLimitedLog, RosNode, Shutdown};
 use anyhow::{Context, Result};
@@ -60,17 +60,12 @@ impl Recorded {
 const SHUTDOWN_QUIET: Duration = Duration::from_millis(300);
 const SHUTDOWN_DRAIN_MAX: Duration = Duration::from_secs(3);
 
-fn subscribe(
-    node: &mut RosNode,
-    bag: &mut BagWriter,
-    tally: &mut StatusTally,
-    topic: &str,
-) -> Result<Option<Recorded>> {
-    let Some(topic) = node.contract_topic(topic) else { return Ok(None) };
+/// Starts recording `topic` (in the recorder's namespace) into `bag`.
+fn subscribe(node: &mut RosNode, bag: &mut BagWriter, tally: &mut StatusTally, topic: Topic) -> Result<Recorded> {
     let tap = tap(node, topic)?;
     let id = bag.add_topic(topic_spec(topic, tap.topic()))?;
     tally.recording(tap.topic());
-    Ok(Some(Recorded { tap, id }))
+    Ok(Recorded { tap, id })
 }
 
 fn main() {
@@ -90,20 +85,21 @@ fn run() -> Result<()> {
         flush_interval: Duration::from_millis(50),
     };
     let mut bag = BagWriter::create(&flags.out, options)?;
-    let mut wanted: Vec<String> = flags.topics.clone();
+    let mut wanted: Vec<Topic> = Vec::new();
+    for t in &flags.topics {
+        let known = node.contract_topic(t);
+        wanted.push(known.with_context(|| format!("`{t}` is not an AERIS topic (known: {})", contract::KNOWN))?);
+    }
     if let Some(m) = flags.uavs {
-        wanted.extend(Topic::fleet(m).into_iter().map(|t| node.topic_name(t)));
+        wanted.extend(Topic::fleet(m));
     }
     if flags.markers {
-        wanted.push(node.topic_name(Topic::Markers));
+        wanted.push(Topic::Markers);
     }
     let mut tally = StatusTally::new(&mut node, &flags.out.display().to_string())?;
     let mut recorded: Vec<Recorded> = Vec::new();
-    for t in &wanted {
-        match subscribe(&mut node, &mut bag, &mut tally, t)? {
-            Some(r) => recorded.push(r),
-            None => anyhow::bail!("`{t}` is not an AERIS topic (known: {})", aeris_msgs::contract::KNOWN),
-        }
+    for topic in wanted {
+        recorded.push(subscribe(&mut node, &mut bag, &mut tally, topic)?);
     }
     let discover = flags.topics.is_empty();
     let mut log = RateLimitedLog::new(Duration::from_secs(2));
@@ -155,9 +151,10 @@ fn run() -> Result<()> {
                 for t in seen {
                     // The scene markers are most of a bag's bytes and no training input: only on request.
                     // A recording node's status is about the bag, not in it.
-                    let unwanted = match node.contract_topic(&t) {
-                        Some(Topic::Markers) => !flags.markers,
-                        Some(Topic::RecorderStatus) => true,
+                    let Some(topic) = node.contract_topic(&t) else { continue };
+                    let unwanted = match topic {
+                        Topic::Markers => !flags.markers,
+                        Topic::RecorderStatus => true,
                         _ => false,
                     };
                     if unwanted
@@ -166,10 +163,8 @@ fn run() -> Result<()> {
                     {
                         continue;
                     }
-                    if let Some(r) = subscribe(&mut node, &mut bag, &mut tally, &t)? {
-                        tracing::info!("recording {t}");
-                        recorded.push(r);
-                    }
+                    recorded.push(subscribe(&mut node, &mut bag, &mut tally, topic)?);
+                    tracing::info!("recording {t}");
                 }
             }
             if n == 0 {

@@ -179,12 +179,11 @@ pub fn run(params: WorldNodeParams, ros: &RosArgs) -> Result<Vec<EpisodeReport>>
     params.validate()?;
     let m = params.world.num_uavs;
     let mut node = RosNode::with_parameters("/", "world", ros, &params)?;
+    let action_topics: Vec<String> = (0..m).map(|u| node.topic_name(Topic::Action(u))).collect();
     let io = Io {
         observations: (0..m).map(|u| Out::new(&mut node, Topic::Observation(u))).collect::<Result<_, _>>()?,
-        actions: (0..m)
-            .map(|u| node.subscription(&node.topic_name(Topic::Action(u)), qos::ACTION))
-            .collect::<Result<_, _>>()?,
-        action_topics: (0..m).map(|u| node.topic_name(Topic::Action(u))).collect(),
+        actions: action_topics.iter().map(|t| node.subscription(t, qos::ACTION)).collect::<Result<_, _>>()?,
+        action_topics,
         state: Out::new(&mut node, Topic::State)?,
         episode: Out::new(&mut node, Topic::Episode)?,
         clock: Out::new(&mut node, Topic::Clock)?,
