@@ -72,8 +72,9 @@ impl BatchPolicy for PerRow {
 
 /// Flies toward the centroid of its users and targets at altitude, steers the beams straight at the users
 /// and splits power evenly. Calibrates the world model (SPEC §1) and is the baseline a learned policy
-/// should beat.
-#[derive(Debug, Clone)]
+/// should beat. Serializable, so a checkpoint that learned a correction to it carries the controller it
+/// corrects.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct HeuristicPolicy {
     layout: ObservationLayout,
     /// Metres per unit of the observation's relative coordinates (Lx).
@@ -89,16 +90,14 @@ impl HeuristicPolicy {
             max_displacement: cfg.uav_max_displacement,
         }
     }
-}
 
-impl Policy for HeuristicPolicy {
-    fn name(&self) -> &str {
-        "heuristic"
+    /// Features of the observations it reads.
+    pub fn observation_len(&self) -> usize {
+        self.layout.len()
     }
 
-    fn reset(&mut self) {}
-
-    fn act(&mut self, observation: &[f32]) -> Result<Action, PolicyError> {
+    /// Its action on one observation; it keeps no state, so this is [`Policy::act`] without `&mut`.
+    pub fn action(&self, observation: &[f32]) -> Result<Action, PolicyError> {
         let l = self.layout;
         if observation.len() != l.len() {
             return Err(PolicyError::ObservationSize { got: observation.len(), expected: l.len() });
@@ -125,6 +124,18 @@ impl Policy for HeuristicPolicy {
             }
         }
         Ok(action)
+    }
+}
+
+impl Policy for HeuristicPolicy {
+    fn name(&self) -> &str {
+        "heuristic"
+    }
+
+    fn reset(&mut self) {}
+
+    fn act(&mut self, observation: &[f32]) -> Result<Action, PolicyError> {
+        self.action(observation)
     }
 }
 

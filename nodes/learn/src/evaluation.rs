@@ -173,40 +173,64 @@ impl JointActionSupport {
     /// Which query rows lie outside the support: fewer than `k` logged joint actions within the threshold,
     /// which is the same as "the k-th nearest is farther than the threshold" without selecting the k-th
     /// (the selection cost most of a support test). Squared distances come from one f32 matrix product
-    /// per chunk; a row whose count f32 rounding could change (a logged action within `band` of the
-    /// threshold) is decided again from exact f64 differences, so the verdicts are those of exact distances.
-    fn outside(&self, queries: &Tensor) -> Vec<bool> {
-        let q = queries.size()[0];
-        // ‖q − x‖² ≤ T² ⇔ ‖x‖² − 2 q·x ≤ T² − ‖q‖²: the left side for every (q, x) in one matrix product of
-        // [q, 1] and [−2x, ‖x‖²]ᵀ, so the n-wide rows are touched only by the product and one comparison.
+    /// per block of `block.0` rows × `block.1` logged columns, small enough to stay in cache; each row counts
+    /// the logged actions surely within the threshold and those possibly within it (the two edges of the
+    /// f32 error band), and leaves the remaining blocks once `k` are surely within, as most rows inside
+    /// the support do after a block or two. A row neither surely in nor surely out after all blocks is
+    /// decided from exact f64 differences, so the verdicts are those of exact distances.
+    fn outside(&self, queries: &Tensor, block: (i64, i64)) -> Vec<bool> {
+        let (q, n) = (queries.size()[0], self.actions.size()[0]);
+        // ‖q − x‖² ≤ T² ⇔ ‖x‖² − 2 q·x ≤ T² − ‖q‖²: the left side for every (q, x) from the product of
+        // [q, 1] and [−2x, ‖x‖²]ᵀ.
         let (_, logged_aug) = self.augmented_log();
         let threshold_sq = self.threshold * self.threshold;
         let band = f32_band(self.dim());
         let k = self.k as i64;
+        let (rows_per_block, cols_per_block) = block;
         // The f64 copy of the log for the exact decisions, made once and only if a row needs one.
         let mut logged_f64: Option<Tensor> = None;
         let mut verdicts = Vec::with_capacity(q as usize);
-        for start in (0..q).step_by(256) {
-            let rows = queries.narrow(0, start, (q - start).min(256));
-            // Per row: how many logged actions may be within the threshold (the upper edge of the band).
-            let (partial, bound) = tch::no_grad(|| {
-                let rows_sq = (&rows * &rows).sum_dim_intlist(1, false, Kind::Float).unsqueeze(1);
-                let partial = with_ones(&rows).matmul(&logged_aug);
-                (partial, rows_sq.neg() + threshold_sq)
+        for start in (0..q).step_by(rows_per_block as usize) {
+            let c = (q - start).min(rows_per_block) as usize;
+            let rows = queries.narrow(0, start, c as i64);
+            let (rows_aug, bound) = tch::no_grad(|| {
+                let rows_sq = (&rows * &rows).sum_dim_intlist(1, false, Kind::Float);
+                (with_ones(&rows), rows_sq.neg() + threshold_sq)
             });
-            let maybe_near =
-                counts(&tch::no_grad(|| partial.le_tensor(&(&bound + band)).sum_dim_intlist(1, false, Kind::Int64)));
-            for (i, &maybe_near) in maybe_near.iter().enumerate() {
+            let (mut surely, mut possibly) = (vec![0i64; c], vec![0i64; c]);
+            let mut active: Vec<i64> = (0..c as i64).collect();
+            for col0 in (0..n).step_by(cols_per_block as usize) {
+                if active.is_empty() {
+                    break;
+                }
+                let w = (n - col0).min(cols_per_block);
+                let (lower, upper) = tch::no_grad(|| {
+                    let (a, b) = if active.len() == c {
+                        (rows_aug.shallow_clone(), bound.shallow_clone())
+                    } else {
+                        let idx = Tensor::from_slice(&active);
+                        (rows_aug.index_select(0, &idx), bound.index_select(0, &idx))
+                    };
+                    let partial = a.matmul(&logged_aug.narrow(1, col0, w));
+                    let b = b.unsqueeze(1);
+                    let count = |t: Tensor| partial.le_tensor(&t).sum_dim_intlist(1, false, Kind::Int64);
+                    (count(&b - band), count(&b + band))
+                });
+                let lower = Vec::<i64>::try_from(lower).expect("i64 counts");
+                let upper = Vec::<i64>::try_from(upper).expect("i64 counts");
+                for (j, &r) in active.iter().enumerate() {
+                    surely[r as usize] += lower[j];
+                    possibly[r as usize] += upper[j];
+                }
+                active.retain(|&r| surely[r as usize] < k);
+            }
+            for r in 0..c {
                 verdicts.push(
-                    maybe_near < k || {
-                        // Possibly inside: surely so if k are within the lower edge of the band, else decide exactly.
-                        let i = i as i64;
-                        let near = tch::no_grad(|| partial.get(i).le_tensor(&(bound.get(i) - band)).sum(Kind::Int64));
-                        near.int64_value(&[]) < k && {
+                    surely[r] < k
+                        && (possibly[r] < k || {
                             let logged = logged_f64.get_or_insert_with(|| self.actions.to_kind(Kind::Double));
-                            self.exactly_outside(logged, &rows.get(i), threshold_sq)
-                        }
-                    },
+                            self.exactly_outside(logged, &rows.get(r as i64), threshold_sq)
+                        }),
                 );
             }
         }
@@ -234,7 +258,7 @@ impl JointActionSupport {
         let q = (joint_actions.len() / dim) as i64;
         let clipped: Vec<f32> = joint_actions.iter().map(|v| v.clamp(-1.0, 1.0)).collect();
         let queries = Tensor::from_slice(&clipped).view([q, dim as i64]).to_device(Device::Cpu);
-        let outside = self.outside(&queries).iter().filter(|&&o| o).count();
+        let outside = self.outside(&queries, QUERY_BLOCK).iter().filter(|&&o| o).count();
         Ok(SupportSummary {
             k: self.k,
             percentile: self.percentile,
@@ -249,6 +273,10 @@ impl JointActionSupport {
 /// Blocks of [`JointActionSupport::own_kth_distances`]: 256 rows against 8,192 logged actions (8 MiB of
 /// f32 per product).
 const OWN_BLOCK: (i64, i64) = (256, 8192);
+
+/// Blocks of [`JointActionSupport::outside`]: 256 query rows against 4,096 logged actions (4 MiB of f32
+/// per product).
+const QUERY_BLOCK: (i64, i64) = (256, 4096);
 
 /// |f32 error| of ‖q‖² + ‖x‖² − 2 q·x for `dim` values in [−1, 1]: a few ulps of its magnitude (≤ 4 dim),
 /// with a wide margin.
@@ -269,10 +297,6 @@ fn insert(row: &mut Vec<(f32, usize)>, candidate: (f32, usize), keep: usize) {
     let at = row.partition_point(|c| c.0 <= candidate.0);
     row.insert(at, candidate);
     row.truncate(keep);
-}
-
-fn counts(t: &Tensor) -> Vec<i64> {
-    (0..t.size()[0]).map(|i| t.int64_value(&[i])).collect()
 }
 
 /// One policy on held-out episodes.
@@ -387,12 +411,16 @@ mod support_tests {
             let clipped: Vec<Vec<f32>> =
                 queries.iter().map(|q| q.iter().map(|v| v.clamp(-1.0, 1.0)).collect()).collect();
             let flat: Vec<f32> = clipped.iter().flatten().copied().collect();
-            let got = support.outside(&Tensor::from_slice(&flat).view([queries.len() as i64, dim as i64]));
             let want: Vec<bool> = clipped.iter().map(|q| reference_outside(&logged, q, 5, support.threshold)).collect();
             let outside = want.iter().filter(|&&o| o).count();
             assert!(outside > 0 && outside < queries.len(), "both verdicts occur: {outside}");
-            let differ: Vec<usize> = (0..want.len()).filter(|&i| got[i] != want[i]).collect();
-            assert!(differ.is_empty(), "rows decided unlike exact distances: {differ:?}");
+            // Blocks that do not divide either side (rows leave early, some after the first block), and
+            // one block holding it all.
+            for block in [(100, 64), (256, 700), (4000, 4096)] {
+                let got = support.outside(&Tensor::from_slice(&flat).view([queries.len() as i64, dim as i64]), block);
+                let differ: Vec<usize> = (0..want.len()).filter(|&i| got[i] != want[i]).collect();
+                assert!(differ.is_empty(), "blocks {block:?}: rows decided unlike exact distances: {differ:?}");
+            }
         }
     }
 }

@@ -6,7 +6,8 @@
 
 /// TD3's own training episodes (`trainer td3 --seed`, default 1).
 pub const TD3_TRAINING_RUN_SEED: u64 = 1;
-/// The episodes TD3 picks its best checkpoint on, and the heuristic is compared on.
+/// The episodes TD3 picks its best checkpoint on (the first `eval_episodes`), confirms the pick on (the
+/// next `confirm_episodes`), and the heuristic is compared on.
 pub const TD3_VALIDATION_RUN_SEED: u64 = 0x7D3_0A11;
 /// The frozen log's episodes (`collect.sh --seed`, default 101).
 pub const LOG_RUN_SEED: u64 = 101;

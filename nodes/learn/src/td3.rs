@@ -3,7 +3,7 @@
 //! 256-256 ReLU). One actor is shared by every UAV and sees only its local observation; the twin critics
 //! are centralized, Q(s, a_joint) on the global state.
 
-use crate::checkpoint::{self, Architecture, Normalization, Sidecar};
+use crate::checkpoint::{self, base_actions, Architecture, Normalization, Sidecar};
 use crate::nets::{MlpActor, MlpConfig, TwinCritic};
 use crate::replay::Replay;
 use crate::{soft_update, LearnError, LearnedPolicy};
@@ -34,7 +34,10 @@ pub struct Td3Config {
     pub noise_clip: f64,
     /// σ of the Gaussian exploration noise on actions.
     pub exploration_noise: f64,
+    /// Adam's step size for the critics (and for the actor unless `actor_learning_rate` is set).
     pub learning_rate: f64,
+    /// Adam's step size for the actor, when it differs from the critics'.
+    pub actor_learning_rate: Option<f64>,
     pub batch_size: usize,
     pub hidden: Vec<usize>,
     /// Episodes stepped together.
@@ -46,12 +49,23 @@ pub struct Td3Config {
     pub warmup_slots: usize,
     /// Gradient updates per batched step (of `parallel_episodes` slots).
     pub updates_per_step: usize,
+    /// Gradient updates of the critics alone before the actor first moves: an actor that follows an
+    /// untrained critic leaves its starting point at once (measured: 2 such updates moved a residual
+    /// actor up to 0.28 off the heuristic and cost 300 of its 367 validation return).
+    pub critic_warmup_updates: usize,
     pub replay_capacity: usize,
     /// Save a checkpoint (and evaluate it) every this many slots.
     pub checkpoint_every: usize,
-    /// Episodes of each evaluation.
+    /// Validation episodes each checkpoint is scored on (the best is kept).
     pub eval_episodes: usize,
+    /// Further validation episodes the kept checkpoint and the heuristic are measured on after training:
+    /// the best of many checkpoints on `eval_episodes` is biased upward by the pick itself.
+    pub confirm_episodes: usize,
     pub seed: u64,
+    /// Learn a correction to the heuristic controller's action (residual policy learning) instead of the
+    /// whole action: the actor starts at the heuristic and the critic only has to rank departures from
+    /// it. Plain TD3 (SPEC §4) when false.
+    pub residual_on_heuristic: bool,
 }
 
 impl Default for Td3Config {
@@ -64,16 +78,20 @@ impl Default for Td3Config {
             noise_clip: 0.5,
             exploration_noise: 0.1,
             learning_rate: 3e-4,
+            actor_learning_rate: None,
             batch_size: 256,
             hidden: vec![256, 256],
             parallel_episodes: 8,
             total_slots: 200_000,
             warmup_slots: 10_000,
             updates_per_step: 4,
+            critic_warmup_updates: 0,
             replay_capacity: 200_000,
             checkpoint_every: 20_000,
             eval_episodes: 5,
+            confirm_episodes: 50,
             seed: 1,
+            residual_on_heuristic: false,
         }
     }
 }
@@ -100,7 +118,8 @@ impl Td3Config {
                 self.total_slots, self.warmup_slots
             )));
         }
-        for (key, v) in [("gamma", self.gamma), ("tau", self.tau), ("learning_rate", self.learning_rate)] {
+        let actor_lr = ("actor_learning_rate", self.actor_learning_rate.unwrap_or(self.learning_rate));
+        for (key, v) in [("gamma", self.gamma), ("tau", self.tau), ("learning_rate", self.learning_rate), actor_lr] {
             if !(v.is_finite() && v > 0.0 && v <= 1.0) {
                 return Err(LearnError::Other(format!("TD3 config: `{key}` must be in (0, 1], got {v}")));
             }
@@ -121,8 +140,8 @@ impl Td3Config {
         Ok(())
     }
 
-    /// `smoke` (about 30 s), `cpu` (1M slots, about 30 minutes on this 2-core machine), `paper` (1M slots,
-    /// 4 updates per step, about an hour).
+    /// `smoke` (about 30 s), `cpu` (residual on the heuristic, 500k slots, about 25 minutes on this 2-core
+    /// machine), `paper` (plain TD3, 1M slots, 4 updates per step, about an hour).
     pub fn preset(name: &str) -> Result<Self, LearnError> {
         let base = Td3Config::default();
         Ok(match name {
@@ -131,14 +150,25 @@ impl Td3Config {
                 warmup_slots: 2_000,
                 checkpoint_every: 2_000,
                 eval_episodes: 2,
+                confirm_episodes: 2,
                 batch_size: 128,
+                residual_on_heuristic: true,
+                critic_warmup_updates: 1_000,
+                actor_learning_rate: Some(3e-5),
                 ..base
             },
-            // To a plateau: 1M slots, 250k gradient updates, about half an hour on this 2-core machine
-            // (60k slots stopped while the return was still climbing steeply, far below the heuristic).
+            // Plain TD3 peaked 27.7% below the heuristic at 550k of 1M slots and then fell apart
+            // (results/td3_cpu_plain); as a correction to the heuristic it starts at the heuristic's
+            // level. Pilots of 120k slots on the validation episodes: with the actor at Adam 3e-4 the
+            // correction fell to −38 right after the critic warm-up and stayed below 190; at 3e-5 it
+            // swung between 68 and 448 (heuristic 367) after it. 500k slots (125k gradient updates)
+            // cover the plain run's rising part.
             "cpu" => Td3Config {
-                total_slots: 1_000_000,
+                total_slots: 500_000,
                 updates_per_step: 2,
+                residual_on_heuristic: true,
+                critic_warmup_updates: 10_000,
+                actor_learning_rate: Some(3e-5),
                 checkpoint_every: 50_000,
                 eval_episodes: 10,
                 ..base
@@ -200,7 +230,10 @@ impl Agent {
     fn new(cfg: &Td3Config, obs_len: usize, state_len: usize, m: usize, device: Device) -> Result<Self, LearnError> {
         let ac = MlpConfig { observation_len: obs_len, action_size: ACTION_SIZE, hidden: cfg.hidden.clone() };
         let actor_vs = nn::VarStore::new(device);
-        let actor = MlpActor::new(&actor_vs.root(), ac.clone());
+        let mut actor = MlpActor::new(&actor_vs.root(), ac.clone());
+        if cfg.residual_on_heuristic {
+            actor.start_near_zero();
+        }
         let mut actor_target_vs = nn::VarStore::new(device);
         let actor_target = MlpActor::new(&actor_target_vs.root(), ac);
         actor_target_vs.copy(&actor_vs)?;
@@ -209,7 +242,7 @@ impl Agent {
         let mut critic_target_vs = nn::VarStore::new(device);
         let critic_target = TwinCritic::new(&critic_target_vs.root(), state_len, m * ACTION_SIZE, &cfg.hidden);
         critic_target_vs.copy(&critic_vs)?;
-        let actor_opt = nn::Adam::default().build(&actor_vs, cfg.learning_rate)?;
+        let actor_opt = nn::Adam::default().build(&actor_vs, cfg.actor_learning_rate.unwrap_or(cfg.learning_rate))?;
         let critic_opt = nn::Adam::default().build(&critic_vs, cfg.learning_rate)?;
         Ok(Agent {
             actor_vs,
@@ -227,8 +260,8 @@ impl Agent {
 }
 
 /// Sidecar of a TD3 actor checkpoint.
-fn sidecar(cfg: &Td3Config, obs_len: usize) -> Sidecar {
-    Sidecar::new(
+fn sidecar(cfg: &Td3Config, obs_len: usize, base: Option<&HeuristicPolicy>) -> Sidecar {
+    let plain = Sidecar::new(
         Architecture::MlpActor(MlpConfig {
             observation_len: obs_len,
             action_size: ACTION_SIZE,
@@ -238,19 +271,34 @@ fn sidecar(cfg: &Td3Config, obs_len: usize) -> Sidecar {
         Normalization::identity(obs_len),
         "td3",
         serde_json::to_value(cfg).unwrap_or_default(),
-    )
+    );
+    match base {
+        Some(base) => plain.residual_on(base.clone()),
+        None => plain,
+    }
 }
 
-/// `policy` on the first `episodes` TD3 validation episodes of `world` (run seed
-/// [`TD3_VALIDATION_RUN_SEED`]: disjoint from the log's and the held-out evaluation's).
+/// The actor's actions on rows of local observations `[R, n]`: the network alone, or its correction to
+/// the heuristic's actions on the same rows.
+fn act(actor: &MlpActor, base: Option<&HeuristicPolicy>, obs: &Tensor) -> Result<Tensor, LearnError> {
+    let base = match base {
+        Some(h) => Some(base_actions(h, obs).map_err(|err| LearnError::Other(err.to_string()))?),
+        None => None,
+    };
+    Ok(actor.forward_on(obs, base.as_ref()))
+}
+
+/// `policy` on TD3 validation episodes `episodes` of `world` (run seed [`TD3_VALIDATION_RUN_SEED`]:
+/// disjoint from the log's and the held-out evaluation's). Checkpoints are picked on the first
+/// `eval_episodes`; the next `confirm_episodes` measure the pick afresh.
 pub fn validate(
     world_cfg: &WorldConfig,
     make: &dyn Fn() -> Box<dyn Policy>,
-    episodes: usize,
+    episodes: std::ops::Range<u64>,
 ) -> Result<Vec<isac::EpisodeReport>, LearnError> {
     let mut world = World::new(world_cfg.clone())?;
     let mut policies: Vec<Box<dyn Policy>> = (0..world_cfg.num_uavs).map(|_| make()).collect();
-    isac::rollouts(&mut world, &mut policies, TD3_VALIDATION_RUN_SEED, 0..episodes as u64)
+    isac::rollouts(&mut world, &mut policies, TD3_VALIDATION_RUN_SEED, episodes)
         .map_err(|err| LearnError::Other(err.to_string()))
 }
 
@@ -269,6 +317,8 @@ pub fn train(
     let mut batch = BatchedWorld::new(world_cfg.clone(), e)?;
     let obs_len = batch.worlds()[0].observation_len();
     let state_len = batch.worlds()[0].global_state_len();
+    let heuristic = HeuristicPolicy::new(world_cfg);
+    let base = cfg.residual_on_heuristic.then_some(&heuristic);
     let mut agent = Agent::new(cfg, obs_len, state_len, m, device)?;
     let replay_bytes = Replay::estimated_bytes(cfg.replay_capacity, state_len, m * ACTION_SIZE);
     // The buffer sizes with the fleet: the world's memory limit bounds it too, before it is allocated.
@@ -285,7 +335,6 @@ pub fn train(
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(cfg.seed);
     let explore = Normal::new(0.0, cfg.exploration_noise.max(1e-9)).expect("σ > 0");
     let warm_noise = Normal::new(0.0, 0.3).expect("σ > 0");
-    let mut heuristic = HeuristicPolicy::new(world_cfg);
 
     let mut next_episode: u64 = 0;
     let seeds: Vec<u64> = (0..e as u64).map(|i| episode_seed(cfg.seed, i)).collect();
@@ -310,7 +359,7 @@ pub fn train(
         if slots < cfg.warmup_slots {
             for (i, a) in joint.iter_mut().enumerate() {
                 *a = heuristic
-                    .act(&obs[i * obs_len..(i + 1) * obs_len])
+                    .action(&obs[i * obs_len..(i + 1) * obs_len])
                     .map_err(|err| LearnError::Other(err.to_string()))?;
                 for v in a.iter_mut() {
                     *v = (*v + warm_noise.sample(&mut rng) as f32).clamp(-1.0, 1.0);
@@ -318,7 +367,7 @@ pub fn train(
             }
         } else {
             let o = Tensor::from_slice(&obs).view([(e * m) as i64, obs_len as i64]).to_device(device);
-            let a = tch::no_grad(|| agent.actor.forward(&o)).to_device(Device::Cpu).to_kind(Kind::Float);
+            let a = tch::no_grad(|| act(&agent.actor, base, &o))?.to_device(Device::Cpu).to_kind(Kind::Float);
             let values = Vec::<f32>::try_from(a.view([-1]))?;
             for (i, act) in joint.iter_mut().enumerate() {
                 for (j, v) in act.iter_mut().enumerate() {
@@ -358,17 +407,17 @@ pub fn train(
                 );
                 let d = b.done.to_device(device);
                 let bsz = cfg.batch_size as i64;
-                let target = tch::no_grad(|| {
+                let target = tch::no_grad(|| -> Result<Tensor, LearnError> {
                     let o2 = local_observations(&s2, m as i64, obs_len as i64);
                     let a2 = crate::smoothed_target_action(
-                        &agent.actor_target.forward(&o2),
+                        &act(&agent.actor_target, base, &o2)?,
                         cfg.target_noise,
                         cfg.noise_clip,
                     )
                     .reshape([bsz, -1]);
                     let q2 = agent.critic_target.min_q(&s2, &a2);
-                    &r + (1.0 - &d) * cfg.gamma * q2
-                });
+                    Ok(&r + (1.0 - &d) * cfg.gamma * q2)
+                })?;
                 let (q1, q2) = agent.critic.forward(&s, &a);
                 let loss = (&q1 - &target).square().mean(Kind::Float) + (&q2 - &target).square().mean(Kind::Float);
                 agent.critic_opt.backward_step(&loss);
@@ -376,13 +425,15 @@ pub fn train(
                 q_mean = q1.mean(Kind::Float).double_value(&[]);
                 gradient_steps += 1;
                 if gradient_steps.is_multiple_of(cfg.policy_delay) {
-                    let o = local_observations(&s, m as i64, obs_len as i64);
-                    let pi = agent.actor.forward(&o).reshape([bsz, -1]);
-                    let (qa, _) = agent.critic.forward(&s, &pi);
-                    let loss = -qa.mean(Kind::Float);
-                    agent.actor_opt.backward_step(&loss);
-                    actor_loss = loss.double_value(&[]);
-                    soft_update(&mut agent.actor_target_vs, &agent.actor_vs, cfg.tau);
+                    if gradient_steps > cfg.critic_warmup_updates {
+                        let o = local_observations(&s, m as i64, obs_len as i64);
+                        let pi = act(&agent.actor, base, &o)?.reshape([bsz, -1]);
+                        let (qa, _) = agent.critic.forward(&s, &pi);
+                        let loss = -qa.mean(Kind::Float);
+                        agent.actor_opt.backward_step(&loss);
+                        actor_loss = loss.double_value(&[]);
+                        soft_update(&mut agent.actor_target_vs, &agent.actor_vs, cfg.tau);
+                    }
                     soft_update(&mut agent.critic_target_vs, &agent.critic_vs, cfg.tau);
                 }
             }
@@ -405,11 +456,11 @@ pub fn train(
         };
         if at_checkpoint && slots >= cfg.warmup_slots {
             let path = ckpt_dir.join(format!("td3_slot{slots:08}"));
-            let weights = checkpoint::save(&agent.actor_vs, &sidecar(cfg, obs_len), &path)?;
+            let weights = checkpoint::save(&agent.actor_vs, &sidecar(cfg, obs_len, base), &path)?;
             let reports = validate(
                 world_cfg,
                 &|| Box::new(LearnedPolicy::load(&weights, obs_len).expect("just saved")),
-                cfg.eval_episodes,
+                0..cfg.eval_episodes as u64,
             )?;
             let eval = reports.iter().map(|r| r.episode_return).sum::<f64>() / reports.len().max(1) as f64;
             point.eval_return = Some(eval);

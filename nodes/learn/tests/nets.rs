@@ -188,3 +188,56 @@ fn checkpoints_that_do_not_fit_are_refused_clearly() {
     assert!(LearnedPolicy::load(&path, 35).err().unwrap().to_string().contains("no sidecar"));
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn a_residual_actor_starts_at_its_base_and_moves_off_it_where_the_network_says() {
+    let dir = temp("residual");
+    let world = isac::WorldConfig::default();
+    let heuristic = isac::HeuristicPolicy::new(&world);
+    let n = heuristic.observation_len();
+    let config = MlpConfig { observation_len: n, action_size: 6, hidden: vec![32, 32] };
+    let sidecar = |label| {
+        Sidecar::new(Architecture::MlpActor(config.clone()), Normalization::identity(n), label, serde_json::json!({}))
+    };
+    let mut world_model = isac::World::new(world.clone()).unwrap();
+    world_model.reset(3);
+    let observations: Vec<Vec<f32>> = (0..world.num_uavs).map(|u| world_model.observation(u)).collect();
+
+    // Full-size weights: tanh(atanh(h) + net), where a plain actor on the same weights gives tanh(net).
+    let vs = nn::VarStore::new(Device::Cpu);
+    let mut actor = MlpActor::new(&vs.root(), config.clone());
+    let plain = checkpoint::save(&vs, &sidecar("plain"), &dir.join("plain")).unwrap();
+    let residual = checkpoint::save(&vs, &sidecar("res").residual_on(heuristic.clone()), &dir.join("res")).unwrap();
+    // Shrunk to start near zero: the same network's output at 1%, on top of the heuristic.
+    actor.start_near_zero();
+    let near = checkpoint::save(&vs, &sidecar("near").residual_on(heuristic.clone()), &dir.join("near")).unwrap();
+    let load = |path| LearnedPolicy::load(path, n).unwrap();
+    let (mut plain, mut residual, mut near) = (load(&plain), load(&residual), load(&near));
+    let pre_image = |v: f32| v.clamp(-1.0 + 1e-6, 1.0 - 1e-6).atanh();
+    let (mut moved, mut moved_near) = (0.0f32, 0.0f32);
+    for obs in &observations {
+        let h = heuristic.action(obs).unwrap();
+        let (p, r, s) = (plain.act(obs).unwrap(), residual.act(obs).unwrap(), near.act(obs).unwrap());
+        for j in 0..6 {
+            let expected = (p[j].atanh() + pre_image(h[j])).tanh();
+            assert!((r[j] - expected).abs() < 1e-4, "dimension {j}: {} against {expected}", r[j]);
+            // atanh of a plain output near ±1 has f32 rounding of about 1e-2 (times 0.01 here).
+            let expected_near = (0.01 * p[j].atanh() + pre_image(h[j])).tanh();
+            assert!((s[j] - expected_near).abs() < 1e-3, "shrunk, dimension {j}: {} against {expected_near}", s[j]);
+            moved = moved.max((r[j] - h[j]).abs());
+            moved_near = moved_near.max((s[j] - h[j]).abs());
+        }
+    }
+    assert!(
+        moved > 0.05 && moved_near < moved / 5.0,
+        "full-size moves the action off the base ({moved}), shrunk far less ({moved_near})"
+    );
+
+    // A base for another observation layout is refused by name.
+    let other = isac::HeuristicPolicy::new(&isac::WorldConfig { num_users: Some(12), ..world.clone() });
+    assert_ne!(other.observation_len(), n, "the test needs another layout");
+    let wrong = checkpoint::save(&vs, &sidecar("wrong").residual_on(other), &dir.join("wrong")).unwrap();
+    let err = LearnedPolicy::load(&wrong, n).err().unwrap();
+    assert!(err.to_string().contains("residual base reads"), "{err}");
+    std::fs::remove_dir_all(dir).unwrap();
+}

@@ -11,7 +11,7 @@ fn every_stage_draws_its_own_episodes() {
     let horizon = isac::WorldConfig::default().horizon as u64;
     // TD3 starts an episode in every parallel slot and one more each time one ends.
     let td3_episodes = paper.total_slots as u64 / horizon + paper.parallel_episodes as u64;
-    let stages = protocol_episodes(td3_episodes, paper.eval_episodes as u64);
+    let stages = protocol_episodes(td3_episodes, (paper.eval_episodes + paper.confirm_episodes) as u64);
     let mut run_seeds = HashMap::new();
     for s in &stages {
         assert!(s.episodes > 0, "{} draws no episode", s.stage);

@@ -5,7 +5,7 @@
 use crate::nets::{MlpActor, MlpConfig, TransformerActor, TransformerConfig};
 use crate::LearnError;
 use aeris_msgs::layout::{ACTION_SIZE, LAYOUT_VERSION};
-use isac::{Action, BatchPolicy, Policy, PolicyError};
+use isac::{Action, BatchPolicy, HeuristicPolicy, Policy, PolicyError};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
@@ -75,6 +75,11 @@ pub struct Sidecar {
     pub algorithm: String,
     /// The training config, for provenance.
     pub training: serde_json::Value,
+    /// Set when the network learned a correction to this controller rather than the whole action
+    /// ([`crate::nets::residual_action`]): the checkpoint carries the controller, so it acts the same in
+    /// any world it is loaded into.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub residual_base: Option<HeuristicPolicy>,
 }
 
 impl Sidecar {
@@ -98,8 +103,26 @@ impl Sidecar {
             normalization,
             algorithm: algorithm.into(),
             training,
+            residual_base: None,
         }
     }
+
+    /// The same sidecar for an actor that corrects `base`'s actions.
+    pub fn residual_on(self, base: HeuristicPolicy) -> Self {
+        Sidecar { residual_base: Some(base), ..self }
+    }
+}
+
+/// `base`'s actions on rows of raw observations `[R, n]` → `[R, 6]`: the input of a residual actor.
+pub fn base_actions(base: &HeuristicPolicy, observations: &Tensor) -> Result<Tensor, PolicyError> {
+    let n = base.observation_len();
+    let values = Vec::<f32>::try_from(observations.to_device(Device::Cpu).to_kind(Kind::Float).reshape([-1]))
+        .map_err(|e| PolicyError::Failed(e.to_string()))?;
+    let mut out = Vec::with_capacity(values.len() / n.max(1) * ACTION_SIZE);
+    for row in values.chunks(n.max(1)) {
+        out.extend_from_slice(&base.action(row)?);
+    }
+    Ok(Tensor::from_slice(&out).view([-1, ACTION_SIZE as i64]).to_device(observations.device()))
 }
 
 /// `x.safetensors` / `x.json` / `x` → the pair of paths.
@@ -203,6 +226,24 @@ impl LearnedPolicy {
                 reason: format!("action size {}, the world takes {ACTION_SIZE}", sidecar.action_size),
             });
         }
+        match (&sidecar.residual_base, &sidecar.architecture) {
+            (Some(_), Architecture::TransformerActor { .. }) => {
+                return Err(LearnError::Mismatch {
+                    path: here,
+                    reason: "a residual base is only defined for an MLP actor".into(),
+                })
+            }
+            (Some(base), _) if base.observation_len() != observation_len => {
+                return Err(LearnError::Mismatch {
+                    path: here,
+                    reason: format!(
+                        "its residual base reads {} observation features, this world has {observation_len}",
+                        base.observation_len()
+                    ),
+                })
+            }
+            _ => {}
+        }
         let mut vs = nn::VarStore::new(Device::Cpu);
         let net = match &sidecar.architecture {
             Architecture::MlpActor(c) => Net::Mlp(MlpActor::new(&vs.root(), c.clone())),
@@ -245,9 +286,10 @@ impl LearnedPolicy {
     }
 
     /// An MLP actor's actions on observations already normalized `[.., n]` → `[.., 6]` (None for a
-    /// Transformer, which needs its history).
+    /// Transformer, which needs its history, and for a residual actor, whose base reads raw observations).
     pub fn forward_normalized(&self, obs: &Tensor) -> Option<Tensor> {
         match &self.net {
+            Net::Mlp(_) if self.sidecar.residual_base.is_some() => None,
             Net::Mlp(actor) => {
                 let n = *obs.size().last().unwrap_or(&1);
                 Some(actor.forward(&obs.reshape([-1, n])))
@@ -289,8 +331,12 @@ impl BatchPolicy for LearnedPolicy {
             }
             Net::Mlp(_) => Vec::new(),
         };
+        let base = match &self.sidecar.residual_base {
+            Some(base) => Some(base_actions(base, &raw)?),
+            None => None,
+        };
         let out: Tensor = tch::no_grad(|| match &self.net {
-            Net::Mlp(actor) => actor.forward(&obs),
+            Net::Mlp(actor) => actor.forward_on(&obs, base.as_ref()),
             Net::Transformer { net, return_scale, .. } => {
                 let k = net.config.context;
                 let (mut rtgs, mut obss) = (vec![0.0f32; r * k], vec![0.0f32; r * k * n]);

@@ -33,6 +33,25 @@ impl Mlp {
         }
         h
     }
+
+    /// Multiplies the output layer's weights and biases by `factor` (a residual actor starts near zero).
+    pub fn scale_output(&mut self, factor: f64) {
+        if let Some(last) = self.layers.last_mut() {
+            tch::no_grad(|| {
+                let _ = last.ws.f_mul_(&Tensor::from(factor));
+                if let Some(bs) = last.bs.as_mut() {
+                    let _ = bs.f_mul_(&Tensor::from(factor));
+                }
+            });
+        }
+    }
+}
+
+/// A correction to a base controller's action, added in the pre-image of tanh: the sum stays inside
+/// (−1, 1), and the gradient does not vanish where the base sits at a bound, as it would under a clamp of
+/// base + correction. A zero correction gives the base (to within the 1e-6 that keeps atanh finite).
+pub fn residual_action(correction_pre_tanh: &Tensor, base: &Tensor) -> Tensor {
+    (correction_pre_tanh + base.clamp(-1.0 + 1e-6, 1.0 - 1e-6).atanh()).tanh()
 }
 
 /// Architecture of an MLP actor, as the checkpoint sidecar records it.
@@ -59,6 +78,20 @@ impl MlpActor {
     /// `[B, obs]` → `[B, act]` in (−1, 1).
     pub fn forward(&self, obs: &Tensor) -> Tensor {
         self.mlp.forward(obs).tanh()
+    }
+
+    /// [`forward`](Self::forward) as a correction to a base controller's actions `[B, act]`
+    /// ([`residual_action`]), or the plain actor without a base.
+    pub fn forward_on(&self, obs: &Tensor, base: Option<&Tensor>) -> Tensor {
+        match base {
+            Some(base) => residual_action(&self.mlp.forward(obs), base),
+            None => self.forward(obs),
+        }
+    }
+
+    /// Shrinks the output layer so the first actions are the base's (a residual actor's initialization).
+    pub fn start_near_zero(&mut self) {
+        self.mlp.scale_output(0.01);
     }
 }
 

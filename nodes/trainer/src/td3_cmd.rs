@@ -3,6 +3,7 @@
 
 use crate::plot::{line_plot, Series};
 use aeris_learn::td3::{train, validate, Td3Config};
+use aeris_learn::LearnedPolicy;
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use isac::WorldConfig;
@@ -52,8 +53,8 @@ pub fn run(world: &WorldConfig, cfg: &Td3Config, out: &Path, cuda: bool) -> Resu
             p.seconds
         )?;
     }
-    let heuristic = validate(world, &|| Box::new(isac::HeuristicPolicy::new(world)), cfg.eval_episodes)?;
-    let heuristic_return = heuristic.iter().map(|r| r.episode_return).sum::<f64>() / heuristic.len().max(1) as f64;
+    let heuristic_policy = || -> Box<dyn isac::Policy> { Box::new(isac::HeuristicPolicy::new(world)) };
+    let heuristic_return = mean_return(&validate(world, &heuristic_policy, 0..cfg.eval_episodes as u64)?);
     let series = [
         Series {
             name: "TD3 (deterministic, validation episodes)",
@@ -72,15 +73,76 @@ pub fn run(world: &WorldConfig, cfg: &Td3Config, out: &Path, cuda: bool) -> Resu
     let best_return = outcome.curve.iter().filter_map(|p| p.eval_return).fold(f64::NEG_INFINITY, f64::max);
     std::fs::copy(&outcome.best, out.join("td3_best.safetensors"))?;
     std::fs::copy(outcome.best.with_extension("json"), out.join("td3_best.json"))?;
+    let confirm = Confirmation::measure(world, cfg, &out.join("td3_best.safetensors"), &heuristic_policy)?;
+    std::fs::write(out.join("confirmation.json"), serde_json::to_string_pretty(&confirm.to_json())?)?;
     Ok(format!(
         "TD3: {} slots, {} checkpoints; best validation return {best_return:.2} ({}), heuristic {heuristic_return:.2} \
-            on the same {} validation episodes ({:+.1}%)\ncurve: {}\nbest: {}",
+            on the same {} validation episodes ({:+.1}%)\nconfirmation on validation episodes {}..{}: TD3 {:.2}, \
+            heuristic {:.2}, paired difference {:+.2} ± {:.2} (95% t)\ncurve: {}\nbest: {}",
         cfg.total_slots,
         outcome.checkpoints.len(),
         outcome.best.display(),
         cfg.eval_episodes,
         100.0 * (best_return - heuristic_return) / heuristic_return.abs().max(1e-9),
+        confirm.first_episode,
+        confirm.first_episode + confirm.episodes,
+        confirm.td3_return,
+        confirm.heuristic_return,
+        confirm.paired_difference,
+        confirm.paired_half_width,
         out.join("curve.png").display(),
         out.join("td3_best.safetensors").display()
     ))
+}
+
+fn mean_return(reports: &[isac::EpisodeReport]) -> f64 {
+    reports.iter().map(|r| r.episode_return).sum::<f64>() / reports.len().max(1) as f64
+}
+
+/// The kept checkpoint against the heuristic on validation episodes no checkpoint was picked on.
+#[derive(Debug)]
+struct Confirmation {
+    first_episode: u64,
+    episodes: u64,
+    td3_return: f64,
+    heuristic_return: f64,
+    /// Mean of TD3 − heuristic per episode, and the half-width of its 95% t-interval.
+    paired_difference: f64,
+    paired_half_width: f64,
+}
+
+impl Confirmation {
+    fn measure(
+        world: &WorldConfig,
+        cfg: &Td3Config,
+        best: &Path,
+        heuristic: &dyn Fn() -> Box<dyn isac::Policy>,
+    ) -> Result<Self> {
+        let episodes = cfg.eval_episodes as u64..(cfg.eval_episodes + cfg.confirm_episodes) as u64;
+        let obs_len = world.observation_layout().len();
+        let td3 =
+            validate(world, &|| Box::new(LearnedPolicy::load(best, obs_len).expect("just saved")), episodes.clone())?;
+        let reference = validate(world, heuristic, episodes.clone())?;
+        let differences: Vec<f64> =
+            td3.iter().zip(&reference).map(|(a, b)| a.episode_return - b.episode_return).collect();
+        let (paired_difference, paired_half_width) = crate::report::t_interval(&differences);
+        Ok(Confirmation {
+            first_episode: episodes.start,
+            episodes: episodes.end - episodes.start,
+            td3_return: mean_return(&td3),
+            heuristic_return: mean_return(&reference),
+            paired_difference,
+            paired_half_width,
+        })
+    }
+
+    fn to_json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "validation_episodes": [self.first_episode, self.first_episode + self.episodes],
+            "td3_return": self.td3_return,
+            "heuristic_return": self.heuristic_return,
+            "paired_difference": self.paired_difference,
+            "paired_half_width_95": self.paired_half_width,
+        })
+    }
 }

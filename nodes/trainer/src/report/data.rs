@@ -44,7 +44,7 @@ pub(super) struct Estimate {
     pub(super) half_width: f64,
 }
 
-pub(super) fn t_interval(values: &[f64]) -> (f64, f64) {
+pub(crate) fn t_interval(values: &[f64]) -> (f64, f64) {
     let n = values.len();
     let mean = values.iter().sum::<f64>() / n.max(1) as f64;
     if n < 2 {

@@ -10,6 +10,7 @@
 //! `data` gathers what the report is made of; this module renders it (markdown tables and plots).
 
 mod data;
+pub(crate) use data::t_interval;
 
 use crate::plot::{bar_panels, line_panels, line_plot, scatter, Bar, Series};
 use aeris_learn::evaluation::Evaluation;
