@@ -258,7 +258,8 @@ enum Command {
         runs: PathBuf,
         #[arg(long, value_parser = PossibleValuesParser::new(aeris_learn::PRESETS))]
         preset: String,
-        /// The TD3 run folder (its training time goes into the stage table).
+        /// The TD3 run folder (its training time goes into the stage table, its validation.json into the
+        /// behavior-controller section).
         #[arg(long)]
         td3: Option<PathBuf>,
         /// The frozen log's bag (its recording time goes into the stage table).

@@ -10,6 +10,10 @@ use isac::WorldConfig;
 use std::io::Write;
 use std::path::Path;
 
+/// What `trainer td3` measured on its validation episodes, in its output folder: the pick (the best
+/// checkpoint and the heuristic on the selection episodes) and the confirmation on further ones.
+pub const VALIDATION_FILE: &str = "validation.json";
+
 pub fn run(world: &WorldConfig, cfg: &Td3Config, out: &Path, cuda: bool) -> Result<String> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     std::fs::write(out.join("td3_config.json"), serde_json::to_string_pretty(cfg)?)?;
@@ -74,7 +78,17 @@ pub fn run(world: &WorldConfig, cfg: &Td3Config, out: &Path, cuda: bool) -> Resu
     std::fs::copy(&outcome.best, out.join("td3_best.safetensors"))?;
     std::fs::copy(outcome.best.with_extension("json"), out.join("td3_best.json"))?;
     let confirm = Confirmation::measure(world, cfg, &out.join("td3_best.safetensors"), &heuristic_policy)?;
-    std::fs::write(out.join("confirmation.json"), serde_json::to_string_pretty(&confirm.to_json())?)?;
+    let best_slots = outcome.curve.iter().find(|p| p.eval_return == Some(best_return)).map(|p| p.slots);
+    let validation = serde_json::json!({
+        "selection": {
+            "episodes": [0, cfg.eval_episodes],
+            "checkpoint_slots": best_slots,
+            "td3_return": best_return,
+            "heuristic_return": heuristic_return,
+        },
+        "confirmation": confirm.to_json(),
+    });
+    std::fs::write(out.join(VALIDATION_FILE), serde_json::to_string_pretty(&validation)?)?;
     Ok(format!(
         "TD3: {} slots, {} checkpoints; best validation return {best_return:.2} ({}), heuristic {heuristic_return:.2} \
             on the same {} validation episodes ({:+.1}%)\nconfirmation on validation episodes {}..{}: TD3 {:.2}, \
@@ -138,7 +152,7 @@ impl Confirmation {
 
     fn to_json(&self) -> serde_json::Value {
         serde_json::json!({
-            "validation_episodes": [self.first_episode, self.first_episode + self.episodes],
+            "episodes": [self.first_episode, self.first_episode + self.episodes],
             "td3_return": self.td3_return,
             "heuristic_return": self.heuristic_return,
             "paired_difference": self.paired_difference,

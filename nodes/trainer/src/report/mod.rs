@@ -305,6 +305,40 @@ fn compute_by_stage(results: &Path, timings: &[RunTiming], inputs: StageInputs) 
     ))
 }
 
+/// The behavior controller against its pre-registered target, from what `trainer td3` left in its folder.
+fn behavior_controller(td3: &Path) -> String {
+    let mut md = String::from("## Behavior controller (TD3)\n\n");
+    let path = td3.join(crate::td3_cmd::VALIDATION_FILE);
+    let Some(v) = std::fs::read_to_string(&path).ok().and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+    else {
+        let _ = writeln!(md, "No readable {}.\n", path.display());
+        return md;
+    };
+    let number = |a: &str, b: &str| v[a][b].as_f64().unwrap_or(f64::NAN);
+    let episodes = |a: &str| {
+        let e = &v[a]["episodes"];
+        format!("{}..{}", e[0].as_u64().unwrap_or(0), e[1].as_u64().unwrap_or(0))
+    };
+    let (td3_return, heuristic) = (number("selection", "td3_return"), number("selection", "heuristic_return"));
+    let verdict = if td3_return >= heuristic { "met" } else { "**not met**" };
+    let _ = writeln!(
+        md,
+        "Pre-registered target: TD3's best validation return reaches the heuristic's on the same validation \
+            episodes. Selection (episodes {} of TD3's validation run seed, checkpoint at {} slots): TD3 {td3_return:.2}, \
+            heuristic {heuristic:.2}, {verdict}. The pick itself biases that upward; on validation episodes {} \
+            (no checkpoint was picked on them): TD3 {:.2}, heuristic {:.2}, paired difference {:+.2} ± {:.2} (95% t \
+            over episodes).\n",
+        episodes("selection"),
+        v["selection"]["checkpoint_slots"].as_u64().map_or("?".into(), |s| s.to_string()),
+        episodes("confirmation"),
+        number("confirmation", "td3_return"),
+        number("confirmation", "heuristic_return"),
+        number("confirmation", "paired_difference"),
+        number("confirmation", "paired_half_width_95"),
+    );
+    md
+}
+
 pub fn write(results: &Path, runs: &Path, preset: &str, inputs: StageInputs) -> Result<PathBuf> {
     let plots = results.join("plots");
     std::fs::create_dir_all(&plots)?;
@@ -333,6 +367,10 @@ pub fn write(results: &Path, runs: &Path, preset: &str, inputs: StageInputs) -> 
             );
         }
         Err(_) => md.push_str("No stage_times.tsv.\n\n"),
+    }
+
+    if let Some(td3) = inputs.td3 {
+        md.push_str(&behavior_controller(td3));
     }
 
     let random = load_protocol(&results.join("eval/random_m3"))?;
