@@ -167,10 +167,12 @@ fn improvements(est: &BTreeMap<String, Vec<Estimate>>) -> String {
         });
         let Some(best) = best else { continue };
         let (s, b) = (star[mi], est[best][mi]);
-        let gain = if metric.higher_is_better {
-            (s.mean - b.mean) / b.mean.abs().max(1e-12)
+        let difference = if metric.higher_is_better { s.mean - b.mean } else { b.mean - s.mean };
+        // Relative to a baseline of (about) zero, as a collision risk of 0 is, the ratio means nothing.
+        let gain = if b.mean.abs() < 1e-6 {
+            format!("– (baseline 0; difference {difference:+.3})")
         } else {
-            (b.mean - s.mean) / b.mean.abs().max(1e-12)
+            format!("{:+.1}%", 100.0 * difference / b.mean.abs())
         };
         let overlap = if s.half_width.is_finite() && b.half_width.is_finite() {
             if (s.mean - b.mean).abs() <= s.half_width + b.half_width {
@@ -181,15 +183,8 @@ fn improvements(est: &BTreeMap<String, Vec<Estimate>>) -> String {
         } else {
             "–"
         };
-        let _ = writeln!(
-            md,
-            "| {} | {} | {} | {} | {:+.1}% | {overlap} |",
-            metric.name,
-            fmt(&s),
-            display(best),
-            fmt(&b),
-            100.0 * gain
-        );
+        let _ =
+            writeln!(md, "| {} | {} | {} | {} | {gain} | {overlap} |", metric.name, fmt(&s), display(best), fmt(&b),);
     }
     md.push_str(
         "\nRelative improvement: (STAR-CRDT − best baseline) / |best baseline| per metric, sign flipped for \
