@@ -291,15 +291,21 @@ fn act(actor: &MlpActor, base: Option<&HeuristicPolicy>, obs: &Tensor) -> Result
 /// `policy` on TD3 validation episodes `episodes` of `world` (run seed [`TD3_VALIDATION_RUN_SEED`]:
 /// disjoint from the log's and the held-out evaluation's). Checkpoints are picked on the first
 /// `eval_episodes`; the next `confirm_episodes` measure the pick afresh.
+/// `make` builds one UAV's policy (a checkpoint that fails to load is an error, not a panic).
 pub fn validate(
     world_cfg: &WorldConfig,
-    make: &dyn Fn() -> Box<dyn Policy>,
+    make: &dyn Fn() -> Result<Box<dyn Policy>, LearnError>,
     episodes: std::ops::Range<u64>,
 ) -> Result<Vec<isac::EpisodeReport>, LearnError> {
     let mut world = World::new(world_cfg.clone())?;
-    let mut policies: Vec<Box<dyn Policy>> = (0..world_cfg.num_uavs).map(|_| make()).collect();
+    let mut policies = (0..world_cfg.num_uavs).map(|_| make()).collect::<Result<Vec<_>, _>>()?;
     isac::rollouts(&mut world, &mut policies, TD3_VALIDATION_RUN_SEED, episodes)
         .map_err(|err| LearnError::Other(err.to_string()))
+}
+
+/// Mean episode return of a validation.
+pub fn mean_return(reports: &[isac::EpisodeReport]) -> f64 {
+    reports.iter().map(|r| r.episode_return).sum::<f64>() / reports.len().max(1) as f64
 }
 
 /// Trains TD3; `progress` is called after every batched step with the latest curve point.
@@ -459,10 +465,10 @@ pub fn train(
             let weights = checkpoint::save(&agent.actor_vs, &sidecar(cfg, obs_len, base), &path)?;
             let reports = validate(
                 world_cfg,
-                &|| Box::new(LearnedPolicy::load(&weights, obs_len).expect("just saved")),
+                &|| Ok(Box::new(LearnedPolicy::load(&weights, obs_len)?)),
                 0..cfg.eval_episodes as u64,
             )?;
-            let eval = reports.iter().map(|r| r.episode_return).sum::<f64>() / reports.len().max(1) as f64;
+            let eval = mean_return(&reports);
             point.eval_return = Some(eval);
             if best.as_ref().is_none_or(|(b, _)| eval > *b) {
                 best = Some((eval, weights.clone()));

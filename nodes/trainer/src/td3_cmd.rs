@@ -2,8 +2,8 @@
 //! (CSV + PNG) and a comparison with the heuristic on TD3's validation episodes.
 
 use crate::plot::{line_plot, Series};
-use aeris_learn::td3::{train, validate, Td3Config};
-use aeris_learn::LearnedPolicy;
+use aeris_learn::td3::{mean_return, train, validate, Td3Config};
+use aeris_learn::{LearnError, LearnedPolicy};
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use isac::WorldConfig;
@@ -57,7 +57,8 @@ pub fn run(world: &WorldConfig, cfg: &Td3Config, out: &Path, cuda: bool) -> Resu
             p.seconds
         )?;
     }
-    let heuristic_policy = || -> Box<dyn isac::Policy> { Box::new(isac::HeuristicPolicy::new(world)) };
+    let heuristic_policy =
+        || -> Result<Box<dyn isac::Policy>, LearnError> { Ok(Box::new(isac::HeuristicPolicy::new(world))) };
     let heuristic_return = mean_return(&validate(world, &heuristic_policy, 0..cfg.eval_episodes as u64)?);
     let series = [
         Series {
@@ -78,7 +79,7 @@ pub fn run(world: &WorldConfig, cfg: &Td3Config, out: &Path, cuda: bool) -> Resu
     std::fs::copy(&outcome.best, out.join("td3_best.safetensors"))?;
     std::fs::copy(outcome.best.with_extension("json"), out.join("td3_best.json"))?;
     let confirm = Confirmation::measure(world, cfg, &out.join("td3_best.safetensors"), &heuristic_policy)?;
-    let best_slots = outcome.curve.iter().find(|p| p.eval_return == Some(best_return)).map(|p| p.slots);
+    let best_slots = outcome.checkpoints.iter().find(|(_, path)| *path == outcome.best).map(|(slots, _)| *slots);
     let validation = serde_json::json!({
         "selection": {
             "episodes": [0, cfg.eval_episodes],
@@ -109,10 +110,6 @@ pub fn run(world: &WorldConfig, cfg: &Td3Config, out: &Path, cuda: bool) -> Resu
     ))
 }
 
-fn mean_return(reports: &[isac::EpisodeReport]) -> f64 {
-    reports.iter().map(|r| r.episode_return).sum::<f64>() / reports.len().max(1) as f64
-}
-
 /// The kept checkpoint against the heuristic on validation episodes no checkpoint was picked on.
 #[derive(Debug)]
 struct Confirmation {
@@ -130,12 +127,11 @@ impl Confirmation {
         world: &WorldConfig,
         cfg: &Td3Config,
         best: &Path,
-        heuristic: &dyn Fn() -> Box<dyn isac::Policy>,
+        heuristic: &dyn Fn() -> Result<Box<dyn isac::Policy>, LearnError>,
     ) -> Result<Self> {
         let episodes = cfg.eval_episodes as u64..(cfg.eval_episodes + cfg.confirm_episodes) as u64;
         let obs_len = world.observation_layout().len();
-        let td3 =
-            validate(world, &|| Box::new(LearnedPolicy::load(best, obs_len).expect("just saved")), episodes.clone())?;
+        let td3 = validate(world, &|| Ok(Box::new(LearnedPolicy::load(best, obs_len)?)), episodes.clone())?;
         let reference = validate(world, heuristic, episodes.clone())?;
         let differences: Vec<f64> =
             td3.iter().zip(&reference).map(|(a, b)| a.episode_return - b.episode_return).collect();

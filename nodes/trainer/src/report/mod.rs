@@ -184,7 +184,7 @@ fn improvements(est: &BTreeMap<String, Vec<Estimate>>) -> String {
             "–"
         };
         let _ =
-            writeln!(md, "| {} | {} | {} | {} | {gain} | {overlap} |", metric.name, fmt(&s), display(best), fmt(&b),);
+            writeln!(md, "| {} | {} | {} | {} | {gain} | {overlap} |", metric.name, fmt(&s), display(best), fmt(&b));
     }
     md.push_str(
         "\nRelative improvement: (STAR-CRDT − best baseline) / |best baseline| per metric, sign flipped for \
