@@ -1,6 +1,7 @@
 //! Bags recorded from a live fleet, read by an independent implementation (PyPI rosbags) and the other way
 //! round; a recorder killed with SIGKILL loses (almost) nothing.
 
+use aeris_bag::writer::RECORDER_FLUSH_EVERY;
 use aeris_bag::{load_dataset, Bag, ReadMode};
 use aeris_sitl::*;
 use std::process::Command;
@@ -109,6 +110,9 @@ fn our_reader_decodes_bags_that_rosbags_wrote_in_every_compression_mode_and_meta
     }
 }
 
+/// Complete episodes the world finishes before the recorder is killed (about 16,000 messages).
+const KILL_AFTER_EPISODES: usize = 10;
+
 #[test]
 fn a_recorder_killed_with_sigkill_loses_almost_nothing() {
     let _lock = fleet_lock();
@@ -139,7 +143,11 @@ fn a_recorder_killed_with_sigkill_loses_almost_nothing() {
     .collect();
     let mut world = spawn_world(domain, &args, &dir.path().join("world.log")).unwrap();
     let started = Instant::now();
-    std::thread::sleep(Duration::from_secs(12));
+    // Kill after a fixed amount of traffic, not a fixed time: on a loaded machine the fleet runs slower.
+    let episodes_done = || std::fs::read_to_string(&metrics).unwrap_or_default().lines().count();
+    while episodes_done() < KILL_AFTER_EPISODES && started.elapsed() < Duration::from_secs(180) {
+        std::thread::sleep(Duration::from_millis(50));
+    }
     let kill_ns = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_nanos() as u64;
     Command::new("kill").args(["-KILL", &killed.id().to_string()]).status().unwrap();
     let _ = killed.wait_for(Duration::from_secs(5));
@@ -163,8 +171,12 @@ fn a_recorder_killed_with_sigkill_loses_almost_nothing() {
         100.0 * ratio,
         report.describe()
     );
-    assert!(before_kill > 50_000, "the fleet ran long enough to measure ({before_kill})");
-    assert!(ratio >= 0.999, "salvaged {:.4}% of the messages", 100.0 * ratio);
+    // Eight messages a slot (clock, state, three observations, three actions), 200 slots an episode.
+    assert!(before_kill > KILL_AFTER_EPISODES * 1600, "the fleet ran long enough to measure ({before_kill})");
+    // What the killed recorder had not flushed is lost: its open flush batch, and what DDS had handed to the
+    // reference recorder but not yet to it (the two see the same stream a few messages apart).
+    let lost = before_kill - salvaged.len().min(before_kill);
+    assert!(lost <= 2 * RECORDER_FLUSH_EVERY, "lost {lost} messages ({:.4}% salvaged)", 100.0 * ratio);
     // What was salvaged is a prefix of the stream: states from slot 0 on, none missing.
     let ds = load_dataset(&bag, ReadMode::Salvage, true).unwrap();
     assert!(ds.report.duplicate_states == 0 && ds.episodes.iter().rev().skip(1).all(|e| e.complete));

@@ -94,14 +94,16 @@ fn a_killed_actor_falls_back_and_rejoins_when_restarted() {
     // 100 slots per second, so the kill lands mid-episode.
     args.extend(["--real-time-factor".to_string(), "100".to_string()]);
     let mut world = spawn_world(domain, &args, &dir.path().join("world.log")).unwrap();
-    // Wait until the fleet runs (the first state is out) before killing UAV 1's actor.
+    // Wait until the fleet runs (every actor discovered, the first slot under way) before killing UAV 1's
+    // actor: on a loaded machine start-up and discovery take seconds, and a kill before the run starts
+    // would cost no slot.
     let started = Instant::now();
-    while !std::fs::read_to_string(dir.path().join("world.log")).unwrap_or_default().contains("episode 0:")
-        && started.elapsed() < Duration::from_millis(600)
+    while !std::fs::read_to_string(dir.path().join("world.log")).unwrap_or_default().contains("running episodes")
+        && started.elapsed() < Duration::from_secs(60)
     {
         std::thread::sleep(Duration::from_millis(20));
     }
-    std::thread::sleep(Duration::from_millis(100));
+    std::thread::sleep(Duration::from_millis(300));
     actors[1].kill();
     std::thread::sleep(Duration::from_millis(900));
     actors[1] = spawn_actor(domain, 1, &[], &dir.path().join("actor1-restarted.log")).unwrap();

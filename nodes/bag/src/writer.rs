@@ -38,6 +38,11 @@ impl TopicSpec {
     }
 }
 
+/// The recorder node's flush policy: a recorder killed with SIGKILL loses at most the last
+/// `RECORDER_FLUSH_EVERY` messages (or `RECORDER_FLUSH_INTERVAL` of them, whichever is fewer).
+pub const RECORDER_FLUSH_EVERY: usize = 50;
+pub const RECORDER_FLUSH_INTERVAL: Duration = Duration::from_millis(50);
+
 #[derive(Debug, Clone)]
 pub struct WriterOptions {
     /// zstd chunk compression.

@@ -6,7 +6,7 @@
 //! Run: `cargo bench -p aeris-learn --bench evaluation` (`-- --quick`: fewer episodes, no paper size).
 
 use aeris_learn::checkpoint::{self, Architecture, Normalization, Sidecar};
-use aeris_learn::nets::{MlpActor, MlpConfig, TransformerActor, TransformerConfig};
+use aeris_learn::nets::{MlpActor, MlpConfig, TimestepInput, TransformerActor, TransformerConfig};
 use isac::{World, WorldConfig};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -60,6 +60,8 @@ fn main() {
         max_timestep: cfg.horizon,
         dropout: 0.1,
         past_actions: true,
+        timestep: TimestepInput::Learned,
+        past_feedback: true,
     };
     let mut kinds: Vec<(&str, String, u64)> = vec![
         ("heuristic", "heuristic".into(), 10),

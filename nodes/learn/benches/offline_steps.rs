@@ -60,8 +60,8 @@ fn main() {
         let reps = if quick { 5 } else { 50 };
         let t = Instant::now();
         for _ in 0..reps {
-            let _ = data.transitions(&data.sample_slots(&mut rng, cfg.batch_size), Device::Cpu);
-            let slots = data.sample_slots(&mut rng, cfg.window_slots(data.num_uavs));
+            let _ = data.transitions(&data.sample_transition_slots(&mut rng, cfg.batch_size), Device::Cpu);
+            let slots = data.sample_slots(&mut rng, cfg.window_slots());
             let _ = data.windows(&slots, cfg.transformer.context, ReturnToGo::Logged, Device::Cpu);
         }
         let assembly = t.elapsed().as_secs_f64() / reps as f64;

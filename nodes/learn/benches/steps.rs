@@ -4,7 +4,7 @@
 //! Run: `cargo bench -p aeris-learn --bench steps` (`-- --quick` for fewer repeats, `-- --threads N`).
 //! `launch_scripts/bench_pytorch.sh` times the same Transformer step in PyTorch eager for the ratio.
 
-use aeris_learn::nets::{MlpActor, MlpConfig, TransformerActor, TransformerConfig, TwinCritic};
+use aeris_learn::nets::{MlpActor, MlpConfig, TimestepInput, TransformerActor, TransformerConfig, TwinCritic};
 use std::time::Instant;
 use tch::{nn, nn::OptimizerConfig, Device, Kind, Tensor};
 
@@ -37,6 +37,8 @@ pub fn transformer_sizes() -> [(&'static str, TransformerConfig); 3] {
         max_timestep: 200,
         dropout: 0.1,
         past_actions: true,
+        timestep: TimestepInput::Learned,
+        past_feedback: true,
     };
     [
         ("smoke", base.clone()),

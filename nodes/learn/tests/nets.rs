@@ -2,7 +2,9 @@
 //! and checkpoints that do not fit being refused with a clear message.
 
 use aeris_learn::checkpoint::{self, Architecture, Normalization, Sidecar};
-use aeris_learn::nets::{MlpActor, MlpConfig, TransformerActor, TransformerConfig, TwinCritic, ValueNet};
+use aeris_learn::nets::{
+    MlpActor, MlpConfig, TimestepInput, TransformerActor, TransformerConfig, TwinCritic, ValueNet,
+};
 use aeris_learn::{LearnError, LearnedPolicy};
 use isac::Policy;
 use tch::{nn, Device, Kind, Tensor};
@@ -18,6 +20,8 @@ fn tiny_transformer() -> TransformerConfig {
         max_timestep: 200,
         dropout: 0.0,
         past_actions: true,
+        timestep: TimestepInput::Learned,
+        past_feedback: true,
     }
 }
 

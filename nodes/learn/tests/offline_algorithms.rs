@@ -21,9 +21,12 @@ fn temp_dir(name: &str) -> PathBuf {
     dir
 }
 
+/// The smoke preset at γ 0.9: the critics bootstrap every transition, and with γ 0.99 their values would
+/// still be growing toward r/(1 − γ) after a few hundred steps, so a TD loss could not be seen to fall.
 fn config(steps: usize) -> OfflineConfig {
     OfflineConfig {
         gradient_steps: steps,
+        gamma: 0.9,
         validate_every: 50,
         checkpoint_every: 100,
         ..OfflineConfig::preset("smoke").unwrap()
@@ -113,9 +116,12 @@ fn an_interrupted_run_resumes_from_its_last_state_and_a_finished_one_is_not_redo
     let _ = std::fs::remove_dir_all(&out);
 }
 
-/// One-step episodes with a random 4-feature observation, behavior actions N(0, 0.3²) per dimension and
-/// reward −‖a − a_opt‖²: the best action is known and lies inside the log's support.
+/// Episodes of `SLOTS` independent slots, each with a random 4-feature observation, behavior actions
+/// N(0, 0.3²) per dimension and reward −‖a − a_opt‖²: the best action is known, lies inside the log's
+/// support, and does not depend on the state, so its Q is the slot's reward plus the same γ·V(s') for any
+/// action (the critics bootstrap every transition but an episode's last).
 fn planted_log(a_opt: [f32; 6], episodes: u32, seed: u64) -> Dataset {
+    const SLOTS: usize = 4;
     use rand::SeedableRng;
     use rand_distr::{Distribution, Normal};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
@@ -123,20 +129,20 @@ fn planted_log(a_opt: [f32; 6], episodes: u32, seed: u64) -> Dataset {
     let feature = Normal::new(0.0f32, 1.0).unwrap();
     let mut d = Dataset { num_uavs: 1, observation_len: 4, state_len: 4, ..Default::default() };
     for e in 0..episodes {
-        let obs: Vec<f32> = (0..4).map(|_| feature.sample(&mut rng)).collect();
-        let action: Vec<f32> = (0..6).map(|_| behavior.sample(&mut rng).clamp(-1.0, 1.0)).collect();
-        let reward = -action.iter().zip(&a_opt).map(|(a, o)| ((a - o) as f64).powi(2)).sum::<f64>();
-        d.episodes.push(Episode {
-            episode: e,
-            num_uavs: 1,
-            global_states: vec![obs.clone()],
-            joint_actions: vec![action],
-            rewards: vec![reward],
-            local_rewards: vec![vec![reward]],
-            observations: vec![vec![obs]],
-            action_status: vec![vec![0]],
-            complete: true,
-        });
+        let mut episode = Episode { episode: e, num_uavs: 1, complete: true, ..Default::default() };
+        episode.observations = vec![Vec::new()];
+        for _ in 0..SLOTS {
+            let obs: Vec<f32> = (0..4).map(|_| feature.sample(&mut rng)).collect();
+            let action: Vec<f32> = (0..6).map(|_| behavior.sample(&mut rng).clamp(-1.0, 1.0)).collect();
+            let reward = -action.iter().zip(&a_opt).map(|(a, o)| ((a - o) as f64).powi(2)).sum::<f64>();
+            episode.global_states.push(obs.clone());
+            episode.joint_actions.push(action);
+            episode.rewards.push(reward);
+            episode.local_rewards.push(vec![reward]);
+            episode.observations[0].push(obs);
+            episode.action_status.push(vec![0]);
+        }
+        d.episodes.push(episode);
     }
     d
 }
@@ -145,14 +151,13 @@ fn planted_log(a_opt: [f32; 6], episodes: u32, seed: u64) -> Dataset {
 fn star_crdt_moves_toward_the_known_best_action_while_bc_stays_at_the_behavior_mean() {
     aeris_learn::set_threads(2);
     let a_opt = [0.45f32, -0.35, 0.3, -0.25, 0.4, 0.2];
-    let data = OfflineData::new(&planted_log(a_opt, 2000, 7), 0.1, 3).unwrap();
+    let data = OfflineData::new(&planted_log(a_opt, 500, 7), 0.1, 3).unwrap();
     let cfg = OfflineConfig {
         gradient_steps: 800,
         validate_every: 200,
         checkpoint_every: 800,
         batch_size: 256,
-        window_batch: 64,
-        validation_critic_steps: 200,
+        critic_pretrain_steps: 200,
         transformer: offline::config::TransformerSize {
             context: 1,
             d_model: 32,
@@ -160,6 +165,7 @@ fn star_crdt_moves_toward_the_known_best_action_while_bc_stays_at_the_behavior_m
             heads: 2,
             dropout: 0.0,
             past_actions: true,
+            ..Default::default()
         },
         ..OfflineConfig::preset("smoke").unwrap()
     };

@@ -1,9 +1,9 @@
 //! The STAR-CRDT pieces on hand-made critics: candidate set, rectification over both contexts, Lemma 1,
-//! trust coefficient, the uncertainty gate and teacher.
+//! the trust coefficient in the ranker's noise units, beam-only corrections and the teacher.
 
 use aeris_learn::nets::TwinCritic;
 use aeris_learn::offline::star_crdt::{
-    candidate_set, rectify, teacher, trust_coefficient, twin_gap, uncertainty_gate, ANCHOR,
+    candidate_set, rectify, teacher, trust_coefficient, twin_gap, with_movement_of, ANCHOR,
 };
 use tch::{nn, Device, Kind, Tensor};
 
@@ -48,6 +48,14 @@ fn quadratic_critic(goal: Tensor) -> impl Fn(&Tensor, &Tensor) -> Tensor {
     }
 }
 
+/// `critic(s, a)` as rectify asks for it: each row names its sample in the batch.
+fn by_row<'a>(
+    critic: &'a dyn Fn(&Tensor, &Tensor) -> Tensor,
+    state: &'a Tensor,
+) -> impl Fn(&Tensor, &Tensor) -> Tensor + 'a {
+    move |rows: &Tensor, a: &Tensor| critic(&state.index_select(0, rows), a)
+}
+
 #[test]
 fn rectified_action_maximizes_the_critic_over_both_contexts() {
     tch::manual_seed(2);
@@ -56,7 +64,7 @@ fn rectified_action_maximizes_the_critic_over_both_contexts() {
     let state = Tensor::randn([B, S], (Kind::Float, Device::Cpu));
     let (a_beta, a_pi) = (rand_actions(0.5), rand_actions(0.5));
     let candidates = candidate_set(&a_pi, &a_beta, 4, 0.18, 0.06);
-    let r = rectify(&critic, &state, &a_beta, &a_pi, &candidates);
+    let r = rectify(&by_row(&critic, &state), &a_beta, &a_pi, &candidates);
     let c = candidates.size()[2];
     for b in 0..B {
         for i in 0..M {
@@ -86,7 +94,7 @@ fn rectified_action_maximizes_the_critic_over_both_contexts() {
     let critic = quadratic_critic(goal.shallow_clone());
     let a_pi = goal.view([1, M, 6]).expand([B, M, 6], false).copy();
     let a_beta = -a_pi.sign();
-    let r = rectify(&critic, &state, &a_beta, &a_pi, &candidate_set(&a_pi, &a_beta, 4, 0.18, 0.06));
+    let r = rectify(&by_row(&critic, &state), &a_beta, &a_pi, &candidate_set(&a_pi, &a_beta, 4, 0.18, 0.06));
     assert!(values(&r.context).iter().all(|c| *c == 1.0), "context {:?}", values(&r.context));
 }
 
@@ -101,7 +109,7 @@ fn lemma_1_the_gain_over_the_anchor_is_never_negative() {
         let state = Tensor::randn([B, S], (Kind::Float, Device::Cpu));
         let (a_beta, a_pi) = (rand_actions(0.7), rand_actions(0.7));
         let candidates = candidate_set(&a_pi, &a_beta, 4, 0.18, 0.06);
-        let r = tch::no_grad(|| rectify(&critic, &state, &a_beta, &a_pi, &candidates));
+        let r = tch::no_grad(|| rectify(&by_row(&critic, &state), &a_beta, &a_pi, &candidates));
         let gain = values(&(&r.score - &r.anchor_score));
         assert!(gain.iter().all(|g| *g >= 0.0), "trial {trial}: ΔQ over the anchor {gain:?}");
         // Q_floor is the anchor's own score in the chosen context.
@@ -112,26 +120,42 @@ fn lemma_1_the_gain_over_the_anchor_is_never_negative() {
 }
 
 #[test]
-fn trust_is_zero_below_the_margin_bounded_by_tau_max_and_falls_with_distance() {
-    let scale = Tensor::from(10.0f32);
-    let t = |dq: f32, d2: f32| {
-        trust_coefficient(&Tensor::from_slice(&[dq]), &scale, &Tensor::from_slice(&[d2]), 0.4, 200.0, 0.002, 0.5)
-            .double_value(&[0])
+fn trust_counts_the_gain_in_noise_units_is_zero_below_the_margin_bounded_by_tau_max_and_falls_with_distance() {
+    // τ_max 0.4, margin κ = 1 noise unit, noise floor 1e-3, σ_τ 0.5.
+    let t = |dq: f32, noise: f32, d2: f32| {
+        let one = |v: f32| Tensor::from_slice(&[v]);
+        trust_coefficient(&one(dq), &one(noise), &one(d2), 0.4, 1.0, 1e-3, 0.5).double_value(&[0])
     };
-    // ΔQ/|Q| = 0.001 < m_τ = 0.002: no trust, whatever the distance.
-    assert_eq!(t(0.01, 0.0), 0.0);
-    assert_eq!(t(0.0, 0.3), 0.0);
-    // Above the margin: positive, never above τ_max, approaching it for large gains at zero distance.
-    let big = t(1000.0, 0.0);
+    // A gain inside the ranker's noise earns nothing, whatever the distance.
+    assert_eq!(t(0.5, 1.0, 0.0), 0.0);
+    assert_eq!(t(0.0, 0.1, 0.3), 0.0);
+    // The same gain earns trust from a quieter ranker, and more from a quieter one still.
+    assert!(t(0.5, 0.2, 0.0) > 0.0 && t(0.5, 0.2, 0.0) < t(0.5, 0.1, 0.0));
+    // Never above τ_max, approaching it for gains many noise units above the margin.
+    let big = t(1000.0, 1.0, 0.0);
     assert!(big > 0.399 && big <= 0.4 + 1e-6, "{big}");
+    // An exact ranker (no noise: the floor) trusts any clear gain fully.
+    assert!(t(0.05, 0.0, 0.0) > 0.399);
     let mut previous = f64::INFINITY;
     for d2 in [0.0f32, 0.05, 0.2, 0.5, 1.0, 3.0] {
-        let v = t(0.5, d2);
+        let v = t(3.0, 1.0, d2);
         assert!(v > 0.0 && v <= 0.4 + 1e-6 && v < previous, "trust {v} at distance² {d2} after {previous}");
         previous = v;
     }
     // Rises with the gain.
-    assert!(t(0.05, 0.1) < t(0.2, 0.1));
+    assert!(t(1.5, 1.0, 0.1) < t(2.5, 1.0, 0.1));
+}
+
+#[test]
+fn a_beam_only_correction_keeps_the_logged_movement() {
+    tch::manual_seed(6);
+    let (a_beta, a_pi) = (rand_actions(0.5), rand_actions(0.5));
+    let candidates = with_movement_of(&candidate_set(&a_pi, &a_beta, 4, 0.18, 0.06), &a_beta.unsqueeze(2));
+    let c = candidates.size()[2];
+    let logged_movement = a_beta.narrow(2, 0, 3).unsqueeze(2).expand([B, M, c, 3], false);
+    assert!(candidates.narrow(3, 0, 3).equal(&logged_movement), "every candidate moves as logged");
+    // The beams still vary: the actor's own beams are the first candidate.
+    assert!(candidates.select(2, 0).narrow(2, 3, 3).equal(&a_pi.narrow(2, 3, 3)));
 }
 
 #[test]
@@ -152,15 +176,15 @@ fn the_twin_gap_is_read_at_the_pick_in_its_own_context() {
     let goal = Tensor::rand([M * 6], (Kind::Float, Device::Cpu)) * 1.6 - 0.8;
     let critic = quadratic_critic(goal);
     // A twin whose second head is the first plus |a| summed: the gap at (s, a) is Σ|a| by construction.
-    let twins = |s: &Tensor, a: &Tensor| {
-        let q1 = critic(s, a);
+    let state = Tensor::randn([B, S], (Kind::Float, Device::Cpu));
+    let twins = |rows: &Tensor, a: &Tensor| {
+        let q1 = critic(&state.index_select(0, rows), a);
         let q2 = &q1 + a.abs().sum_dim_intlist(1, false, Kind::Float);
         (q1, q2)
     };
-    let state = Tensor::randn([B, S], (Kind::Float, Device::Cpu));
     let (a_beta, a_pi) = (rand_actions(0.5), rand_actions(0.5));
-    let r = rectify(&critic, &state, &a_beta, &a_pi, &candidate_set(&a_pi, &a_beta, 4, 0.18, 0.06));
-    let gap = twin_gap(&twins, &state, &a_beta, &a_pi, &r);
+    let r = rectify(&by_row(&critic, &state), &a_beta, &a_pi, &candidate_set(&a_pi, &a_beta, 4, 0.18, 0.06));
+    let gap = twin_gap(&twins, &a_beta, &a_pi, &r);
     assert_eq!(gap.size(), vec![B, M]);
     for b in 0..B {
         for i in 0..M {
@@ -175,14 +199,4 @@ fn the_twin_gap_is_read_at_the_pick_in_its_own_context() {
             );
         }
     }
-}
-
-#[test]
-fn the_uncertainty_gate_passes_only_gains_above_kappa_times_the_gap() {
-    let dq = Tensor::from_slice(&[0.0f32, 0.5, 1.0, 3.0]);
-    let gap = Tensor::from_slice(&[0.1f32, 1.0, 0.4, 1.0]);
-    assert_eq!(values(&uncertainty_gate(&dq, &gap, 1.0)), vec![0.0, 0.0, 1.0, 1.0]);
-    assert_eq!(values(&uncertainty_gate(&dq, &gap, 4.0)), vec![0.0, 0.0, 0.0, 0.0]);
-    // κ = 0 is no gate at all (the paper's STAR-CRDT).
-    assert_eq!(values(&uncertainty_gate(&dq, &gap, 0.0)), vec![1.0; 4]);
 }

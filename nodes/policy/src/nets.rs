@@ -101,6 +101,9 @@ impl MlpActor {
 pub struct TwinCritic {
     q1: Mlp,
     q2: Mlp,
+    /// (mean, scale) the action is standardized with before it meets the (already standardized) state, so
+    /// neither input dominates the first layer by its units alone; none: the raw action.
+    action_scale: Option<(Tensor, Tensor)>,
 }
 
 impl TwinCritic {
@@ -108,12 +111,25 @@ impl TwinCritic {
         TwinCritic {
             q1: Mlp::new(&(p / "q1"), state_len + action_len, hidden, 1),
             q2: Mlp::new(&(p / "q2"), state_len + action_len, hidden, 1),
+            action_scale: None,
         }
+    }
+
+    /// The critic with its action input standardized as (a − mean) / scale (constants, not parameters:
+    /// they come from the log and are not saved with the weights).
+    pub fn scaling_actions(mut self, mean: &[f32], scale: &[f32], device: tch::Device) -> Self {
+        let t = |v: &[f32]| Tensor::from_slice(v).to_device(device);
+        self.action_scale = Some((t(mean), t(scale)));
+        self
     }
 
     /// (Q1, Q2), each `[B]`.
     pub fn forward(&self, state: &Tensor, action: &Tensor) -> (Tensor, Tensor) {
-        let x = Tensor::cat(&[state, action], 1);
+        let action = match &self.action_scale {
+            Some((mean, scale)) => (action - mean) / scale,
+            None => action.shallow_clone(),
+        };
+        let x = Tensor::cat(&[state, &action], 1);
         (self.q1.forward(&x).squeeze_dim(1), self.q2.forward(&x).squeeze_dim(1))
     }
 
@@ -153,12 +169,37 @@ pub struct TransformerConfig {
     pub max_timestep: usize,
     pub dropout: f64,
     /// Action tokens in the window (checkpoints from before this field had them).
-    #[serde(default = "with_past_actions")]
+    #[serde(default = "yes")]
     pub past_actions: bool,
+    /// How the slot index enters the tokens (checkpoints from before this field had DT's embedding).
+    #[serde(default)]
+    pub timestep: TimestepInput,
+    /// Whether the observations of past slots keep their feedback features — the previous own action and
+    /// the previous local reward, the last 7 of every layout. Without, only the current slot's observation
+    /// carries them, so the window offers no chain of past actions to copy.
+    #[serde(default = "yes")]
+    pub past_feedback: bool,
 }
 
-fn with_past_actions() -> bool {
+fn yes() -> bool {
     true
+}
+
+/// How a Transformer actor's tokens learn which slot of the episode they are.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TimestepInput {
+    /// A learned embedding per slot index added to every token (the Decision Transformer reference).
+    #[default]
+    Learned,
+    /// No slot index: the order of the window's tokens only (the MLP actors see no time either).
+    None,
+}
+
+/// The feedback features of an observation: the previous own action and the previous local reward, the
+/// last `ACTION_SIZE + 1` values of every layout (aeris_msgs::layout).
+fn feedback_features(observation_len: usize, action_size: usize) -> std::ops::Range<usize> {
+    observation_len.saturating_sub(action_size + 1)..observation_len
 }
 
 #[derive(Debug)]
@@ -180,7 +221,8 @@ pub struct TransformerActor {
     embed_rtg: nn::Linear,
     embed_obs: nn::Linear,
     embed_act: nn::Linear,
-    embed_time: nn::Embedding,
+    /// None with [`TimestepInput::None`].
+    embed_time: Option<nn::Embedding>,
     ln_embed: nn::LayerNorm,
     blocks: Vec<Block>,
     ln_out: nn::LayerNorm,
@@ -208,7 +250,8 @@ impl TransformerActor {
             embed_rtg: nn::linear(&p / "embed_rtg", 1, d, Default::default()),
             embed_obs: nn::linear(&p / "embed_obs", config.observation_len as i64, d, Default::default()),
             embed_act: nn::linear(&p / "embed_act", config.action_size as i64, d, Default::default()),
-            embed_time: nn::embedding(&p / "embed_time", config.max_timestep as i64 + 1, d, Default::default()),
+            embed_time: (config.timestep == TimestepInput::Learned)
+                .then(|| nn::embedding(&p / "embed_time", config.max_timestep as i64 + 1, d, Default::default())),
             ln_embed: nn::layer_norm(&p / "ln_embed", vec![d], Default::default()),
             blocks,
             ln_out: nn::layer_norm(&p / "ln_out", vec![d], Default::default()),
@@ -228,12 +271,48 @@ impl TransformerActor {
         valid: &Tensor,
         train: bool,
     ) -> Tensor {
-        let (b, k, _) = obs.size3().expect("obs is [B, K, n]");
+        self.forward_seeing(rtg, obs, act, timesteps, valid, valid, train)
+    }
+
+    /// [`forward`](Self::forward) where attention may read only the slots `visible [B,K]` marks (a subset
+    /// of `valid`): history dropout in training hides past slots as if they were padding, while every slot
+    /// still predicts its own action from itself.
+    #[allow(clippy::too_many_arguments)]
+    pub fn forward_seeing(
+        &self,
+        rtg: &Tensor,
+        obs: &Tensor,
+        act: &Tensor,
+        timesteps: &Tensor,
+        valid: &Tensor,
+        visible: &Tensor,
+        train: bool,
+    ) -> Tensor {
+        let (b, k, n) = obs.size3().expect("obs is [B, K, n]");
         let d = self.config.d_model as i64;
-        let time = self.embed_time.forward(&timesteps.clamp(0, self.config.max_timestep as i64));
-        let mut per_slot = vec![self.embed_rtg.forward(rtg) + &time, self.embed_obs.forward(obs) + &time];
+        let obs = if self.config.past_feedback || k == 1 {
+            obs.shallow_clone()
+        } else {
+            // Standardized observations: 0 is the log's mean, so a hidden feature reads as "typical".
+            let keep = Tensor::ones([k, n], (Kind::Float, obs.device()));
+            let _ = keep
+                .narrow(0, 0, k - 1)
+                .narrow(
+                    1,
+                    feedback_features(n as usize, self.config.action_size).start as i64,
+                    self.config.action_size as i64 + 1,
+                )
+                .fill_(0.0);
+            obs * keep.view([1, k, n])
+        };
+        let time = self.embed_time.as_ref().map(|e| e.forward(&timesteps.clamp(0, self.config.max_timestep as i64)));
+        let with_time = |x: Tensor| match &time {
+            Some(t) => x + t,
+            None => x,
+        };
+        let mut per_slot = vec![with_time(self.embed_rtg.forward(rtg)), with_time(self.embed_obs.forward(&obs))];
         if self.config.past_actions {
-            per_slot.push(self.embed_act.forward(act) + &time);
+            per_slot.push(with_time(self.embed_act.forward(act)));
         }
         let width = per_slot.len() as i64;
         let tokens = Tensor::stack(&per_slot, 2).reshape([b, width * k, d]);
@@ -243,7 +322,7 @@ impl TransformerActor {
         let t = width * k;
         let device = x.device();
         let causal = Tensor::ones([t, t], (Kind::Bool, device)).tril(0).view([1, 1, t, t]);
-        let real_keys = valid.repeat_interleave_self_int(width, Some(1), None).view([b, 1, 1, t]);
+        let real_keys = visible.logical_and(valid).repeat_interleave_self_int(width, Some(1), None).view([b, 1, 1, t]);
         let itself = Tensor::eye(t, (Kind::Bool, device)).view([1, 1, t, t]);
         let allowed = causal.logical_and(&real_keys).logical_or(&itself);
         let h = self.config.heads as i64;

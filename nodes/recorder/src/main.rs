@@ -81,8 +81,8 @@ fn run() -> Result<()> {
     let options = WriterOptions {
         compress: flags.compress,
         split_bytes: flags.split_mb.map(|mb| mb * 1_000_000),
-        flush_every: 50,
-        flush_interval: Duration::from_millis(50),
+        flush_every: aeris_bag::writer::RECORDER_FLUSH_EVERY,
+        flush_interval: aeris_bag::writer::RECORDER_FLUSH_INTERVAL,
     };
     let mut bag = BagWriter::create(&flags.out, options)?;
     let mut wanted: Vec<Topic> = Vec::new();

@@ -70,6 +70,10 @@ enum Command {
     },
     /// Train an offline algorithm on a recorded bag (best/last checkpoints, curve.csv, curve.png, resumable).
     Train {
+        /// The world the log was flown in (STAR-CRDT's `slot_reward` ranker recomputes its rewards; the
+        /// bag fixes the fleet size).
+        #[command(flatten)]
+        world: WorldArgs,
         #[arg(long = "algo", value_parser = PossibleValuesParser::new(aeris_learn::offline::ALGORITHMS))]
         algorithm: String,
         /// The log: a bag folder or a lone .mcap file.
@@ -128,9 +132,10 @@ enum Command {
         /// Fit a fresh IQL critic on the log and probe it after each of these step counts.
         #[arg(long, value_delimiter = ',')]
         fit: Vec<usize>,
-        /// With --fit: also fit one-step reward models r̂(s, a) and r̂(s', a) beside it.
+        /// With --fit: every ranker beside the IQL critic — a reward model r̂(s, a) + γV(s'), an ensemble of
+        /// them (lower confidence bound), the world model's slot reward r(s', a) + γV(s') — fitted alike.
         #[arg(long)]
-        reward_model: bool,
+        rankers: bool,
         /// With --fit: the preset and config overlay of the fitted critics.
         #[arg(long, default_value = "cpu", value_parser = PossibleValuesParser::new(aeris_learn::PRESETS))]
         preset: String,
@@ -296,6 +301,7 @@ fn main() {
 fn run(cli: Cli, ros: aeris_ros::RosArgs) -> Result<()> {
     match cli.command {
         Command::Train {
+            world,
             algorithm,
             bag,
             preset,
@@ -317,6 +323,7 @@ fn run(cli: Cli, ros: aeris_ros::RosArgs) -> Result<()> {
             config.seed = seed;
             aeris_learn::set_threads(threads);
             let args = train_cmd::TrainArgs {
+                world: world.load()?,
                 algorithm: &algorithm,
                 bag: &bag,
                 config,
@@ -336,7 +343,7 @@ fn run(cli: Cli, ros: aeris_ros::RosArgs) -> Result<()> {
             bag,
             run,
             fit,
-            reward_model,
+            rankers,
             preset,
             algo_config,
             seed,
@@ -360,7 +367,7 @@ fn run(cli: Cli, ros: aeris_ros::RosArgs) -> Result<()> {
                 runs: &run,
                 fit: &fit,
                 config,
-                reward_model,
+                rankers,
                 slots,
                 variants,
                 kappas: &kappa,

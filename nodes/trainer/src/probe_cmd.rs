@@ -5,8 +5,9 @@
 
 use aeris_bag::dataset::{load_dataset, Dataset};
 use aeris_bag::reader::{Bag, ReadMode};
-use aeris_learn::offline::critic::{IqlCritic, RewardModel};
-use aeris_learn::offline::probe::{CriticProbe, ProbeReport};
+use aeris_learn::offline::critic::IqlCritic;
+use aeris_learn::offline::probe::{CriticProbe, FitPoint, ProbeReport};
+use aeris_learn::offline::ranker::{Ranker, RankerKind, RankerModels, SlotRewardModel};
 use aeris_learn::offline::{self, OfflineConfig, OfflineData};
 use anyhow::{Context, Result};
 use isac::WorldConfig;
@@ -22,7 +23,8 @@ pub struct ProbeArgs<'a> {
     pub fit: &'a [usize],
     /// The config of fitted critics (preset with overlay) and its seed (split and initialization).
     pub config: OfflineConfig,
-    pub reward_model: bool,
+    /// With `fit`: every ranker (reward model, ensemble, world-model slot reward) beside the IQL critic.
+    pub rankers: bool,
     pub slots: usize,
     pub variants: usize,
     pub kappas: &'a [f64],
@@ -74,6 +76,7 @@ pub fn run(args: ProbeArgs) -> Result<String> {
     let dataset = load_dataset(&bag, ReadMode::Salvage, false)?;
     let device = tch::Device::Cpu;
     let mut rows = Vec::new();
+    let mut fit_curve = Vec::new();
     let mut exactness = Vec::new();
     let mut cache = None;
     for run in args.runs {
@@ -83,7 +86,7 @@ pub fn run(args: ProbeArgs) -> Result<String> {
             split_for(&mut cache, &dataset, &cfg, |d| critic_probe(&dataset, d, &args, cfg.seed))?;
         exactness.push(probe.reward_error);
         for (label, critic) in offline::run_critics(run, data, device)? {
-            let reports = probe.score(&|s, _, a| critic.q_target.forward(s, a), data.reward_scale, args.kappas, device);
+            let reports = probe.score(&|q| critic.twins(q.state, q.joint), data.reward_scale, args.kappas, device);
             rows.push(Row { name: format!("{}, {label}", short_name(run)), reports });
         }
     }
@@ -93,32 +96,45 @@ pub fn run(args: ProbeArgs) -> Result<String> {
             split_for(&mut cache, &dataset, cfg, |d| critic_probe(&dataset, d, &args, cfg.seed))?;
         exactness.push(probe.reward_error);
         aeris_learn::seed_torch(cfg.seed);
-        let mut critic = IqlCritic::new(data.state_len, data.joint_action_len(), cfg, device)?;
-        let mut reward = Vec::new();
-        if args.reward_model {
-            for on_next_state in [false, true] {
-                reward.push(RewardModel::new(data.state_len, data.joint_action_len(), cfg, on_next_state, device)?);
-            }
+        let mut critic = IqlCritic::new(data, cfg, device)?;
+        // Beside the IQL critic, every other ranker: one reward model, an ensemble, the world model's slot
+        // reward (each learned one fitted on the same stream of training transitions).
+        let kinds: Vec<RankerKind> = if args.rankers { RankerKind::ALL.to_vec() } else { vec![RankerKind::Iql] };
+        let ensemble = cfg.star_crdt.ensemble;
+        let mut models: Vec<(RankerKind, RankerModels)> = Vec::new();
+        for &kind in &kinds {
+            models.push((kind, RankerModels::new(kind, ensemble, data, cfg, device)?));
         }
+        let slot_reward =
+            if kinds.contains(&RankerKind::SlotReward) { Some(SlotRewardModel::new(data, args.world)?) } else { None };
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x0960_BF17);
         let mut done = 0;
         let mut steps: Vec<usize> = args.fit.to_vec();
         steps.sort_unstable();
+        let held_out = data.transitions(&data.validation_transitions, device);
+        let mut train_loss = (0.0, 0usize);
         for target in steps {
             while done < target {
-                let b = data.transitions(&data.sample_slots(&mut rng, cfg.batch_size), device);
-                critic.update(&b);
-                for r in &mut reward {
-                    r.update(&b);
+                let b = data.transitions(&data.sample_transition_slots(&mut rng, cfg.batch_size), device);
+                let step = critic.update(&b);
+                train_loss = (train_loss.0 + step.q_loss, train_loss.1 + 1);
+                for (_, m) in &mut models {
+                    m.update(&mut || data.transitions(&data.sample_transition_slots(&mut rng, cfg.batch_size), device));
                 }
                 done += 1;
             }
-            let reports = probe.score(&|s, _, a| critic.q_target.forward(s, a), data.reward_scale, args.kappas, device);
-            rows.push(Row { name: format!("IQL critic, {done} steps"), reports });
-            for r in &reward {
-                let reports = probe.score(&|s, s2, a| r.forward(s, s2, a), data.reward_scale, args.kappas, device);
-                let input = if r.on_next_state { "r̂(s', a)" } else { "r̂(s, a)" };
-                rows.push(Row { name: format!("one-step reward model {input}, {done} steps"), reports });
+            fit_curve.push(FitPoint::measure(&critic, &held_out, data.reward_scale, done, train_loss));
+            train_loss = (0.0, 0);
+            for (kind, m) in &models {
+                let ranker = Ranker {
+                    kind: *kind,
+                    critic: &critic,
+                    models: m,
+                    slot_reward: slot_reward.as_ref(),
+                    gamma: cfg.gamma,
+                };
+                let reports = probe.score(&|q| ranker.twin_scores(q), data.reward_scale, args.kappas, device);
+                rows.push(Row { name: format!("{}, {done} steps", kind.label()), reports });
             }
         }
     }
@@ -126,6 +142,13 @@ pub fn run(args: ProbeArgs) -> Result<String> {
         anyhow::bail!("nothing to probe: give --run RUN (a `trainer train` folder) or --fit STEPS");
     }
     let mut md = String::new();
+    if !fit_curve.is_empty() {
+        writeln!(md, "{}", FitPoint::TABLE_HEADER)?;
+        for p in &fit_curve {
+            writeln!(md, "{}", p.table_row())?;
+        }
+        md.push('\n');
+    }
     let first = &rows[0].reports[0];
     writeln!(
         md,
@@ -145,6 +168,11 @@ pub fn run(args: ProbeArgs) -> Result<String> {
     }
     if let Some(path) = args.out {
         let json: Vec<_> = rows.iter().map(|r| serde_json::json!({ "critic": r.name, "reports": r.reports })).collect();
+        let json = if fit_curve.is_empty() {
+            serde_json::json!(json)
+        } else {
+            serde_json::json!({ "fit_curve": fit_curve, "critics": json })
+        };
         std::fs::write(path, serde_json::to_string_pretty(&json)?)
             .with_context(|| format!("writing {}", path.display()))?;
     }

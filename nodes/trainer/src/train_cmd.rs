@@ -17,6 +17,8 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 pub struct TrainArgs<'a> {
+    /// The world the log was flown in; its fleet size is the bag's.
+    pub world: isac::WorldConfig,
     pub algorithm: &'a str,
     pub bag: &'a Path,
     pub config: OfflineConfig,
@@ -95,8 +97,9 @@ pub fn load_data(bag: &Path, salvage: bool, keep_incomplete: bool, cfg: &Offline
 }
 
 pub fn run(args: TrainArgs) -> Result<String> {
-    let TrainArgs { algorithm, bag, config: cfg, out, cuda, salvage, keep_incomplete, ros } = args;
-    let data = load_data(bag, salvage, keep_incomplete, &cfg)?;
+    let TrainArgs { world, algorithm, bag, config: cfg, out, cuda, salvage, keep_incomplete, ros } = args;
+    let mut data = load_data(bag, salvage, keep_incomplete, &cfg)?;
+    data.world = Some(isac::WorldConfig { num_uavs: data.num_uavs, ..world });
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     std::fs::write(
         out.join("config.json"),

@@ -253,6 +253,7 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
             params.startup_timeout_s
         );
     }
+    tracing::info!("running episodes {first_episode}..{last_episode}");
     let mut incoming = futures::stream::select_all(
         io.actions.iter().enumerate().map(|(uav, s)| s.async_stream().map(move |r| (uav, r)).boxed()),
     );

@@ -3,6 +3,7 @@
 //! shared MLP on the current local observation (BC, TD3+BC, CRR, OMIGA, OMAR) — the latter optionally
 //! with a learned state-independent log-std for the algorithms that need log π(a|o).
 
+use super::config::{TransformerSize, WindowTargets};
 use super::data::{OfflineData, ReturnToGo, WindowBatch};
 use super::OfflineConfig;
 use crate::checkpoint::{self, Architecture, Sidecar};
@@ -16,6 +17,8 @@ use tch::{nn, nn::OptimizerConfig, Device, Kind, Tensor};
 pub struct SequenceActor {
     pub vs: nn::VarStore,
     pub net: TransformerActor,
+    /// The training-only parts of the Transformer's config (targets, history dropout and noise).
+    size: TransformerSize,
     opt: nn::Optimizer,
     lr: f64,
     warmup: usize,
@@ -41,12 +44,15 @@ impl SequenceActor {
                 max_timestep: data.horizon,
                 dropout: t.dropout,
                 past_actions: t.past_actions,
+                timestep: t.timestep,
+                past_feedback: t.past_feedback,
             },
         );
         let opt = nn::AdamW { wd: cfg.dt.weight_decay, ..Default::default() }.build(&vs, cfg.dt.learning_rate)?;
         Ok(SequenceActor {
             vs,
             net,
+            size: t.clone(),
             opt,
             lr: cfg.dt.learning_rate,
             warmup: cfg.dt.warmup_steps,
@@ -61,9 +67,42 @@ impl SequenceActor {
         self.net.config.context
     }
 
-    /// Predicted actions of every window position, `[B·M, K, 6]`.
+    pub fn dropout(&self) -> f64 {
+        self.net.config.dropout
+    }
+
+    /// Predicted actions of every window position, `[B·M, K, 6]`. In training, past slots are hidden with
+    /// probability `history_dropout` and their observations take noise of std `history_noise`.
     pub fn forward(&self, w: &WindowBatch, train: bool) -> Tensor {
-        self.net.forward(&w.rtg, &w.obs, &w.act, &w.timesteps, &w.valid, train)
+        let k = self.context() as i64;
+        let (dropout, noise) = (self.size.history_dropout, self.size.history_noise);
+        if !train || k == 1 || (dropout == 0.0 && noise == 0.0) {
+            return self.net.forward(&w.rtg, &w.obs, &w.act, &w.timesteps, &w.valid, train);
+        }
+        let device = w.obs.device();
+        // 1 at the window's past slots, 0 at its last (the slot acted on stays as it is).
+        let past =
+            Tensor::ones([1, k], (Kind::Float, device)).index_fill(1, &Tensor::from(k - 1).to_device(device), 0.0);
+        let visible = Tensor::rand(w.valid.size(), (Kind::Float, device)).ge(dropout).logical_or(&past.eq(0.0));
+        let obs = &w.obs + w.obs.randn_like() * noise * past.unsqueeze(-1);
+        self.net.forward_seeing(&w.rtg, &obs, &w.act, &w.timesteps, &w.valid, &visible, train)
+    }
+
+    /// The positions whose logged actions are this actor's targets `[B·M, K]`: every real slot, or only
+    /// the last one.
+    pub fn target_mask(&self, w: &WindowBatch) -> Tensor {
+        match self.size.targets {
+            WindowTargets::All => w.valid.shallow_clone(),
+            WindowTargets::Last => {
+                let k = self.context() as i64;
+                let last = Tensor::zeros([1, k], (Kind::Bool, w.valid.device())).index_fill(
+                    1,
+                    &Tensor::from(k - 1).to_device(w.valid.device()),
+                    1,
+                );
+                w.valid.logical_and(&last)
+            }
+        }
     }
 
     /// Predicted joint action of each window's last slot, `[B, M, 6]`.

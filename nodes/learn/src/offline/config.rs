@@ -1,8 +1,21 @@
 //! Every offline hyperparameter in one struct, with the paper's (Table I, SPEC §4) names and values, and
 //! the three presets. A YAML or JSON file overrides any subset (`trainer train --algo-config FILE`).
 
+use super::ranker::RankerKind;
+use crate::nets::TimestepInput;
 use crate::LearnError;
 use serde::{Deserialize, Serialize};
+
+/// Which positions of a training window are action targets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WindowTargets {
+    /// Every slot of the window (the Decision Transformer reference): K targets per window.
+    #[default]
+    All,
+    /// The window's last slot only, the one a deployed actor acts on: 1 target per window.
+    Last,
+}
 
 /// Size of the shared Transformer actor (DT, CRDT and STAR-CRDT use the same one).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -18,12 +31,46 @@ pub struct TransformerSize {
     /// Without, the actor reads returns-to-go and observations only, so it cannot learn to lean on logged
     /// past actions that it will not have when it flies (see `trainer actor-probe`).
     pub past_actions: bool,
+    /// How the slot index enters the tokens: `learned` (DT's embedding) or `none`.
+    pub timestep: TimestepInput,
+    /// Whether past slots' observations keep their previous-action and previous-reward features (the
+    /// deployed actor applies the same rule, it is part of the architecture).
+    pub past_feedback: bool,
+    /// Which window positions are action targets (`all`: DT; `last`: the slot the actor acts on).
+    pub targets: WindowTargets,
+    /// Training only: the probability that each past slot of a window is hidden from attention, as if
+    /// padding (history dropout, a remedy for copying the history instead of reading the present).
+    pub history_dropout: f64,
+    /// Training only: std of Gaussian noise added to past slots' standardized observations.
+    pub history_noise: f64,
 }
 
 impl Default for TransformerSize {
     fn default() -> Self {
         // Table I: context 50, hidden 256, 6 layers, 8 heads.
-        TransformerSize { context: 50, d_model: 256, layers: 6, heads: 8, dropout: 0.1, past_actions: true }
+        TransformerSize {
+            context: 50,
+            d_model: 256,
+            layers: 6,
+            heads: 8,
+            dropout: 0.1,
+            past_actions: true,
+            timestep: TimestepInput::Learned,
+            past_feedback: true,
+            targets: WindowTargets::All,
+            history_dropout: 0.0,
+            history_noise: 0.0,
+        }
+    }
+}
+
+impl TransformerSize {
+    /// Action targets one window of this actor carries.
+    pub fn targets_per_window(&self) -> usize {
+        match self.targets {
+            WindowTargets::All => self.context,
+            WindowTargets::Last => 1,
+        }
     }
 }
 
@@ -61,15 +108,14 @@ impl Default for IqlConfig {
     }
 }
 
-/// STAR-CRDT (paper §IV-B). The paper leaves β_τ, m_τ, σ_τ, the anchor, Q_floor, the backbone mix and the λ
-/// schedules open; the values chosen here and why are in the field docs.
+/// STAR-CRDT (paper §IV-B). The paper leaves β_τ, m_τ, σ_τ, the anchor, Q_floor, the backbone mix, the λ
+/// schedules and the ranker's form open; the values chosen here and why are in the field docs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct StarCrdtConfig {
     /// λ_Q, weight of the centralized Q-regularizer R_Q (Table I: 0.18).
     pub lambda_q: f64,
-    /// λ_Q and λ_T ramp linearly from 0 over this fraction of the budget: the critic ranks nothing useful
-    /// before it has been fitted for a while.
+    /// λ_Q and λ_T ramp linearly from 0 over this fraction of the budget.
     pub lambda_warmup: f64,
     /// λ_T, weight of the teacher distillation loss L_T (1: the teacher is a supervised target like BC's).
     pub lambda_t: f64,
@@ -82,24 +128,25 @@ pub struct StarCrdtConfig {
     /// τ_max rises linearly from `tau_max_start` to `tau_max_end` over training (Table I: trust 0.35→0.45).
     pub tau_max_start: f64,
     pub tau_max_end: f64,
-    /// β_τ, how fast trust saturates with the gain; ΔQ is first divided by the batch's mean |Q_floor| so the
-    /// constants do not depend on the reward scale. 200: trust reaches 63% of τ_max at 0.5% relative gain.
-    pub beta_tau: f64,
-    /// m_τ, the margin (relative gain) below which a correction earns no trust: 0.2% of |Q|, about the
-    /// critic's noise between neighbouring actions.
-    pub m_tau: f64,
+    /// What ranks the candidates (the paper: the centralized IQL critic).
+    pub ranker: RankerKind,
+    /// Members of the `reward_ensemble` ranker.
+    pub ensemble: usize,
+    /// Whether corrections may change the movement dimensions (dx, dy, dz) as well as the beams (δ₁, δ₂,
+    /// ρ). Only a ranker that prices movement may (the IQL critic); the slot-reward rankers hold the next
+    /// state as logged, so they rank beams only.
+    pub correct_movement: bool,
+    /// The trust gate in the ranker's own noise units: with g the ranker's twin gap |Q₁ − Q₂| at the pick
+    /// (at least `noise_floor`), τ = τ_max·(1 − exp(−[ΔQ − κ·g]₊ / g))·exp(−‖a* − a^anc‖²/σ_τ): no trust
+    /// until the claimed gain clears κ noise units, then rising with the gain counted in noise units. κ:
+    pub trust_margin: f64,
+    /// The least noise g the gate assumes, in scaled reward units (an exact ranker has none).
+    pub noise_floor: f64,
     /// σ_τ, distance scale of the trust (‖a* − a_anc‖² in action units): 0.5, so a typical σ_π move over
     /// 6 dimensions (‖·‖² ≈ 0.19) keeps about 70% of the trust and a move across half the box keeps ~0.
     pub sigma_tau: f64,
     /// η in L_base = (1 − η)·BC + η·AWBC (paper: "mixes plain and advantage-weighted behavior cloning").
     pub awbc_mix: f64,
-    /// κ of the uncertainty gate (ours, not in the paper): a correction earns trust only where its ΔQ
-    /// exceeds κ times the twin critics' disagreement |Q̄₁ − Q̄₂| at a*; 0 turns the gate off. Chosen on
-    /// the critic probe of the cpu log (log data only) by the rule fixed beforehand — the κ of
-    /// {0, 0.5, 1, 2, 4} with the most realized gain per case for the IQL critic at the cpu budget — which
-    /// picked 0: the gate lifts the pick precision from 0.50 to 0.57 but shuts 86% of the corrections, and
-    /// the realized gain per case falls from 0.023 to 0.020 (docs/learning.md "Critic probe").
-    pub uncertainty_kappa: f64,
 }
 
 impl Default for StarCrdtConfig {
@@ -113,11 +160,13 @@ impl Default for StarCrdtConfig {
             sigma_beta: 0.06,
             tau_max_start: 0.35,
             tau_max_end: 0.45,
-            beta_tau: 200.0,
-            m_tau: 0.002,
+            ranker: RankerKind::Iql,
+            ensemble: 5,
+            correct_movement: true,
+            trust_margin: 0.0,
+            noise_floor: 1e-4,
             sigma_tau: 0.5,
             awbc_mix: 0.5,
-            uncertainty_kappa: 0.0,
         }
     }
 }
@@ -125,8 +174,14 @@ impl Default for StarCrdtConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Td3BcConfig {
-    /// α in λ = α / mean|Q| (reference: 2.5).
+    /// α in λ = α / max(mean|Q|, Q_floor) (reference: 2.5, without the floor).
     pub alpha: f64,
+    /// Q_floor as a fraction of the log's mean |discounted return| (the size a converged critic's Q takes
+    /// here): the reference's normalization assumes |Q| far from zero, and an unconverged critic whose Q
+    /// crosses zero made λ grow past 10 and drove the actor to the box's edges. 0: the reference.
+    pub q_floor_fraction: f64,
+    /// Critic updates per actor update (the reference's policy frequency): a step of this algorithm is
+    /// one actor update, like every other actor's.
     pub policy_delay: usize,
     pub target_noise: f64,
     pub noise_clip: f64,
@@ -134,7 +189,7 @@ pub struct Td3BcConfig {
 
 impl Default for Td3BcConfig {
     fn default() -> Self {
-        Td3BcConfig { alpha: 2.5, policy_delay: 2, target_noise: 0.2, noise_clip: 0.5 }
+        Td3BcConfig { alpha: 2.5, q_floor_fraction: 1.0, policy_delay: 2, target_noise: 0.2, noise_clip: 0.5 }
     }
 }
 
@@ -192,6 +247,9 @@ pub struct OmarConfig {
     /// c in c·MSE(π, a*) − (1 − c)·Q(π).
     pub coef: f64,
     pub grad_clip: f64,
+    /// TD3 target policy smoothing of its critics' targets (OMAR builds on MATD3).
+    pub target_noise: f64,
+    pub noise_clip: f64,
 }
 
 impl Default for OmarConfig {
@@ -206,6 +264,8 @@ impl Default for OmarConfig {
             init_std: 2.0,
             coef: 0.7,
             grad_clip: 0.5,
+            target_noise: 0.2,
+            noise_clip: 0.5,
         }
     }
 }
@@ -213,12 +273,13 @@ impl Default for OmarConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct OfflineConfig {
-    /// The gradient-step budget, the same for every method.
+    /// The actor's gradient-step budget, the same for every method.
     pub gradient_steps: usize,
-    /// Transitions per batch (MLP actors and every critic).
+    /// The fairness rule: every actor's step regresses the logged actions of `batch_size` slots of every
+    /// UAV (batch_size × M action targets). An MLP actor samples `batch_size` slots; a Transformer samples
+    /// `batch_size / targets_per_window` windows per UAV ([`OfflineConfig::window_slots`]). Critics sample
+    /// `batch_size` transitions per update.
     pub batch_size: usize,
-    /// Windows per Transformer batch; each sampled slot gives one window per UAV, so slots = this / M.
-    pub window_batch: usize,
     /// Validate (and write a curve row) every this many steps.
     pub validate_every: usize,
     /// Save the resumable state every this many steps.
@@ -227,14 +288,24 @@ pub struct OfflineConfig {
     pub validation_fraction: f64,
     /// Validation slots scored per validation.
     pub validation_slots: usize,
-    /// Gradient steps of the validation critic, fitted once before training.
-    pub validation_critic_steps: usize,
+    /// The critics' budget before any actor step: the log-only validation critic is fitted for this many
+    /// steps, and every algorithm's critics are pre-fitted for as many on targets that do not involve its
+    /// actor (IQL's V, or Q of the log's own next action), so no actor follows an untrained critic.
+    pub critic_pretrain_steps: usize,
     /// γ
     pub gamma: f64,
     /// Polyak rate of every target network.
     pub polyak_tau: f64,
     pub critic_hidden: Vec<usize>,
     pub critic_learning_rate: f64,
+    /// Whether critics standardize their action input with the log's action statistics, as the state is
+    /// standardized (false: the raw action in [−1, 1]).
+    pub critic_action_scaling: bool,
+    /// The least scale an action dimension is divided by: (a − mean)/max(std, floor). At 0.5 (about the
+    /// std of a uniform action on [−1, 1]) the scaling at most doubles a dimension the log varies little,
+    /// so the off-log actions a critic is asked about stay near its data (at 0.05 OMAR's CQL critic
+    /// diverged on the sample log, whose beam dimensions barely vary).
+    pub critic_action_std_floor: f64,
     /// Hidden layers of the MLP actors (BC, TD3+BC, CRR, OMIGA, OMAR).
     pub actor_hidden: Vec<usize>,
     pub actor_learning_rate: f64,
@@ -253,17 +324,19 @@ impl Default for OfflineConfig {
     fn default() -> Self {
         OfflineConfig {
             gradient_steps: 100_000,
-            batch_size: 256,
-            window_batch: 64,
+            // 250 = 5 windows of Table I's 50 slots per UAV (the fairness rule needs a multiple of K).
+            batch_size: 250,
             validate_every: 2_000,
             checkpoint_every: 10_000,
             validation_fraction: 0.1,
             validation_slots: 512,
-            validation_critic_steps: 20_000,
+            critic_pretrain_steps: 20_000,
             gamma: 0.99,
             polyak_tau: 0.005,
             critic_hidden: vec![512, 512],
             critic_learning_rate: 3e-4,
+            critic_action_scaling: true,
+            critic_action_std_floor: 0.5,
             actor_hidden: vec![256, 256],
             actor_learning_rate: 3e-4,
             transformer: TransformerSize::default(),
@@ -280,21 +353,22 @@ impl Default for OfflineConfig {
 }
 
 impl OfflineConfig {
-    /// `paper`: Table I sizes (for a GPU). `cpu`: the eight-method comparison for one seed in about 20
-    /// minutes on 2 cores — Transformer 128 wide, 3 layers, 4 heads, context 1 without action tokens (the
-    /// validation pilots: every longer local history flew worse, see README "Experiment protocol and results");
-    /// critics 256-256; 48 windows per batch; 2,500 steps. `smoke`: seconds, for tests.
+    /// `paper`: Table I sizes (for a GPU). `cpu`: Transformer 128 wide, 3 layers, 4 heads, context 1 without
+    /// action tokens (the validation pilots: every longer local history flew worse, see README "Experiment
+    /// protocol and results"); critics 256-256; 256 slots per step for every actor; 2,500 steps; the
+    /// Transformer optimizer chosen by the pre-registered rule on the log's validation split (docs/learning.md).
+    /// `smoke`: seconds, for tests.
     pub fn preset(name: &str) -> Result<Self, LearnError> {
         let paper = OfflineConfig::default();
         Ok(match name {
             "paper" => paper,
             "cpu" => OfflineConfig {
                 gradient_steps: 2_500,
-                window_batch: 48,
+                batch_size: 256,
                 validate_every: 250,
                 checkpoint_every: 500,
                 validation_slots: 256,
-                validation_critic_steps: 2_000,
+                critic_pretrain_steps: 2_000,
                 critic_hidden: vec![256, 256],
                 // Context 1 and no action tokens: chosen on TD3's validation episodes (README).
                 transformer: TransformerSize {
@@ -303,19 +377,22 @@ impl OfflineConfig {
                     layers: 3,
                     heads: 4,
                     past_actions: false,
+                    dropout: 0.0,
+                    timestep: TimestepInput::None,
                     ..TransformerSize::default()
                 },
-                dt: DtConfig { warmup_steps: 250, ..DtConfig::default() },
+                // lr 1e-3, dropout 0, no timestep input: the settings rule's choice (actor probe, seed 1,
+                // docs/learning.md).
+                dt: DtConfig { learning_rate: 1e-3, warmup_steps: 250, ..DtConfig::default() },
                 ..paper
             },
             "smoke" => OfflineConfig {
                 gradient_steps: 60,
                 batch_size: 64,
-                window_batch: 12,
                 validate_every: 20,
                 checkpoint_every: 30,
                 validation_slots: 64,
-                validation_critic_steps: 40,
+                critic_pretrain_steps: 40,
                 critic_hidden: vec![64, 64],
                 actor_hidden: vec![64, 64],
                 transformer: TransformerSize {
@@ -346,7 +423,6 @@ impl OfflineConfig {
         let positive = [
             ("gradient_steps", self.gradient_steps),
             ("batch_size", self.batch_size),
-            ("window_batch", self.window_batch),
             ("validate_every", self.validate_every),
             ("checkpoint_every", self.checkpoint_every),
             ("validation_slots", self.validation_slots),
@@ -364,10 +440,25 @@ impl OfflineConfig {
                 return Err(LearnError::Other(format!("offline config: `{key}` must be at least 1")));
             }
         }
+        if self.critic_action_std_floor.is_nan() || self.critic_action_std_floor <= 0.0 {
+            return Err(LearnError::Other(format!(
+                "offline config: `critic_action_std_floor` must be positive (got {})",
+                self.critic_action_std_floor
+            )));
+        }
         if !self.transformer.d_model.is_multiple_of(self.transformer.heads) {
             return Err(LearnError::Other(format!(
                 "offline config: transformer.d_model ({}) must be a multiple of transformer.heads ({})",
                 self.transformer.d_model, self.transformer.heads
+            )));
+        }
+        let per_window = self.transformer.targets_per_window();
+        if !self.batch_size.is_multiple_of(per_window) {
+            return Err(LearnError::Other(format!(
+                "offline config: batch_size ({}) must be a multiple of the action targets per Transformer window \
+                ({per_window}: transformer.context with targets `all`, 1 with `last`), so every actor regresses \
+                batch_size slots per UAV and step",
+                self.batch_size
             )));
         }
         if self.omar.elites > self.omar.samples {
@@ -380,6 +471,10 @@ impl OfflineConfig {
             ("star_crdt.awbc_mix", self.star_crdt.awbc_mix),
             ("omar.coef", self.omar.coef),
         ];
+        let unit = unit.into_iter().chain([
+            ("transformer.history_dropout", self.transformer.history_dropout),
+            ("transformer.dropout", self.transformer.dropout),
+        ]);
         for (key, v) in unit {
             if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
                 return Err(LearnError::Other(format!("offline config: `{key}` must be in [0, 1], got {v}")));
@@ -400,21 +495,42 @@ impl OfflineConfig {
             ("iql.beta", self.iql.beta),
             ("iql.w_max", self.iql.w_max),
             ("star_crdt.sigma_tau", s.sigma_tau),
-            ("star_crdt.beta_tau", s.beta_tau),
+            ("star_crdt.noise_floor", s.noise_floor),
             ("crr.beta", self.crr.beta),
             ("omiga.alpha", self.omiga.alpha),
             ("omar.init_std", self.omar.init_std),
         ];
+        let non_negative = [
+            ("transformer.history_noise", self.transformer.history_noise),
+            ("td3_bc.q_floor_fraction", self.td3_bc.q_floor_fraction),
+            ("td3_bc.target_noise", self.td3_bc.target_noise),
+            ("omar.target_noise", self.omar.target_noise),
+        ];
+        for (key, v) in non_negative {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(LearnError::Other(format!("offline config: `{key}` must be finite and ≥ 0, got {v}")));
+            }
+        }
         for (key, v) in positive_reals {
             if !(v.is_finite() && v > 0.0) {
                 return Err(LearnError::Other(format!("offline config: `{key}` must be positive and finite, got {v}")));
             }
         }
-        if !(s.uncertainty_kappa.is_finite() && s.uncertainty_kappa >= 0.0) {
+        if !(s.trust_margin.is_finite() && s.trust_margin >= 0.0) {
             return Err(LearnError::Other(format!(
-                "offline config: `star_crdt.uncertainty_kappa` must be finite and ≥ 0 (0: no gate), got {}",
-                s.uncertainty_kappa
+                "offline config: `star_crdt.trust_margin` must be finite and ≥ 0 (noise units), got {}",
+                s.trust_margin
             )));
+        }
+        if s.correct_movement && !s.ranker.ranks_movement() {
+            return Err(LearnError::Other(format!(
+                "offline config: `star_crdt.correct_movement` needs a ranker that prices movement; `{}` holds the \
+                 next state as logged and ranks beams only",
+                serde_json::to_value(s.ranker).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default()
+            )));
+        }
+        if s.ranker == RankerKind::RewardEnsemble && s.ensemble < 2 {
+            return Err(LearnError::Other("offline config: `star_crdt.ensemble` must be at least 2".into()));
         }
         if !(0.0..1.0).contains(&self.validation_fraction) {
             return Err(LearnError::Other(format!(
@@ -425,8 +541,9 @@ impl OfflineConfig {
         Ok(())
     }
 
-    /// Slots per Transformer batch for a fleet of `m`.
-    pub fn window_slots(&self, m: usize) -> usize {
-        (self.window_batch / m.max(1)).max(1)
+    /// Slots a Transformer step samples, each giving one window per UAV: `batch_size` action targets per
+    /// UAV at any context (the fairness rule, see `batch_size`).
+    pub fn window_slots(&self) -> usize {
+        (self.batch_size / self.transformer.targets_per_window()).max(1)
     }
 }

@@ -1,7 +1,12 @@
 //! The log as training tensors: normalized global states and local observations, joint actions, scaled
-//! rewards, per-UAV returns-to-go, a train / validation split by episode, and the two samplers every
-//! algorithm draws from — centralized transitions (MLP actors, critics) and windows of K slots of each
-//! UAV's local history (Transformer actors).
+//! rewards, per-UAV returns-to-go, a train / validation split by episode, and the samplers every
+//! algorithm draws from — slots for the actors, transitions with a logged next state for the critics, and
+//! windows of K slots of each UAV's local history (Transformer actors).
+//!
+//! The world has no terminal state: an episode ends at the horizon, a time limit that no input of the
+//! critics (or of the deployed actors) reveals. So the critics bootstrap every transition (Pardo et al.,
+//! "Time Limits in Reinforcement Learning", 2018: partial-episode bootstrapping), and an episode's last
+//! slot, whose next state the log does not hold, is no critic sample.
 
 use crate::checkpoint::Normalization;
 use crate::LearnError;
@@ -24,7 +29,6 @@ pub struct OfflineData {
     next_states: Vec<f32>,
     actions: Vec<f32>,
     rewards: Vec<f32>,
-    dones: Vec<f32>,
     obs: Vec<f32>,
     next_obs: Vec<f32>,
     /// Σ_{t' ≥ t} local reward of UAV m (training targets of the return-conditioned actors).
@@ -33,30 +37,43 @@ pub struct OfflineData {
     deployed_rtg: Vec<f32>,
     slot: Vec<usize>,
     episode_start: Vec<usize>,
+    /// The raw position prefix of every slot's next state (UAVs, users, targets as the global state lays
+    /// them out: `POSITIONS_PER_UAV·M + 2·(K + L)` values), for what-if evaluations at the slot's end.
+    end_positions: Vec<f32>,
+    end_positions_len: usize,
     /// Slots of the training episodes and of the held-out validation episodes.
     pub train: Vec<usize>,
     pub validation: Vec<usize>,
+    /// The same, without each episode's last slot: the transitions whose next state the log holds.
+    pub train_transitions: Vec<usize>,
+    pub validation_transitions: Vec<usize>,
     pub train_episodes: usize,
     pub validation_episodes: usize,
     pub observation_norm: Normalization,
     pub state_norm: Normalization,
+    /// Statistics of the logged joint actions (M·6 values) of the training episodes: the critics scale
+    /// their action input with them, as the state is scaled (see [`OfflineData::critic_action_scale`]).
+    pub action_norm: Normalization,
     /// Rewards are multiplied by this (IQL's rule: horizon / (max return − min return) of the training log).
     pub reward_scale: f64,
     /// Returns-to-go are divided by this before entering a Transformer (max |local episode return|).
     pub return_scale: f64,
     /// R̂ a deployed return-conditioned actor starts from (best local episode return of the training log).
     pub target_return: f64,
+    /// The world the log was recorded in, where the caller knows it (the slot-reward ranker needs it).
+    pub world: Option<isac::WorldConfig>,
 }
 
-/// Centralized transitions: s `[B,S]`, a `[B,M·6]`, r `[B]`, s' `[B,S]`, done `[B]`, o `[B,M,n]`, o' `[B,M,n]`.
+/// Centralized transitions: s `[B,S]`, a `[B,M·6]`, r `[B]`, s' `[B,S]`, o `[B,M,n]`, o' `[B,M,n]`, and the
+/// logged next joint action a' `[B,M·6]` (the behavior's own, for fitting Q of the log's policy).
 pub struct TransitionBatch {
     pub state: Tensor,
     pub action: Tensor,
     pub reward: Tensor,
     pub next_state: Tensor,
-    pub done: Tensor,
     pub obs: Tensor,
     pub next_obs: Tensor,
+    pub next_action: Tensor,
 }
 
 /// Windows of K slots ending at B sampled slots, one per UAV (row b·M + i is UAV i of slot b):
@@ -157,22 +174,27 @@ impl OfflineData {
             next_states: Vec::with_capacity(total * s),
             actions: Vec::with_capacity(total * m * A),
             rewards: Vec::with_capacity(total),
-            dones: Vec::with_capacity(total),
             obs: Vec::with_capacity(total * m * n),
             next_obs: Vec::with_capacity(total * m * n),
             rtg: Vec::with_capacity(total * m),
             deployed_rtg: Vec::with_capacity(total * m),
             slot: Vec::with_capacity(total),
             episode_start: Vec::with_capacity(total),
+            end_positions: Vec::new(),
+            end_positions_len: 0,
             train: Vec::new(),
             validation: Vec::new(),
+            train_transitions: Vec::new(),
+            validation_transitions: Vec::new(),
             train_episodes: episodes.len() - held_out,
             validation_episodes: held_out,
             observation_norm: Normalization::identity(n),
             state_norm: Normalization::identity(s),
+            action_norm: Normalization::identity(m * A),
             reward_scale: 1.0,
             return_scale: 1.0,
             target_return: 0.0,
+            world: None,
         };
         // Statistics come from the training episodes (all of them when nothing is held out).
         let is_train = |i: usize| held_out == 0 || !validation_ids.contains(&i);
@@ -180,6 +202,11 @@ impl OfflineData {
         d.observation_norm =
             Normalization::fit(train_eps.iter().flat_map(|e| e.observations.iter().flatten().map(Vec::as_slice)), n);
         d.state_norm = Normalization::fit(train_eps.iter().flat_map(|e| e.global_states.iter().map(Vec::as_slice)), s);
+        let clipped: Vec<Vec<f32>> = train_eps
+            .iter()
+            .flat_map(|e| e.joint_actions.iter().map(|a| a.iter().map(|v| v.clamp(-1.0, 1.0)).collect()))
+            .collect();
+        d.action_norm = Normalization::fit(clipped.iter().map(Vec::as_slice), m * A);
         let returns: Vec<f64> = train_eps.iter().map(|e| e.episode_return()).collect();
         let (lo, hi) = returns.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), r| (a.min(*r), b.max(*r)));
         let horizon = train_eps.iter().map(|e| e.len()).max().unwrap_or(1) as f64;
@@ -196,6 +223,11 @@ impl OfflineData {
         let normalize = |x: &[f32], norm: &Normalization, out: &mut Vec<f32>| {
             out.extend(x.iter().zip(norm.mean.iter().zip(&norm.std)).map(|(v, (mu, sd))| (v - mu) / (sd + 1e-3)))
         };
+        // Every position of a global state precedes its association and observations; the count follows
+        // from the state's length, the fleet and the observation length (isac::World::global_state_len).
+        let ground = s.saturating_sub(m * n + 3 * m) / (m + 2);
+        d.end_positions_len = (3 * m + 2 * ground).min(s);
+        d.end_positions.reserve(total * d.end_positions_len);
         for (i, e) in episodes.iter().enumerate() {
             let start = d.rewards.len();
             let len = e.len();
@@ -209,9 +241,9 @@ impl OfflineData {
             for (t, rtg) in future.iter().take(len).enumerate() {
                 normalize(&e.global_states[t], &d.state_norm, &mut d.states);
                 normalize(e.next_state(t), &d.state_norm, &mut d.next_states);
+                d.end_positions.extend_from_slice(&e.next_state(t)[..d.end_positions_len]);
                 d.actions.extend(e.joint_actions[t].iter().map(|v| v.clamp(-1.0, 1.0)));
                 d.rewards.push((e.rewards[t] * d.reward_scale) as f32);
-                d.dones.push(e.done(t) as u8 as f32);
                 let next = (t + 1).min(len - 1);
                 for u in 0..m {
                     normalize(&e.observations[u][t], &d.observation_norm, &mut d.obs);
@@ -222,18 +254,33 @@ impl OfflineData {
                 }
                 d.slot.push(t);
                 d.episode_start.push(start);
-                if is_train(i) {
-                    d.train.push(start + t)
+                let (slots, transitions) = if is_train(i) {
+                    (&mut d.train, &mut d.train_transitions)
                 } else {
-                    d.validation.push(start + t)
+                    (&mut d.validation, &mut d.validation_transitions)
+                };
+                slots.push(start + t);
+                if t + 1 < len {
+                    transitions.push(start + t);
                 }
             }
+        }
+        if d.train_transitions.is_empty() {
+            return Err(LearnError::Other(
+                "the log's training episodes hold no transition with a next state (episodes of one slot)".into(),
+            ));
         }
         if d.validation.is_empty() {
             // One episode only: validate on what was trained on (said in the run's summary).
             d.validation = d.train.clone();
+            d.validation_transitions = d.train_transitions.clone();
         }
         Ok(d)
+    }
+
+    /// Slots of the log (train and validation), the range of every flat slot index.
+    pub fn slot_count(&self) -> usize {
+        self.slot.len()
     }
 
     pub fn joint_action_len(&self) -> usize {
@@ -255,13 +302,69 @@ impl OfflineData {
         &self.states[t * self.state_len..(t + 1) * self.state_len]
     }
 
+    /// The raw positions (the global state's position prefix) at the end of slot `t`, or None for an
+    /// episode's last slot, whose next state the log lacks.
+    pub fn end_positions(&self, t: usize) -> Option<&[f32]> {
+        let last = t + 1 >= self.slot.len() || self.episode_start[t + 1] != self.episode_start[t];
+        let w = self.end_positions_len;
+        (!last).then(|| &self.end_positions[t * w..(t + 1) * w])
+    }
+
+    /// The logged reward of slot `t`, unscaled.
+    pub fn logged_reward(&self, t: usize) -> f64 {
+        self.rewards[t] as f64 / self.reward_scale
+    }
+
     /// Normalized global state after slot `t` (its own for an episode's last slot).
     pub fn next_state(&self, t: usize) -> &[f32] {
         &self.next_states[t * self.state_len..(t + 1) * self.state_len]
     }
 
+    /// Training slots, uniformly with replacement (the actors' samples: every slot has a logged action).
     pub fn sample_slots<R: Rng>(&self, rng: &mut R, batch: usize) -> Vec<usize> {
         (0..batch).map(|_| self.train[rng.random_range(0..self.train.len())]).collect()
+    }
+
+    /// Training transitions with a logged next state, uniformly with replacement (the critics' samples).
+    pub fn sample_transition_slots<R: Rng>(&self, rng: &mut R, batch: usize) -> Vec<usize> {
+        (0..batch).map(|_| self.train_transitions[rng.random_range(0..self.train_transitions.len())]).collect()
+    }
+
+    /// (mean, scale) `[M·6]` that a joint-action critic input is standardized with: the training log's
+    /// mean and std, the std floored at `floor` so that a dimension the log barely varies does not magnify
+    /// the off-log actions a critic is asked about (candidates, the actor's own, CQL's uniform samples).
+    pub fn critic_action_scale(&self, floor: f32) -> (Vec<f32>, Vec<f32>) {
+        (self.action_norm.mean.clone(), self.action_norm.std.iter().map(|s| s.max(floor)).collect())
+    }
+
+    /// The same statistics pooled over the UAVs, for critics of one UAV's action `[6]` (OMIGA, OMAR).
+    pub fn local_critic_action_scale(&self, floor: f32) -> (Vec<f32>, Vec<f32>) {
+        let (m, norm) = (self.num_uavs as f32, &self.action_norm);
+        let mut mean = vec![0.0f32; A];
+        let mut second = vec![0.0f32; A];
+        for (i, (mu, sd)) in norm.mean.iter().zip(&norm.std).enumerate() {
+            mean[i % A] += mu / m;
+            second[i % A] += (sd * sd + mu * mu) / m;
+        }
+        let scale = mean.iter().zip(&second).map(|(mu, q)| (q - mu * mu).max(0.0).sqrt().max(floor)).collect();
+        (mean, scale)
+    }
+
+    /// Mean |Σ_k γ^k r_{t+k}| over the training slots, in scaled reward units: the size a converged critic's
+    /// Q takes on this log (each episode's remaining rewards, so slots near the horizon count short).
+    pub fn mean_abs_discounted_return(&self, gamma: f64) -> f64 {
+        let mut total = 0.0;
+        let mut ret = 0.0f64;
+        let mut train: Vec<usize> = self.train.clone();
+        train.sort_unstable();
+        // Backwards over each episode: the slots of one episode are consecutive and end where the next
+        // episode starts (or at the end of the log).
+        for (i, &t) in train.iter().enumerate().rev() {
+            let last_of_episode = i + 1 == train.len() || self.episode_start[train[i + 1]] != self.episode_start[t];
+            ret = self.rewards[t] as f64 + if last_of_episode { 0.0 } else { gamma * ret };
+            total += ret.abs();
+        }
+        total / train.len().max(1) as f64
     }
 
     pub fn transitions(&self, slots: &[usize], device: Device) -> TransitionBatch {
@@ -271,15 +374,32 @@ impl OfflineData {
             slots.iter().flat_map(|&t| src[t * width..(t + 1) * width].iter().copied()).collect()
         };
         let t = |v: Vec<f32>, shape: &[i64]| Tensor::from_slice(&v).view(shape).to_device(device);
+        let next_actions: Vec<f32> = slots
+            .iter()
+            .flat_map(|&t| {
+                let next = if t + 1 < self.slot.len() && self.episode_start[t + 1] == self.episode_start[t] {
+                    t + 1
+                } else {
+                    t
+                };
+                self.joint_action(next).iter().copied()
+            })
+            .collect();
         TransitionBatch {
             state: t(gather(&self.states, s), &[b, s as i64]),
             action: t(gather(&self.actions, m * A), &[b, (m * A) as i64]),
             reward: t(gather(&self.rewards, 1), &[b]),
             next_state: t(gather(&self.next_states, s), &[b, s as i64]),
-            done: t(gather(&self.dones, 1), &[b]),
             obs: t(gather(&self.obs, m * n), &[b, m as i64, n as i64]),
             next_obs: t(gather(&self.next_obs, m * n), &[b, m as i64, n as i64]),
+            next_action: t(next_actions, &[b, (m * A) as i64]),
         }
+    }
+
+    /// Normalized logged next states `[B,S]` of `slots`.
+    pub fn next_states(&self, slots: &[usize], device: Device) -> Tensor {
+        let rows: Vec<f32> = slots.iter().flat_map(|&t| self.next_state(t).iter().copied()).collect();
+        Tensor::from_slice(&rows).view([slots.len() as i64, self.state_len as i64]).to_device(device)
     }
 
     /// Normalized local observations `[B,M,n]` of `slots`.

@@ -19,7 +19,7 @@ pub struct Dt {
 
 impl Dt {
     pub fn new(cfg: &OfflineConfig, data: &OfflineData, device: Device) -> Result<Self, LearnError> {
-        Ok(Dt { actor: SequenceActor::new(cfg, data, device)?, window_slots: cfg.window_slots(data.num_uavs), device })
+        Ok(Dt { actor: SequenceActor::new(cfg, data, device)?, window_slots: cfg.window_slots(), device })
     }
 }
 
@@ -35,7 +35,7 @@ impl OfflineAlgorithm for Dt {
             ReturnToGo::Logged,
             self.device,
         );
-        let loss = masked_mean(&action_error(&self.actor.forward(&w, true), &w.act), &w.valid);
+        let loss = masked_mean(&action_error(&self.actor.forward(&w, true), &w.act), &self.actor.target_mask(&w));
         self.actor.step(&loss);
         Ok(vec![("action_mse", loss.double_value(&[]))])
     }

@@ -15,6 +15,7 @@ pub mod dt;
 pub mod omar;
 pub mod omiga;
 pub mod probe;
+pub mod ranker;
 pub mod star_crdt;
 pub mod td3_bc;
 
@@ -43,6 +44,12 @@ pub trait OfflineAlgorithm {
     /// One gradient step of every network the algorithm trains. `progress` ∈ [0, 1] is the fraction of the
     /// budget done (for λ and trust schedules).
     fn train_step(&mut self, data: &OfflineData, rng: &mut ChaCha8Rng, progress: f64) -> Result<Losses, LearnError>;
+    /// One gradient step of the algorithm's critics alone, on targets that do not involve its actor (IQL's
+    /// V, or Q of the log's own next action): `critic_pretrain_steps` of them run before the actor's first
+    /// step, so no actor follows an untrained critic. An algorithm without critics does nothing.
+    fn critic_pretrain_step(&mut self, _data: &OfflineData, _rng: &mut ChaCha8Rng) -> Result<Losses, LearnError> {
+        Ok(Vec::new())
+    }
     /// The deterministic joint action `[V, M, 6]` the actor takes at `slots`, from the history a deployed
     /// actor would have there.
     fn act(&self, data: &OfflineData, slots: &[usize]) -> Tensor;
@@ -114,6 +121,12 @@ struct RunState {
     best_step: Option<usize>,
     best_score: Option<f64>,
     done: bool,
+    /// The critics' pre-fit is finished (and saved); a run interrupted during it starts it again.
+    #[serde(default)]
+    critics_pretrained: bool,
+    /// The pre-fit's losses averaged over its last tenth (how far the critics got before the actor moved).
+    #[serde(default)]
+    critic_pretrain_losses: BTreeMap<String, f64>,
 }
 
 pub struct OfflineOutcome {
@@ -141,7 +154,7 @@ pub struct Validator {
 
 impl Validator {
     pub fn new(cfg: &OfflineConfig, data: &OfflineData, device: Device) -> Result<Self, LearnError> {
-        let critic = IqlCritic::new(data.state_len, data.joint_action_len(), cfg, device)?;
+        let critic = IqlCritic::new(data, cfg, device)?;
         let slots = data.validation_slots(cfg.validation_slots, cfg.seed);
         let b = data.transitions(&slots, device);
         Ok(Validator { critic, slots, state: b.state, logged: b.action })
@@ -150,8 +163,8 @@ impl Validator {
     /// Fits the critic (seeded stream of its own, so it is the same whichever algorithm follows).
     pub fn fit(&mut self, cfg: &OfflineConfig, data: &OfflineData, device: Device) {
         let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x7A11_DA7E);
-        for _ in 0..cfg.validation_critic_steps {
-            let b = data.transitions(&data.sample_slots(&mut rng, cfg.batch_size), device);
+        for _ in 0..cfg.critic_pretrain_steps {
+            let b = data.transitions(&data.sample_transition_slots(&mut rng, cfg.batch_size), device);
             self.critic.update(&b);
         }
     }
@@ -198,7 +211,7 @@ pub fn run_critics(
         if !owned {
             continue;
         }
-        let mut critic = IqlCritic::new(data.state_len, data.joint_action_len(), &cfg, device)?;
+        let mut critic = IqlCritic::new(data, &cfg, device)?;
         load_stores(&state, prefix, critic.stores_mut())?;
         critics.push((label, critic));
     }
@@ -291,9 +304,37 @@ pub fn train(
                 best_step: None,
                 best_score: None,
                 done: false,
+                critics_pretrained: false,
+                critic_pretrain_losses: BTreeMap::new(),
             }
         }
     };
+    if !run.critics_pretrained {
+        let mut pretrain_rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ 0xC121_7105);
+        crate::seed_torch(cfg.seed ^ 0xC121_7105);
+        let tail = cfg.critic_pretrain_steps - cfg.critic_pretrain_steps / 10;
+        let mut sums: BTreeMap<&'static str, (f64, usize)> = BTreeMap::new();
+        for i in 0..cfg.critic_pretrain_steps {
+            let losses = algo.critic_pretrain_step(data, &mut pretrain_rng)?;
+            if let Some((name, v)) = losses.iter().find(|(_, v)| !v.is_finite()) {
+                return Err(LearnError::Other(format!(
+                    "{algorithm}: critic pre-fit loss `{name}` became {v} at step {}",
+                    i + 1
+                )));
+            }
+            if i >= tail {
+                for (name, v) in losses {
+                    let e = sums.entry(name).or_insert((0.0, 0));
+                    e.0 += v;
+                    e.1 += 1;
+                }
+            }
+        }
+        run.critic_pretrain_losses = sums.iter().map(|(k, (s, n))| (k.to_string(), s / *n as f64)).collect();
+        run.critics_pretrained = true;
+        save_stores(&state_dir, "algo_", algo.stores())?;
+        write_atomically(&state_file, &serde_json::to_string_pretty(&run).expect("run state serializes"))?;
+    }
     let resumed_from = (run.step > 0 && !run.done).then_some(run.step);
     let first_step = run.step;
     let started = Instant::now();

@@ -3,16 +3,19 @@
 //! (logsumexp over uniform actions − Q of the logged action); the actor is pulled toward the better of its
 //! own action and the best of a sampling search (iterations × samples from N(μ, σ), refit to the elites):
 //!   L_π = c·MSE(π(o), a*) − (1 − c)·Q₁(o, π(o)) + 1e-3·mean π², gradients clipped.
+//! Before the first actor update the critics are fitted (TD and CQL terms) with the logged next action in
+//! the targets.
 
 use super::actors::{target_of, MlpPolicy};
-use super::data::OfflineData;
+use super::critic::{CriticInput, TwinQ};
+use super::data::{OfflineData, TransitionBatch};
 use super::{Losses, OfflineAlgorithm, OfflineConfig};
-use crate::nets::{MlpActor, TwinCritic};
+use crate::nets::MlpActor;
 use crate::{smoothed_target_action, soft_update, LearnError};
 use aeris_msgs::layout::ACTION_SIZE;
 use rand_chacha::ChaCha8Rng;
 use std::path::{Path, PathBuf};
-use tch::{nn, nn::OptimizerConfig, Device, Kind, Tensor};
+use tch::{nn, Device, Kind, Tensor};
 
 const A: i64 = ACTION_SIZE as i64;
 
@@ -20,11 +23,7 @@ pub struct Omar {
     actor: MlpPolicy,
     actor_target_vs: nn::VarStore,
     actor_target: MlpActor,
-    critic_vs: nn::VarStore,
-    critic: TwinCritic,
-    critic_target_vs: nn::VarStore,
-    critic_target: TwinCritic,
-    critic_opt: nn::Optimizer,
+    critic: TwinQ,
     cfg: OfflineConfig,
     device: Device,
 }
@@ -33,24 +32,29 @@ impl Omar {
     pub fn new(cfg: &OfflineConfig, data: &OfflineData, device: Device) -> Result<Self, LearnError> {
         let actor = MlpPolicy::new(cfg, data, false, Some(cfg.omar.grad_clip), device)?;
         let (actor_target_vs, actor_target) = target_of(&actor.vs, |p| MlpActor::new(p, actor.net.config.clone()))?;
-        let n = data.observation_len;
-        let critic_vs = nn::VarStore::new(device);
-        let critic = TwinCritic::new(&critic_vs.root(), n, ACTION_SIZE, &cfg.critic_hidden);
-        let (critic_target_vs, critic_target) =
-            target_of(&critic_vs, |p| TwinCritic::new(p, n, ACTION_SIZE, &cfg.critic_hidden))?;
-        let critic_opt = nn::Adam::default().build(&critic_vs, cfg.critic_learning_rate)?;
-        Ok(Omar {
-            actor,
-            actor_target_vs,
-            actor_target,
-            critic_vs,
-            critic,
-            critic_target_vs,
-            critic_target,
-            critic_opt,
-            cfg: cfg.clone(),
-            device,
-        })
+        let critic = TwinQ::new(CriticInput::Local, data, cfg, device)?.clipping_gradients(cfg.omar.grad_clip);
+        Ok(Omar { actor, actor_target_vs, actor_target, critic, cfg: cfg.clone(), device })
+    }
+
+    /// One update of the local critics: TD toward r + γ·min_j Q̄_j(o', a'_i) on the team reward, plus the
+    /// CQL term; `next_action [B·M,6]`. Returns (TD loss, CQL loss).
+    fn critic_update(&mut self, b: &TransitionBatch, next_action: &Tensor, m: i64) -> (f64, f64) {
+        let c = &self.cfg.omar;
+        let (bs, n) = (b.state.size()[0], b.obs.size()[2]);
+        let obs = b.obs.view([bs * m, n]);
+        let act = b.action.view([bs * m, A]);
+        let next_obs = b.next_obs.view([bs * m, n]);
+        let team = b.reward.unsqueeze(1).expand([bs, m], false).reshape([bs * m]);
+        let y = tch::no_grad(|| team + self.critic.target_min_q(&next_obs, next_action) * self.cfg.gamma);
+        let (q1, q2) = self.critic.net.forward(&obs, &act);
+        let td_loss = (&q1 - &y).square().mean(Kind::Float) + (&q2 - &y).square().mean(Kind::Float);
+        let uniform = Tensor::rand([bs * m, c.cql_samples as i64, A], (Kind::Float, self.device)) * 2.0 - 1.0;
+        let o_rep = obs.unsqueeze(1).expand([bs * m, c.cql_samples as i64, n], false).reshape([-1, n]);
+        let (r1, r2) = self.critic.net.forward(&o_rep, &uniform.reshape([-1, A]));
+        let cql = |r: &Tensor, q: &Tensor| (r.view([bs * m, -1]).logsumexp(&[1i64][..], false) - q).mean(Kind::Float);
+        let cql_loss = cql(&r1, &q1) + cql(&r2, &q2);
+        self.critic.step(&(&td_loss + &cql_loss * c.cql_alpha));
+        (td_loss.double_value(&[]), cql_loss.double_value(&[]))
     }
 
     /// Q₁ of `samples [N,S,6]` at `obs [N,n]` → `[N,S]`.
@@ -58,7 +62,7 @@ impl Omar {
         let (rows, count, _) = samples.size3().expect("[N, S, 6]");
         let n = obs.size()[1];
         let o = obs.unsqueeze(1).expand([rows, count, n], false).reshape([rows * count, n]);
-        self.critic.forward(&o, &samples.reshape([rows * count, A])).0.view([rows, count])
+        self.critic.net.forward(&o, &samples.reshape([rows * count, A])).0.view([rows, count])
     }
 }
 
@@ -67,35 +71,23 @@ impl OfflineAlgorithm for Omar {
         "omar"
     }
 
+    fn critic_pretrain_step(&mut self, data: &OfflineData, rng: &mut ChaCha8Rng) -> Result<Losses, LearnError> {
+        let b = data.transitions(&data.sample_transition_slots(rng, self.cfg.batch_size), self.device);
+        let (td_loss, cql_loss) = self.critic_update(&b, &b.next_action.view([-1, A]), data.num_uavs as i64);
+        self.critic.update_target();
+        Ok(vec![("td_loss", td_loss), ("cql_loss", cql_loss)])
+    }
+
     fn train_step(&mut self, data: &OfflineData, rng: &mut ChaCha8Rng, _progress: f64) -> Result<Losses, LearnError> {
-        let c = &self.cfg.omar;
-        let b = data.transitions(&data.sample_slots(rng, self.cfg.batch_size), self.device);
+        let c = self.cfg.omar.clone();
+        let b = data.transitions(&data.sample_transition_slots(rng, self.cfg.batch_size), self.device);
         let (bs, m, n) = (b.state.size()[0], data.num_uavs as i64, data.observation_len as i64);
         let obs = b.obs.view([bs * m, n]);
-        let act = b.action.view([bs * m, A]);
-        let next_obs = b.next_obs.view([bs * m, n]);
-        let team = |x: &Tensor| x.unsqueeze(1).expand([bs, m], false).reshape([bs * m]);
-
-        let y = tch::no_grad(|| {
-            let next = smoothed_target_action(
-                &self.actor_target.forward(&next_obs),
-                self.cfg.td3_bc.target_noise,
-                self.cfg.td3_bc.noise_clip,
-            );
-            team(&b.reward) + (1.0 - team(&b.done)) * self.cfg.gamma * self.critic_target.min_q(&next_obs, &next)
+        let next = tch::no_grad(|| {
+            let next = self.actor_target.forward(&b.next_obs.view([bs * m, n]));
+            smoothed_target_action(&next, c.target_noise, c.noise_clip)
         });
-        let (q1, q2) = self.critic.forward(&obs, &act);
-        let td_loss = (&q1 - &y).square().mean(Kind::Float) + (&q2 - &y).square().mean(Kind::Float);
-        let uniform = Tensor::rand([bs * m, c.cql_samples as i64, A], (Kind::Float, self.device)) * 2.0 - 1.0;
-        let o_rep = obs.unsqueeze(1).expand([bs * m, c.cql_samples as i64, n], false).reshape([-1, n]);
-        let (r1, r2) = self.critic.forward(&o_rep, &uniform.reshape([-1, A]));
-        let cql = |r: &Tensor, q: &Tensor| (r.view([bs * m, -1]).logsumexp(&[1i64][..], false) - q).mean(Kind::Float);
-        let cql_loss = cql(&r1, &q1) + cql(&r2, &q2);
-        let critic_loss = &td_loss + &cql_loss * c.cql_alpha;
-        self.critic_opt.zero_grad();
-        critic_loss.backward();
-        self.critic_opt.clip_grad_norm(c.grad_clip);
-        self.critic_opt.step();
+        let (td_loss, cql_loss) = self.critic_update(&b, &next, m);
 
         // Sampling search for a better action than the actor's own.
         let pi = self.actor.forward(&obs);
@@ -119,20 +111,20 @@ impl OfflineAlgorithm for Omar {
                 best =
                     (bq, samples.gather(1, &bi.view([rows, 1, 1]).expand([rows, 1, A], false), false).squeeze_dim(1));
             }
-            let q_pi = self.critic.forward(&obs, &pi.detach()).0;
+            let q_pi = self.critic.net.forward(&obs, &pi.detach()).0;
             let better = best.0.gt_tensor(&q_pi).unsqueeze(1).to_kind(Kind::Float);
             (&best.1 * &better + pi.detach() * (1.0 - &better), q_pi.mean(Kind::Float).double_value(&[]))
         });
-        let q_pi = self.critic.forward(&obs, &pi).0;
+        let q_pi = self.critic.net.forward(&obs, &pi).0;
         let actor_loss = (&pi - &target_action).square().mean(Kind::Float) * c.coef
             - q_pi.mean(Kind::Float) * (1.0 - c.coef)
             + pi.square().mean(Kind::Float) * 1e-3;
         self.actor.step(&actor_loss);
         soft_update(&mut self.actor_target_vs, &self.actor.vs, self.cfg.polyak_tau);
-        soft_update(&mut self.critic_target_vs, &self.critic_vs, self.cfg.polyak_tau);
+        self.critic.update_target();
         Ok(vec![
-            ("td_loss", td_loss.double_value(&[])),
-            ("cql_loss", cql_loss.double_value(&[])),
+            ("td_loss", td_loss),
+            ("cql_loss", cql_loss),
             ("actor_loss", actor_loss.double_value(&[])),
             ("q_pi", q_pi_value),
         ])
@@ -148,21 +140,15 @@ impl OfflineAlgorithm for Omar {
 
     fn stores(&self) -> Vec<(&'static str, &nn::VarStore)> {
         let mut v = self.actor.stores();
-        v.extend([
-            ("actor_target", &self.actor_target_vs),
-            ("critic", &self.critic_vs),
-            ("critic_target", &self.critic_target_vs),
-        ]);
+        v.push(("actor_target", &self.actor_target_vs));
+        v.extend(self.critic.stores());
         v
     }
 
     fn stores_mut(&mut self) -> Vec<(&'static str, &mut nn::VarStore)> {
         let mut v = self.actor.stores_mut();
-        v.extend([
-            ("actor_target", &mut self.actor_target_vs),
-            ("critic", &mut self.critic_vs),
-            ("critic_target", &mut self.critic_target_vs),
-        ]);
+        v.push(("actor_target", &mut self.actor_target_vs));
+        v.extend(self.critic.stores_mut());
         v
     }
 

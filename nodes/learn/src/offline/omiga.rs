@@ -4,11 +4,14 @@
 //!   Q_tot = Σ_i w_i Q_i + b regressed to r + γ(Σ_i w_i(s') V_i(o'_i) + b(s'));
 //!   z_i = clamp((w_i Q̄_i − w_i V_i)/α, ±10), L_V = mean(exp(z − m) + exp(−m)·w_i V_i/α), m = max(max z, −1);
 //!   L_π = −mean(exp(z_i) · log π(a_i | o_i)) (weights detached, clipped at 100).
+//! Neither value regression involves the actor, so the critics' pre-fit is the same two updates.
 
 use super::actors::{target_of, MlpPolicy};
-use super::data::OfflineData;
+use super::critic::CriticInput;
+use super::data::{OfflineData, TransitionBatch};
 use super::{Losses, OfflineAlgorithm, OfflineConfig};
 use crate::nets::{Mlp, TwinCritic, ValueNet};
+
 use crate::{soft_update, LearnError};
 use aeris_msgs::layout::ACTION_SIZE;
 use rand_chacha::ChaCha8Rng;
@@ -37,11 +40,11 @@ impl Omiga {
         let actor = MlpPolicy::new(cfg, data, true, None, device)?;
         let (n, m, s) = (data.observation_len, data.num_uavs, data.state_len);
         let q_vs = nn::VarStore::new(device);
-        let q = TwinCritic::new(&(q_vs.root() / "local"), n, ACTION_SIZE, &cfg.critic_hidden);
+        let q = CriticInput::Local.twin(&(q_vs.root() / "local"), data, cfg);
         let mixer_w = Mlp::new(&(q_vs.root() / "mixer_w"), s, &cfg.critic_hidden[..1.min(cfg.critic_hidden.len())], m);
         let mixer_b = Mlp::new(&(q_vs.root() / "mixer_b"), s, &cfg.critic_hidden[..1.min(cfg.critic_hidden.len())], 1);
         let (q_target_vs, q_target) = target_of(&q_vs, |p| {
-            let local = TwinCritic::new(&(p / "local"), n, ACTION_SIZE, &cfg.critic_hidden);
+            let local = CriticInput::Local.twin(&(p / "local"), data, cfg);
             // The target holds the mixer too (same layout), only its local critics are read.
             let _ = Mlp::new(&(p / "mixer_w"), s, &cfg.critic_hidden[..1.min(cfg.critic_hidden.len())], m);
             let _ = Mlp::new(&(p / "mixer_b"), s, &cfg.critic_hidden[..1.min(cfg.critic_hidden.len())], 1);
@@ -72,25 +75,18 @@ impl Omiga {
     fn mix(&self, state: &Tensor) -> (Tensor, Tensor) {
         (self.mixer_w.forward(state).abs(), self.mixer_b.forward(state).squeeze_dim(1))
     }
-}
 
-impl OfflineAlgorithm for Omiga {
-    fn name(&self) -> &'static str {
-        "omiga"
-    }
-
-    fn train_step(&mut self, data: &OfflineData, rng: &mut ChaCha8Rng, _progress: f64) -> Result<Losses, LearnError> {
+    /// The Q_tot regression, the global-to-local value regularization and the target's Polyak step;
+    /// returns (L_Q, L_V, z `[B,M]`).
+    fn critic_update(&mut self, b: &TransitionBatch, data: &OfflineData) -> (f64, f64, Tensor) {
         let alpha = self.cfg.omiga.alpha;
-        let b = data.transitions(&data.sample_slots(rng, self.cfg.batch_size), self.device);
         let (bs, m, n) = (b.state.size()[0], data.num_uavs as i64, data.observation_len as i64);
         let obs = b.obs.view([bs * m, n]);
         let act = b.action.view([bs * m, ACTION_SIZE as i64]);
-
-        // Q_tot regression (local critics and mixer).
         let y = tch::no_grad(|| {
             let (w2, b2) = self.mix(&b.next_state);
             let v2 = self.v.forward(&b.next_obs.view([bs * m, n])).view([bs, m]);
-            &b.reward + (1.0 - &b.done) * self.cfg.gamma * ((w2 * v2).sum_dim_intlist(1, false, Kind::Float) + b2)
+            &b.reward + ((w2 * v2).sum_dim_intlist(1, false, Kind::Float) + b2) * self.cfg.gamma
         });
         let (w, bias) = self.mix(&b.state);
         let (q1, q2) = self.q.forward(&obs, &act);
@@ -98,22 +94,39 @@ impl OfflineAlgorithm for Omiga {
         let q_loss = (total(&q1) - &y).square().mean(Kind::Float) + (total(&q2) - &y).square().mean(Kind::Float);
         self.q_opt.backward_step(&q_loss);
 
-        // Global-to-local value regularization.
         let (w, q_bar) = tch::no_grad(|| (self.mix(&b.state).0, self.q_target.min_q(&obs, &act).view([bs, m])));
         let v = self.v.forward(&obs).view([bs, m]);
         let z = ((&w * &q_bar - &w * &v) / alpha).clamp(-10.0, 10.0);
         let max_z = z.max().detach().clamp_min(-1.0);
         let v_loss = ((&z - &max_z).exp() + (-&max_z).exp() * &w * &v / alpha).mean(Kind::Float);
         self.v_opt.backward_step(&v_loss);
+        soft_update(&mut self.q_target_vs, &self.q_vs, self.cfg.polyak_tau);
+        (q_loss.double_value(&[]), v_loss.double_value(&[]), z.detach())
+    }
+}
 
+impl OfflineAlgorithm for Omiga {
+    fn name(&self) -> &'static str {
+        "omiga"
+    }
+
+    fn critic_pretrain_step(&mut self, data: &OfflineData, rng: &mut ChaCha8Rng) -> Result<Losses, LearnError> {
+        let b = data.transitions(&data.sample_transition_slots(rng, self.cfg.batch_size), self.device);
+        let (q_loss, v_loss, _) = self.critic_update(&b, data);
+        Ok(vec![("q_loss", q_loss), ("v_loss", v_loss)])
+    }
+
+    fn train_step(&mut self, data: &OfflineData, rng: &mut ChaCha8Rng, _progress: f64) -> Result<Losses, LearnError> {
+        let b = data.transitions(&data.sample_transition_slots(rng, self.cfg.batch_size), self.device);
+        let (bs, m) = (b.state.size()[0], data.num_uavs as i64);
+        let (q_loss, v_loss, z) = self.critic_update(&b, data);
         let weight = z.detach().exp().clamp_max(100.0);
         let log_prob = self.actor.log_prob(&b.obs, &b.action.view([bs, m, ACTION_SIZE as i64]));
         let actor_loss = -(&weight * &log_prob).mean(Kind::Float);
         self.actor.step(&actor_loss);
-        soft_update(&mut self.q_target_vs, &self.q_vs, self.cfg.polyak_tau);
         Ok(vec![
-            ("q_loss", q_loss.double_value(&[])),
-            ("v_loss", v_loss.double_value(&[])),
+            ("q_loss", q_loss),
+            ("v_loss", v_loss),
             ("actor_loss", actor_loss.double_value(&[])),
             ("neg_log_likelihood", -log_prob.mean(Kind::Float).double_value(&[])),
         ])

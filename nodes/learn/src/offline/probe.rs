@@ -9,7 +9,9 @@
 //!
 //! Everything here uses log data only: the held-out log episodes of the run's own split.
 
-use super::data::OfflineData;
+use super::critic::IqlCritic;
+use super::data::{OfflineData, TransitionBatch};
+use super::ranker::RankQuery;
 use crate::LearnError;
 use aeris_dataset::Dataset;
 use aeris_msgs::layout::ACTION_SIZE;
@@ -35,6 +37,8 @@ pub struct CriticProbe {
     /// Normalized global state per case `[cases, S]`, and the logged next state (the slot's end positions).
     state: Tensor,
     next_state: Tensor,
+    /// The flat slot index (`OfflineData` numbering) of each case.
+    case_slots: Vec<usize>,
     /// Joint actions per case, the logged one first: `[cases·(variants + 1), M·6]`.
     joint: Tensor,
     /// Δr of every variant, reward units, `[cases·variants]`.
@@ -43,10 +47,10 @@ pub struct CriticProbe {
     pub reward_error: f64,
 }
 
-/// A critic as the probe sees it: (Q₁, Q₂) `[N]` of the twin for states `[N,S]`, logged next states
-/// `[N,S]` (which a beam change leaves as they are; most critics ignore them) and joint actions `[N,M·6]`,
-/// in the critic's own (scaled) units.
-pub type TwinScores<'a> = &'a dyn Fn(&Tensor, &Tensor, &Tensor) -> (Tensor, Tensor);
+/// A ranker as the probe sees it: (Q₁, Q₂) `[N]` of its twin for the rows of a [`RankQuery`] (states,
+/// logged next states — which a beam change leaves as they are — and joint actions), in the ranker's own
+/// (scaled) units.
+pub type TwinScores<'a> = &'a dyn Fn(&RankQuery) -> (Tensor, Tensor);
 
 /// What the probe measured of one critic. Gains are in reward units per slot.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -132,6 +136,7 @@ impl CriticProbe {
         let noise: Vec<Normal<f64>> = SIGMAS.iter().map(|s| Normal::new(0.0, *s).expect("σ > 0")).collect();
         let (mut states, mut next_states, mut joints, mut delta_r): (Vec<f32>, Vec<f32>, Vec<f32>, Vec<f64>) =
             Default::default();
+        let mut case_slots = Vec::new();
         let mut reward_error = 0.0f64;
         for &(index, e, t) in &candidates {
             let episode = &dataset.episodes[e];
@@ -147,6 +152,7 @@ impl CriticProbe {
             let base = scratch.slot_reward(&logged).reward;
             reward_error = reward_error.max((base - episode.rewards[t]).abs());
             for uav in 0..m {
+                case_slots.push(index);
                 states.extend_from_slice(data.state(index));
                 next_states.extend_from_slice(data.next_state(index));
                 joints.extend(logged.iter().flatten());
@@ -171,6 +177,7 @@ impl CriticProbe {
             variants,
             state: Tensor::from_slice(&states).view([cases as i64, s]),
             next_state: Tensor::from_slice(&next_states).view([cases as i64, s]),
+            case_slots,
             joint: Tensor::from_slice(&joints).view([(cases * (variants + 1)) as i64, j]),
             delta_r,
             reward_error,
@@ -185,7 +192,15 @@ impl CriticProbe {
             let per_variant = |x: &Tensor| {
                 x.unsqueeze(1).expand([c, p + 1, x.size()[1]], false).reshape([c * (p + 1), -1]).to_device(device)
             };
-            critic(&per_variant(&self.state), &per_variant(&self.next_state), &self.joint.to_device(device))
+            let slots: Vec<usize> =
+                self.case_slots.iter().flat_map(|&t| std::iter::repeat_n(t, (p + 1) as usize)).collect();
+            let (state, next_state) = (per_variant(&self.state), per_variant(&self.next_state));
+            critic(&RankQuery {
+                slots: &slots,
+                state: &state,
+                next_state: &next_state,
+                joint: &self.joint.to_device(device),
+            })
         });
         let to_vec = |t: Tensor| {
             Vec::<f64>::try_from((t / reward_scale).to_device(Device::Cpu).to_kind(Kind::Double).view([-1]))
@@ -261,6 +276,53 @@ impl CriticProbe {
                 }
             })
             .collect()
+    }
+}
+
+/// How far a fitted IQL critic has come, on the held-out transitions of its split (reward units).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FitPoint {
+    pub steps: usize,
+    /// L_Q on the training batches since the previous point.
+    pub train_q_loss: f64,
+    /// √mean (Q₁ − (r + γV(s')))² on the held-out transitions.
+    pub held_out_td_rmse: f64,
+    /// Mean Q₁ and V there.
+    pub held_out_q_mean: f64,
+    pub held_out_v_mean: f64,
+}
+
+impl FitPoint {
+    pub const TABLE_HEADER: &'static str =
+        "| IQL critic steps | train L_Q (scaled) | held-out TD RMSE | held-out mean Q | \
+        held-out mean V |\n|---|---|---|---|---|";
+
+    pub fn measure(
+        critic: &IqlCritic,
+        held_out: &TransitionBatch,
+        reward_scale: f64,
+        steps: usize,
+        (loss_sum, losses): (f64, usize),
+    ) -> FitPoint {
+        tch::no_grad(|| {
+            let y = critic.td_target(held_out);
+            let (q1, _) = critic.q.net.forward(&held_out.state, &held_out.action);
+            let mean = |t: &Tensor| t.mean(Kind::Double).double_value(&[]);
+            FitPoint {
+                steps,
+                train_q_loss: loss_sum / losses.max(1) as f64,
+                held_out_td_rmse: mean(&(&q1 - &y).square()).sqrt() / reward_scale,
+                held_out_q_mean: mean(&q1) / reward_scale,
+                held_out_v_mean: mean(&critic.v.forward(&held_out.state)) / reward_scale,
+            }
+        })
+    }
+
+    pub fn table_row(&self) -> String {
+        format!(
+            "| {} | {:.5} | {:.3} | {:.2} | {:.2} |",
+            self.steps, self.train_q_loss, self.held_out_td_rmse, self.held_out_q_mean, self.held_out_v_mean
+        )
     }
 }
 

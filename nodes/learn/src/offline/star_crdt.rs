@@ -13,14 +13,18 @@
 //! Choices the paper leaves open (exposed in [`StarCrdtConfig`](super::config::StarCrdtConfig)): the anchor
 //! is the logged action a_i^β (corrections start from support; with τ = 0 the teacher is plain BC);
 //! Q_floor is the anchor's score in the context a_i* was found in, so ΔQ_i is the paper's Δ_i(s) (eq. gain)
-//! and is never negative (Lemma 1); ΔQ and R_Q are divided by the batch's mean |Q| so β_τ, m_τ and λ_Q do
-//! not depend on the reward scale; λ_T and λ_Q ramp up linearly over the first `lambda_warmup` of the budget.
+//! and is never negative (Lemma 1); what scores the candidates is a [`Ranker`](super::ranker) — the
+//! paper's IQL critic, or a slot-reward form that ranks beam corrections only; the trust gate counts the
+//! gain in the ranker's own noise (its twin gap at the pick); R_Q is divided by the batch's mean |Q| so λ_Q
+//! does not depend on the reward scale; λ_T and λ_Q ramp up linearly over the first `lambda_warmup` of the
+//! budget. The search and the teacher read the actor without dropout.
 //! The `Crdt` variant is the ablation of [`super::crdt`]: the same actor, critic and R_Q, no candidate search,
 //! no trust gate, no teacher.
 
 use super::actors::{action_error, SequenceActor};
 use super::critic::IqlCritic;
 use super::data::{masked_mean, OfflineData, ReturnToGo};
+use super::ranker::{RankQuery, Ranker, RankerKind, RankerModels, SlotRewardModel};
 use super::{Losses, OfflineAlgorithm, OfflineConfig};
 use crate::LearnError;
 use aeris_msgs::layout::ACTION_SIZE;
@@ -32,6 +36,13 @@ const A: i64 = ACTION_SIZE as i64;
 
 /// Index of the anchor a_i^β inside a candidate set (after â_i).
 pub const ANCHOR: i64 = 1;
+
+/// `actions [.., 6]` with their movement dimensions (dx, dy, dz) taken from `movement [.., 6]`
+/// (broadcast) and their beams (δ₁, δ₂, ρ) kept: a correction of the beams only.
+pub fn with_movement_of(actions: &Tensor, movement: &Tensor) -> Tensor {
+    let beams = Tensor::from_slice(&[0.0f32, 0.0, 0.0, 1.0, 1.0, 1.0]).to_device(actions.device());
+    actions * &beams + movement * (1.0 - &beams)
+}
 
 /// U_i(s) for every UAV: `a_hat`, `a_beta` `[B,M,6]` → `[B,M,2+2N_r,6]`, ordered â, a^β, N_r around â,
 /// N_r around a^β, all clipped to the action box.
@@ -68,73 +79,64 @@ pub struct Rectified {
 }
 
 /// a_i* ∈ argmax_{u ∈ U_i} max_{χ ∈ {β, π}} Q_φ(s, a_u^χ): each candidate of UAV i replaces only UAV i's
-/// action in the logged joint action (χ = β) and in the actor's joint action (χ = π). `critic(s, a)` maps
-/// `[N,S]`, `[N,M·6]` → `[N]`.
+/// action in the logged joint action (χ = β) and in the actor's joint action (χ = π). `score(rows, a)`
+/// maps the sample index of each row `[N]` (int64, into the batch) and joint actions `[N,M·6]` → `[N]`.
 pub fn rectify(
-    critic: &dyn Fn(&Tensor, &Tensor) -> Tensor,
-    state: &Tensor,
+    score: &dyn Fn(&Tensor, &Tensor) -> Tensor,
     a_beta: &Tensor,
     a_pi: &Tensor,
     candidates: &Tensor,
 ) -> Rectified {
     let (b, m, c, _) = candidates.size4().expect("[B, M, C, 6]");
-    let s = state.size()[1];
-    let device = state.device();
+    let device = a_beta.device();
     let contexts = Tensor::stack(&[a_beta, a_pi], 1).view([b, 1, 1, 2, m, A]).expand([b, m, c, 2, m, A], false);
     let own = Tensor::eye(m, (Kind::Float, device)).view([1, m, 1, 1, m, 1]);
     let replaced = candidates.view([b, m, c, 1, 1, A]);
     let joint: Tensor = &contexts * (1.0 - &own) + replaced * &own;
-    let states = state.view([b, 1, 1, 1, s]).expand([b, m, c, 2, s], false).reshape([-1, s]);
-    let scores = critic(&states, &joint.reshape([-1, m * A])).view([b, m, c, 2]);
-    let (score, best) = scores.view([b, m, c * 2]).max_dim(2, false);
+    let rows = Tensor::arange(b, (Kind::Int64, device)).view([b, 1, 1, 1]).expand([b, m, c, 2], false).reshape([-1]);
+    let scores = score(&rows, &joint.reshape([-1, m * A])).view([b, m, c, 2]);
+    let (best_score, best) = scores.view([b, m, c * 2]).max_dim(2, false);
     let candidate = best.divide_scalar_mode(2, "floor");
     let context = best.remainder(2);
     let action = candidates.gather(2, &candidate.view([b, m, 1, 1]).expand([b, m, 1, A], false), false).squeeze_dim(2);
     let anchor_score = scores.select(2, ANCHOR).gather(2, &context.unsqueeze(2), false).squeeze_dim(2);
-    Rectified { action, score, anchor_score, context, scores }
+    Rectified { action, score: best_score, anchor_score, context, scores }
 }
 
-/// τ = τ_max·(1 − exp(−β_τ·[ΔQ/q_scale − m_τ]₊))·exp(−dist²/σ_τ), elementwise.
+/// τ = τ_max·(1 − exp(−[ΔQ − κ·g]₊ / g))·exp(−dist²/σ_τ) with g = max(noise, noise_floor), elementwise: no
+/// trust until the claimed gain clears κ units of the ranker's own noise, then rising with the gain in
+/// those units; an exact ranker (noise 0) trusts any positive gain fully.
 pub fn trust_coefficient(
     delta_q: &Tensor,
-    q_scale: &Tensor,
+    noise: &Tensor,
     distance_sq: &Tensor,
     tau_max: f64,
-    beta_tau: f64,
-    m_tau: f64,
+    margin: f64,
+    noise_floor: f64,
     sigma_tau: f64,
 ) -> Tensor {
-    let gain = (delta_q / q_scale - m_tau).relu();
-    ((gain * (-beta_tau)).exp() * (-1.0) + 1.0) * tau_max * (distance_sq * (-1.0 / sigma_tau)).exp()
+    let g = noise.clamp_min(noise_floor);
+    let gain = ((delta_q - &g * margin) / &g).relu();
+    ((-gain).exp() * (-1.0) + 1.0) * tau_max * (distance_sq * (-1.0 / sigma_tau)).exp()
 }
 
-/// |Q̄₁ − Q̄₂| of the twin target critics at each UAV's a_i*, in the context it was found in `[B,M]`:
-/// how unsure the critic is about exactly the action it picked.
+/// |Q₁ − Q₂| of the ranker's twins at each UAV's a_i*, in the context it was found in `[B,M]`: how unsure
+/// the ranker is about exactly the action it picked. `twins(rows, a)` as `rectify`'s `score`.
 pub fn twin_gap(
-    critic: &dyn Fn(&Tensor, &Tensor) -> (Tensor, Tensor),
-    state: &Tensor,
+    twins: &dyn Fn(&Tensor, &Tensor) -> (Tensor, Tensor),
     a_beta: &Tensor,
     a_pi: &Tensor,
     r: &Rectified,
 ) -> Tensor {
     let (b, m, _) = a_beta.size3().expect("[B, M, 6]");
-    let s = state.size()[1];
+    let device = a_beta.device();
     let in_actor_context = r.context.to_kind(Kind::Float).view([b, m, 1, 1]);
     let context = a_beta.unsqueeze(1) * (1.0 - &in_actor_context) + a_pi.unsqueeze(1) * &in_actor_context;
-    let own = Tensor::eye(m, (Kind::Float, state.device())).view([1, m, m, 1]);
+    let own = Tensor::eye(m, (Kind::Float, device)).view([1, m, m, 1]);
     let joint: Tensor = &context * (1.0 - &own) + r.action.view([b, m, 1, A]) * &own;
-    let states = state.view([b, 1, s]).expand([b, m, s], false).reshape([-1, s]);
-    let (q1, q2) = critic(&states, &joint.reshape([b * m, m * A]));
+    let rows = Tensor::arange(b, (Kind::Int64, device)).view([b, 1]).expand([b, m], false).reshape([-1]);
+    let (q1, q2) = twins(&rows, &joint.reshape([b * m, m * A]));
     (q1 - q2).abs().view([b, m])
-}
-
-/// 1 where the claimed gain clears κ times the twins' disagreement at the pick, else 0 (κ = 0: always 1):
-/// a correction whose gain the critic cannot tell from its own uncertainty earns no trust.
-pub fn uncertainty_gate(delta_q: &Tensor, gap: &Tensor, kappa: f64) -> Tensor {
-    if kappa <= 0.0 {
-        return delta_q.ones_like();
-    }
-    delta_q.gt_tensor(&(gap * kappa)).to_kind(Kind::Float)
 }
 
 /// ã = (1 − τ)·a_anc + τ·a*, with τ `[B,M]` broadcast over the action.
@@ -150,23 +152,71 @@ pub enum Variant {
     Crdt,
 }
 
+/// Names of the reward-model stores (an ensemble has at most this many members).
+const REWARD_STORES: [&str; 10] =
+    ["reward0", "reward1", "reward2", "reward3", "reward4", "reward5", "reward6", "reward7", "reward8", "reward9"];
+
 pub struct StarCrdt {
     variant: Variant,
     actor: SequenceActor,
     critic: IqlCritic,
+    /// What the ranker trains besides the critic (reward models), and the world model it may read.
+    models: RankerModels,
+    slot_reward: Option<SlotRewardModel>,
     cfg: OfflineConfig,
     device: Device,
 }
 
 impl StarCrdt {
     pub fn new(cfg: &OfflineConfig, data: &OfflineData, device: Device, variant: Variant) -> Result<Self, LearnError> {
+        let star = &cfg.star_crdt;
+        // CRDT has no search: its ranker is never read.
+        let kind = if variant == Variant::StarCrdt { star.ranker } else { RankerKind::Iql };
+        if star.ensemble > REWARD_STORES.len() {
+            return Err(LearnError::Other(format!(
+                "offline config: `star_crdt.ensemble` is at most {}",
+                REWARD_STORES.len()
+            )));
+        }
         Ok(StarCrdt {
             variant,
             actor: SequenceActor::new(cfg, data, device)?,
-            critic: IqlCritic::new(data.state_len, data.joint_action_len(), cfg, device)?,
+            critic: IqlCritic::new(data, cfg, device)?,
+            models: RankerModels::new(kind, star.ensemble, data, cfg, device)?,
+            slot_reward: match (kind, &data.world) {
+                (RankerKind::SlotReward, Some(world)) => Some(SlotRewardModel::new(data, world)?),
+                (RankerKind::SlotReward, None) => {
+                    return Err(LearnError::Other(
+                        "STAR-CRDT's slot-reward ranker needs the world config the log was recorded with".into(),
+                    ))
+                }
+                _ => None,
+            },
             cfg: cfg.clone(),
             device,
         })
+    }
+
+    fn ranker(&self) -> Ranker<'_> {
+        Ranker {
+            kind: if self.variant == Variant::StarCrdt { self.cfg.star_crdt.ranker } else { RankerKind::Iql },
+            critic: &self.critic,
+            models: &self.models,
+            slot_reward: self.slot_reward.as_ref(),
+            gamma: self.cfg.gamma,
+        }
+    }
+
+    /// One step of the critics and of the ranker's reward models, each on batches of its own.
+    fn critic_update(&mut self, data: &OfflineData, rng: &mut ChaCha8Rng) -> Losses {
+        let (batch, device) = (self.cfg.batch_size, self.device);
+        let step = self.critic.update(&data.transitions(&data.sample_transition_slots(rng, batch), device));
+        let mut losses = vec![("q_loss", step.q_loss), ("v_loss", step.v_loss), ("q_mean", step.q_mean)];
+        if !self.models.reward.is_empty() {
+            let loss = self.models.update(&mut || data.transitions(&data.sample_transition_slots(rng, batch), device));
+            losses.push(("reward_loss", loss));
+        }
+        losses
     }
 }
 
@@ -179,22 +229,17 @@ impl OfflineAlgorithm for StarCrdt {
     }
 
     fn train_step(&mut self, data: &OfflineData, rng: &mut ChaCha8Rng, progress: f64) -> Result<Losses, LearnError> {
+        let mut losses = self.critic_update(data, rng);
         let cfg = &self.cfg;
         let star = &cfg.star_crdt;
         let m = data.num_uavs as i64;
-        let (q_loss, v_loss, q_mean) =
-            self.critic.update(&data.transitions(&data.sample_slots(rng, cfg.batch_size), self.device));
-
-        let w = data.windows(
-            &data.sample_slots(rng, cfg.window_slots(data.num_uavs)),
-            self.actor.context(),
-            ReturnToGo::Logged,
-            self.device,
-        );
+        let slots = data.sample_slots(rng, cfg.window_slots());
+        let w = data.windows(&slots, self.actor.context(), ReturnToGo::Logged, self.device);
         let (b, k) = (w.len() as i64, self.actor.context() as i64);
         let pred = self.actor.forward(&w, true);
+        let targets = self.actor.target_mask(&w);
 
-        // Backbone: BC mixed with advantage-weighted BC at every window position.
+        // Backbone: BC mixed with advantage-weighted BC at every target position.
         let weight = tch::no_grad(|| {
             let s = w.pos_state.size()[2];
             let adv = self
@@ -204,7 +249,8 @@ impl OfflineAlgorithm for StarCrdt {
             let awbc = (adv.relu() * cfg.iql.beta).exp().clamp_max(cfg.iql.w_max);
             (awbc * star.awbc_mix + (1.0 - star.awbc_mix)).expand([b, m, k], false).reshape([b * m, k])
         });
-        let base_loss = masked_mean(&(action_error(&pred, &w.act) * &weight), &w.valid);
+        let error = action_error(&pred, &w.act);
+        let base_loss = masked_mean(&(&error * &weight), &targets);
 
         // Centralized Q-regularizer on the joint action predicted for each window's last slot.
         let a_hat = pred.select(1, k - 1).reshape([b, m, A]);
@@ -216,56 +262,77 @@ impl OfflineAlgorithm for StarCrdt {
 
         let ramp = (progress / star.lambda_warmup.max(1e-9)).min(1.0);
         let mut loss = &base_loss - r_q.shallow_clone() * (star.lambda_q * ramp);
-        let mut losses: Losses = vec![
-            ("q_loss", q_loss),
-            ("v_loss", v_loss),
-            ("q_mean", q_mean),
+        losses.extend([
             ("base_loss", base_loss.double_value(&[])),
+            ("action_mse", tch::no_grad(|| masked_mean(&error, &targets)).double_value(&[])),
             ("r_q", r_q.double_value(&[])),
-        ];
+        ]);
 
         if self.variant == Variant::StarCrdt {
-            let (teacher_action, tau, (gain, opened)) = tch::no_grad(|| {
-                let a_pi = a_hat.detach();
-                let candidates = candidate_set(&a_pi, a_beta, star.n_r, star.sigma_pi, star.sigma_beta);
-                let critic = &self.critic;
-                let r = rectify(&|s, a| critic.score(s, a), &w.state, a_beta, &a_pi, &candidates);
+            let next_state = data.next_states(&slots, self.device);
+            let ranker = self.ranker();
+            let query = |rows: &Tensor, joint: &Tensor| {
+                let index: Vec<i64> = Vec::try_from(rows.to_device(Device::Cpu)).unwrap_or_default();
+                let row_slots: Vec<usize> = index.iter().map(|&i| slots[i as usize]).collect();
+                let (state, next) = (w.state.index_select(0, rows), next_state.index_select(0, rows));
+                ranker.twin_scores(&RankQuery { slots: &row_slots, state: &state, next_state: &next, joint })
+            };
+            let (teacher_action, tau, (gain, noise, opened)) = tch::no_grad(|| {
+                // The search reads the actor as it acts: without dropout.
+                let a_pi = if self.actor.dropout() > 0.0 {
+                    self.actor.last_joint(&w, data.num_uavs, false)
+                } else {
+                    a_hat.detach()
+                };
+                let mut candidates = candidate_set(&a_pi, a_beta, star.n_r, star.sigma_pi, star.sigma_beta);
+                // Beam-only corrections keep the logged movement, in the candidates and in the actor's context
+                // alike (a slot-reward ranker prices a slot whose UAVs end where the log says).
+                let context_pi =
+                    if star.correct_movement { a_pi.shallow_clone() } else { with_movement_of(&a_pi, a_beta) };
+                if !star.correct_movement {
+                    candidates = with_movement_of(&candidates, &a_beta.unsqueeze(2));
+                }
+                let score = |rows: &Tensor, joint: &Tensor| {
+                    let (q1, q2) = query(rows, joint);
+                    q1.minimum(&q2)
+                };
+                let r = rectify(&score, a_beta, &context_pi, &candidates);
                 let delta_q = &r.score - &r.anchor_score;
+                let gap = twin_gap(&query, a_beta, &context_pi, &r);
                 let distance_sq = (&r.action - a_beta).square().sum_dim_intlist(-1, false, Kind::Float);
                 let tau_max = star.tau_max_start + (star.tau_max_end - star.tau_max_start) * progress;
-                // The twin gap costs a critic pass; without a gate (κ = 0) nothing reads it.
-                let gate = if star.uncertainty_kappa > 0.0 {
-                    let gap = twin_gap(&|s, a| critic.q_target.forward(s, a), &w.state, a_beta, &a_pi, &r);
-                    uncertainty_gate(&delta_q, &gap, star.uncertainty_kappa)
-                } else {
-                    delta_q.ones_like()
-                };
                 let tau = trust_coefficient(
                     &delta_q,
-                    &q_scale,
+                    &gap,
                     &distance_sq,
                     tau_max,
-                    star.beta_tau,
-                    star.m_tau,
+                    star.trust_margin,
+                    star.noise_floor,
                     star.sigma_tau,
-                ) * &gate;
-                let opened = gate.mean(Kind::Float).double_value(&[]);
+                );
+                let mean = |t: &Tensor| t.mean(Kind::Float).double_value(&[]);
+                let opened = mean(&tau.gt(0.0).to_kind(Kind::Float));
                 (
                     teacher(a_beta, &r.action, &tau),
                     tau,
-                    ((delta_q / &q_scale).mean(Kind::Float).double_value(&[]), opened),
+                    (mean(&delta_q) / data.reward_scale, mean(&gap) / data.reward_scale, opened),
                 )
             });
             let teacher_loss = (&a_hat - &teacher_action).square().mean(Kind::Float);
             loss += &teacher_loss * (star.lambda_t * ramp);
             losses.push(("teacher_loss", teacher_loss.double_value(&[])));
             losses.push(("trust", tau.mean(Kind::Float).double_value(&[])));
-            losses.push(("relative_gain", gain));
-            losses.push(("gate_open", opened));
+            losses.push(("claimed_gain", gain));
+            losses.push(("ranker_noise", noise));
+            losses.push(("trust_open", opened));
         }
         self.actor.step(&loss);
         losses.push(("actor_loss", loss.double_value(&[])));
         Ok(losses)
+    }
+
+    fn critic_pretrain_step(&mut self, data: &OfflineData, rng: &mut ChaCha8Rng) -> Result<Losses, LearnError> {
+        Ok(self.critic_update(data, rng))
     }
 
     fn act(&self, data: &OfflineData, slots: &[usize]) -> Tensor {
@@ -279,12 +346,14 @@ impl OfflineAlgorithm for StarCrdt {
     fn stores(&self) -> Vec<(&'static str, &nn::VarStore)> {
         let mut v = vec![("actor", &self.actor.vs)];
         v.extend(self.critic.stores());
+        v.extend(REWARD_STORES.iter().copied().zip(self.models.reward.iter().map(|r| &r.vs)));
         v
     }
 
     fn stores_mut(&mut self) -> Vec<(&'static str, &mut nn::VarStore)> {
         let mut v = vec![("actor", &mut self.actor.vs)];
         v.extend(self.critic.stores_mut());
+        v.extend(REWARD_STORES.iter().copied().zip(self.models.reward.iter_mut().map(|r| &mut r.vs)));
         v
     }
 
@@ -293,6 +362,7 @@ impl OfflineAlgorithm for StarCrdt {
     }
 
     fn falling_losses(&self) -> &'static [&'static str] {
-        &["q_loss", "base_loss"]
+        // base_loss weighs each target by the critic's advantage, whose weights move as the critic learns.
+        &["q_loss", "action_mse"]
     }
 }
