@@ -167,6 +167,8 @@ fn star_crdt_moves_toward_the_known_best_action_while_bc_stays_at_the_behavior_m
             past_actions: true,
             ..Default::default()
         },
+        // a_opt moves the UAV too, and on this one-step log the IQL critic prices movement: let it correct.
+        star_crdt: offline::config::StarCrdtConfig { correct_movement: true, ..Default::default() },
         ..OfflineConfig::preset("smoke").unwrap()
     };
     let slots: Vec<usize> = data.validation.clone();

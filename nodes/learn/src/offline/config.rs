@@ -134,7 +134,8 @@ pub struct StarCrdtConfig {
     pub ensemble: usize,
     /// Whether corrections may change the movement dimensions (dx, dy, dz) as well as the beams (δ₁, δ₂,
     /// ρ). Only a ranker that prices movement may (the IQL critic); the slot-reward rankers hold the next
-    /// state as logged, so they rank beams only.
+    /// state as logged, so they rank beams only. Off by default: no probe has shown any ranker to rank
+    /// movement corrections (the critic probe measures beam corrections, whose true effect the log holds).
     pub correct_movement: bool,
     /// The trust gate in the ranker's own noise units: with g the ranker's twin gap |Q₁ − Q₂| at the pick
     /// (at least `noise_floor`), τ = τ_max·(1 − exp(−[ΔQ − κ·g]₊ / g))·exp(−‖a* − a^anc‖²/σ_τ): no trust
@@ -162,7 +163,7 @@ impl Default for StarCrdtConfig {
             tau_max_end: 0.45,
             ranker: RankerKind::Iql,
             ensemble: 5,
-            correct_movement: true,
+            correct_movement: false,
             trust_margin: 0.0,
             noise_floor: 1e-4,
             sigma_tau: 0.5,
