@@ -7,7 +7,7 @@ ROOT = os.path.abspath(os.path.join(os.path.dirname(os.path.abspath(__file__)), 
 EXP = os.path.join(ROOT, "results/local/exp")
 T = os.path.join(ROOT, "target/exp27/trainer")
 BAG = os.path.join(ROOT, "bags/local/log_cpu_m3")
-VAL_SEED = "0x7D30A11"
+VAL_SEED = str(0x7D3_0A11)  # TD3_VALIDATION_RUN_SEED (trainer takes decimal)
 
 def sh(args, log):
     with open(log, "w") as f:
