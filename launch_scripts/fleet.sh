@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Starts a fleet as separate processes over ROS 2 (DDS): one world node and one actor node per UAV,
 # waits for the world to finish its episodes, prints the per-episode metrics table and stops every child
-# it started (also on Ctrl-C or when a node dies). Exits non-zero if a node failed.
+# it started (also on Ctrl-C, TERM or when a node dies; a recording's bag is finished first). Exits
+# non-zero if a node failed, 130 on Ctrl-C, 143 on TERM.
 #
 #   fleet.sh --uavs 3 --episodes 3 --seed 1 [--policy heuristic] [--out DIR] [--domain ID]
 #            [--config world.yaml] [--params-file fleet.yaml] [--horizon T] [--timeout-ms MS]
@@ -20,7 +21,7 @@ root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 
 uavs=3 episodes=3 seed=1 policy=heuristic out="" domain="${ROS_DOMAIN_ID:-0}" config="" params_file=""
 horizon="" timeout_ms="" rtf="" build=1 overlay_dir="" record="" compress="" noise="" noise_seed=0 ns=""
-usage() { sed -n '2,17p' "$0" | sed 's/^# \{0,1\}//'; exit "${1:-0}"; }
+usage() { sed -n '2,18p' "$0" | sed 's/^# \{0,1\}//'; exit "${1:-0}"; }
 while (($#)); do
     case "$1" in
         --uavs) uavs=$2; shift 2 ;;
@@ -73,16 +74,35 @@ params_of() {
 
 pids=()
 names=()
+recorder_pid=""
+# SIGINT makes the recorder take what is still queued and finish its bag (summary, metadata.yaml). With
+# an argument N, one that has not finished in N seconds is killed. Its exit status is the function's.
+finish_recorder() {
+    kill -INT "$recorder_pid" 2>/dev/null
+    if (($#)); then
+        for _ in $(seq $(($1 * 10))); do kill -0 "$recorder_pid" 2>/dev/null || break; sleep 0.1; done
+        if kill -0 "$recorder_pid" 2>/dev/null; then
+            echo "fleet: the recorder did not finish its bag in $1 s; killed" >&2
+            kill -KILL "$recorder_pid" 2>/dev/null
+        fi
+    fi
+    wait "$recorder_pid"
+}
+# The actors and the world stop first, so the recorder's bag ends with everything they sent.
 cleanup() {
     for pid in "${pids[@]}"; do kill -INT "$pid" 2>/dev/null; done
     sleep 0.3
     for pid in "${pids[@]}"; do kill -KILL "$pid" 2>/dev/null; done
+    if [ -n "$recorder_pid" ]; then
+        finish_recorder 30
+        recorder_pid=""
+    fi
     wait 2>/dev/null
 }
-trap 'cleanup; exit 130' INT TERM
+trap 'cleanup; exit 130' INT
+trap 'cleanup; exit 143' TERM
 trap cleanup EXIT
 
-recorder_pid=""
 if [ -n "$record" ]; then
     "$bin/recorder" --out "$record" --uavs "$uavs" $compress --ros-args -r "__ns:=${ns:-/}" \
         >"$out/recorder.log" 2>&1 &
@@ -137,10 +157,9 @@ if ((status == 0)); then
     fi
 fi
 if [ -n "$recorder_pid" ]; then
-    # SIGINT makes the recorder take what is still queued and finish the bag (summary, metadata.yaml).
-    kill -INT "$recorder_pid" 2>/dev/null
-    for _ in $(seq 100); do kill -0 "$recorder_pid" 2>/dev/null || break; sleep 0.1; done
-    if wait "$recorder_pid"; then
+    finish_recorder; rc=$?
+    recorder_pid=""
+    if ((rc == 0)); then
         echo "bag: $record" >&2
     else
         echo "fleet: recorder failed; see $out/recorder.log" >&2

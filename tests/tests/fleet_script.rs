@@ -1,5 +1,5 @@
 //! `launch_scripts/fleet.sh` as a user runs it: a table and metrics.jsonl on success, a non-zero exit and
-//! no orphans when a node fails.
+//! no orphans when a node fails, nothing left and a finished bag when it is stopped with TERM.
 
 use aeris_bag::reader::{Bag, ReadMode};
 use aeris_sitl::*;
@@ -102,4 +102,37 @@ fn two_namespaced_fleets_share_a_domain_without_crosstalk() {
     let topics: std::collections::BTreeSet<String> = messages.into_iter().map(|m| m.topic).collect();
     assert_eq!(topics.len(), 9, "{topics:?}");
     assert!(topics.iter().all(|t| t.starts_with("/fleet_a/")), "{topics:?}");
+}
+
+#[test]
+fn a_recording_fleet_stopped_with_term_leaves_no_process_and_a_finished_bag() {
+    let _lock = fleet_lock();
+    binary("world");
+    let dir = TempDir::new("fleetsh-term").unwrap();
+    let domain = unique_domain().to_string();
+    let (bag, metrics) = (dir.path().join("bag"), dir.path().join("metrics.jsonl"));
+    let mut script = Command::new(workspace_root().join("launch_scripts/fleet.sh"));
+    script.args(["--uavs", "3", "--episodes", "1000", "--horizon", "50", "--seed", "4", "--domain", &domain]);
+    script.args(["--out", dir.path().to_str().unwrap(), "--record", bag.to_str().unwrap(), "--no-build"]);
+    let mut fleet = ChildGuard::spawn("fleet.sh", script.stdout(Stdio::null()).stderr(Stdio::null())).unwrap();
+    let group = fleet.id() as libc::pid_t;
+    let start = std::time::Instant::now();
+    while read_reports(&metrics).map_or(0, |r| r.len()) < 2 {
+        assert!(start.elapsed() < std::time::Duration::from_secs(180), "the fleet finished no 2 episodes in 180 s");
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    // SAFETY: kill(2) on the script's own pid (as systemd or a CI timeout would); no memory is shared.
+    unsafe { libc::kill(group, libc::SIGTERM) };
+    let status = fleet.wait_for(std::time::Duration::from_secs(60)).unwrap();
+    // SAFETY: signal 0 to the group the script led only asks whether any member is left; then clean up.
+    let left = unsafe { libc::kill(-group, 0) } == 0;
+    unsafe { libc::kill(-group, libc::SIGKILL) };
+    assert_eq!(status.code(), Some(143), "fleet.sh's exit on TERM");
+    assert!(!left, "a process fleet.sh started outlived it");
+    Bag::open(&bag).unwrap().read_all(ReadMode::Strict).expect("the bag is finished (summary and footer)");
+    let finished = read_reports(&metrics).unwrap().len();
+    let out = Command::new(binary("trainer")).arg("inspect").arg(&bag).output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}{}", String::from_utf8_lossy(&out.stderr));
+    assert!(text.contains(&format!("episodes: {finished} complete")), "{finished} episodes finished:\n{text}");
 }

@@ -181,8 +181,12 @@ fn checkpoints_that_do_not_fit_are_refused_clearly() {
     let meta = dir.join("actor.json");
     let text = std::fs::read_to_string(&meta).unwrap().replace("16", "24");
     std::fs::write(&meta, text).unwrap();
-    let err = LearnedPolicy::load(&path, 35).err().unwrap();
-    assert!(err.to_string().contains("do not fit"), "{err}");
+    let err = LearnedPolicy::load(&path, 35).err().unwrap().to_string();
+    assert!(
+        err.contains("do not fit") && err.contains("in the weights") && err.contains("[16") && err.contains("[24"),
+        "{err}"
+    );
+    assert!(!err.contains('\n'), "one line, no libtorch backtrace: {err}");
     // Another layout version.
     let text = std::fs::read_to_string(&meta).unwrap().replace("\"layout_version\": 1", "\"layout_version\": 7");
     std::fs::write(&meta, text).unwrap();

@@ -149,6 +149,34 @@ pub fn save(vs: &nn::VarStore, sidecar: &Sidecar, path: &Path) -> Result<PathBuf
     Ok(weights)
 }
 
+/// Compares the tensor names and shapes in the weights' safetensors header with the architecture the
+/// sidecar builds in `vs`, so a sidecar that does not fit its weights is refused with the tensor and both
+/// shapes named, before libtorch sees the file.
+fn check_weight_shapes(vs: &nn::VarStore, weights: &Path) -> Result<(), LearnError> {
+    let refuse = |reason: String| LearnError::Checkpoint { path: weights.display().to_string(), reason };
+    let bytes = std::fs::read(weights).map_err(|e| refuse(format!("cannot read the weights: {e}")))?;
+    let (_, header) = safetensors::SafeTensors::read_metadata(&bytes)
+        .map_err(|e| refuse(format!("not a safetensors file: {e:?}")))?;
+    let stored = header.tensors();
+    let mut needed: Vec<(String, Vec<i64>)> = vs.variables().into_iter().map(|(n, t)| (n, t.size())).collect();
+    needed.sort();
+    for (name, shape) in needed {
+        let Some(info) = stored.get(&name) else {
+            return Err(refuse(format!(
+                "the sidecar's architecture needs tensor `{name}` {shape:?}; the weights lack it"
+            )));
+        };
+        let held: Vec<i64> = info.shape.iter().map(|&d| d as i64).collect();
+        if held != shape {
+            return Err(refuse(format!(
+                "the weights do not fit the sidecar's architecture: tensor `{name}` is {held:?} in the weights, \
+                 {shape:?} in the architecture"
+            )));
+        }
+    }
+    Ok(())
+}
+
 pub fn read_sidecar(path: &Path) -> Result<Sidecar, LearnError> {
     let (_, meta) = checkpoint_paths(path);
     let text = std::fs::read_to_string(&meta)
@@ -253,9 +281,10 @@ impl LearnedPolicy {
                 target_return: *target_return,
             },
         };
+        check_weight_shapes(&vs, &weights)?;
         vs.load(&weights).map_err(|e| LearnError::Checkpoint {
             path: here.clone(),
-            reason: format!("weights do not fit the sidecar's architecture: {e}"),
+            reason: format!("weights do not fit the sidecar's architecture: {}", crate::torch_message(&e)),
         })?;
         vs.freeze();
         Ok(LearnedPolicy {

@@ -19,10 +19,26 @@ pub enum LearnError {
     World(#[from] isac::WorldError),
     #[error(transparent)]
     Config(#[from] isac::ConfigError),
-    #[error(transparent)]
+    #[error("libtorch: {}", torch_message(.0))]
     Torch(#[from] tch::TchError),
     #[error("{0}")]
     Other(String),
+}
+
+/// Set to 1 to keep libtorch's C++ backtrace in error messages (docs/ros2.md, the logging paragraph).
+pub const TORCH_BACKTRACE_ENV: &str = "AERIS_TORCH_BACKTRACE";
+
+/// A libtorch error as one line a user can act on: its message without the C++ backtrace that follows
+/// it, unless `AERIS_TORCH_BACKTRACE=1` asks for the whole text.
+pub fn torch_message(error: &tch::TchError) -> String {
+    let text = error.to_string();
+    if std::env::var(TORCH_BACKTRACE_ENV).is_ok_and(|v| v == "1") {
+        return text;
+    }
+    let first = text.split("Exception raised from").next().unwrap_or_default();
+    let line = first.lines().map(str::trim).find(|l| !l.is_empty()).unwrap_or_default();
+    let line = line.trim_start_matches("Internal torch error:").trim();
+    if line.is_empty() { "unknown libtorch error" } else { line }.to_string()
 }
 
 /// CPU unless `cuda` is asked for and present.
@@ -69,5 +85,19 @@ pub fn batch_policy_from_spec(spec: &str, world: &isac::WorldConfig) -> Result<B
             Ok(Box::new(isac::PerRow::new(Box::new(move || Box::new(isac::HeuristicPolicy::new(&world))))))
         }
         path => Ok(Box::new(load_checkpoint_spec(path, world)?)),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn a_libtorch_error_is_its_first_line_without_the_backtrace() {
+        let raw = "shape '[24, 35]' is invalid for input of size 560\nException raised from infer_size_impl at \
+                   aten/src/ATen/InferSize.h:94 (most recent call first):\nframe #0: c10::Error::Error(...)";
+        let error = tch::TchError::Torch(raw.into());
+        if std::env::var(super::TORCH_BACKTRACE_ENV).is_err() {
+            assert_eq!(super::torch_message(&error), "shape '[24, 35]' is invalid for input of size 560");
+        }
+        assert_eq!(super::torch_message(&tch::TchError::Torch(String::new())), "unknown libtorch error");
     }
 }

@@ -98,18 +98,7 @@ impl CriticProbe {
         variants: usize,
         seed: u64,
     ) -> Result<Self, LearnError> {
-        if world.rician_k_db.is_some() {
-            return Err(LearnError::Other(
-                "critic probe: small-scale fading makes the slot reward random; probe a world without rician_k_db"
-                    .into(),
-            ));
-        }
-        if world.num_uavs != data.num_uavs {
-            return Err(LearnError::Other(format!(
-                "critic probe: the world has {} UAVs, the log {}",
-                world.num_uavs, data.num_uavs
-            )));
-        }
+        super::ranker::check_slot_reward_world(data, world, "critic probe")?;
         let variants = variants.max(1);
         let m = data.num_uavs;
         // Flat index (OfflineData's numbering) → (episode, slot) of every non-terminal held-out slot.

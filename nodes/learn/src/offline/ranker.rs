@@ -110,6 +110,28 @@ impl RankerModels {
     }
 }
 
+/// Whether `world` can recompute the slot rewards of `data`'s log: the same fleet size, and no
+/// small-scale fading (which would make the slot reward a random draw). `user` names the caller in the
+/// error.
+pub(crate) fn check_slot_reward_world(
+    data: &OfflineData,
+    world: &isac::WorldConfig,
+    user: &str,
+) -> Result<(), LearnError> {
+    if world.rician_k_db.is_some() {
+        return Err(LearnError::Other(format!(
+            "{user}: small-scale fading makes the slot reward random; use a world without rician_k_db"
+        )));
+    }
+    if world.num_uavs != data.num_uavs {
+        return Err(LearnError::Other(format!(
+            "{user}: the world has {} UAVs, the log {}",
+            world.num_uavs, data.num_uavs
+        )));
+    }
+    Ok(())
+}
+
 /// The exact slot reward at a logged slot's end positions: the positions of every logged next state,
 /// recovered from the dataset's raw states.
 pub struct SlotRewardModel {
@@ -125,18 +147,7 @@ impl SlotRewardModel {
     /// recomputed reward of the logged joint action must match the logged reward to 1e-3 on every slot
     /// with a logged next state.
     pub fn new(data: &OfflineData, world: &isac::WorldConfig) -> Result<Self, LearnError> {
-        if world.rician_k_db.is_some() {
-            return Err(LearnError::Other(
-                "slot-reward ranker: small-scale fading makes the slot reward random; use a world without rician_k_db"
-                    .into(),
-            ));
-        }
-        if world.num_uavs != data.num_uavs {
-            return Err(LearnError::Other(format!(
-                "slot-reward ranker: the world has {} UAVs, the log {}",
-                world.num_uavs, data.num_uavs
-            )));
-        }
+        check_slot_reward_world(data, world, "slot-reward ranker")?;
         let mut scratch = World::new(world.clone())?;
         let slots = data.slot_count();
         let mut positions = Vec::with_capacity(slots);
