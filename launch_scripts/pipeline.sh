@@ -50,7 +50,7 @@ methods="star_crdt crdt dt bc td3_bc crr omiga omar"
 # checkpoint. The log-only IQL score picks best.safetensors, kept only as a diagnostic.
 checkpoint=last
 scale_uavs="3 4 5 6 8"
-# Zero-shot road-map deployment (SPEC §5): the shipped OSM scenes at M = 3 and 6.
+# Zero-shot road-map deployment (README "Experiment protocol and results"): the shipped OSM scenes at M = 3 and 6.
 road_scenes="helsinki_grid kotka_corridor kotka_sparse"
 road_uavs="3 6"
 scenes_dir="$root/launch_scripts/scenes"

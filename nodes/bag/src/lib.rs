@@ -1,4 +1,4 @@
-//! rosbag2 bags with MCAP storage, as ROS 2 Jazzy writes them (SPEC §3), and the offline dataset they hold
+//! rosbag2 bags with MCAP storage, as ROS 2 Jazzy writes them (docs/bags.md "Bags"), and the offline dataset they hold
 //! (built by `aeris-dataset`).
 
 pub mod dataset;

@@ -1,4 +1,4 @@
-//! World configuration: every constant of SPEC §1 with its default, loadable from YAML.
+//! World configuration: every constant of docs/world-model.md "World model" with its default, loadable from YAML.
 
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -26,11 +26,12 @@ pub enum Mobility {
     /// Bounded Brownian walk over the whole area, reflecting at the walls.
     #[default]
     Random,
-    /// Along the roads of `road_scene` (SPEC §1): scalar speed on the same bounded walk, random turns.
+    /// Along the roads of `road_scene` (docs/world-model.md "World model"): scalar speed on the same bounded walk,
+    /// random turns.
     Road,
 }
 
-/// Reward weights (SPEC §1: r = λ_r U_comm + λ_p P_pass + λ_m M_sen − ζ N_vio − c_col N_col).
+/// Reward weights (docs/world-model.md "World model": r = λ_r U_comm + λ_p P_pass + λ_m M_sen − ζ N_vio − c_col N_col).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RewardWeights {
@@ -52,7 +53,8 @@ impl Default for RewardWeights {
     }
 }
 
-/// The world model's constants. Defaults are the paper's Table I, or SPEC's choice where the paper is silent.
+/// The world model's constants. Defaults are the paper's Table I, or ours where the paper is silent
+/// (docs/world-model.md).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct WorldConfig {

@@ -1,4 +1,4 @@
-//! The multi-UAV ISAC world model of AERIS (SPEC §1) as a pure library: no ROS, no torch.
+//! The multi-UAV ISAC world model of AERIS (docs/world-model.md "World model") as a pure library: no ROS, no torch.
 //!
 //! `World` is one episode; `BatchedWorld` steps many at once for training; `Policy` is what drives a UAV
 //! from its local observation; `rollout` runs a fleet of policies for one episode in-process, the reference

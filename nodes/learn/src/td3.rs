@@ -1,5 +1,5 @@
 //! TD3, online and in-process on the batched world: the behavior controller that builds the flight log
-//! (SPEC §4: γ 0.99, τ 0.005, policy delay 2, target noise 0.2 clipped 0.5, Adam 3e-4, batch 256,
+//! (docs/learning.md "Learning": γ 0.99, τ 0.005, policy delay 2, target noise 0.2 clipped 0.5, Adam 3e-4, batch 256,
 //! 256-256 ReLU). One actor is shared by every UAV and sees only its local observation; the twin critics
 //! are centralized, Q(s, a_joint) on the global state.
 
@@ -18,7 +18,7 @@ use tch::{nn, nn::OptimizerConfig, Device, Kind, Tensor};
 pub use crate::seeds::EVALUATION_RUN_SEED as EVAL_RUN_SEED;
 use crate::seeds::{RESERVED_RUN_SEEDS, TD3_VALIDATION_RUN_SEED};
 
-/// Every TD3 hyperparameter, with SPEC §4's names and values.
+/// Every TD3 hyperparameter, with the names and values of docs/learning.md "Learning".
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Td3Config {
@@ -64,7 +64,7 @@ pub struct Td3Config {
     pub seed: u64,
     /// Learn a correction to the heuristic controller's action (residual policy learning) instead of the
     /// whole action: the actor starts at the heuristic and the critic only has to rank departures from
-    /// it. Plain TD3 (SPEC §4) when false.
+    /// it. Plain TD3 (docs/learning.md "Learning") when false.
     pub residual_on_heuristic: bool,
 }
 

@@ -1,4 +1,4 @@
-//! OpenStreetMap extracts to AERIS road scenes (SPEC §6).
+//! OpenStreetMap extracts to AERIS road scenes (docs/world-model.md "Road maps (OpenStreetMap)").
 //!
 //! [`read()`] loads the road ways of an `.osm.pbf` (crate `osmpbf`), `.osm` XML or `.osm.bz2` file;
 //! [`Window`] crops a square around a latitude/longitude, projects it to local metres and builds the road

@@ -29,7 +29,7 @@ struct Cli {
 
 #[derive(clap::Args, Debug)]
 struct WorldArgs {
-    /// World config YAML (SPEC defaults for what it leaves out).
+    /// World config YAML (docs/world-model.md defaults for what it leaves out).
     #[arg(long)]
     config: Option<PathBuf>,
     /// Fleet size M.
@@ -190,7 +190,7 @@ enum Command {
         world: WorldArgs,
         #[arg(long, default_value = "smoke", value_parser = PossibleValuesParser::new(aeris_learn::PRESETS))]
         preset: String,
-        /// YAML or JSON file with TD3 hyperparameters overriding the preset's (SPEC §4 names).
+        /// YAML or JSON file with TD3 hyperparameters overriding the preset's (names as in docs/learning.md).
         #[arg(long)]
         td3_config: Option<PathBuf>,
         #[arg(long, default_value_t = 1)]

@@ -1,5 +1,5 @@
 //! The world node: owns the ISAC world model, publishes each UAV's observation, waits for each UAV's action
-//! for the same (episode, slot) up to a deadline, steps, and publishes the outcome (SPEC §2).
+//! for the same (episode, slot) up to a deadline, steps, and publishes the outcome (docs/ros2.md "The ROS 2 graph").
 //!
 //! Lockstep protocol: the observation of a slot is re-published every `retry_ms` to the UAVs that have not
 //! answered yet (an actor answers a repeated observation with the action it already chose), so a message

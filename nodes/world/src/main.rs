@@ -14,7 +14,7 @@ use std::path::PathBuf;
     about = "AERIS world node: the ISAC world in lockstep with one actor node per UAV over ROS 2"
 )]
 struct Flags {
-    /// World config YAML (the `world` parameters; SPEC defaults for what it leaves out).
+    /// World config YAML (the `world` parameters; docs/world-model.md defaults for what it leaves out).
     #[arg(long)]
     config: Option<PathBuf>,
     /// Fleet size M (`world.num_uavs`).

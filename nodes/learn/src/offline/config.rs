@@ -1,4 +1,5 @@
-//! Every offline hyperparameter in one struct, with the paper's (Table I, SPEC §4) names and values, and
+//! Every offline hyperparameter in one struct, with the paper's (Table I, docs/learning.md "Learning") names and
+//! values, and
 //! the three presets. A YAML or JSON file overrides any subset (`trainer train --algo-config FILE`).
 
 use super::ranker::RankerKind;
