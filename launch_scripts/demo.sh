@@ -7,7 +7,7 @@ set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$root"
 ./launch_scripts/setup.sh
-cargo build --release --locked -q --bins
+./launch_scripts/build.sh
 model="$root/launch_scripts/models/star_crdt_m3_cpu.safetensors"
 policy=(--policy heuristic)
 if [ -e "$model" ]; then

@@ -52,7 +52,7 @@ done
     { echo "fleet.sh: --namespace must be an absolute ROS namespace like /fleet_a, got '$ns'" >&2; exit 2; }
 
 if ((build)); then
-    (cd "$root" && cargo build --release --locked -q -p aeris-world -p aeris-actor -p aeris-recorder) || exit 1
+    "$root/launch_scripts/build.sh" -p aeris-world -p aeris-actor -p aeris-recorder || exit 1
 fi
 bin="$root/target/release"
 [ -n "$out" ] || out=$(mktemp -d "${TMPDIR:-/tmp}/aeris-fleet.XXXXXX")

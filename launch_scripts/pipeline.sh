@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The paper's experiments, from log to report, resumable (finished runs are not redone):
 #   1 TD3 behavior controller   2 frozen log through the node graph (collect.sh)
-#   3 offline training: 8 methods x seeds   4 evaluation: random mobility M=3 (+ support test), scale M=3..8
+#   3 offline training: 9 methods x seeds   4 evaluation: random mobility M=3 (+ support test), scale M=3..8
 #   5 report: RESULTS/REPORT.md + RESULTS/plots/*.png
 #
 #   pipeline.sh --preset smoke|cpu|paper [--seeds "1 2 3"] [--results DIR] [--runs DIR] [--log BAG]
@@ -45,7 +45,7 @@ case "$preset" in
 esac
 : "${results:=$root/results/$preset}" "${runs:=$root/results/local/$preset/runs}"
 : "${log:=$root/bags/local/log_${preset}_m3}" "${td3:=$root/results/local/td3_$preset}"
-methods="star_crdt crdt dt bc td3_bc crr omiga omar"
+methods="star_crdt star_crdt_iql crdt dt bc td3_bc crr omiga omar"
 # The pre-registered selection rule (README "Experiment protocol and results"): every method deploys its last
 # checkpoint. The log-only IQL score picks best.safetensors, kept only as a diagnostic.
 checkpoint=last

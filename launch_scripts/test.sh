@@ -6,4 +6,12 @@ root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$root"
 ./launch_scripts/setup.sh
 # Release mode: the SITL and training tests run real fleets and real libtorch steps.
-cargo test --workspace --release --locked "$@"
+if [ ! -e target/release/.aeris-tests-built ]; then
+    echo "[test] first release build of every crate and test target (the SITL tests then build the" \
+        "binaries once more with the workspace's features): tens of minutes on a 2-core machine;" \
+        "cargo's progress follows, then the tests" >&2
+fi
+status=0
+cargo test --workspace --release --locked "$@" || status=$?
+touch target/release/.aeris-tests-built
+exit "$status"

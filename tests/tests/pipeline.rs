@@ -32,9 +32,19 @@ fn smoke_pipeline_runs_end_to_end_and_reports_every_method() {
     let run = |label: &str| run_logged(dir.path(), label, workspace_root().join("launch_scripts/pipeline.sh"), &args);
     run("first");
     let report = std::fs::read_to_string(dir.path().join("results/REPORT.md")).unwrap();
-    for method in
-        ["STAR-CRDT", "CRDT", "DT", "BC", "TD3+BC", "CRR", "OMIGA", "OMAR", "TD3 (behavior)", "Heuristic (reference)"]
-    {
+    for method in [
+        "STAR-CRDT",
+        "STAR-CRDT (IQL critic)",
+        "CRDT",
+        "DT",
+        "BC",
+        "TD3+BC",
+        "CRR",
+        "OMIGA",
+        "OMAR",
+        "TD3 (behavior)",
+        "Heuristic (reference)",
+    ] {
         assert!(report.contains(&format!("| {method} | ")), "{method} missing from the report:\n{report}");
     }
     for section in [
@@ -54,6 +64,8 @@ fn smoke_pipeline_runs_end_to_end_and_reports_every_method() {
         "## Critic probe",
         "### Paired, per seed",
         "| STAR-CRDT − TD3+BC |",
+        "| STAR-CRDT − STAR-CRDT (IQL critic) |",
+        "STAR-CRDT's candidates are ranked by world-model slot reward",
         "Spearman",
         "| star_crdt/seed1, run critic |",
     ] {
@@ -63,10 +75,10 @@ fn smoke_pipeline_runs_end_to_end_and_reports_every_method() {
     for row in [
         "| 1 TD3 behavior controller | 1 run |",
         "| 2 frozen log (collect.sh) | 1 fleet over DDS |",
-        "| 3 offline training, seed1 | 8 runs |",
-        "| 3 offline training, seed2 | 8 runs |",
-        "| 4 evaluation, random_m3 | 18 evaluations |",
-        "| 4 evaluation, road scenes | 108 evaluations |",
+        "| 3 offline training, seed1 | 9 runs |",
+        "| 3 offline training, seed2 | 9 runs |",
+        "| 4 evaluation, random_m3 | 20 evaluations |",
+        "| 4 evaluation, road scenes | 120 evaluations |",
     ] {
         assert!(report.contains(row), "{row} missing:\n{report}");
     }
@@ -91,7 +103,7 @@ fn smoke_pipeline_runs_end_to_end_and_reports_every_method() {
                 .count()
         })
         .sum::<usize>();
-    assert_eq!(evaluations, 12 * (8 * 2 + 2), "8 methods × 2 seeds + TD3 + heuristic per protocol");
+    assert_eq!(evaluations, 12 * (9 * 2 + 2), "9 methods × 2 seeds + TD3 + heuristic per protocol");
     // The pre-registered rule: every method is evaluated at its last checkpoint.
     let star = std::fs::read_to_string(dir.path().join("results/eval/random_m3/star_crdt_seed1.json")).unwrap();
     assert!(star.contains("star_crdt/seed1/last.safetensors"), "{star}");
@@ -131,8 +143,8 @@ fn smoke_pipeline_runs_end_to_end_and_reports_every_method() {
         }
     }
     let unique: std::collections::BTreeSet<&String> = job_lines.iter().collect();
-    // TD3, the log, 16 trainings, 12 × 18 evaluations, the probe, the trajectory and the report.
-    assert_eq!((job_lines.len(), unique.len()), (1 + 1 + 16 + 12 * 18 + 2 + 1, job_lines.len()), "every job once");
+    // TD3, the log, 18 trainings, 12 × 20 evaluations, the probe, the trajectory and the report.
+    assert_eq!((job_lines.len(), unique.len()), (1 + 1 + 18 + 12 * 20 + 2 + 1, job_lines.len()), "every job once");
     assert!(std::fs::read_to_string(slurm.join("submit.sh")).unwrap().contains("--dependency=afterok:"));
 
     let jobs = dir.path().join("jobs");
@@ -151,7 +163,7 @@ fn smoke_pipeline_runs_end_to_end_and_reports_every_method() {
     };
     let (digest1, digest2) = (digest(&first.join("log")), digest(&second.join("log")));
     assert_eq!(digest1, digest2, "stage 2: the same flights were recorded into different datasets");
-    let runs: Vec<String> = ["star_crdt", "crdt", "dt", "bc", "td3_bc", "crr", "omiga", "omar"]
+    let runs: Vec<String> = aeris_learn::offline::ALGORITHMS
         .iter()
         .flat_map(|a| [1, 2].map(|s| format!("runs/{a}/seed{s}/last.safetensors")))
         .collect();

@@ -99,11 +99,15 @@ pub fn load_data(bag: &Path, salvage: bool, keep_incomplete: bool, cfg: &Offline
 pub fn run(args: TrainArgs) -> Result<String> {
     let TrainArgs { world, algorithm, bag, config: cfg, out, cuda, salvage, keep_incomplete, ros } = args;
     let mut data = load_data(bag, salvage, keep_incomplete, &cfg)?;
-    data.world = Some(isac::WorldConfig { num_uavs: data.num_uavs, ..world });
+    data.world = isac::WorldConfig { num_uavs: data.num_uavs, ..world };
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     std::fs::write(
         out.join("config.json"),
-        serde_json::to_string_pretty(&serde_json::json!({ "algorithm": algorithm, "bag": bag, "config": &cfg }))?,
+        serde_json::to_string_pretty(&serde_json::json!({
+            "algorithm": algorithm,
+            "bag": bag,
+            "config": aeris_learn::offline::algorithm_config(algorithm, &cfg)
+        }))?,
     )?;
     let mut topic = match &ros {
         Some(r) => match ProgressTopic::new(r) {

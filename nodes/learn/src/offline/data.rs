@@ -60,8 +60,10 @@ pub struct OfflineData {
     pub return_scale: f64,
     /// R̂ a deployed return-conditioned actor starts from (best local episode return of the training log).
     pub target_return: f64,
-    /// The world the log was recorded in, where the caller knows it (the slot-reward ranker needs it).
-    pub world: Option<isac::WorldConfig>,
+    /// The world the log was recorded in: the default world with the log's fleet size unless the caller
+    /// sets another (`trainer train --config/--roads`). The slot-reward ranker recomputes the logged
+    /// rewards in it and refuses a world that does not reproduce them.
+    pub world: isac::WorldConfig,
 }
 
 /// Centralized transitions: s `[B,S]`, a `[B,M·6]`, r `[B]`, s' `[B,S]`, o `[B,M,n]`, o' `[B,M,n]`, and the
@@ -194,7 +196,7 @@ impl OfflineData {
             reward_scale: 1.0,
             return_scale: 1.0,
             target_return: 0.0,
-            world: None,
+            world: isac::WorldConfig { num_uavs: m, ..Default::default() },
         };
         // Statistics come from the training episodes (all of them when nothing is held out).
         let is_train = |i: usize| held_out == 0 || !validation_ids.contains(&i);

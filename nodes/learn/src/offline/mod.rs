@@ -37,7 +37,19 @@ use tch::{nn, Device, Kind, Tensor};
 pub type Losses = Vec<(&'static str, f64)>;
 
 /// Every method in the comparison, in the report's order.
-pub const ALGORITHMS: [&str; 8] = ["star_crdt", "crdt", "dt", "bc", "td3_bc", "crr", "omiga", "omar"];
+/// `star_crdt_iql` is the ablation: STAR-CRDT ranking with the paper's centralized IQL critic whatever
+/// ranker the preset chose (see [`algorithm_config`]).
+pub const ALGORITHMS: [&str; 9] = ["star_crdt", "star_crdt_iql", "crdt", "dt", "bc", "td3_bc", "crr", "omiga", "omar"];
+
+/// The config algorithm `name` runs with: `cfg`, except that the `star_crdt_iql` ablation ranks with the
+/// IQL critic. Training saves this one, so a run's `config.json` says what it ran.
+pub fn algorithm_config(name: &str, cfg: &OfflineConfig) -> OfflineConfig {
+    let mut cfg = cfg.clone();
+    if name == "star_crdt_iql" {
+        cfg.star_crdt.ranker = ranker::RankerKind::Iql;
+    }
+    cfg
+}
 
 /// What the driver needs from an algorithm.
 pub trait OfflineAlgorithm {
@@ -74,6 +86,12 @@ pub fn build(
 ) -> Result<Box<dyn OfflineAlgorithm>, LearnError> {
     Ok(match name {
         "star_crdt" => Box::new(star_crdt::StarCrdt::new(cfg, data, device, star_crdt::Variant::StarCrdt)?),
+        "star_crdt_iql" => Box::new(star_crdt::StarCrdt::new(
+            &algorithm_config(name, cfg),
+            data,
+            device,
+            star_crdt::Variant::StarCrdtIql,
+        )?),
         "crdt" => Box::new(crdt::new(cfg, data, device)?),
         "dt" => Box::new(dt::Dt::new(cfg, data, device)?),
         "bc" => Box::new(bc::Bc::new(cfg, data, device)?),
@@ -207,7 +225,7 @@ pub fn run_critics(
     let mut critics = Vec::new();
     for (label, prefix, owned) in [
         ("validation critic", "validation_", true),
-        ("run critic", "algo_", matches!(algorithm.as_str(), "star_crdt" | "crdt")),
+        ("run critic", "algo_", matches!(algorithm.as_str(), "star_crdt" | "star_crdt_iql" | "crdt")),
     ] {
         if !owned {
             continue;
@@ -257,6 +275,7 @@ pub fn train(
     device: Device,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<OfflineOutcome, LearnError> {
+    let cfg = &algorithm_config(algorithm, cfg);
     cfg.validate()?;
     let io =
         |e: std::io::Error, p: &Path| LearnError::Checkpoint { path: p.display().to_string(), reason: e.to_string() };

@@ -148,6 +148,9 @@ pub fn teacher(anchor: &Tensor, rectified: &Tensor, tau: &Tensor) -> Tensor {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Variant {
     StarCrdt,
+    /// STAR-CRDT named as its ablation `star_crdt_iql`, built from a config whose ranker is the IQL critic
+    /// (`offline::algorithm_config`).
+    StarCrdtIql,
     /// No candidate search, no trust gate, no teacher.
     Crdt,
 }
@@ -171,7 +174,7 @@ impl StarCrdt {
     pub fn new(cfg: &OfflineConfig, data: &OfflineData, device: Device, variant: Variant) -> Result<Self, LearnError> {
         let star = &cfg.star_crdt;
         // CRDT has no search: its ranker is never read.
-        let kind = if variant == Variant::StarCrdt { star.ranker } else { RankerKind::Iql };
+        let kind = if variant == Variant::Crdt { RankerKind::Iql } else { star.ranker };
         if star.ensemble > REWARD_STORES.len() {
             return Err(LearnError::Other(format!(
                 "offline config: `star_crdt.ensemble` is at most {}",
@@ -183,13 +186,8 @@ impl StarCrdt {
             actor: SequenceActor::new(cfg, data, device)?,
             critic: IqlCritic::new(data, cfg, device)?,
             models: RankerModels::new(kind, star.ensemble, data, cfg, device)?,
-            slot_reward: match (kind, &data.world) {
-                (RankerKind::SlotReward, Some(world)) => Some(SlotRewardModel::new(data, world)?),
-                (RankerKind::SlotReward, None) => {
-                    return Err(LearnError::Other(
-                        "STAR-CRDT's slot-reward ranker needs the world config the log was recorded with".into(),
-                    ))
-                }
+            slot_reward: match kind {
+                RankerKind::SlotReward => Some(SlotRewardModel::new(data, &data.world)?),
                 _ => None,
             },
             cfg: cfg.clone(),
@@ -199,7 +197,7 @@ impl StarCrdt {
 
     fn ranker(&self) -> Ranker<'_> {
         Ranker {
-            kind: if self.variant == Variant::StarCrdt { self.cfg.star_crdt.ranker } else { RankerKind::Iql },
+            kind: if self.variant == Variant::Crdt { RankerKind::Iql } else { self.cfg.star_crdt.ranker },
             critic: &self.critic,
             models: &self.models,
             slot_reward: self.slot_reward.as_ref(),
@@ -224,6 +222,7 @@ impl OfflineAlgorithm for StarCrdt {
     fn name(&self) -> &'static str {
         match self.variant {
             Variant::StarCrdt => "star_crdt",
+            Variant::StarCrdtIql => "star_crdt_iql",
             Variant::Crdt => "crdt",
         }
     }
@@ -268,7 +267,7 @@ impl OfflineAlgorithm for StarCrdt {
             ("r_q", r_q.double_value(&[])),
         ]);
 
-        if self.variant == Variant::StarCrdt {
+        if self.variant != Variant::Crdt {
             let next_state = data.next_states(&slots, self.device);
             let ranker = self.ranker();
             let query = |rows: &Tensor, joint: &Tensor| {

@@ -8,9 +8,12 @@ use statrs::distribution::{ContinuousCDF, StudentsT};
 use std::collections::BTreeMap;
 use std::path::Path;
 
-/// Report order and names; the last two are references, not offline methods.
-pub(super) const METHODS: [(&str, &str); 10] = [
+/// Report order and names; the last two are references, not offline methods. STAR-CRDT ranks with the
+/// preset's ranker (cpu: the world model's slot reward, not the paper's method); its ablation with the
+/// paper's IQL critic is its own row and no baseline.
+pub(super) const METHODS: [(&str, &str); 11] = [
     ("star_crdt", "STAR-CRDT"),
+    ("star_crdt_iql", "STAR-CRDT (IQL critic)"),
     ("crdt", "CRDT"),
     ("dt", "DT"),
     ("bc", "BC"),

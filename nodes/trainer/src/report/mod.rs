@@ -156,7 +156,7 @@ fn improvements(est: &BTreeMap<String, Vec<Estimate>>) -> String {
         let baselines = METHODS
             .iter()
             .map(|(k, _)| *k)
-            .filter(|k| !matches!(*k, "star_crdt" | "heuristic") && est.contains_key(*k));
+            .filter(|k| !matches!(*k, "star_crdt" | "star_crdt_iql" | "heuristic") && est.contains_key(*k));
         let best = baselines.max_by(|a, b| {
             let (x, y) = (est[*a][mi].mean, est[*b][mi].mean);
             if metric.higher_is_better {
@@ -210,6 +210,25 @@ fn bars(evals: &BTreeMap<String, Vec<Evaluation>>, est: &BTreeMap<String, Vec<Es
             (format!("{}{}", m.name, if m.higher_is_better { " ↑" } else { " ↓" }), bars)
         })
         .collect()
+}
+
+/// Which ranker the STAR-CRDT row's runs searched with, from the first run's saved config: the reader
+/// must know when it is the world model's slot reward, which is not the paper's method.
+fn star_crdt_ranker(runs: &Path) -> String {
+    let first = std::fs::read_dir(runs.join("star_crdt")).ok().and_then(|dir| {
+        let mut seeds: Vec<_> = dir.flatten().map(|e| e.path()).filter(|p| p.join("state").is_dir()).collect();
+        seeds.sort();
+        seeds.into_iter().next()
+    });
+    let Some(Ok((_, cfg))) = first.map(|run| aeris_learn::offline::read_run(&run)) else { return String::new() };
+    let ranker = cfg.star_crdt.ranker;
+    let note = if ranker == aeris_learn::offline::ranker::RankerKind::SlotReward {
+        ": the ISAC world model's exact slot reward at the logged end-of-slot geometry, part of the problem \
+        but not the paper's method; STAR-CRDT (IQL critic) is the paper's ranker"
+    } else {
+        ""
+    };
+    format!("\nSTAR-CRDT's candidates are ranked by {}{note}.\n", ranker.label())
 }
 
 /// STAR-CRDT against `other`, seed by seed on the same evaluation episodes: per metric the mean paired
@@ -380,9 +399,10 @@ pub fn write(results: &Path, runs: &Path, preset: &str, inputs: StageInputs) -> 
         );
         let (table, est) = metric_table(&random);
         md.push_str(&table);
+        md.push_str(&star_crdt_ranker(runs));
         let _ = writeln!(md, "\n### STAR-CRDT against the strongest baseline\n\n{}", improvements(&est));
         md.push_str("\n### Paired, per seed\n\n");
-        for other in ["crdt", "td3_bc", "td3"] {
+        for other in ["star_crdt_iql", "crdt", "td3_bc", "td3"] {
             if let Some(table) = paired_comparison(&random, other) {
                 md.push_str(&table);
                 md.push('\n');
