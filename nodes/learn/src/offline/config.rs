@@ -386,8 +386,9 @@ impl OfflineConfig {
                 // lr 1e-3, dropout 0, no timestep input: the settings rule's choice (actor probe, seed 1,
                 // docs/learning.md).
                 dt: DtConfig { learning_rate: 1e-3, warmup_steps: 250, ..DtConfig::default() },
-                // The ranker rule's choice (README, 2026-12-17; docs/learning.md "Ranker probe"): the only
-                // ranker whose picks gained on both probed logs; κ = 0, the gate being open at every κ.
+                // The ranker rule's choice (README, 2026-12-17; docs/learning.md "The four rankers at the
+                // cpu run's budget"): the only ranker whose picks gained on both probed logs; κ = 0, the
+                // gate being open at every κ.
                 star_crdt: StarCrdtConfig { ranker: RankerKind::SlotReward, ..StarCrdtConfig::default() },
                 ..paper
             },
