@@ -7,9 +7,9 @@ cd "$root"
 ./launch_scripts/setup.sh
 # Release mode: the SITL and training tests run real fleets and real libtorch steps.
 if [ ! -e target/release/.aeris-tests-built ]; then
-    echo "[test] first release build of every crate and test target (the SITL tests then build the" \
-        "binaries once more with the workspace's features): tens of minutes on a 2-core machine;" \
-        "cargo's progress follows, then the tests" >&2
+    echo "[test] first release build of every crate and test target: about 14 minutes on a 2-core" \
+        "machine, and the SITL tests then build the binaries once more with the workspace's features" \
+        "(about 4 minutes); cargo's progress follows, then the tests" >&2
 fi
 status=0
 cargo test --workspace --release --locked "$@" || status=$?
