@@ -1,6 +1,5 @@
 # The world model's constants (docs/world-model.md "World model"). Every key is optional: a missing one takes the
-# default shown.
-# Load with `--config launch_scripts/config/world.yaml`; unknown keys are an error that names the key.
+# default shown. Load with `--config launch_scripts/config/world.yaml`; unknown keys are an error that names the key.
 area_x: 500.0                 # Lx, m
 area_y: 500.0                 # Ly, m
 horizon: 200                  # T, slots per episode

@@ -31,7 +31,8 @@ pub enum Mobility {
     Road,
 }
 
-/// Reward weights (docs/world-model.md "World model": r = λ_r U_comm + λ_p P_pass + λ_m M_sen − ζ N_vio − c_col N_col).
+/// Reward weights (docs/world-model.md "World model": r = λ_r U_comm + λ_p P_pass + λ_m M_sen − ζ N_vio − c_col
+/// N_col).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RewardWeights {

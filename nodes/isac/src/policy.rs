@@ -70,11 +70,9 @@ impl BatchPolicy for PerRow {
     }
 }
 
-/// Flies toward the centroid of its users and targets at altitude, steers the beams straight at the users
-/// and splits power evenly. Calibrates the world model (docs/world-model.md "World model") and is the baseline a
-/// learned policy
-/// should beat. Serializable, so a checkpoint that learned a correction to it carries the controller it
-/// corrects.
+/// Flies toward the centroid of its users and targets at altitude, steers the beams straight at the users and splits
+/// power evenly. Calibrates the world model (docs/world-model.md "World model") and is the baseline a learned policy
+/// should beat. Serializable, so a checkpoint that learned a correction to it carries the controller it corrects.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct HeuristicPolicy {
     layout: ObservationLayout,

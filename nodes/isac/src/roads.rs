@@ -1,7 +1,6 @@
 //! Road graphs for road-constrained ground mobility (docs/world-model.md "World model" and "Road maps
-//! (OpenStreetMap)"): the graph, the scene file that ships it,
-//! an entity's place on it and its walk, and synthetic scenes for tests. Loading OpenStreetMap data lives in
-//! the `aeris-osm` crate; this module only knows local metres.
+//! (OpenStreetMap)"): the graph, the scene file that ships it, an entity's place on it and its walk, and synthetic
+//! scenes for tests. Loading OpenStreetMap data lives in the `aeris-osm` crate; this module only knows local metres.
 
 use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};

@@ -1,6 +1,5 @@
 //! One episode of the multi-UAV ISAC world (docs/world-model.md "World model"). The world node steps this same type
-//! once per slot,
-//! and the in-process simulator and trainers step it (or a batch of it) as fast as they can.
+//! once per slot, and the in-process simulator and trainers step it (or a batch of it) as fast as they can.
 
 use crate::action::{resolve_action, Action, ActionStatus, FALLBACK_ACTION};
 use crate::channel::{fill_steering, gain_between, geometry, link, Link, C64};

@@ -1,6 +1,6 @@
-//! The world model's calibration (docs/world-model.md "World model"): the heuristic controller at M = 3 over 20 seeded
-//! episodes
-//! lands near the paper's ranges. The figures are printed (`cargo test -p isac --test calibration -- --nocapture`).
+//! The world model's calibration (docs/world-model.md "World model"): the heuristic controller at M = 3 over 20
+//! seeded episodes lands near the paper's ranges. The figures are printed
+//! (`cargo test -p isac --test calibration -- --nocapture`).
 
 use isac::{episode_seed, format_table, rollout, HeuristicPolicy, Policy, World, WorldConfig};
 

@@ -1,7 +1,7 @@
 //! TD3, online and in-process on the batched world: the behavior controller that builds the flight log
 //! (docs/learning.md "Learning": γ 0.99, τ 0.005, policy delay 2, target noise 0.2 clipped 0.5, Adam 3e-4, batch 256,
-//! 256-256 ReLU). One actor is shared by every UAV and sees only its local observation; the twin critics
-//! are centralized, Q(s, a_joint) on the global state.
+//! 256-256 ReLU). One actor is shared by every UAV and sees only its local observation; the twin critics are
+//! centralized, Q(s, a_joint) on the global state.
 
 use crate::checkpoint::{self, base_actions, Architecture, Normalization, Sidecar};
 use crate::nets::{MlpActor, MlpConfig, TwinCritic};
@@ -62,9 +62,9 @@ pub struct Td3Config {
     /// the best of many checkpoints on `eval_episodes` is biased upward by the pick itself.
     pub confirm_episodes: usize,
     pub seed: u64,
-    /// Learn a correction to the heuristic controller's action (residual policy learning) instead of the
-    /// whole action: the actor starts at the heuristic and the critic only has to rank departures from
-    /// it. Plain TD3 (docs/learning.md "Learning") when false.
+    /// Learn a correction to the heuristic controller's action (residual policy learning) instead of the whole
+    /// action: the actor starts at the heuristic and the critic only has to rank departures from it. Plain TD3
+    /// (docs/learning.md "Learning") when false.
     pub residual_on_heuristic: bool,
 }
 

@@ -96,8 +96,7 @@ impl MlpActor {
 }
 
 /// Twin Q networks Q_j(s, a) on a state and an action vector (the centralized critics of docs/learning.md "Learning"
-/// take the
-/// global state and the joint action).
+/// take the global state and the joint action).
 #[derive(Debug)]
 pub struct TwinCritic {
     q1: Mlp,

@@ -1,7 +1,6 @@
-//! ROS 2 plumbing shared by the AERIS nodes, on ros2-client (real DDS, no ROS install): the command-line
-//! and parameter conventions, the topic and QoS contract of docs/ros2.md "The ROS 2 graph", node start-up with the
-//! domain id from
-//! `ROS_DOMAIN_ID`, and clean shutdown on SIGINT/SIGTERM.
+//! ROS 2 plumbing shared by the AERIS nodes, on ros2-client (real DDS, no ROS install): the command-line and
+//! parameter conventions, the topic and QoS contract of docs/ros2.md "The ROS 2 graph", node start-up with the domain
+//! id from `ROS_DOMAIN_ID`, and clean shutdown on SIGINT/SIGTERM.
 
 pub mod args;
 pub mod logging;

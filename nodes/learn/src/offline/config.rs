@@ -1,6 +1,5 @@
 //! Every offline hyperparameter in one struct, with the paper's (Table I, docs/learning.md "Learning") names and
-//! values, and
-//! the three presets. A YAML or JSON file overrides any subset (`trainer train --algo-config FILE`).
+//! values, and the three presets. A YAML or JSON file overrides any subset (`trainer train --algo-config FILE`).
 
 use super::ranker::RankerKind;
 use crate::nets::TimestepInput;
@@ -356,9 +355,9 @@ impl Default for OfflineConfig {
 
 impl OfflineConfig {
     /// `paper`: Table I sizes (for a GPU). `cpu`: Transformer 128 wide, 3 layers, 4 heads, context 1 without
-    /// action tokens (the validation pilots: every longer local history flew worse, see README "Experiment
-    /// protocol and results"); critics 256-256; 256 slots per step for every actor; 2,500 steps; the
-    /// Transformer optimizer chosen by the pre-registered rule on the log's validation split (docs/learning.md).
+    /// action tokens (the validation pilots: every longer local history flew worse, see README "Experiment protocol
+    /// and results"); critics 256-256; 256 slots per step for every actor; 2,500 steps; the Transformer optimizer
+    /// chosen by the pre-registered rule on the log's validation split (docs/learning.md).
     /// `smoke`: seconds, for tests.
     pub fn preset(name: &str) -> Result<Self, LearnError> {
         let paper = OfflineConfig::default();

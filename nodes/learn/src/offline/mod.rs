@@ -1,8 +1,7 @@
 //! Offline policy improvement from a frozen log (docs/learning.md "Learning"): STAR-CRDT and the seven baselines, one
-//! file
-//! each behind [`OfflineAlgorithm`], every hyperparameter in [`OfflineConfig`] with the paper's names, and
-//! one driver ([`train`]) that runs any of them the same way: same log, same gradient-step budget, the same
-//! log-only validation criterion for the best checkpoint, a training curve, resumable state.
+//! file each behind [`OfflineAlgorithm`], every hyperparameter in [`OfflineConfig`] with the paper's names, and one
+//! driver ([`train`]) that runs any of them the same way: same log, same gradient-step budget, the same log-only
+//! validation criterion for the best checkpoint, a training curve, resumable state.
 
 pub mod actor_probe;
 pub mod actors;
