@@ -38,23 +38,25 @@ while (($#)); do
     esac
 done
 case "$preset" in
-    smoke) : "${seeds:=1 2}"; episodes=5; scale_episodes=2 ;;
-    cpu) : "${seeds:=1 2 3 4 5}"; episodes=50; scale_episodes=10 ;;
-    paper) : "${seeds:=1 2 3 4 5}"; episodes=50; scale_episodes=50 ;;
+    smoke|cpu|paper) ;;
     *) echo "pipeline.sh: --preset smoke|cpu|paper is required" >&2; exit 2 ;;
 esac
 : "${results:=$root/results/$preset}" "${runs:=$root/results/local/$preset/runs}"
-: "${log:=$root/bags/local/log_${preset}_m3}" "${td3:=$root/results/local/td3_$preset}"
-methods="star_crdt star_crdt_iql crdt dt bc td3_bc crr omiga omar"
-# The pre-registered selection rule (README "Experiment protocol and results"): every method deploys its last
-# checkpoint. The log-only IQL score picks best.safetensors, kept only as a diagnostic.
-checkpoint=last
-scale_uavs="3 4 5 6 8"
-# Zero-shot road-map deployment (README "Experiment protocol and results"): the shipped OSM scenes at M = 3 and 6.
-road_scenes="helsinki_grid kotka_corridor kotka_sparse"
-road_uavs="3 6"
+: "${td3:=$root/results/local/td3_$preset}"
 scenes_dir="$root/launch_scripts/scenes"
 bin="$root/target/release"
+if ((build)) && [ -z "$write_jobs" ]; then
+    "$root/launch_scripts/setup.sh"
+    (cd "$root" && cargo build --release --bins --quiet)
+fi
+[ -x "$bin/trainer" ] || { echo "pipeline.sh: no $bin/trainer (build it: launch_scripts/build.sh)" >&2; exit 1; }
+# The methods, seeds, episode counts, protocols and the deployed checkpoint (the pre-registered selection
+# rule: every method deploys its last one) come from the trainer, the same values the report reads.
+user_seeds=$seeds
+eval "$("$bin/trainer" plan --preset "$preset")"
+seeds=${user_seeds:-$seeds}
+first_seed=${seeds%% *}
+: "${log:=$root/bags/local/log_${preset}_m$log_uavs}"
 mkdir -p "$results" "$runs"
 times="$results/stage_times.tsv" commands="$results/commands.txt"
 jobs_dir=${write_jobs:-$results/jobs}
@@ -85,14 +87,10 @@ run_stage() {
     printf '%s\t%s\tran\n' "$name" "$((SECONDS - start))" >> "$times"
 }
 
-if ((build)) && [ -z "$write_jobs" ]; then
-    "$root/launch_scripts/setup.sh"
-    (cd "$root" && cargo build --release --bins --quiet)
-fi
 trainer=$(q "$bin/trainer")
 
 # 1 TD3 behavior controller.
-job 1-td3.jobs "$td3/td3_best.safetensors" "$trainer td3 --preset $preset --seed 1 --out $(q "$td3")"
+job 1-td3.jobs "$td3/td3_best.safetensors" "$trainer td3 --preset $preset --seed $td3_seed --out $(q "$td3")"
 # 2 The frozen log, recorded from the node graph; 2b the σ = 0.3 sensitivity log (same TD3 checkpoint and
 # episodes, more exploration noise): recorded and inspected so the report can say how the log's quality
 # moves with σ; not trained on by the protocol. Each is a whole fleet over DDS: one job at a time.
@@ -123,22 +121,20 @@ protocol() {
         job 4-evaluate.jobs "$out" "mkdir -p $(q "$dir") && $trainer evaluate --policy $(q "$policy") $flags --out $(q "$out") > $(q "${out%.json}.log") 2>&1"
     done
 }
-protocol "$results/eval/random_m3" "--support-bag $(q "$log")" --episodes "$episodes"
-for m in $scale_uavs; do
-    protocol "$results/eval/scale_m$m" "" --episodes "$scale_episodes" --uavs "$m"
-done
-for scene in $road_scenes; do for m in $road_uavs; do
-    protocol "$results/eval/road_${scene}_m$m" "" --roads "$(q "$scenes_dir/$scene.yaml")" --uavs "$m" --episodes "$scale_episodes"
-done; done
+while read -r folder support n uavs scene; do
+    flags=(--episodes "$n" --uavs "$uavs")
+    [ "$scene" = - ] || flags+=(--roads "$(q "$scenes_dir/$scene.yaml")")
+    if [ "$support" = yes ]; then support="--support-bag $(q "$log")"; else support=""; fi
+    protocol "$results/eval/$folder" "$support" "${flags[@]}"
+done <<< "$protocol_lines"
 # 5 The critic probe of every trained run (log data only: can its critics rank beam corrections?) and one
 # representative STAR-CRDT rollout on the dense road scene (the paper's Fig. 8); 6 the report.
 probe_runs=""
 for seed in $seeds; do for algo in $methods; do probe_runs="$probe_runs --run $(q "$runs/$algo/seed$seed")"; done; done
 probe=$(q "$results/critic_probe")
 job 5-probe.jobs "$results/critic_probe.md" "$trainer critic-probe --bag $(q "$log") --out $probe.json$probe_runs > $probe.md.tmp && mv $probe.md.tmp $probe.md"
-first_seed=${seeds%% *}
 trajectory="$results/plots/road_trajectory.png"
-job 5-probe.jobs "$trajectory" "$trainer trajectory --policy $(q "$runs/star_crdt/seed$first_seed/$checkpoint.safetensors") --roads $(q "$scenes_dir/helsinki_grid.yaml") --out $(q "$trajectory") >&2"
+job 5-probe.jobs "$trajectory" "$trainer trajectory --policy $(q "$runs/$deployed_method/seed$first_seed/$checkpoint.safetensors") --roads $(q "$scenes_dir/$trajectory_scene.yaml") --out $(q "$trajectory") >&2"
 echo "$trainer report --results $(q "$results") --runs $(q "$runs") --preset $preset --td3 $(q "$td3") --log $(q "$log")" > "$jobs_dir/6-report.jobs"
 
 if [ -n "$write_jobs" ]; then
@@ -182,7 +178,7 @@ fi
 
 # Collections of a fleet over DDS run one at a time; everything else --parallel at a time.
 run_stage "1 TD3 behavior controller" 1-td3.jobs
-grep -q "trainer td3" "$commands" || echo "trainer td3 --preset $preset --seed 1 --out $td3" >> "$commands"
+grep -q "trainer td3" "$commands" || echo "trainer td3 --preset $preset --seed $td3_seed --out $td3" >> "$commands"
 parallel_all=$parallel parallel=1
 run_stage "2 frozen logs (collect.sh)" 2-log.jobs
 parallel=$parallel_all
@@ -190,10 +186,10 @@ grep -q "collect.sh" "$commands" || echo "launch_scripts/collect.sh --preset $pr
 run_stage "3 offline training" 3-train.jobs
 grep -q "trainer train" "$commands" || echo "trainer train --algo ALGO --bag $log --preset $preset --seed SEED --threads 1 --out $runs/ALGO/seedSEED   # ALGO in $methods, SEED in $seeds" >> "$commands"
 run_stage "4 evaluation" 4-evaluate.jobs
-grep -q "trainer evaluate" "$commands" || echo "trainer evaluate --policy RUN/$checkpoint.safetensors --episodes $episodes --support-bag $log --out $results/eval/random_m3/ALGO_seedSEED.json   # scale: --uavs M --episodes $scale_episodes; roads: --roads launch_scripts/scenes/SCENE.yaml --uavs M --episodes $scale_episodes" >> "$commands"
+grep -q "trainer evaluate" "$commands" || echo "trainer evaluate --policy RUN/$checkpoint.safetensors --episodes $episodes --support-bag $log --out $results/eval/$random_protocol/ALGO_seedSEED.json   # scale: --uavs M --episodes $scale_episodes; roads: --roads launch_scripts/scenes/SCENE.yaml --uavs M --episodes $scale_episodes" >> "$commands"
 run_stage "5 critic probe and road trajectory" 5-probe.jobs
 grep -q "trainer critic-probe" "$commands" || echo "trainer critic-probe --bag $log --run RUN ... --out $results/critic_probe.json   # every trained run" >> "$commands"
-grep -q "trainer trajectory" "$commands" || echo "trainer trajectory --policy $runs/star_crdt/seed$first_seed/$checkpoint.safetensors --roads $scenes_dir/helsinki_grid.yaml --out $trajectory" >> "$commands"
+grep -q "trainer trajectory" "$commands" || echo "trainer trajectory --policy $runs/$deployed_method/seed$first_seed/$checkpoint.safetensors --roads $scenes_dir/$trajectory_scene.yaml --out $trajectory" >> "$commands"
 start=$SECONDS
 bash "$jobs_dir/6-report.jobs"
 printf '6 report\t%s\tran\n' "$((SECONDS - start))" >> "$times"
@@ -202,8 +198,8 @@ grep -q "trainer report" "$commands" || echo "trainer report --results $results 
 if ((export_default)); then
     models="$root/launch_scripts/models"
     mkdir -p "$models"
-    cp "$runs/star_crdt/seed1/$checkpoint.safetensors" "$models/star_crdt_m3_$preset.safetensors"
-    cp "$runs/star_crdt/seed1/$checkpoint.json" "$models/star_crdt_m3_$preset.json"
-    say "exported $models/star_crdt_m3_$preset.safetensors"
+    cp "$runs/$deployed_method/seed$embedded_seed/$checkpoint.safetensors" "$models/${deployed_method}_m${log_uavs}_$preset.safetensors"
+    cp "$runs/$deployed_method/seed$embedded_seed/$checkpoint.json" "$models/${deployed_method}_m${log_uavs}_$preset.json"
+    say "exported $models/${deployed_method}_m${log_uavs}_$preset.safetensors"
 fi
 say "done: $results/REPORT.md"

@@ -6,10 +6,13 @@
 #
 #   security.sh --keystore DIR [--uavs M] [--enclave /name ...]
 #
-# Enclaves: /world, /recorder, /player, /aeris_topic, /trainer and /uavN/actor for N < M (default 3).
-# Permissions: every node may subscribe to every topic; it may publish only its own: an actor
-# rt/uavN/* (its action), the world rt/uav*/observation, rt/world/*, rt/clock; every node the ROS graph topics
-# (ros_discovery_info, rt/rosout, rt/parameter_events) and services. Run nodes with
+# Enclaves and permissions come from the topic contract (msgs/src/contract.rs, printed by
+# `aeris-topic enclaves --uavs M`, default 3): one enclave per node of the fleet, each allowed to publish
+# only its own topics (the world its observations, state, episode, markers and clock; actor N its action;
+# the recorder its status; the trainer its progress; the player anything it replays) plus the ROS graph
+# topics (ros_discovery_info, rt/rosout, rt/parameter_events) and services; every node may subscribe to
+# every topic. Needs the built aeris-topic (launch_scripts/build.sh; AERIS_BIN=DIR for another build
+# folder). Run nodes with
 #   ROS_SECURITY_ENABLE=true ROS_SECURITY_STRATEGY=Enforce ROS_SECURITY_KEYSTORE=DIR
 # (the enclave is the node's name, or --ros-args --enclave /uav0/actor).
 set -euo pipefail
@@ -19,12 +22,16 @@ while (($#)); do
         --keystore) keystore=$2; shift 2 ;;
         --uavs) uavs=$2; shift 2 ;;
         --enclave) extra+=("$2"); shift 2 ;;
-        -h|--help) sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+        -h|--help) sed -n '2,17p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
         *) echo "security.sh: unknown option $1" >&2; exit 2 ;;
     esac
 done
 [ -n "$keystore" ] || { echo "security.sh: --keystore DIR is required" >&2; exit 2; }
 command -v openssl >/dev/null || { echo "security.sh: openssl not found" >&2; exit 1; }
+root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+topic_tool="${AERIS_BIN:-$root/target/release}/aeris-topic"
+[ -x "$topic_tool" ] || { echo "security.sh: no $topic_tool (build it: launch_scripts/build.sh)" >&2; exit 1; }
+nodes=$("$topic_tool" enclaves --uavs "$uavs")
 mkdir -p "$keystore/private" "$keystore/public" "$keystore/enclaves"
 keystore=$(cd "$keystore" && pwd)
 org="AERIS-rs fleet"
@@ -107,14 +114,10 @@ XML
     openssl smime -sign -in "$dir/permissions.xml" -text -out "$dir/permissions.p7s" -signer "$ca_cert" -inkey "$ca_key"
 }
 
-enclave /world "rt/uav*/observation" "rt/world/*" rt/clock
-for ((u = 0; u < uavs; u++)); do
-    enclave "/uav$u/actor" "rt/uav$u/*"
-done
-enclave /recorder
-enclave /player "rt/*"
-enclave /aeris_topic
-enclave /trainer "rt/trainer/*"
+while read -r name topics; do
+    # shellcheck disable=SC2086 # one word per topic
+    enclave "$name" $topics
+done <<< "$nodes"
 for e in "${extra[@]}"; do
     enclave "$e"
 done

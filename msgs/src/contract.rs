@@ -187,6 +187,66 @@ impl Topic {
     }
 }
 
+/// The nodes of a fleet, each with its SROS2 enclave and the topics it may publish under DDS Security
+/// (every node may subscribe to every topic, and use the ROS graph topics and services).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Publisher {
+    World,
+    Actor(usize),
+    Recorder,
+    /// Replays any recorded topic.
+    Player,
+    /// `aeris-topic`: reads only.
+    TopicTool,
+    Trainer,
+}
+
+impl Topic {
+    /// The node that publishes this topic in a fleet (the player republishes any of them).
+    pub const fn publisher(self) -> Publisher {
+        match self {
+            Topic::Observation(_) | Topic::State | Topic::Episode | Topic::Clock | Topic::Markers => Publisher::World,
+            Topic::Action(u) => Publisher::Actor(u),
+            Topic::TrainerProgress => Publisher::Trainer,
+            Topic::RecorderStatus => Publisher::Recorder,
+        }
+    }
+}
+
+impl Publisher {
+    /// Every node of a fleet with `uavs` UAVs.
+    pub fn fleet(uavs: usize) -> Vec<Publisher> {
+        let actors = (0..uavs).map(Publisher::Actor);
+        [Publisher::World]
+            .into_iter()
+            .chain(actors)
+            .chain([Publisher::Recorder, Publisher::Player, Publisher::TopicTool, Publisher::Trainer])
+            .collect()
+    }
+
+    /// The SROS2 enclave of the node (`--ros-args --enclave`).
+    pub fn enclave(self) -> String {
+        match self {
+            Publisher::World => "/world".into(),
+            Publisher::Actor(u) => format!("/uav{u}/actor"),
+            Publisher::Recorder => "/recorder".into(),
+            Publisher::Player => "/player".into(),
+            Publisher::TopicTool => "/aeris_topic".into(),
+            Publisher::Trainer => "/trainer".into(),
+        }
+    }
+
+    /// The DDS topic names (`rt/` + the ROS name, root namespace) this node may publish in a fleet of
+    /// `uavs` UAVs; the player's `rt/*` covers whatever a bag holds.
+    pub fn dds_topics(self, uavs: usize) -> Vec<String> {
+        if self == Publisher::Player {
+            return vec!["rt/*".into()];
+        }
+        let all = Topic::fleet(uavs).into_iter().chain([Topic::Markers, Topic::TrainerProgress, Topic::RecorderStatus]);
+        all.filter(|t| t.publisher() == self).map(|t| format!("rt{}", t.name())).collect()
+    }
+}
+
 /// For error messages: the topics this contract knows, as patterns.
 pub const KNOWN: &str =
     "/uavN/observation, /uavN/action, /world/state, /world/episode, /clock, /world/markers, /trainer/progress, \
@@ -239,5 +299,18 @@ mod tests {
             let qos = format!("reliable, keep-last {}, {durability} |", topic.qos().depth);
             assert!(row.contains(&format!("| `{}` |", topic.type_name())) && row.ends_with(&qos), "{row}");
         }
+    }
+
+    #[test]
+    fn every_topic_has_one_publishing_node_and_each_node_its_own_topics() {
+        let nodes = Publisher::fleet(2);
+        for topic in Topic::fleet(2).into_iter().chain([Topic::Markers, Topic::TrainerProgress, Topic::RecorderStatus])
+        {
+            let name = format!("rt{}", topic.name());
+            let owners: Vec<_> = nodes.iter().filter(|n| n.dds_topics(2).contains(&name)).collect();
+            assert_eq!(owners, [&topic.publisher()], "{name}");
+        }
+        assert_eq!(Publisher::Actor(1).dds_topics(2), ["rt/uav1/action"]);
+        assert!(Publisher::TopicTool.dds_topics(2).is_empty());
     }
 }

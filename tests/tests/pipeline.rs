@@ -56,7 +56,7 @@ fn smoke_pipeline_runs_end_to_end_and_reports_every_method() {
         "## Stage times",
         "## Behavior controller (TD3)",
         "Selection (episodes 0..2 of TD3's validation run seed",
-        "on validation episodes 2..4 (no checkpoint was picked on them): TD3 ",
+        "on episodes no checkpoint was picked on, validation episodes 2..4: TD3 ",
         "## Zero-shot road-map deployment",
         "### M = 6",
         "| kotka_sparse | Ret ↑ |",

@@ -24,6 +24,8 @@ fn spawn_secure(name: &str, bin: &str, args: &[&str], domain: u16, keystore: &Pa
 }
 
 fn keystore(dir: &Path) -> std::path::PathBuf {
+    // security.sh reads the enclaves from the built aeris-topic.
+    binary("aeris-topic");
     let keystore = dir.join("keystore");
     let out = Command::new(workspace_root().join("launch_scripts/security.sh"))
         .args(["--keystore", keystore.to_str().unwrap(), "--uavs", "3"])

@@ -53,16 +53,16 @@ impl JointActionSupport {
     ) -> Result<Self, LearnError> {
         let n = joint_actions.len();
         if k == 0 || n <= k {
-            return Err(LearnError::Other(format!(
+            return Err(LearnError::Data(format!(
                 "a {k}-NN support test needs more than {k} logged joint actions, the log has {n}"
             )));
         }
         if !(0.0..=100.0).contains(&percentile) {
-            return Err(LearnError::Other(format!("support percentile must be in [0, 100], got {percentile}")));
+            return Err(LearnError::InvalidConfig(format!("support percentile must be in [0, 100], got {percentile}")));
         }
         let dim = joint_actions[0].len();
         if joint_actions.iter().any(|a| a.len() != dim) {
-            return Err(LearnError::Other("logged joint actions of different lengths (mixed fleet sizes?)".into()));
+            return Err(LearnError::Data("logged joint actions of different lengths (mixed fleet sizes?)".into()));
         }
         let flat: Vec<f32> = joint_actions.iter().flatten().map(|v| v.clamp(-1.0, 1.0)).collect();
         let actions = Tensor::from_slice(&flat).view([n as i64, dim as i64]);
@@ -250,7 +250,7 @@ impl JointActionSupport {
     pub fn test(&self, joint_actions: &[f32]) -> Result<SupportSummary, LearnError> {
         let dim = self.dim();
         if joint_actions.is_empty() || !joint_actions.len().is_multiple_of(dim) {
-            return Err(LearnError::Other(format!(
+            return Err(LearnError::Data(format!(
                 "{} values are not whole joint actions of {dim}",
                 joint_actions.len()
             )));
@@ -332,8 +332,7 @@ pub fn evaluate(
         if support.is_some() {
             applied[e].extend(out.applied.iter().flatten());
         }
-    })
-    .map_err(|e| LearnError::Other(e.to_string()))?;
+    })?;
     let applied: Vec<f32> = applied.concat();
     let support = support.map(|s| s.test(&applied)).transpose()?;
     Ok(Evaluation {

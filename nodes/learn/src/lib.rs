@@ -8,8 +8,10 @@ pub use aeris_policy::{
 
 pub mod evaluation;
 pub mod offline;
+pub mod plan;
 pub mod replay;
 pub mod seeds;
+pub mod stats;
 pub mod td3;
 
 /// The budget presets every offline algorithm and TD3 share (`OfflineConfig::preset`, `Td3Config::preset`).
@@ -38,6 +40,17 @@ pub fn soft_update(target: &mut tch::nn::VarStore, source: &tch::nn::VarStore, t
     });
 }
 
+/// A target network: a fresh store built like `source` and holding a copy of its values.
+pub fn target_of<T>(
+    source: &tch::nn::VarStore,
+    build: impl FnOnce(&tch::nn::Path) -> T,
+) -> Result<(tch::nn::VarStore, T), LearnError> {
+    let mut vs = tch::nn::VarStore::new(source.device());
+    let net = build(&vs.root());
+    vs.copy(source)?;
+    Ok((vs, net))
+}
+
 /// `base` with the keys of a YAML (or JSON) document laid over it ([`isac::overlay::overlay`], the one
 /// layering rule); unknown keys are errors naming them (the config structs deny them).
 pub fn overlay<T: serde::Serialize + serde::de::DeserializeOwned>(
@@ -45,5 +58,5 @@ pub fn overlay<T: serde::Serialize + serde::de::DeserializeOwned>(
     text: &str,
     what: &str,
 ) -> Result<T, LearnError> {
-    isac::overlay::overlay(base, text, what).map_err(|e| LearnError::Other(e.to_string()))
+    Ok(isac::overlay::overlay(base, text, what)?)
 }

@@ -6,7 +6,7 @@
 use crate::checkpoint::{self, base_actions, Architecture, Normalization, Sidecar};
 use crate::nets::{MlpActor, MlpConfig, TwinCritic};
 use crate::replay::Replay;
-use crate::{soft_update, LearnError, LearnedPolicy};
+use crate::{soft_update, target_of, LearnError, LearnedPolicy};
 use aeris_msgs::layout::ACTION_SIZE;
 use isac::{episode_seed, Action, BatchedWorld, HeuristicPolicy, Policy, World, WorldConfig};
 use rand::SeedableRng;
@@ -109,11 +109,11 @@ impl Td3Config {
         ];
         for (key, v) in positive {
             if v == 0 {
-                return Err(LearnError::Other(format!("TD3 config: `{key}` must be at least 1")));
+                return Err(LearnError::InvalidConfig(format!("TD3 config: `{key}` must be at least 1")));
             }
         }
         if self.total_slots <= self.warmup_slots {
-            return Err(LearnError::Other(format!(
+            return Err(LearnError::InvalidConfig(format!(
                 "TD3 config: `total_slots` ({}) must exceed `warmup_slots` ({}) or no checkpoint is ever made",
                 self.total_slots, self.warmup_slots
             )));
@@ -121,11 +121,11 @@ impl Td3Config {
         let actor_lr = ("actor_learning_rate", self.actor_learning_rate.unwrap_or(self.learning_rate));
         for (key, v) in [("gamma", self.gamma), ("tau", self.tau), ("learning_rate", self.learning_rate), actor_lr] {
             if !(v.is_finite() && v > 0.0 && v <= 1.0) {
-                return Err(LearnError::Other(format!("TD3 config: `{key}` must be in (0, 1], got {v}")));
+                return Err(LearnError::InvalidConfig(format!("TD3 config: `{key}` must be in (0, 1], got {v}")));
             }
         }
         if let Some((stage, _)) = RESERVED_RUN_SEEDS.iter().find(|(_, s)| *s == self.seed) {
-            return Err(LearnError::Other(format!(
+            return Err(LearnError::InvalidConfig(format!(
                 "TD3 config: `seed` {} is the {stage} run seed; pick another",
                 self.seed
             )));
@@ -135,7 +135,7 @@ impl Td3Config {
             && self.target_noise.is_finite()
             && self.target_noise >= 0.0)
         {
-            return Err(LearnError::Other("TD3 config: noise levels must be finite and non-negative".into()));
+            return Err(LearnError::InvalidConfig("TD3 config: noise levels must be finite and non-negative".into()));
         }
         Ok(())
     }
@@ -180,7 +180,7 @@ impl Td3Config {
                 eval_episodes: 10,
                 ..base
             },
-            other => return Err(LearnError::Other(format!("unknown preset `{other}` (smoke, cpu, paper)"))),
+            other => return Err(LearnError::UnknownPreset(other.to_string())),
         })
     }
 }
@@ -205,6 +205,112 @@ pub struct Td3Outcome {
     pub checkpoints: Vec<(usize, PathBuf)>,
     pub best: PathBuf,
     pub last: PathBuf,
+    /// The pick and its confirmation on validation episodes the pick did not see.
+    pub validation: Td3Validation,
+}
+
+/// What TD3's validation episodes said about the kept checkpoint: the pick (the best checkpoint and the
+/// heuristic on the selection episodes) and the confirmation on further episodes, which the pick did not
+/// see and so does not bias. `trainer td3` writes it beside the checkpoints; the report reads it back.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Td3Validation {
+    pub selection: Td3Selection,
+    pub confirmation: Td3Confirmation,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Td3Selection {
+    /// Validation episodes `[first, end)` every checkpoint was scored on.
+    pub episodes: [u64; 2],
+    /// Environment slots at the kept checkpoint.
+    pub checkpoint_slots: Option<usize>,
+    pub td3_return: f64,
+    pub heuristic_return: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Td3Confirmation {
+    /// Validation episodes `[first, end)`, after the selection's.
+    pub episodes: [u64; 2],
+    pub td3_return: f64,
+    pub heuristic_return: f64,
+    /// Mean of TD3 − heuristic per episode, and the half-width of its 95% t-interval.
+    pub paired_difference: f64,
+    pub paired_half_width_95: f64,
+}
+
+impl Td3Confirmation {
+    /// One line: the episodes, both mean returns and the paired difference with its 95% half-width.
+    pub fn summary(&self) -> String {
+        format!(
+            "validation episodes {}..{}: TD3 {:.2}, heuristic {:.2}, paired difference {:+.2} ± {:.2} (95% t over \
+             episodes)",
+            self.episodes[0],
+            self.episodes[1],
+            self.td3_return,
+            self.heuristic_return,
+            self.paired_difference,
+            self.paired_half_width_95
+        )
+    }
+}
+
+impl Td3Validation {
+    /// Its file in a `trainer td3` output folder.
+    pub const FILE: &'static str = "validation.json";
+
+    /// Scores the heuristic on the selection episodes and measures the kept checkpoint `best` against
+    /// it on the confirmation episodes.
+    fn measure(
+        world: &WorldConfig,
+        cfg: &Td3Config,
+        checkpoints: &[(usize, PathBuf)],
+        best: &Path,
+        curve: &[CurvePoint],
+    ) -> Result<Self, LearnError> {
+        let heuristic = || -> Result<Box<dyn Policy>, LearnError> { Ok(Box::new(HeuristicPolicy::new(world))) };
+        let selected = 0..cfg.eval_episodes as u64;
+        let confirmed = selected.end..selected.end + cfg.confirm_episodes as u64;
+        let obs_len = world.observation_layout().len();
+        let td3 = validate(world, &|| Ok(Box::new(LearnedPolicy::load(best, obs_len)?)), confirmed.clone())?;
+        let reference = validate(world, &heuristic, confirmed.clone())?;
+        let differences: Vec<f64> =
+            td3.iter().zip(&reference).map(|(a, b)| a.episode_return - b.episode_return).collect();
+        let (paired_difference, paired_half_width_95) = crate::stats::t_interval(&differences);
+        Ok(Td3Validation {
+            selection: Td3Selection {
+                episodes: [selected.start, selected.end],
+                checkpoint_slots: checkpoints.iter().find(|(_, path)| path == best).map(|(slots, _)| *slots),
+                td3_return: curve.iter().filter_map(|p| p.eval_return).fold(f64::NEG_INFINITY, f64::max),
+                heuristic_return: mean_return(&validate(world, &heuristic, selected.clone())?),
+            },
+            confirmation: Td3Confirmation {
+                episodes: [confirmed.start, confirmed.end],
+                td3_return: mean_return(&td3),
+                heuristic_return: mean_return(&reference),
+                paired_difference,
+                paired_half_width_95,
+            },
+        })
+    }
+
+    /// Writes `dir/validation.json`.
+    pub fn save(&self, dir: &Path) -> Result<(), LearnError> {
+        let path = dir.join(Self::FILE);
+        let text =
+            serde_json::to_string_pretty(self).map_err(|source| LearnError::Json { path: path.clone(), source })?;
+        std::fs::write(&path, text).map_err(|source| LearnError::Io { path, source })
+    }
+
+    /// Reads `dir/validation.json`; a missing, renamed or extra field is an error naming the file.
+    pub fn load(dir: &Path) -> Result<Self, LearnError> {
+        let path = dir.join(Self::FILE);
+        let text = std::fs::read_to_string(&path).map_err(|source| LearnError::Io { path: path.clone(), source })?;
+        serde_json::from_str(&text).map_err(|source| LearnError::Json { path, source })
+    }
 }
 
 struct Agent {
@@ -234,14 +340,11 @@ impl Agent {
         if cfg.residual_on_heuristic {
             actor.start_near_zero();
         }
-        let mut actor_target_vs = nn::VarStore::new(device);
-        let actor_target = MlpActor::new(&actor_target_vs.root(), ac);
-        actor_target_vs.copy(&actor_vs)?;
+        let (actor_target_vs, actor_target) = target_of(&actor_vs, |p| MlpActor::new(p, ac))?;
         let critic_vs = nn::VarStore::new(device);
-        let critic = TwinCritic::new(&critic_vs.root(), state_len, m * ACTION_SIZE, &cfg.hidden);
-        let mut critic_target_vs = nn::VarStore::new(device);
-        let critic_target = TwinCritic::new(&critic_target_vs.root(), state_len, m * ACTION_SIZE, &cfg.hidden);
-        critic_target_vs.copy(&critic_vs)?;
+        let twin = |p: &nn::Path| TwinCritic::new(p, state_len, m * ACTION_SIZE, &cfg.hidden);
+        let critic = twin(&critic_vs.root());
+        let (critic_target_vs, critic_target) = target_of(&critic_vs, twin)?;
         let actor_opt = nn::Adam::default().build(&actor_vs, cfg.actor_learning_rate.unwrap_or(cfg.learning_rate))?;
         let critic_opt = nn::Adam::default().build(&critic_vs, cfg.learning_rate)?;
         Ok(Agent {
@@ -282,7 +385,7 @@ fn sidecar(cfg: &Td3Config, obs_len: usize, base: Option<&HeuristicPolicy>) -> S
 /// the heuristic's actions on the same rows.
 fn act(actor: &MlpActor, base: Option<&HeuristicPolicy>, obs: &Tensor) -> Result<Tensor, LearnError> {
     let base = match base {
-        Some(h) => Some(base_actions(h, obs).map_err(|err| LearnError::Other(err.to_string()))?),
+        Some(h) => Some(base_actions(h, obs)?),
         None => None,
     };
     Ok(actor.forward_on(obs, base.as_ref()))
@@ -299,8 +402,7 @@ pub fn validate(
 ) -> Result<Vec<isac::EpisodeReport>, LearnError> {
     let mut world = World::new(world_cfg.clone())?;
     let mut policies = (0..world_cfg.num_uavs).map(|_| make()).collect::<Result<Vec<_>, _>>()?;
-    isac::rollouts(&mut world, &mut policies, TD3_VALIDATION_RUN_SEED, episodes)
-        .map_err(|err| LearnError::Other(err.to_string()))
+    isac::rollouts(&mut world, &mut policies, TD3_VALIDATION_RUN_SEED, episodes).map_err(LearnError::from)
 }
 
 /// Mean episode return of a validation.
@@ -329,7 +431,7 @@ pub fn train(
     let replay_bytes = Replay::estimated_bytes(cfg.replay_capacity, state_len, m * ACTION_SIZE);
     // The buffer sizes with the fleet: the world's memory limit bounds it too, before it is allocated.
     if replay_bytes as f64 > world_cfg.memory_limit_bytes() {
-        return Err(LearnError::Other(format!(
+        return Err(LearnError::InvalidConfig(format!(
             "TD3 config: `replay_capacity` ({}) of {state_len}-value states at M = {m} needs about {:.1} GiB, above \
              the world's memory_limit_mb = {}: lower replay_capacity or raise memory_limit_mb",
             cfg.replay_capacity,
@@ -364,9 +466,7 @@ pub fn train(
         batch.observations_into(&mut obs);
         if slots < cfg.warmup_slots {
             for (i, a) in joint.iter_mut().enumerate() {
-                *a = heuristic
-                    .action(&obs[i * obs_len..(i + 1) * obs_len])
-                    .map_err(|err| LearnError::Other(err.to_string()))?;
+                *a = heuristic.action(&obs[i * obs_len..(i + 1) * obs_len])?;
                 for v in a.iter_mut() {
                     *v = (*v + warm_noise.sample(&mut rng) as f32).clamp(-1.0, 1.0);
                 }
@@ -479,8 +579,9 @@ pub fn train(
         progress(&point);
     }
     let last = checkpoints.last().map(|(_, p)| p.clone()).ok_or_else(|| {
-        LearnError::Other("training ended before the first checkpoint (total_slots <= warmup_slots?)".into())
+        LearnError::InvalidConfig("training ended before the first checkpoint (total_slots <= warmup_slots?)".into())
     })?;
     let best = best.map(|(_, p)| p).unwrap_or_else(|| last.clone());
-    Ok(Td3Outcome { curve, checkpoints, best, last })
+    let validation = Td3Validation::measure(world_cfg, cfg, &checkpoints, &best, &curve)?;
+    Ok(Td3Outcome { curve, checkpoints, best, last, validation })
 }

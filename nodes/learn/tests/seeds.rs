@@ -43,11 +43,11 @@ fn td3_defaults_to_its_training_seed_and_refuses_the_others() {
 
 #[test]
 fn collect_script_logs_on_the_log_seed() {
+    // collect.sh's default --seed is the plan's log run seed, which `trainer plan` prints.
+    let shell = aeris_learn::plan::ExperimentPlan::preset("cpu").unwrap().to_shell();
+    assert!(shell.lines().any(|l| l == format!("log_run_seed={LOG_RUN_SEED}")), "{shell}");
     let script =
         std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../launch_scripts/collect.sh")).unwrap();
-    let default = script
-        .lines()
-        .find_map(|l| l.split_whitespace().find_map(|w| w.strip_prefix("seed=")))
-        .expect("collect.sh sets seed=");
-    assert_eq!(default.parse::<u64>().unwrap(), LOG_RUN_SEED, "collect.sh's default --seed");
+    assert!(script.contains(r#"eval "$("$root/target/release/trainer" plan --preset "$preset")""#), "reads the plan");
+    assert!(script.contains(r#": "${seed:=$log_run_seed}""#), "collect.sh's default --seed is the plan's log run seed");
 }

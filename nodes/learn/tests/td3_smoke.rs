@@ -1,6 +1,6 @@
 //! TD3 runs end to end on a tiny budget: checkpoints along training, a curve, and an actor that loads.
 
-use aeris_learn::td3::{train, Td3Config};
+use aeris_learn::td3::{train, Td3Config, Td3Validation};
 use aeris_learn::LearnedPolicy;
 use isac::{Policy, WorldConfig};
 
@@ -17,6 +17,7 @@ fn td3_smoke_run_writes_checkpoints_that_act() {
         batch_size: 64,
         hidden: vec![64, 64],
         eval_episodes: 1,
+        confirm_episodes: 2,
         updates_per_step: 2,
         ..Default::default()
     };
@@ -26,6 +27,21 @@ fn td3_smoke_run_writes_checkpoints_that_act() {
     assert_eq!(out.checkpoints.len(), 4);
     assert!(out.curve.iter().all(|p| p.eval_return.is_some_and(f64::is_finite) && p.critic_loss.is_finite()));
     assert!(out.curve.last().unwrap().gradient_steps > 500);
+    let v = &out.validation;
+    assert_eq!((v.selection.episodes, v.confirmation.episodes), ([0, 1], [1, 3]));
+    let best_eval = out.curve.iter().filter_map(|p| p.eval_return).fold(f64::NEG_INFINITY, f64::max);
+    assert_eq!(v.selection.td3_return, best_eval);
+    let best_slots = out.checkpoints.iter().find(|(_, p)| *p == out.best).map(|(s, _)| *s);
+    assert_eq!(v.selection.checkpoint_slots, best_slots);
+    assert!(v.confirmation.td3_return.is_finite() && v.confirmation.paired_half_width_95.is_finite());
+    v.save(&dir).unwrap();
+    assert_eq!(&Td3Validation::load(&dir).unwrap(), v);
+    // A renamed field is an error that names the file, not a NaN in the report.
+    let file = dir.join(Td3Validation::FILE);
+    let text = std::fs::read_to_string(&file).unwrap().replace("td3_return", "td3_mean_return");
+    std::fs::write(&file, text).unwrap();
+    let err = Td3Validation::load(&dir).unwrap_err().to_string();
+    assert!(err.contains("validation.json") && err.contains("td3_mean_return"), "{err}");
     let mut policy = LearnedPolicy::load(&out.best, 35).unwrap();
     let a = policy.act(&[0.1; 35]).unwrap();
     assert!(a.iter().all(|v| v.is_finite() && v.abs() <= 1.0));

@@ -3,7 +3,7 @@
 //! the nodes, and `param list|get` a node's parameters.
 
 use aeris_msgs::contract::CLOCK;
-use aeris_msgs::contract::{Topic, TopicVisitor};
+use aeris_msgs::contract::{Publisher, Topic, TopicVisitor};
 use aeris_msgs::RosMessage;
 use aeris_ros::ros2_client::{Name, NodeEvent, ParameterValue, ServiceMapping, ServiceTypeName};
 use aeris_ros::{parse_command_line, qos, RosNode, Shutdown};
@@ -36,6 +36,12 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// Each node's SROS2 enclave and the DDS topics it may publish (the topic contract's publishers), one
+    /// line per node: `ENCLAVE TOPIC...`; launch_scripts/security.sh writes the permissions from it.
+    Enclaves {
+        #[arg(long, default_value_t = 3)]
+        uavs: usize,
+    },
     /// Topics seen on the domain by ROS name, like `ros2 topic list` (services' request/reply topics hidden).
     List {
         /// Print each topic's type after its name.
@@ -142,6 +148,13 @@ fn main() {
 
 fn run() -> Result<()> {
     let (cli, ros) = parse_command_line::<Cli>()?;
+    if let Command::Enclaves { uavs } = cli.command {
+        // The contract alone: no DDS participant.
+        for node in Publisher::fleet(uavs) {
+            out!("{} {}", node.enclave(), node.dds_topics(uavs).join(" "));
+        }
+        return Ok(());
+    }
     Shutdown::install()?;
     let mut node = RosNode::new("/", &format!("aeris_topic_{}", std::process::id()), &ros)?;
     match cli.command {
@@ -172,6 +185,8 @@ fn run() -> Result<()> {
             let what = Receiver::Hz { window: window.max(2), arrivals: Vec::new(), last_report: Instant::now() };
             known_topic(&topic)?.visit(Receive { node: &mut node, name: &topic, count: None, timeout, what })
         }
+        // Answered above, before the node.
+        Command::Enclaves { .. } => Ok(()),
     }
 }
 

@@ -21,8 +21,32 @@ pub enum LearnError {
     Config(#[from] isac::ConfigError),
     #[error("libtorch: {}", torch_message(.0))]
     Torch(#[from] tch::TchError),
+    #[error("{}: {source}", .path.display())]
+    Io { path: std::path::PathBuf, source: std::io::Error },
+    #[error("{}: {source}", .path.display())]
+    Json { path: std::path::PathBuf, source: serde_json::Error },
+    #[error(transparent)]
+    Rollout(#[from] isac::RolloutError),
+    #[error(transparent)]
+    Policy(#[from] isac::PolicyError),
+    #[error(transparent)]
+    Overlay(#[from] isac::overlay::OverlayError),
+    /// A hyperparameter out of its range, or a combination that cannot train.
     #[error("{0}")]
-    Other(String),
+    InvalidConfig(String),
+    #[error("unknown preset `{0}` (smoke, cpu, paper)")]
+    UnknownPreset(String),
+    #[error("{0}")]
+    UnknownPolicy(String),
+    /// A log (or a slice of it) that cannot be trained on or tested against, and why.
+    #[error("{0}")]
+    Data(String),
+    /// A loss that became NaN or infinite.
+    #[error("{algorithm}: {loss} became {value} at step {step} (try a lower learning rate)")]
+    Diverged { algorithm: String, loss: String, value: f64, step: usize },
+    /// A run folder that cannot be resumed.
+    #[error("{0}")]
+    Resume(String),
 }
 
 /// Set to 1 to keep libtorch's C++ backtrace in error messages (docs/ros2.md, the logging paragraph).
@@ -68,7 +92,7 @@ fn load_checkpoint_spec(spec: &str, world: &isac::WorldConfig) -> Result<Learned
     let p = std::path::Path::new(spec);
     let (weights, _) = checkpoint::checkpoint_paths(p);
     if !weights.exists() {
-        return Err(LearnError::Other(format!(
+        return Err(LearnError::UnknownPolicy(format!(
             "unknown policy `{spec}`: not `heuristic` and no checkpoint {} exists",
             weights.display()
         )));

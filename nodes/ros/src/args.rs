@@ -40,7 +40,7 @@ pub struct RosArgs {
     /// `-e/--enclave /uav0/actor`: the SROS2 enclave whose keys this node uses when DDS Security is on.
     pub enclave: Option<String>,
     /// `--log-level [NAME:=]LEVEL`, in order.
-    pub log_levels: Vec<crate::logging::LogLevel>,
+    pub log_levels: Vec<LogLevel>,
     /// `--enable-rosout-logs` / `--disable-rosout-logs` (the last one wins); unset means on, as in ROS 2.
     pub rosout: Option<bool>,
 }
@@ -91,7 +91,7 @@ pub fn split_ros_args<I: IntoIterator<Item = String>>(argv: I) -> Result<(Vec<St
                 }
                 "--params-file" => ros.params_files.push(PathBuf::from(value(&flag)?)),
                 "-e" | "--enclave" => ros.enclave = Some(value(&flag)?),
-                "--log-level" => ros.log_levels.push(crate::logging::LogLevel::parse(&value(&flag)?)?),
+                "--log-level" => ros.log_levels.push(LogLevel::parse(&value(&flag)?)?),
                 "--enable-rosout-logs" => ros.rosout = Some(true),
                 "--disable-rosout-logs" => ros.rosout = Some(false),
                 other => return Err(ArgsError::UnknownFlag(other.to_string())),
@@ -101,13 +101,40 @@ pub fn split_ros_args<I: IntoIterator<Item = String>>(argv: I) -> Result<(Vec<St
     Ok((own, ros))
 }
 
-/// The process's own flags (parsed by clap, `--help` included) and its `--ros-args`.
-pub fn parse_command_line<F: clap::Parser>() -> Result<(F, RosArgs), ArgsError> {
-    let mut argv = std::env::args();
-    let program = argv.next().unwrap_or_default();
-    let (own, ros) = split_ros_args(argv)?;
-    crate::logging::apply_log_levels(&ros.log_levels)?;
-    Ok((F::parse_from(std::iter::once(program).chain(own)), ros))
+/// One `--log-level` argument: `LEVEL` for everything, `NAME:=LEVEL` for one logger.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LogLevel {
+    pub logger: Option<String>,
+    /// A tracing level name; `None` for ROS 2's `unset` (the logger keeps what the filter gives it).
+    pub level: Option<&'static str>,
+}
+
+impl LogLevel {
+    pub fn parse(text: &str) -> Result<LogLevel, ArgsError> {
+        let (logger, level) = match text.split_once(":=") {
+            Some((name, level)) if !name.is_empty() => (Some(name.replace('.', "::")), level),
+            Some(_) => return Err(ArgsError::BadLogLevel(text.to_string())),
+            None => (None, text),
+        };
+        let level = match level.to_ascii_lowercase().as_str() {
+            "debug" => Some("debug"),
+            "info" => Some("info"),
+            "warn" => Some("warn"),
+            // tracing has no level above error.
+            "error" | "fatal" => Some("error"),
+            "unset" => None,
+            _ => return Err(ArgsError::BadLogLevel(text.to_string())),
+        };
+        Ok(LogLevel { logger, level })
+    }
+
+    pub(crate) fn directive(&self) -> Option<String> {
+        let level = self.level?;
+        Some(match &self.logger {
+            Some(name) => format!("{name}={level}"),
+            None => level.to_string(),
+        })
+    }
 }
 
 fn assignment(text: &str) -> Result<(String, String), ArgsError> {
@@ -179,5 +206,17 @@ mod tests {
         let (_, ros) = split(&["--ros-args", "--log-level", "debug", "--disable-rosout-logs"]).unwrap();
         assert_eq!((ros.log_levels.len(), ros.rosout), (1, Some(false)));
         assert!(matches!(split(&["--ros-args", "-p", "x:=[1,"]), Err(ArgsError::BadValue { .. })));
+    }
+
+    #[test]
+    fn log_levels_take_ros_severities_and_logger_names() {
+        assert_eq!(LogLevel::parse("DEBUG").unwrap(), LogLevel { logger: None, level: Some("debug") });
+        assert_eq!(LogLevel::parse("fatal").unwrap().level, Some("error"));
+        let named = LogLevel::parse("rustdds.discovery:=info").unwrap();
+        assert_eq!(named.directive().as_deref(), Some("rustdds::discovery=info"));
+        assert_eq!(LogLevel::parse("aeris_world:=unset").unwrap().directive(), None);
+        for bad in ["loud", ":=debug", "x:=verbose", ""] {
+            assert_eq!(LogLevel::parse(bad), Err(ArgsError::BadLogLevel(bad.to_string())), "{bad}");
+        }
     }
 }

@@ -7,7 +7,7 @@ pub mod logging;
 pub mod params;
 pub mod tap;
 
-pub use args::{parse_command_line, split_ros_args, RosArgs};
+pub use args::{split_ros_args, RosArgs};
 pub use logging::init_logging;
 pub use ros2_client;
 
@@ -21,6 +21,15 @@ use ros2_client::{
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::OnceLock;
 use std::time::Duration;
+
+/// The process's own flags (parsed by clap, `--help` included) and its `--ros-args`.
+pub fn parse_command_line<F: clap::Parser>() -> Result<(F, RosArgs), args::ArgsError> {
+    let mut argv = std::env::args();
+    let program = argv.next().unwrap_or_default();
+    let (own, ros) = args::split_ros_args(argv)?;
+    logging::apply_log_levels(&ros.log_levels)?;
+    Ok((F::parse_from(std::iter::once(program).chain(own)), ros))
+}
 
 #[derive(Debug, thiserror::Error)]
 pub enum RosError {

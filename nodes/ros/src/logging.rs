@@ -2,7 +2,7 @@
 //! the process, to `/rosout` as `rcl_interfaces/msg/Log`; `--ros-args --log-level [NAME:=]LEVEL` sets the
 //! filter (NAME is a Rust module path such as `aeris_world` or `rustdds`, LEVEL one of ROS 2's severities).
 
-use crate::args::ArgsError;
+use crate::args::{ArgsError, LogLevel};
 use ros2_client::builtin_interfaces::Time;
 use ros2_client::{Log, Publisher};
 use std::cell::Cell;
@@ -43,42 +43,6 @@ pub fn init_logging() {
     let stderr = tracing_subscriber::fmt::layer().with_writer(std::io::stderr).with_ansi(false);
     if tracing_subscriber::registry().with(filter).with(stderr).with(RosoutLayer).try_init().is_ok() {
         let _ = FILTER.set(handle);
-    }
-}
-
-/// One `--log-level` argument: `LEVEL` for everything, `NAME:=LEVEL` for one logger.
-#[derive(Debug, Clone, PartialEq)]
-pub struct LogLevel {
-    pub logger: Option<String>,
-    /// A tracing level name; `None` for ROS 2's `unset` (the logger keeps what the filter gives it).
-    pub level: Option<&'static str>,
-}
-
-impl LogLevel {
-    pub fn parse(text: &str) -> Result<LogLevel, ArgsError> {
-        let (logger, level) = match text.split_once(":=") {
-            Some((name, level)) if !name.is_empty() => (Some(name.replace('.', "::")), level),
-            Some(_) => return Err(ArgsError::BadLogLevel(text.to_string())),
-            None => (None, text),
-        };
-        let level = match level.to_ascii_lowercase().as_str() {
-            "debug" => Some("debug"),
-            "info" => Some("info"),
-            "warn" => Some("warn"),
-            // tracing has no level above error.
-            "error" | "fatal" => Some("error"),
-            "unset" => None,
-            _ => return Err(ArgsError::BadLogLevel(text.to_string())),
-        };
-        Ok(LogLevel { logger, level })
-    }
-
-    fn directive(&self) -> Option<String> {
-        let level = self.level?;
-        Some(match &self.logger {
-            Some(name) => format!("{name}={level}"),
-            None => level.to_string(),
-        })
     }
 }
 
@@ -167,23 +131,6 @@ impl Visit for MessageText {
             let _ = write!(self.0, "{sep}{value}");
         } else {
             let _ = write!(self.0, "{sep}{}={value}", field.name());
-        }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn log_levels_take_ros_severities_and_logger_names() {
-        assert_eq!(LogLevel::parse("DEBUG").unwrap(), LogLevel { logger: None, level: Some("debug") });
-        assert_eq!(LogLevel::parse("fatal").unwrap().level, Some("error"));
-        let named = LogLevel::parse("rustdds.discovery:=info").unwrap();
-        assert_eq!(named.directive().as_deref(), Some("rustdds::discovery=info"));
-        assert_eq!(LogLevel::parse("aeris_world:=unset").unwrap().directive(), None);
-        for bad in ["loud", ":=debug", "x:=verbose", ""] {
-            assert_eq!(LogLevel::parse(bad), Err(ArgsError::BadLogLevel(bad.to_string())), "{bad}");
         }
     }
 }

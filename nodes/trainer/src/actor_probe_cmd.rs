@@ -11,7 +11,34 @@ use anyhow::{Context, Result};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-pub fn run(bag: &Path, runs: &[PathBuf], checkpoint: &str, slots: usize, out: Option<&Path>) -> Result<String> {
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The log (a bag folder) the runs trained on.
+    #[arg(long)]
+    bag: PathBuf,
+    /// Training runs (`trainer train --out`), each probed on its own held-out split.
+    #[arg(long, required = true)]
+    run: Vec<PathBuf>,
+    /// Which checkpoint of each run: `last` or `best`.
+    #[arg(long, default_value = "last", value_parser = ["last", "best"])]
+    checkpoint: String,
+    /// Held-out slots probed.
+    #[arg(long, default_value_t = 1024)]
+    slots: usize,
+    /// Also write the figures as JSON here.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    #[arg(long, default_value_t = 2)]
+    threads: usize,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    aeris_learn::set_threads(args.threads);
+    print!("{}", probe(&args.bag, &args.run, &args.checkpoint, args.slots, args.out.as_deref())?);
+    Ok(())
+}
+
+fn probe(bag: &Path, runs: &[PathBuf], checkpoint: &str, slots: usize, out: Option<&Path>) -> Result<String> {
     if runs.is_empty() {
         anyhow::bail!("nothing to probe: give --run RUN (a `trainer train` folder)");
     }

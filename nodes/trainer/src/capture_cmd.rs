@@ -9,10 +9,31 @@ use aeris_msgs::contract::Topic;
 use aeris_ros::tap::{drain, tap, StatusTally};
 use aeris_ros::{RateLimitedLog, RosArgs, RosNode, Shutdown};
 use anyhow::{Context, Result};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-pub fn run(out: &Path, uavs: usize, episodes: Option<usize>, idle_timeout_s: f64, ros: &RosArgs) -> Result<String> {
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The bag folder to write.
+    #[arg(long)]
+    out: PathBuf,
+    /// Fleet size M (which /uavN/observation topics to read).
+    #[arg(long, default_value_t = 3)]
+    uavs: usize,
+    /// Stop after this many complete episodes (default: when the topics fall silent).
+    #[arg(long)]
+    episodes: Option<usize>,
+    /// Stop after this long without a message.
+    #[arg(long, default_value_t = 10.0)]
+    idle_timeout_s: f64,
+}
+
+pub fn run(args: Args, ros: &RosArgs) -> Result<()> {
+    println!("{}", capture(&args.out, args.uavs, args.episodes, args.idle_timeout_s, ros)?);
+    Ok(())
+}
+
+fn capture(out: &Path, uavs: usize, episodes: Option<usize>, idle_timeout_s: f64, ros: &RosArgs) -> Result<String> {
     // One reader per UAV topic: a fleet no world could fly is refused before any is made.
     isac::WorldConfig { num_uavs: uavs, ..Default::default() }.validate()?;
     Shutdown::install()?;

@@ -4,7 +4,7 @@ use aeris_bag::dataset::load_dataset_with_report;
 use aeris_bag::{Bag, ReadMode};
 use anyhow::Result;
 use std::fmt::Write as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 fn stats(values: &[f64]) -> (f64, f64, f64) {
     if values.is_empty() {
@@ -17,7 +17,21 @@ fn stats(values: &[f64]) -> (f64, f64, f64) {
 }
 
 /// The summary `trainer inspect` prints.
-pub fn inspect(path: &Path, keep_incomplete: bool) -> Result<String> {
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// A bag folder or a lone .mcap file.
+    bag: PathBuf,
+    /// Keep (and count) episodes cut short instead of dropping them.
+    #[arg(long)]
+    keep_incomplete: bool,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    print!("{}", inspect(&args.bag, args.keep_incomplete)?);
+    Ok(())
+}
+
+fn inspect(path: &Path, keep_incomplete: bool) -> Result<String> {
     let bag = Bag::open(path)?;
     let (ds, read) = load_dataset_with_report(&bag, ReadMode::Salvage, keep_incomplete)?;
     let r = &ds.report;

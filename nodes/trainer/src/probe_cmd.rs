@@ -3,6 +3,8 @@
 //! Critics come from training runs (`--run`), or are fitted here on the log (`--fit`) to compare critic
 //! forms and budgets with log data only.
 
+use crate::config_cmd::offline_config;
+use crate::world_args::WorldArgs;
 use aeris_bag::dataset::{load_dataset, Dataset};
 use aeris_bag::reader::{Bag, ReadMode};
 use aeris_learn::offline::critic::IqlCritic;
@@ -10,12 +12,75 @@ use aeris_learn::offline::probe::{CriticProbe, FitPoint, ProbeReport};
 use aeris_learn::offline::ranker::{Ranker, RankerKind, RankerModels, SlotRewardModel};
 use aeris_learn::offline::{self, OfflineConfig, OfflineData};
 use anyhow::{Context, Result};
+use clap::builder::PossibleValuesParser;
 use isac::WorldConfig;
 use rand::SeedableRng;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-pub struct ProbeArgs<'a> {
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    #[command(flatten)]
+    world: WorldArgs,
+    /// The log (a bag folder).
+    #[arg(long)]
+    bag: PathBuf,
+    /// Training runs (`trainer train --out`) whose critics to probe, on each run's own held-out split.
+    #[arg(long)]
+    run: Vec<PathBuf>,
+    /// Fit a fresh IQL critic on the log and probe it after each of these step counts.
+    #[arg(long, value_delimiter = ',')]
+    fit: Vec<usize>,
+    /// With --fit: every ranker beside the IQL critic — a reward model r̂(s, a) + γV(s'), an ensemble of
+    /// them (lower confidence bound), the world model's slot reward r(s', a) + γV(s') — fitted alike.
+    #[arg(long)]
+    rankers: bool,
+    /// With --fit: the preset and config overlay of the fitted critics.
+    #[arg(long, default_value = "cpu", value_parser = PossibleValuesParser::new(aeris_learn::PRESETS))]
+    preset: String,
+    #[arg(long)]
+    algo_config: Option<PathBuf>,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Held-out slots probed (each gives one case per UAV).
+    #[arg(long, default_value_t = 256)]
+    slots: usize,
+    /// Beam variants per case (the first is δ = ρ = 0).
+    #[arg(long, default_value_t = 8)]
+    variants: usize,
+    /// κ of the uncertainty gate ΔQ > κ·|Q₁ − Q₂|, one table each.
+    #[arg(long, value_delimiter = ',', default_value = "0,1")]
+    kappa: Vec<f64>,
+    /// Also write the figures as JSON here.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    #[arg(long, default_value_t = 2)]
+    threads: usize,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let config = offline_config(&args.preset, args.algo_config.as_deref(), args.seed)?;
+    aeris_learn::set_threads(args.threads);
+    let world = args.world.load()?;
+    print!(
+        "{}",
+        probe(ProbeArgs {
+            bag: &args.bag,
+            world: &world,
+            runs: &args.run,
+            fit: &args.fit,
+            config,
+            rankers: args.rankers,
+            slots: args.slots,
+            variants: args.variants,
+            kappas: &args.kappa,
+            out: args.out.as_deref(),
+        })?
+    );
+    Ok(())
+}
+
+struct ProbeArgs<'a> {
     pub bag: &'a Path,
     pub world: &'a WorldConfig,
     pub runs: &'a [PathBuf],
@@ -71,7 +136,7 @@ fn short_name(run: &Path) -> String {
     parts.into_iter().rev().collect::<Vec<_>>().join("/")
 }
 
-pub fn run(args: ProbeArgs) -> Result<String> {
+fn probe(args: ProbeArgs) -> Result<String> {
     let bag = Bag::open(args.bag).with_context(|| format!("opening {}", args.bag.display()))?;
     let dataset = load_dataset(&bag, ReadMode::Salvage, false)?;
     let device = tch::Device::Cpu;

@@ -3,6 +3,7 @@
 //! grows, each on the TD3 validation episodes (never the held-out evaluation ones), in-process. CSV + PNG.
 
 use crate::plot::{line_plot, Series};
+use crate::world_args::WorldArgs;
 use aeris_learn::seeds::TD3_VALIDATION_RUN_SEED;
 use aeris_learn::LearnedPolicy;
 use anyhow::{Context, Result};
@@ -26,7 +27,26 @@ fn risk(world_cfg: &WorldConfig, ckpt: &Path, sigma: f64, episodes: u64) -> Resu
     Ok((coll / episodes as f64, viol / episodes as f64))
 }
 
-pub fn run(world: &WorldConfig, run_dir: &Path, sigmas: &[f64], episodes: u64) -> Result<String> {
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    #[command(flatten)]
+    world: WorldArgs,
+    /// The `trainer td3 --out` folder.
+    #[arg(long)]
+    run: PathBuf,
+    #[arg(long, value_delimiter = ',', default_value = "0,0.1,0.2,0.3,0.5")]
+    sigmas: Vec<f64>,
+    #[arg(long, default_value_t = 5)]
+    episodes: u64,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    aeris_learn::set_threads(1);
+    println!("{}", diagnostic(&args.world.load()?, &args.run, &args.sigmas, args.episodes)?);
+    Ok(())
+}
+
+fn diagnostic(world: &WorldConfig, run_dir: &Path, sigmas: &[f64], episodes: u64) -> Result<String> {
     let mut ckpts: Vec<PathBuf> = std::fs::read_dir(run_dir.join("checkpoints"))
         .with_context(|| format!("no checkpoints in {}", run_dir.display()))?
         .filter_map(|e| e.ok().map(|e| e.path()))

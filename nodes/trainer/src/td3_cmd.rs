@@ -2,19 +2,47 @@
 //! (CSV + PNG) and a comparison with the heuristic on TD3's validation episodes.
 
 use crate::plot::{line_plot, Series};
-use aeris_learn::td3::{mean_return, train, validate, Td3Config};
-use aeris_learn::{LearnError, LearnedPolicy};
+use crate::world_args::{ComputeArgs, WorldArgs};
+use aeris_learn::td3::{train, Td3Config};
 use anyhow::{Context, Result};
+use clap::builder::PossibleValuesParser;
 use indicatif::{ProgressBar, ProgressStyle};
 use isac::WorldConfig;
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
-/// What `trainer td3` measured on its validation episodes, in its output folder: the pick (the best
-/// checkpoint and the heuristic on the selection episodes) and the confirmation on further ones.
-pub const VALIDATION_FILE: &str = "validation.json";
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    #[command(flatten)]
+    world: WorldArgs,
+    #[arg(long, default_value = "smoke", value_parser = PossibleValuesParser::new(aeris_learn::PRESETS))]
+    preset: String,
+    /// YAML or JSON file with TD3 hyperparameters overriding the preset's (names as in docs/learning.md).
+    #[arg(long)]
+    td3_config: Option<PathBuf>,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    #[arg(long)]
+    out: PathBuf,
+    #[command(flatten)]
+    compute: ComputeArgs,
+}
 
-pub fn run(world: &WorldConfig, cfg: &Td3Config, out: &Path, cuda: bool) -> Result<String> {
+pub fn run(args: Args) -> Result<()> {
+    let world = args.world.load()?;
+    let mut cfg = Td3Config::preset(&args.preset)?;
+    if let Some(path) = &args.td3_config {
+        let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        cfg = aeris_learn::overlay(&cfg, &text, &path.display().to_string())?;
+        cfg.validate()?;
+    }
+    cfg.seed = args.seed;
+    let device = args.compute.apply();
+    println!("{}", td3(&world, &cfg, &args.out, device)?);
+    Ok(())
+}
+
+fn td3(world: &WorldConfig, cfg: &Td3Config, out: &Path, device: tch::Device) -> Result<String> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     std::fs::write(out.join("td3_config.json"), serde_json::to_string_pretty(cfg)?)?;
     let bar = ProgressBar::new(cfg.total_slots as u64);
@@ -22,7 +50,6 @@ pub fn run(world: &WorldConfig, cfg: &Td3Config, out: &Path, cuda: bool) -> Resu
         ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} slots {msg}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let device = aeris_learn::device(cuda);
     let outcome = train(world, cfg, out, device, &mut |p| {
         if let (true, Some(eval)) = (bar.is_hidden(), p.eval_return) {
             // Not a terminal: one line per checkpoint instead of the bar.
@@ -57,9 +84,7 @@ pub fn run(world: &WorldConfig, cfg: &Td3Config, out: &Path, cuda: bool) -> Resu
             p.seconds
         )?;
     }
-    let heuristic_policy =
-        || -> Result<Box<dyn isac::Policy>, LearnError> { Ok(Box::new(isac::HeuristicPolicy::new(world))) };
-    let heuristic_return = mean_return(&validate(world, &heuristic_policy, 0..cfg.eval_episodes as u64)?);
+    let v = &outcome.validation;
     let series = [
         Series {
             name: "TD3 (deterministic, validation episodes)",
@@ -71,88 +96,26 @@ pub fn run(world: &WorldConfig, cfg: &Td3Config, out: &Path, cuda: bool) -> Resu
         },
         Series {
             name: "heuristic (validation episodes)",
-            points: outcome.curve.iter().map(|p| (p.slots as f64, heuristic_return)).collect(),
+            points: outcome.curve.iter().map(|p| (p.slots as f64, v.selection.heuristic_return)).collect(),
         },
     ];
     line_plot(&out.join("curve.png"), "TD3 behavior controller", "environment slots", "episode return", &series)?;
-    let best_return = outcome.curve.iter().filter_map(|p| p.eval_return).fold(f64::NEG_INFINITY, f64::max);
     std::fs::copy(&outcome.best, out.join("td3_best.safetensors"))?;
     std::fs::copy(outcome.best.with_extension("json"), out.join("td3_best.json"))?;
-    let confirm = Confirmation::measure(world, cfg, &out.join("td3_best.safetensors"), &heuristic_policy)?;
-    let best_slots = outcome.checkpoints.iter().find(|(_, path)| *path == outcome.best).map(|(slots, _)| *slots);
-    let validation = serde_json::json!({
-        "selection": {
-            "episodes": [0, cfg.eval_episodes],
-            "checkpoint_slots": best_slots,
-            "td3_return": best_return,
-            "heuristic_return": heuristic_return,
-        },
-        "confirmation": confirm.to_json(),
-    });
-    std::fs::write(out.join(VALIDATION_FILE), serde_json::to_string_pretty(&validation)?)?;
+    v.save(out)?;
+    let (selection, confirmation) = (&v.selection, &v.confirmation);
     Ok(format!(
-        "TD3: {} slots, {} checkpoints; best validation return {best_return:.2} ({}), heuristic {heuristic_return:.2} \
-            on the same {} validation episodes ({:+.1}%)\nconfirmation on validation episodes {}..{}: TD3 {:.2}, \
-            heuristic {:.2}, paired difference {:+.2} ± {:.2} (95% t)\ncurve: {}\nbest: {}",
+        "TD3: {} slots, {} checkpoints; best validation return {:.2} ({}), heuristic {:.2} on the same {} \
+            validation episodes ({:+.1}%)\nconfirmation on {}\ncurve: {}\nbest: {}",
         cfg.total_slots,
         outcome.checkpoints.len(),
+        selection.td3_return,
         outcome.best.display(),
+        selection.heuristic_return,
         cfg.eval_episodes,
-        100.0 * (best_return - heuristic_return) / heuristic_return.abs().max(1e-9),
-        confirm.first_episode,
-        confirm.first_episode + confirm.episodes,
-        confirm.td3_return,
-        confirm.heuristic_return,
-        confirm.paired_difference,
-        confirm.paired_half_width,
+        100.0 * (selection.td3_return - selection.heuristic_return) / selection.heuristic_return.abs().max(1e-9),
+        confirmation.summary(),
         out.join("curve.png").display(),
         out.join("td3_best.safetensors").display()
     ))
-}
-
-/// The kept checkpoint against the heuristic on validation episodes no checkpoint was picked on.
-#[derive(Debug)]
-struct Confirmation {
-    first_episode: u64,
-    episodes: u64,
-    td3_return: f64,
-    heuristic_return: f64,
-    /// Mean of TD3 − heuristic per episode, and the half-width of its 95% t-interval.
-    paired_difference: f64,
-    paired_half_width: f64,
-}
-
-impl Confirmation {
-    fn measure(
-        world: &WorldConfig,
-        cfg: &Td3Config,
-        best: &Path,
-        heuristic: &dyn Fn() -> Result<Box<dyn isac::Policy>, LearnError>,
-    ) -> Result<Self> {
-        let episodes = cfg.eval_episodes as u64..(cfg.eval_episodes + cfg.confirm_episodes) as u64;
-        let obs_len = world.observation_layout().len();
-        let td3 = validate(world, &|| Ok(Box::new(LearnedPolicy::load(best, obs_len)?)), episodes.clone())?;
-        let reference = validate(world, heuristic, episodes.clone())?;
-        let differences: Vec<f64> =
-            td3.iter().zip(&reference).map(|(a, b)| a.episode_return - b.episode_return).collect();
-        let (paired_difference, paired_half_width) = crate::report::t_interval(&differences);
-        Ok(Confirmation {
-            first_episode: episodes.start,
-            episodes: episodes.end - episodes.start,
-            td3_return: mean_return(&td3),
-            heuristic_return: mean_return(&reference),
-            paired_difference,
-            paired_half_width,
-        })
-    }
-
-    fn to_json(&self) -> serde_json::Value {
-        serde_json::json!({
-            "episodes": [self.first_episode, self.first_episode + self.episodes],
-            "td3_return": self.td3_return,
-            "heuristic_return": self.heuristic_return,
-            "paired_difference": self.paired_difference,
-            "paired_half_width_95": self.paired_half_width,
-        })
-    }
 }

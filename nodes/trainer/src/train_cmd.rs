@@ -2,7 +2,9 @@
 //! ROS 2, the training curve (CSV + PNG), the best (log-only validation) and last actor checkpoints, and
 //! resumption of an interrupted run from its saved state.
 
+use crate::config_cmd::offline_config;
 use crate::plot::{line_plot, Series};
+use crate::world_args::{ComputeArgs, WorldArgs};
 use aeris_bag::dataset::load_dataset;
 use aeris_bag::reader::{Bag, ReadMode};
 use aeris_learn::offline::{self, OfflineConfig, OfflineData, OfflineOutcome, Progress};
@@ -11,23 +13,43 @@ use aeris_msgs::TrainerProgress;
 use aeris_ros::ros2_client;
 use aeris_ros::{qos, RosArgs, RosNode};
 use anyhow::{Context, Result};
+use clap::builder::PossibleValuesParser;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-pub struct TrainArgs<'a> {
-    /// The world the log was flown in; its fleet size is the bag's.
-    pub world: isac::WorldConfig,
-    pub algorithm: &'a str,
-    pub bag: &'a Path,
-    pub config: OfflineConfig,
-    pub out: &'a Path,
-    pub cuda: bool,
-    pub salvage: bool,
-    pub keep_incomplete: bool,
-    /// Publish `/trainer/progress` (ROS 2) while training.
-    pub ros: Option<RosArgs>,
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The world the log was flown in (STAR-CRDT's `slot_reward` ranker recomputes its rewards; the bag
+    /// fixes the fleet size).
+    #[command(flatten)]
+    world: WorldArgs,
+    #[arg(long = "algo", value_parser = PossibleValuesParser::new(offline::ALGORITHMS))]
+    algorithm: String,
+    /// The log: a bag folder or a lone .mcap file.
+    #[arg(long)]
+    bag: PathBuf,
+    #[arg(long, default_value = "smoke", value_parser = PossibleValuesParser::new(aeris_learn::PRESETS))]
+    preset: String,
+    /// YAML (or JSON) file overriding any hyperparameter of the preset (OfflineConfig names).
+    #[arg(long)]
+    algo_config: Option<PathBuf>,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// The run folder; an unfinished run there resumes.
+    #[arg(long)]
+    out: PathBuf,
+    #[command(flatten)]
+    compute: ComputeArgs,
+    /// Read a damaged bag as far as it goes instead of refusing it.
+    #[arg(long)]
+    salvage: bool,
+    #[arg(long)]
+    keep_incomplete: bool,
+    /// Do not publish /trainer/progress on ROS 2.
+    #[arg(long)]
+    no_ros: bool,
 }
 
 /// `/trainer/progress`: at most twice a second, and at every validation and at the end.
@@ -96,8 +118,12 @@ pub fn load_data(bag: &Path, salvage: bool, keep_incomplete: bool, cfg: &Offline
         .with_context(|| format!("building the dataset of {}", bag.display()))
 }
 
-pub fn run(args: TrainArgs) -> Result<String> {
-    let TrainArgs { world, algorithm, bag, config: cfg, out, cuda, salvage, keep_incomplete, ros } = args;
+pub fn run(args: Args, ros: &RosArgs) -> Result<()> {
+    let cfg = offline_config(&args.preset, args.algo_config.as_deref(), args.seed)?;
+    let device = args.compute.apply();
+    let world = args.world.load()?;
+    let Args { algorithm, bag, out, salvage, keep_incomplete, no_ros, .. } = args;
+    let (algorithm, bag, out) = (algorithm.as_str(), bag.as_path(), out.as_path());
     let mut data = load_data(bag, salvage, keep_incomplete, &cfg)?;
     data.world = isac::WorldConfig { num_uavs: data.num_uavs, ..world };
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
@@ -109,7 +135,7 @@ pub fn run(args: TrainArgs) -> Result<String> {
             "config": aeris_learn::offline::algorithm_config(algorithm, &cfg)
         }))?,
     )?;
-    let mut topic = match &ros {
+    let mut topic = match (!no_ros).then_some(ros) {
         Some(r) => match ProgressTopic::new(r) {
             Ok(t) => Some(t),
             Err(e) => {
@@ -126,7 +152,7 @@ pub fn run(args: TrainArgs) -> Result<String> {
     );
     bar.set_prefix(algorithm.to_string());
     let mut last_validation = None;
-    let outcome = offline::train(&data, algorithm, &cfg, out, aeris_learn::device(cuda), &mut |p| {
+    let outcome = offline::train(&data, algorithm, &cfg, out, device, &mut |p| {
         let validated_now = p.validation_score.is_some() && p.validation_score != last_validation;
         last_validation = p.validation_score;
         let pick = |names: &[&str]| {
@@ -170,7 +196,7 @@ pub fn run(args: TrainArgs) -> Result<String> {
         "validation_episodes": data.validation_episodes,
     });
     std::fs::write(out.join("summary.json"), serde_json::to_string_pretty(&summary)?)?;
-    Ok(format!(
+    println!(
         "{algorithm}: {} gradient steps ({} this run{}), {:.0} s; best validation score {:.4} at step {} → {}\nlast: \
             {}\ncurve: {}",
         cfg.gradient_steps,
@@ -186,7 +212,8 @@ pub fn run(args: TrainArgs) -> Result<String> {
         outcome.best.display(),
         outcome.last.display(),
         out.join("curve.png").display()
-    ))
+    );
+    Ok(())
 }
 
 fn write_curve(out: &Path, algorithm: &str, outcome: &OfflineOutcome) -> Result<()> {

@@ -1,13 +1,36 @@
 //! `trainer trajectory`: one representative rollout drawn top-down and in 3-D (the paper's Fig. 8).
 
 use crate::plot::{trajectory_plot, Trajectory};
+use crate::world_args::WorldArgs;
 use anyhow::{Context, Result};
 use isac::{World, WorldConfig};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Runs episode `episode` of run seed `seed` with `policy` on every UAV, writes the plot to `out` and the
 /// per-slot positions next to it (`.csv`), and returns a one-line summary.
-pub fn run(world_cfg: &WorldConfig, policy: &str, seed: u64, episode: u64, out: &Path) -> Result<String> {
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    #[command(flatten)]
+    world: WorldArgs,
+    /// `heuristic` or a checkpoint path.
+    #[arg(long)]
+    policy: String,
+    /// Run seed (default: the evaluation seed) and the episode of that run to draw.
+    #[arg(long, default_value_t = aeris_learn::seeds::EVALUATION_RUN_SEED)]
+    seed: u64,
+    #[arg(long, default_value_t = 0)]
+    episode: u64,
+    #[arg(long)]
+    out: PathBuf,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    aeris_learn::set_threads(1);
+    println!("{}", trajectory(&args.world.load()?, &args.policy, args.seed, args.episode, &args.out)?);
+    Ok(())
+}
+
+fn trajectory(world_cfg: &WorldConfig, policy: &str, seed: u64, episode: u64, out: &Path) -> Result<String> {
     let m = world_cfg.num_uavs;
     let mut world = World::new(world_cfg.clone())?;
     let mut policies =

@@ -8,7 +8,7 @@ use super::data::{OfflineData, ReturnToGo, WindowBatch};
 use super::OfflineConfig;
 use crate::checkpoint::{self, Architecture, Sidecar};
 use crate::nets::{MlpActor, MlpConfig, TransformerActor, TransformerConfig};
-use crate::LearnError;
+use crate::{soft_update, target_of, LearnError};
 use aeris_msgs::layout::ACTION_SIZE;
 use std::path::{Path, PathBuf};
 use tch::{nn, nn::OptimizerConfig, Device, Kind, Tensor};
@@ -262,15 +262,41 @@ impl MlpPolicy {
     }
 }
 
-/// A target network: a fresh store built like `source` and holding a copy of its values.
-pub fn target_of<T>(
-    source: &nn::VarStore,
-    build: impl FnOnce(&nn::Path) -> T,
-) -> Result<(nn::VarStore, T), LearnError> {
-    let mut vs = nn::VarStore::new(source.device());
-    let net = build(&vs.root());
-    vs.copy(source)?;
-    Ok((vs, net))
+/// A deterministic MLP actor with its Polyak-averaged target, the target policy of TD3-style critics
+/// (TD3+BC, OMAR): the actor's stores plus `actor_target`.
+pub struct TargetedMlpPolicy {
+    pub policy: MlpPolicy,
+    target_vs: nn::VarStore,
+    target: MlpActor,
+}
+
+impl TargetedMlpPolicy {
+    pub fn new(policy: MlpPolicy) -> Result<Self, LearnError> {
+        let (target_vs, target) = target_of(&policy.vs, |p| MlpActor::new(p, policy.net.config.clone()))?;
+        Ok(TargetedMlpPolicy { policy, target_vs, target })
+    }
+
+    /// The target actor's action on rows of observations `[R, n]`.
+    pub fn target_forward(&self, obs: &Tensor) -> Tensor {
+        self.target.forward(obs)
+    }
+
+    /// θ̄ ← τ·θ + (1 − τ)·θ̄.
+    pub fn update_target(&mut self, tau: f64) {
+        soft_update(&mut self.target_vs, &self.policy.vs, tau);
+    }
+
+    pub fn stores(&self) -> Vec<(&'static str, &nn::VarStore)> {
+        let mut v = self.policy.stores();
+        v.push(("actor_target", &self.target_vs));
+        v
+    }
+
+    pub fn stores_mut(&mut self) -> Vec<(&'static str, &mut nn::VarStore)> {
+        let mut v = self.policy.stores_mut();
+        v.push(("actor_target", &mut self.target_vs));
+        v
+    }
 }
 
 /// Squared error per window position, averaged over the action dimensions (the MSE of the DT reference):

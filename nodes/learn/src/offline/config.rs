@@ -412,7 +412,7 @@ impl OfflineConfig {
                 star_crdt: StarCrdtConfig { ranker: RankerKind::SlotReward, ..StarCrdtConfig::default() },
                 ..paper
             },
-            other => return Err(LearnError::Other(format!("unknown preset `{other}` (smoke, cpu, paper)"))),
+            other => return Err(LearnError::UnknownPreset(other.to_string())),
         })
     }
 
@@ -444,24 +444,24 @@ impl OfflineConfig {
         ];
         for (key, v) in positive {
             if v == 0 {
-                return Err(LearnError::Other(format!("offline config: `{key}` must be at least 1")));
+                return Err(LearnError::InvalidConfig(format!("offline config: `{key}` must be at least 1")));
             }
         }
         if self.critic_action_std_floor.is_nan() || self.critic_action_std_floor <= 0.0 {
-            return Err(LearnError::Other(format!(
+            return Err(LearnError::InvalidConfig(format!(
                 "offline config: `critic_action_std_floor` must be positive (got {})",
                 self.critic_action_std_floor
             )));
         }
         if !self.transformer.d_model.is_multiple_of(self.transformer.heads) {
-            return Err(LearnError::Other(format!(
+            return Err(LearnError::InvalidConfig(format!(
                 "offline config: transformer.d_model ({}) must be a multiple of transformer.heads ({})",
                 self.transformer.d_model, self.transformer.heads
             )));
         }
         let per_window = self.transformer.targets_per_window();
         if !self.batch_size.is_multiple_of(per_window) {
-            return Err(LearnError::Other(format!(
+            return Err(LearnError::InvalidConfig(format!(
                 "offline config: batch_size ({}) must be a multiple of the action targets per Transformer window \
                 ({per_window}: transformer.context with targets `all`, 1 with `last`), so every actor regresses \
                 batch_size slots per UAV and step",
@@ -469,7 +469,7 @@ impl OfflineConfig {
             )));
         }
         if self.omar.elites > self.omar.samples {
-            return Err(LearnError::Other("offline config: omar.elites must not exceed omar.samples".into()));
+            return Err(LearnError::InvalidConfig("offline config: omar.elites must not exceed omar.samples".into()));
         }
         let unit = [
             ("gamma", self.gamma),
@@ -484,12 +484,12 @@ impl OfflineConfig {
         ]);
         for (key, v) in unit {
             if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
-                return Err(LearnError::Other(format!("offline config: `{key}` must be in [0, 1], got {v}")));
+                return Err(LearnError::InvalidConfig(format!("offline config: `{key}` must be in [0, 1], got {v}")));
             }
         }
         let s = &self.star_crdt;
         if !(0.0 <= s.tau_max_start && s.tau_max_start <= 1.0 && 0.0 <= s.tau_max_end && s.tau_max_end <= 1.0) {
-            return Err(LearnError::Other(
+            return Err(LearnError::InvalidConfig(
                 "offline config: star_crdt.tau_max_start/end must be in [0, 1] (the teacher lies on the segment)"
                     .into(),
             ));
@@ -515,32 +515,36 @@ impl OfflineConfig {
         ];
         for (key, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(LearnError::Other(format!("offline config: `{key}` must be finite and ≥ 0, got {v}")));
+                return Err(LearnError::InvalidConfig(format!(
+                    "offline config: `{key}` must be finite and ≥ 0, got {v}"
+                )));
             }
         }
         for (key, v) in positive_reals {
             if !(v.is_finite() && v > 0.0) {
-                return Err(LearnError::Other(format!("offline config: `{key}` must be positive and finite, got {v}")));
+                return Err(LearnError::InvalidConfig(format!(
+                    "offline config: `{key}` must be positive and finite, got {v}"
+                )));
             }
         }
         if !(s.trust_margin.is_finite() && s.trust_margin >= 0.0) {
-            return Err(LearnError::Other(format!(
+            return Err(LearnError::InvalidConfig(format!(
                 "offline config: `star_crdt.trust_margin` must be finite and ≥ 0 (noise units), got {}",
                 s.trust_margin
             )));
         }
         if s.correct_movement && !s.ranker.ranks_movement() {
-            return Err(LearnError::Other(format!(
+            return Err(LearnError::InvalidConfig(format!(
                 "offline config: `star_crdt.correct_movement` needs a ranker that prices movement; `{}` holds the \
                  next state as logged and ranks beams only",
                 serde_json::to_value(s.ranker).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default()
             )));
         }
         if s.ranker == RankerKind::RewardEnsemble && s.ensemble < 2 {
-            return Err(LearnError::Other("offline config: `star_crdt.ensemble` must be at least 2".into()));
+            return Err(LearnError::InvalidConfig("offline config: `star_crdt.ensemble` must be at least 2".into()));
         }
         if !(0.0..1.0).contains(&self.validation_fraction) {
-            return Err(LearnError::Other(format!(
+            return Err(LearnError::InvalidConfig(format!(
                 "offline config: `validation_fraction` must be in [0, 1), got {}",
                 self.validation_fraction
             )));

@@ -7,7 +7,7 @@
 use super::data::{OfflineData, TransitionBatch};
 use super::OfflineConfig;
 use crate::nets::{TwinCritic, ValueNet};
-use crate::{soft_update, LearnError};
+use crate::{soft_update, target_of, LearnError};
 use aeris_msgs::layout::ACTION_SIZE;
 use tch::{nn, nn::OptimizerConfig, Device, Kind, Tensor};
 
@@ -58,9 +58,7 @@ impl TwinQ {
     ) -> Result<Self, LearnError> {
         let vs = nn::VarStore::new(device);
         let net = input.twin(&vs.root(), data, cfg);
-        let mut target_vs = nn::VarStore::new(device);
-        let target = input.twin(&target_vs.root(), data, cfg);
-        target_vs.copy(&vs)?;
+        let (mut target_vs, target) = target_of(&vs, |p| input.twin(p, data, cfg))?;
         // Gradients pass through the targets to actions (R_Q, rectification), never into them.
         target_vs.freeze();
         let opt = nn::Adam::default().build(&vs, cfg.critic_learning_rate)?;

@@ -120,24 +120,24 @@ impl OfflineData {
     pub fn new(dataset: &Dataset, validation_fraction: f64, seed: u64) -> Result<OfflineData, LearnError> {
         let episodes: Vec<_> = dataset.episodes.iter().filter(|e| !e.is_empty()).collect();
         if episodes.is_empty() {
-            return Err(LearnError::Other("the log holds no complete episode to train on".into()));
+            return Err(LearnError::Data("the log holds no complete episode to train on".into()));
         }
         let (m, n, s) = (dataset.num_uavs, dataset.observation_len, dataset.state_len);
         if m == 0 || n == 0 || s == 0 {
-            return Err(LearnError::Other(format!(
+            return Err(LearnError::Data(format!(
                 "the log's sizes are degenerate: {m} UAVs, {n} observation features, state of {s}"
             )));
         }
         for e in &episodes {
             if e.num_uavs != m || e.observations.len() != m {
-                return Err(LearnError::Other(format!(
+                return Err(LearnError::Data(format!(
                     "episode {} has {} UAVs, the log {m}: train on logs of one fleet size",
                     e.episode, e.num_uavs
                 )));
             }
             let bad_action = e.joint_actions.iter().find(|a| a.len() != m * A || a.iter().any(|v| !v.is_finite()));
             if let Some(a) = bad_action {
-                return Err(LearnError::Other(format!(
+                return Err(LearnError::Data(format!(
                     "episode {}: a joint action of {} values (expected {}) or with non-finite values",
                     e.episode,
                     a.len(),
@@ -145,17 +145,19 @@ impl OfflineData {
                 )));
             }
             if e.global_states.iter().any(|g| g.len() != s) || e.observations.iter().flatten().any(|o| o.len() != n) {
-                return Err(LearnError::Other(format!(
+                return Err(LearnError::Data(format!(
                     "episode {}: a state or observation of the wrong length",
                     e.episode
                 )));
             }
             if e.rewards.iter().any(|r| !r.is_finite()) {
-                return Err(LearnError::Other(format!("episode {}: non-finite reward", e.episode)));
+                return Err(LearnError::Data(format!("episode {}: non-finite reward", e.episode)));
             }
         }
         if !(0.0..1.0).contains(&validation_fraction) {
-            return Err(LearnError::Other(format!("validation_fraction must be in [0, 1), got {validation_fraction}")));
+            return Err(LearnError::InvalidConfig(format!(
+                "validation_fraction must be in [0, 1), got {validation_fraction}"
+            )));
         }
         let mut order: Vec<usize> = (0..episodes.len()).collect();
         order.shuffle(&mut rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_5011));
@@ -268,7 +270,7 @@ impl OfflineData {
             }
         }
         if d.train_transitions.is_empty() {
-            return Err(LearnError::Other(
+            return Err(LearnError::Data(
                 "the log's training episodes hold no transition with a next state (episodes of one slot)".into(),
             ));
         }

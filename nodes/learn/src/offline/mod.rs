@@ -99,7 +99,10 @@ pub fn build(
         "omiga" => Box::new(omiga::Omiga::new(cfg, data, device)?),
         "omar" => Box::new(omar::Omar::new(cfg, data, device)?),
         other => {
-            return Err(LearnError::Other(format!("unknown algorithm `{other}` (one of {})", ALGORITHMS.join(", "))))
+            return Err(LearnError::InvalidConfig(format!(
+                "unknown algorithm `{other}` (one of {})",
+                ALGORITHMS.join(", ")
+            )))
         }
     })
 }
@@ -290,7 +293,7 @@ pub fn train(
     };
     if let Some(p) = &previous {
         if p.algorithm != algorithm || p.config != *cfg {
-            return Err(LearnError::Other(format!(
+            return Err(LearnError::Resume(format!(
                 "{} holds a run of `{}` with another config; pick a new --out (or delete it) to start over",
                 out.display(),
                 p.algorithm
@@ -336,10 +339,8 @@ pub fn train(
         for i in 0..cfg.critic_pretrain_steps {
             let losses = algo.critic_pretrain_step(data, &mut pretrain_rng)?;
             if let Some((name, v)) = losses.iter().find(|(_, v)| !v.is_finite()) {
-                return Err(LearnError::Other(format!(
-                    "{algorithm}: critic pre-fit loss `{name}` became {v} at step {}",
-                    i + 1
-                )));
+                let (algorithm, loss, step) = (algorithm.to_string(), format!("critic pre-fit loss `{name}`"), i + 1);
+                return Err(LearnError::Diverged { algorithm, loss, value: *v, step });
             }
             if i >= tail {
                 for (name, v) in losses {
@@ -371,10 +372,8 @@ pub fn train(
         }
         losses = algo.train_step(data, &mut rng, run.step as f64 / cfg.gradient_steps as f64)?;
         if let Some((name, v)) = losses.iter().find(|(_, v)| !v.is_finite()) {
-            return Err(LearnError::Other(format!(
-                "{algorithm}: loss `{name}` became {v} at step {} (try a lower learning rate)",
-                run.step + 1
-            )));
+            let (algorithm, loss, step) = (algorithm.to_string(), format!("loss `{name}`"), run.step + 1);
+            return Err(LearnError::Diverged { algorithm, loss, value: *v, step });
         }
         run.step += 1;
         for (name, v) in &losses {
@@ -423,7 +422,7 @@ pub fn train(
     }
     if !run.done {
         // Reached with a finished state whose flag was not written (cannot happen) or an empty budget.
-        return Err(LearnError::Other(format!("{algorithm}: run ended at step {} without finishing", run.step)));
+        return Err(LearnError::Resume(format!("{algorithm}: run ended at step {} without finishing", run.step)));
     }
     let _ = losses;
     Ok(OfflineOutcome {

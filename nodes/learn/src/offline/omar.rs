@@ -6,12 +6,11 @@
 //! Before the first actor update the critics are fitted (TD and CQL terms) with the logged next action in
 //! the targets.
 
-use super::actors::{target_of, MlpPolicy};
+use super::actors::{MlpPolicy, TargetedMlpPolicy};
 use super::critic::{CriticInput, TwinQ};
 use super::data::{OfflineData, TransitionBatch};
 use super::{Losses, OfflineAlgorithm, OfflineConfig};
-use crate::nets::MlpActor;
-use crate::{smoothed_target_action, soft_update, LearnError};
+use crate::{smoothed_target_action, LearnError};
 use aeris_msgs::layout::ACTION_SIZE;
 use rand_chacha::ChaCha8Rng;
 use std::path::{Path, PathBuf};
@@ -20,9 +19,7 @@ use tch::{nn, Device, Kind, Tensor};
 const A: i64 = ACTION_SIZE as i64;
 
 pub struct Omar {
-    actor: MlpPolicy,
-    actor_target_vs: nn::VarStore,
-    actor_target: MlpActor,
+    actor: TargetedMlpPolicy,
     critic: TwinQ,
     cfg: OfflineConfig,
     device: Device,
@@ -30,10 +27,9 @@ pub struct Omar {
 
 impl Omar {
     pub fn new(cfg: &OfflineConfig, data: &OfflineData, device: Device) -> Result<Self, LearnError> {
-        let actor = MlpPolicy::new(cfg, data, false, Some(cfg.omar.grad_clip), device)?;
-        let (actor_target_vs, actor_target) = target_of(&actor.vs, |p| MlpActor::new(p, actor.net.config.clone()))?;
+        let actor = TargetedMlpPolicy::new(MlpPolicy::new(cfg, data, false, Some(cfg.omar.grad_clip), device)?)?;
         let critic = TwinQ::new(CriticInput::Local, data, cfg, device)?.clipping_gradients(cfg.omar.grad_clip);
-        Ok(Omar { actor, actor_target_vs, actor_target, critic, cfg: cfg.clone(), device })
+        Ok(Omar { actor, critic, cfg: cfg.clone(), device })
     }
 
     /// One update of the local critics: TD toward r + γ·min_j Q̄_j(o', a'_i) on the team reward, plus the
@@ -84,13 +80,13 @@ impl OfflineAlgorithm for Omar {
         let (bs, m, n) = (b.state.size()[0], data.num_uavs as i64, data.observation_len as i64);
         let obs = b.obs.view([bs * m, n]);
         let next = tch::no_grad(|| {
-            let next = self.actor_target.forward(&b.next_obs.view([bs * m, n]));
+            let next = self.actor.target_forward(&b.next_obs.view([bs * m, n]));
             smoothed_target_action(&next, c.target_noise, c.noise_clip)
         });
         let (td_loss, cql_loss) = self.critic_update(&b, &next, m);
 
         // Sampling search for a better action than the actor's own.
-        let pi = self.actor.forward(&obs);
+        let pi = self.actor.policy.forward(&obs);
         let (target_action, q_pi_value) = tch::no_grad(|| {
             let rows = bs * m;
             let mut mean = Tensor::full([rows, 1, A], c.init_mean, (Kind::Float, self.device));
@@ -119,8 +115,8 @@ impl OfflineAlgorithm for Omar {
         let actor_loss = (&pi - &target_action).square().mean(Kind::Float) * c.coef
             - q_pi.mean(Kind::Float) * (1.0 - c.coef)
             + pi.square().mean(Kind::Float) * 1e-3;
-        self.actor.step(&actor_loss);
-        soft_update(&mut self.actor_target_vs, &self.actor.vs, self.cfg.polyak_tau);
+        self.actor.policy.step(&actor_loss);
+        self.actor.update_target(self.cfg.polyak_tau);
         self.critic.update_target();
         Ok(vec![
             ("td_loss", td_loss),
@@ -131,23 +127,21 @@ impl OfflineAlgorithm for Omar {
     }
 
     fn act(&self, data: &OfflineData, slots: &[usize]) -> Tensor {
-        self.actor.act(data, slots)
+        self.actor.policy.act(data, slots)
     }
 
     fn save_actor(&self, data: &OfflineData, training: serde_json::Value, path: &Path) -> Result<PathBuf, LearnError> {
-        self.actor.save(data, self.name(), training, path)
+        self.actor.policy.save(data, self.name(), training, path)
     }
 
     fn stores(&self) -> Vec<(&'static str, &nn::VarStore)> {
         let mut v = self.actor.stores();
-        v.push(("actor_target", &self.actor_target_vs));
         v.extend(self.critic.stores());
         v
     }
 
     fn stores_mut(&mut self) -> Vec<(&'static str, &mut nn::VarStore)> {
         let mut v = self.actor.stores_mut();
-        v.push(("actor_target", &mut self.actor_target_vs));
         v.extend(self.critic.stores_mut());
         v
     }

@@ -6,13 +6,13 @@
 //!   L_π = −mean(exp(z_i) · log π(a_i | o_i)) (weights detached, clipped at 100).
 //! Neither value regression involves the actor, so the critics' pre-fit is the same two updates.
 
-use super::actors::{target_of, MlpPolicy};
+use super::actors::MlpPolicy;
 use super::critic::CriticInput;
 use super::data::{OfflineData, TransitionBatch};
 use super::{Losses, OfflineAlgorithm, OfflineConfig};
 use crate::nets::{Mlp, TwinCritic, ValueNet};
 
-use crate::{soft_update, LearnError};
+use crate::{soft_update, target_of, LearnError};
 use aeris_msgs::layout::ACTION_SIZE;
 use rand_chacha::ChaCha8Rng;
 use std::path::{Path, PathBuf};

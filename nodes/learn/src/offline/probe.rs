@@ -114,7 +114,7 @@ impl CriticProbe {
             flat += episode.len();
         }
         if candidates.is_empty() {
-            return Err(LearnError::Other("critic probe: no held-out slot with a logged next state".into()));
+            return Err(LearnError::Data("critic probe: no held-out slot with a logged next state".into()));
         }
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x960B_E5EE);
         candidates.shuffle(&mut rng);
@@ -130,7 +130,7 @@ impl CriticProbe {
         for &(index, e, t) in &candidates {
             let episode = &dataset.episodes[e];
             let positions = scratch.positions_in_state(episode.next_state(t)).ok_or_else(|| {
-                LearnError::Other(format!(
+                LearnError::Data(format!(
                     "critic probe: episode {} slot {t}: state too short for {m} UAVs",
                     episode.episode
                 ))

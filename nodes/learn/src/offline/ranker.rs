@@ -119,12 +119,12 @@ pub(crate) fn check_slot_reward_world(
     user: &str,
 ) -> Result<(), LearnError> {
     if world.rician_k_db.is_some() {
-        return Err(LearnError::Other(format!(
+        return Err(LearnError::Data(format!(
             "{user}: small-scale fading makes the slot reward random; use a world without rician_k_db"
         )));
     }
     if world.num_uavs != data.num_uavs {
-        return Err(LearnError::Other(format!(
+        return Err(LearnError::Data(format!(
             "{user}: the world has {} UAVs, the log {}",
             world.num_uavs, data.num_uavs
         )));
@@ -158,7 +158,7 @@ impl SlotRewardModel {
                 continue;
             };
             let p = scratch.positions_in_state(raw).ok_or_else(|| {
-                LearnError::Other(format!("slot-reward ranker: slot {t}: state too short for this world"))
+                LearnError::Data(format!("slot-reward ranker: slot {t}: state too short for this world"))
             })?;
             scratch.place(&p);
             let logged: Vec<Action> =
@@ -167,7 +167,7 @@ impl SlotRewardModel {
             positions.push(Some(p));
         }
         if worst > 1e-3 {
-            return Err(LearnError::Other(format!(
+            return Err(LearnError::Data(format!(
                 "slot-reward ranker: this world config recomputes the log's rewards only to within {worst:.3e}; \
                  give the world config the log was recorded with"
             )));

@@ -176,7 +176,7 @@ impl StarCrdt {
         // CRDT has no search: its ranker is never read.
         let kind = if variant == Variant::Crdt { RankerKind::Iql } else { star.ranker };
         if star.ensemble > REWARD_STORES.len() {
-            return Err(LearnError::Other(format!(
+            return Err(LearnError::InvalidConfig(format!(
                 "offline config: `star_crdt.ensemble` is at most {}",
                 REWARD_STORES.len()
             )));

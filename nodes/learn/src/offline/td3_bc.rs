@@ -6,21 +6,18 @@
 //! crosses zero makes it unbounded. Before the first actor update the critics are fitted to Q of the
 //! log's own policy (targets from the logged next action).
 
-use super::actors::{target_of, MlpPolicy};
+use super::actors::{MlpPolicy, TargetedMlpPolicy};
 use super::critic::{CriticInput, TwinQ};
 use super::data::{OfflineData, TransitionBatch};
 use super::{Losses, OfflineAlgorithm, OfflineConfig};
-use crate::nets::MlpActor;
-use crate::{smoothed_target_action, soft_update, LearnError};
+use crate::{smoothed_target_action, LearnError};
 use aeris_msgs::layout::ACTION_SIZE;
 use rand_chacha::ChaCha8Rng;
 use std::path::{Path, PathBuf};
 use tch::{nn, Device, Kind, Tensor};
 
 pub struct Td3Bc {
-    actor: MlpPolicy,
-    actor_target_vs: nn::VarStore,
-    actor_target: MlpActor,
+    actor: TargetedMlpPolicy,
     critic: TwinQ,
     /// Q_floor in scaled reward units.
     q_floor: f64,
@@ -30,13 +27,10 @@ pub struct Td3Bc {
 
 impl Td3Bc {
     pub fn new(cfg: &OfflineConfig, data: &OfflineData, device: Device) -> Result<Self, LearnError> {
-        let actor = MlpPolicy::new(cfg, data, false, None, device)?;
-        let (actor_target_vs, actor_target) = target_of(&actor.vs, |p| MlpActor::new(p, actor.net.config.clone()))?;
+        let actor = TargetedMlpPolicy::new(MlpPolicy::new(cfg, data, false, None, device)?)?;
         let q_floor = cfg.td3_bc.q_floor_fraction * data.mean_abs_discounted_return(cfg.gamma);
         Ok(Td3Bc {
             actor,
-            actor_target_vs,
-            actor_target,
             critic: TwinQ::new(CriticInput::Joint, data, cfg, device)?,
             q_floor,
             cfg: cfg.clone(),
@@ -79,21 +73,21 @@ impl OfflineAlgorithm for Td3Bc {
             }
             let n = b.state.size()[0];
             let next = tch::no_grad(|| {
-                let next = self.actor_target.forward(&b.next_obs.view([-1, data.observation_len as i64]));
+                let next = self.actor.target_forward(&b.next_obs.view([-1, data.observation_len as i64]));
                 smoothed_target_action(&next, c.target_noise, c.noise_clip).view([n, -1])
             });
             (critic_loss, q_mean) = self.critic_update(&b, &next);
         }
         // The actor's update on the last critic batch, as the reference does.
         let n = b.state.size()[0];
-        let pi = self.actor.forward(&b.obs);
+        let pi = self.actor.policy.forward(&b.obs);
         let q = self.critic.net.forward(&b.state, &pi.view([n, -1])).0;
         let q_size = q.abs().mean(Kind::Float).detach();
         let lambda = c.alpha / q_size.clamp_min(self.q_floor.max(1e-6));
         let bc = (&pi - b.action.view([n, data.num_uavs as i64, ACTION_SIZE as i64])).square().mean(Kind::Float);
         let actor_loss = -(&lambda * q.mean(Kind::Float)) + &bc;
-        self.actor.step(&actor_loss);
-        soft_update(&mut self.actor_target_vs, &self.actor.vs, self.cfg.polyak_tau);
+        self.actor.policy.step(&actor_loss);
+        self.actor.update_target(self.cfg.polyak_tau);
         self.critic.update_target();
         Ok(vec![
             ("critic_loss", critic_loss),
@@ -105,23 +99,21 @@ impl OfflineAlgorithm for Td3Bc {
     }
 
     fn act(&self, data: &OfflineData, slots: &[usize]) -> Tensor {
-        self.actor.act(data, slots)
+        self.actor.policy.act(data, slots)
     }
 
     fn save_actor(&self, data: &OfflineData, training: serde_json::Value, path: &Path) -> Result<PathBuf, LearnError> {
-        self.actor.save(data, self.name(), training, path)
+        self.actor.policy.save(data, self.name(), training, path)
     }
 
     fn stores(&self) -> Vec<(&'static str, &nn::VarStore)> {
         let mut v = self.actor.stores();
-        v.push(("actor_target", &self.actor_target_vs));
         v.extend(self.critic.stores());
         v
     }
 
     fn stores_mut(&mut self) -> Vec<(&'static str, &mut nn::VarStore)> {
         let mut v = self.actor.stores_mut();
-        v.push(("actor_target", &mut self.actor_target_vs));
         v.extend(self.critic.stores_mut());
         v
     }

@@ -3,27 +3,17 @@
 //! formatting here; `super` renders it.
 
 use aeris_learn::evaluation::Evaluation;
+use aeris_learn::plan::{parse_evaluation_stem, Protocol};
+use aeris_learn::stats::t_interval;
 use anyhow::{Context, Result};
-use statrs::distribution::{ContinuousCDF, StudentsT};
 use std::collections::BTreeMap;
 use std::path::Path;
 
-/// Report order and names; the last two are references, not offline methods. STAR-CRDT ranks with the
-/// preset's ranker (cpu: the world model's slot reward, not the paper's method); its ablation with the
-/// paper's IQL critic is its own row and no baseline.
-pub(super) const METHODS: [(&str, &str); 11] = [
-    ("star_crdt", "STAR-CRDT"),
-    ("star_crdt_iql", "STAR-CRDT (IQL critic)"),
-    ("crdt", "CRDT"),
-    ("dt", "DT"),
-    ("bc", "BC"),
-    ("td3_bc", "TD3+BC"),
-    ("crr", "CRR"),
-    ("omiga", "OMIGA"),
-    ("omar", "OMAR"),
-    ("td3", "TD3 (behavior)"),
-    ("heuristic", "Heuristic (reference)"),
-];
+/// Report order and names: the offline algorithms, then the two references (`aeris_learn::plan`).
+/// STAR-CRDT ranks with the preset's ranker (cpu: the world model's slot reward, not the paper's
+/// method); its ablation with the paper's IQL critic is its own row and no baseline.
+pub(super) static METHODS: std::sync::LazyLock<Vec<(&str, &str)>> =
+    std::sync::LazyLock::new(aeris_learn::plan::reported_methods);
 
 pub(super) struct Metric {
     pub(super) name: &'static str,
@@ -45,17 +35,6 @@ pub(super) const METRICS: [Metric; 5] = [
 pub(super) struct Estimate {
     pub(super) mean: f64,
     pub(super) half_width: f64,
-}
-
-pub(crate) fn t_interval(values: &[f64]) -> (f64, f64) {
-    let n = values.len();
-    let mean = values.iter().sum::<f64>() / n.max(1) as f64;
-    if n < 2 {
-        return (mean, f64::NAN);
-    }
-    let sd = (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt();
-    let t = StudentsT::new(0.0, 1.0, (n - 1) as f64).map(|d| d.inverse_cdf(0.975)).unwrap_or(f64::NAN);
-    (mean, t * sd / (n as f64).sqrt())
 }
 
 pub(super) fn estimate(
@@ -90,14 +69,11 @@ pub(super) fn load_protocol(dir: &Path) -> Result<BTreeMap<String, Vec<Evaluatio
         if path.extension().and_then(|e| e.to_str()) != Some("json") {
             continue;
         }
-        let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or_default().to_string();
-        let (method, seed) = match stem.rsplit_once("_seed") {
-            Some((m, s)) => (m.to_string(), s.parse().unwrap_or(0)),
-            None => (stem.clone(), 0),
-        };
+        let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or_default();
+        let (method, seed) = parse_evaluation_stem(stem);
         let eval: Evaluation = serde_json::from_str(&std::fs::read_to_string(&path)?)
             .with_context(|| format!("reading {}", path.display()))?;
-        out.entry(method).or_default().push((seed, eval));
+        out.entry(method).or_default().push((seed.unwrap_or(0), eval));
     }
     Ok(out
         .into_iter()
@@ -224,4 +200,34 @@ pub(super) fn log_span_seconds(path: &Path) -> Option<f64> {
         text.lines().filter_map(|l| chrono::DateTime::parse_from_rfc3339(l.split_whitespace().next()?).ok()).collect();
     let (first, last) = (stamps.first()?, stamps.last()?);
     Some((*last - *first).num_microseconds()? as f64 * 1e-6)
+}
+
+/// Evaluations of the scale protocols, `RESULTS/eval/scale_m<M>`, by M.
+pub(super) fn load_scale(results: &Path) -> Result<BTreeMap<usize, BTreeMap<String, Vec<Evaluation>>>> {
+    let mut scale = BTreeMap::new();
+    for (name, path) in eval_folders(results) {
+        if let Some(Protocol::Scale(m)) = Protocol::parse(&name) {
+            scale.insert(m, load_protocol(&path)?);
+        }
+    }
+    Ok(scale)
+}
+
+/// Evaluations on road scenes, `RESULTS/eval/road_<scene>_m<M>`, by M and scene.
+pub(super) type RoadEvaluations = BTreeMap<usize, BTreeMap<String, BTreeMap<String, Vec<Evaluation>>>>;
+
+pub(super) fn load_roads(results: &Path) -> Result<RoadEvaluations> {
+    let mut roads = RoadEvaluations::new();
+    for (name, path) in eval_folders(results) {
+        if let Some(Protocol::Road { scene, uavs }) = Protocol::parse(&name) {
+            roads.entry(uavs).or_default().insert(scene, load_protocol(&path)?);
+        }
+    }
+    Ok(roads)
+}
+
+/// The protocol folders under `RESULTS/eval`, by name.
+pub(super) fn eval_folders(results: &Path) -> Vec<(String, std::path::PathBuf)> {
+    let Ok(entries) = std::fs::read_dir(results.join("eval")) else { return Vec::new() };
+    entries.flatten().map(|e| (e.file_name().to_string_lossy().to_string(), e.path())).collect()
 }

@@ -10,10 +10,11 @@
 //! `data` gathers what the report is made of; this module renders it (markdown tables and plots).
 
 mod data;
-pub(crate) use data::t_interval;
 
 use crate::plot::{bar_panels, line_panels, line_plot, scatter, Bar, Series};
 use aeris_learn::evaluation::Evaluation;
+use aeris_learn::plan::{display_name, Protocol};
+use aeris_learn::stats::t_interval;
 use anyhow::Result;
 pub use data::StageInputs;
 use data::*;
@@ -23,10 +24,6 @@ use std::path::{Path, PathBuf};
 
 /// A method's name and its (x, y) points.
 type NamedLine = (String, Vec<(f64, f64)>);
-
-fn display(method: &str) -> &str {
-    METHODS.iter().find(|(k, _)| *k == method).map_or(method, |(_, d)| d)
-}
 
 fn fmt(e: &Estimate) -> String {
     if e.half_width.is_finite() {
@@ -43,7 +40,7 @@ fn metric_table(evals: &BTreeMap<String, Vec<Evaluation>>) -> (String, BTreeMap<
     let mut md = String::from(
         "| method | seeds | Ret ↑ | Comm ↑ | Pass ↑ | Margin ↑ | Coll. risk ↓ |\n|---|---|---|---|---|---|---|\n",
     );
-    for (method, name) in METHODS {
+    for &(method, name) in METHODS.iter() {
         let Some(row) = est.get(method) else { continue };
         let seeds = evals[method].len();
         let cells: Vec<String> = row
@@ -183,8 +180,14 @@ fn improvements(est: &BTreeMap<String, Vec<Estimate>>) -> String {
         } else {
             "–"
         };
-        let _ =
-            writeln!(md, "| {} | {} | {} | {} | {gain} | {overlap} |", metric.name, fmt(&s), display(best), fmt(&b));
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {gain} | {overlap} |",
+            metric.name,
+            fmt(&s),
+            display_name(best),
+            fmt(&b)
+        );
     }
     md.push_str(
         "\nRelative improvement: (STAR-CRDT − best baseline) / |best baseline| per metric, sign flipped for \
@@ -244,7 +247,7 @@ fn paired_comparison(evals: &BTreeMap<String, Vec<Evaluation>>, other: &str) -> 
     }
     let mut md = format!(
         "| STAR-CRDT − {} | mean difference ± 95% | seeds where STAR-CRDT is better |\n|---|---|---|\n",
-        display(other)
+        display_name(other)
     );
     for metric in &METRICS {
         let diffs: Vec<f64> =
@@ -289,22 +292,16 @@ fn compute_by_stage(results: &Path, timings: &[RunTiming], inputs: StageInputs) 
         let _ = writeln!(rows, "| 3 offline training, {seed} | {n} runs | {s:.0} | sum of the runs' training loops |");
     }
     let mut by_protocol: BTreeMap<String, (usize, f64)> = BTreeMap::new();
-    if let Ok(entries) = std::fs::read_dir(results.join("eval")) {
-        for dir in entries.flatten() {
-            let name = dir.file_name().to_string_lossy().to_string();
-            let group = if name.starts_with("scale_") {
-                "scale M = 3..8"
-            } else if name.starts_with("road_") {
-                "road scenes"
-            } else {
-                name.as_str()
-            }
-            .to_string();
-            for evaluation in load_protocol(&dir.path())?.values().flatten() {
-                let cell = by_protocol.entry(group.clone()).or_default();
-                cell.0 += 1;
-                cell.1 += evaluation.seconds;
-            }
+    for (name, path) in eval_folders(results) {
+        let group = match Protocol::parse(&name) {
+            Some(Protocol::Scale(_)) => "scale".to_string(),
+            Some(Protocol::Road { .. }) => "road scenes".to_string(),
+            _ => name,
+        };
+        for evaluation in load_protocol(&path)?.values().flatten() {
+            let cell = by_protocol.entry(group.clone()).or_default();
+            cell.0 += 1;
+            cell.1 += evaluation.seconds;
         }
     }
     for (group, (n, s)) in &by_protocol {
@@ -320,51 +317,77 @@ fn compute_by_stage(results: &Path, timings: &[RunTiming], inputs: StageInputs) 
 }
 
 /// The behavior controller against its pre-registered target, from what `trainer td3` left in its folder.
-fn behavior_controller(td3: &Path) -> String {
-    let mut md = String::from("## Behavior controller (TD3)\n\n");
-    let path = td3.join(crate::td3_cmd::VALIDATION_FILE);
-    let Some(v) = std::fs::read_to_string(&path).ok().and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-    else {
-        let _ = writeln!(md, "No readable {}.\n", path.display());
-        return md;
-    };
-    let number = |a: &str, b: &str| v[a][b].as_f64().unwrap_or(f64::NAN);
-    let episodes = |a: &str| {
-        let e = &v[a]["episodes"];
-        format!("{}..{}", e[0].as_u64().unwrap_or(0), e[1].as_u64().unwrap_or(0))
-    };
-    let (td3_return, heuristic) = (number("selection", "td3_return"), number("selection", "heuristic_return"));
-    let verdict = if td3_return >= heuristic { "met" } else { "**not met**" };
-    let _ = writeln!(
-        md,
-        "Pre-registered target: TD3's best validation return reaches the heuristic's on the same validation \
-            episodes. Selection (episodes {} of TD3's validation run seed, checkpoint at {} slots): TD3 {td3_return:.2}, \
-            heuristic {heuristic:.2}, {verdict}. The pick itself biases that upward; on validation episodes {} \
-            (no checkpoint was picked on them): TD3 {:.2}, heuristic {:.2}, paired difference {:+.2} ± {:.2} (95% t \
-            over episodes).\n",
-        episodes("selection"),
-        v["selection"]["checkpoint_slots"].as_u64().map_or("?".into(), |s| s.to_string()),
-        episodes("confirmation"),
-        number("confirmation", "td3_return"),
-        number("confirmation", "heuristic_return"),
-        number("confirmation", "paired_difference"),
-        number("confirmation", "paired_half_width_95"),
-    );
-    md
+fn behavior_controller(td3: &Path) -> Result<String> {
+    let v = aeris_learn::td3::Td3Validation::load(td3)?;
+    let (selection, confirmation) = (&v.selection, &v.confirmation);
+    let verdict = if selection.td3_return >= selection.heuristic_return { "met" } else { "**not met**" };
+    Ok(format!(
+        "## Behavior controller (TD3)\n\nPre-registered target: TD3's best validation return reaches the \
+            heuristic's on the same validation episodes. Selection (episodes {}..{} of TD3's validation run seed, \
+            checkpoint at {} slots): TD3 {:.2}, heuristic {:.2}, {verdict}. The pick itself biases that upward; \
+            on episodes no checkpoint was picked on, {}.\n\n",
+        selection.episodes[0],
+        selection.episodes[1],
+        selection.checkpoint_slots.map_or("?".into(), |s| s.to_string()),
+        selection.td3_return,
+        selection.heuristic_return,
+        confirmation.summary(),
+    ))
 }
 
-pub fn write(results: &Path, runs: &Path, preset: &str, inputs: StageInputs) -> Result<PathBuf> {
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// `results/<preset>`
+    #[arg(long)]
+    results: PathBuf,
+    /// The training runs (`results/local/<preset>/runs`).
+    #[arg(long)]
+    runs: PathBuf,
+    #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(aeris_learn::PRESETS))]
+    preset: String,
+    /// The TD3 run folder (its training time goes into the stage table, its validation.json into the
+    /// behavior-controller section).
+    #[arg(long)]
+    td3: Option<PathBuf>,
+    /// The frozen log's bag (its recording time goes into the stage table).
+    #[arg(long)]
+    log: Option<PathBuf>,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let inputs = StageInputs { td3: args.td3.as_deref(), log: args.log.as_deref() };
+    println!("{}", write(&args.results, &args.runs, &args.preset, inputs)?.display());
+    Ok(())
+}
+
+fn write(results: &Path, runs: &Path, preset: &str, inputs: StageInputs) -> Result<PathBuf> {
     let plots = results.join("plots");
     std::fs::create_dir_all(&plots)?;
+    let timings = run_timings(runs);
     let mut md = format!(
         "# AERIS-rs results, `{preset}` preset\n\nGenerated by `trainer report` from `{}` (training runs in `{}`).\n\n",
         results.display(),
         runs.display()
     );
+    md.push_str(&stage_times(results, &timings, inputs)?);
+    if let Some(td3) = inputs.td3 {
+        md.push_str(&behavior_controller(td3)?);
+    }
+    md.push_str(&random_mobility(results, runs, &plots)?);
+    md.push_str(&training_times(&timings));
+    md.push_str(&training_curves_section(runs, &plots)?);
+    md.push_str(&critic_probe(results));
+    md.push_str(&system_scale(results, &plots)?);
+    md.push_str(&road_deployment(results)?);
+    md.push_str(&provenance(results));
+    let path = results.join("REPORT.md");
+    std::fs::write(&path, md)?;
+    Ok(path)
+}
 
-    let _ = writeln!(md, "## Stage times (this machine)\n");
-    let timings = run_timings(runs);
-    md.push_str(&compute_by_stage(results, &timings, inputs)?);
+fn stage_times(results: &Path, timings: &[RunTiming], inputs: StageInputs) -> Result<String> {
+    let mut md = String::from("## Stage times (this machine)\n\n");
+    md.push_str(&compute_by_stage(results, timings, inputs)?);
     match std::fs::read_to_string(results.join("stage_times.tsv")) {
         Ok(text) => {
             md.push_str(
@@ -382,12 +405,14 @@ pub fn write(results: &Path, runs: &Path, preset: &str, inputs: StageInputs) -> 
         }
         Err(_) => md.push_str("No stage_times.tsv.\n\n"),
     }
+    Ok(md)
+}
 
-    if let Some(td3) = inputs.td3 {
-        md.push_str(&behavior_controller(td3));
-    }
-
-    let random = load_protocol(&results.join("eval/random_m3"))?;
+/// The paper's main table (random mobility, M = 3), STAR-CRDT against the strongest baseline and paired
+/// per seed, and the support diagnostics.
+fn random_mobility(results: &Path, runs: &Path, plots: &Path) -> Result<String> {
+    let mut md = String::new();
+    let random = load_protocol(&results.join("eval").join(Protocol::Random.folder()))?;
     let _ = writeln!(md, "## Random mobility, M = 3\n");
     if random.is_empty() {
         md.push_str("Not evaluated yet.\n\n");
@@ -395,7 +420,8 @@ pub fn write(results: &Path, runs: &Path, preset: &str, inputs: StageInputs) -> 
         let episodes = random.values().next().and_then(|v| v.first()).map_or(0, |e| e.episodes.len());
         let _ = writeln!(
             md,
-            "{episodes} held-out episodes per evaluation (run seed 0xE7A1, disjoint from the log's and TD3's).\n"
+            "{episodes} held-out episodes per evaluation (run seed {:#X}, disjoint from the log's and TD3's).\n",
+            aeris_learn::seeds::EVALUATION_RUN_SEED
         );
         let (table, est) = metric_table(&random);
         md.push_str(&table);
@@ -421,57 +447,69 @@ pub fn write(results: &Path, runs: &Path, preset: &str, inputs: StageInputs) -> 
             &bars(&random, &est),
         )?;
         md.push_str("\n![five metrics](plots/random_m3_metrics.png)\n\n");
-
-        // Support diagnostics.
-        let _ = writeln!(md, "## Support diagnostics: joint-action OOD ratio and ISAC violation cost\n");
-        let mut rows = String::from("| method | OOD ratio | ISAC violation cost |\n|---|---|---|\n");
-        let mut points = Vec::new();
-        let mut described = None;
-        for (method, name) in METHODS {
-            let Some(evals) = random.get(method) else { continue };
-            let with: Vec<&Evaluation> = evals.iter().filter(|e| e.support.is_some()).collect();
-            if with.is_empty() {
-                continue;
-            }
-            let ood = estimate(evals, &|e| e.support.as_ref().map_or(f64::NAN, |s| s.ood_ratio), &|_| f64::NAN);
-            let cost = estimate(evals, &|e| episode_mean(e, |r| r.isac_violation_cost), &|r| r.isac_violation_cost);
-            let _ = writeln!(rows, "| {name} | {} | {} |", fmt(&ood), fmt(&cost));
-            points.push((name.split(' ').next().unwrap_or(name).to_string(), ood.mean, cost.mean));
-            described = described.or(with[0].support.clone());
-        }
-        if let Some(s) = described {
-            let _ = writeln!(
-                md,
-                "A joint action is out of support when its distance to its {}-th nearest logged joint action exceeds \
-                    {:.4}, the {}th percentile of the same distance among the log's own {} joint actions (each against the others), so about {:.0}% of logged actions themselves test as OOD. Every applied joint action of the evaluation episodes is tested. The violation cost is the mean over slots of ζ·N_vio + c_col·N_col.\n",
-                s.k, s.threshold, s.percentile, s.logged_actions, 100.0 - s.percentile
-            );
-            md.push_str(&rows);
-            scatter(
-                &plots.join("ood_vs_violation.png"),
-                "Joint-action OOD ratio vs ISAC violation cost (M = 3)",
-                "OOD ratio",
-                "ISAC violation cost",
-                &points,
-            )?;
-            md.push_str("\n![OOD vs violation](plots/ood_vs_violation.png)\n\n");
-        } else {
-            md.push_str("No support test in these evaluations.\n\n");
-        }
+        md.push_str(&support_diagnostics(&random, plots)?);
     }
+    Ok(md)
+}
 
-    // Training time of every run (wall clock, from its summary.json).
+fn support_diagnostics(random: &BTreeMap<String, Vec<Evaluation>>, plots: &Path) -> Result<String> {
+    let mut md = String::new();
+    let _ = writeln!(md, "## Support diagnostics: joint-action OOD ratio and ISAC violation cost\n");
+    let mut rows = String::from("| method | OOD ratio | ISAC violation cost |\n|---|---|---|\n");
+    let mut points = Vec::new();
+    let mut described = None;
+    for &(method, name) in METHODS.iter() {
+        let Some(evals) = random.get(method) else { continue };
+        let with: Vec<&Evaluation> = evals.iter().filter(|e| e.support.is_some()).collect();
+        if with.is_empty() {
+            continue;
+        }
+        let ood = estimate(evals, &|e| e.support.as_ref().map_or(f64::NAN, |s| s.ood_ratio), &|_| f64::NAN);
+        let cost = estimate(evals, &|e| episode_mean(e, |r| r.isac_violation_cost), &|r| r.isac_violation_cost);
+        let _ = writeln!(rows, "| {name} | {} | {} |", fmt(&ood), fmt(&cost));
+        points.push((short(name), ood.mean, cost.mean));
+        described = described.or(with[0].support.clone());
+    }
+    if let Some(s) = described {
+        let _ = writeln!(
+            md,
+            "A joint action is out of support when its distance to its {}-th nearest logged joint action exceeds \
+                {:.4}, the {}th percentile of the same distance among the log's own {} joint actions (each against the others), so about {:.0}% of logged actions themselves test as OOD. Every applied joint action of the evaluation episodes is tested. The violation cost is the mean over slots of ζ·N_vio + c_col·N_col.\n",
+            s.k, s.threshold, s.percentile, s.logged_actions, 100.0 - s.percentile
+        );
+        md.push_str(&rows);
+        scatter(
+            &plots.join("ood_vs_violation.png"),
+            "Joint-action OOD ratio vs ISAC violation cost (M = 3)",
+            "OOD ratio",
+            "ISAC violation cost",
+            &points,
+        )?;
+        md.push_str("\n![OOD vs violation](plots/ood_vs_violation.png)\n\n");
+    } else {
+        md.push_str("No support test in these evaluations.\n\n");
+    }
+    Ok(md)
+}
+
+/// Training time of every run (wall clock, from its summary.json).
+fn training_times(timings: &[RunTiming]) -> String {
+    let mut md = String::new();
     if !timings.is_empty() {
         md.push_str(
             "## Training time per run (this machine)\n\n| method | seed | seconds | steps/s |\n|---|---|---|---|\n",
         );
-        for run in &timings {
+        for run in timings {
             let _ = writeln!(md, "| {} | {} | {:.0} | {:.2} |", run.name, run.seed, run.seconds, run.steps_per_second);
         }
         md.push_str("\nWall-clock seconds of the training loop of `trainer train` (validations included, the one-off \
             validation-critic fit not); runs that shared the machine with other work are slower than the step benchmark.\n\n");
     }
+    md
+}
 
+fn training_curves_section(runs: &Path, plots: &Path) -> Result<String> {
+    let mut md = String::new();
     let curves = training_curves(runs);
     if !curves.is_empty() {
         let series: Vec<Series> = curves.iter().map(|(n, p)| Series { name: n.as_str(), points: p.clone() }).collect();
@@ -485,8 +523,12 @@ pub fn write(results: &Path, runs: &Path, preset: &str, inputs: StageInputs) -> 
         md.push_str("## Training curves\n\nThe log-only validation criterion (held-out log advantage, higher is \
             better); a diagnostic only: every method is evaluated at its last checkpoint, the pre-registered rule.\n\n![training curves](plots/training_curves.png)\n\n");
     }
+    Ok(md)
+}
 
-    // Written by `trainer critic-probe` in the pipeline (stage 3b), from log data only.
+/// Written by `trainer critic-probe` in the pipeline (stage 3b), from log data only.
+fn critic_probe(results: &Path) -> String {
+    let mut md = String::new();
     if let Ok(probe) = std::fs::read_to_string(results.join("critic_probe.md")) {
         md.push_str("## Critic probe: can the critics rank one UAV's beam corrections?\n\n");
         md.push_str("Held-out log slots of each run's own split; each UAV's beam dimensions (δ₁, δ₂, ρ) replaced by \
@@ -494,104 +536,71 @@ pub fn write(results: &Path, runs: &Path, preset: &str, inputs: StageInputs) -> 
         md.push_str(&probe);
         md.push('\n');
     }
+    md
+}
 
-    // System scale.
-    let mut scale: BTreeMap<usize, BTreeMap<String, Vec<Evaluation>>> = BTreeMap::new();
-    if let Ok(entries) = std::fs::read_dir(results.join("eval")) {
-        for entry in entries.flatten() {
-            let name = entry.file_name().to_string_lossy().to_string();
-            if let Some(m) = name.strip_prefix("scale_m").and_then(|m| m.parse().ok()) {
-                scale.insert(m, load_protocol(&entry.path())?);
-            }
-        }
+/// The M = 3 actors deployed unchanged on larger fleets: the return table and one panel per metric.
+fn system_scale(results: &Path, plots: &Path) -> Result<String> {
+    let scale = load_scale(results)?;
+    if scale.is_empty() {
+        return Ok(String::new());
     }
-    if !scale.is_empty() {
-        let _ = writeln!(md, "## System scale: the M = 3 actors deployed unchanged\n");
-        let ms: Vec<usize> = scale.keys().copied().collect();
-        let episodes = scale
-            .values()
-            .next()
-            .and_then(|p| p.values().next())
-            .and_then(|v| v.first())
-            .map_or(0, |e| e.episodes.len());
-        let _ = writeln!(
-            md,
-            "{episodes} episodes per evaluation, 2 users and 1 target per UAV. Return (mean ± 95% interval):\n"
-        );
-        let _ = writeln!(
-            md,
-            "| method | {} |\n|---|{}",
-            ms.iter().map(|m| format!("M = {m}")).collect::<Vec<_>>().join(" | "),
-            "---|".repeat(ms.len())
-        );
-        for (method, name) in METHODS {
-            if !scale.values().any(|p| p.contains_key(method)) {
-                continue;
-            }
-            let cells: Vec<String> = ms
+    let ms: Vec<usize> = scale.keys().copied().collect();
+    let episodes =
+        scale.values().next().and_then(|p| p.values().next()).and_then(|v| v.first()).map_or(0, |e| e.episodes.len());
+    let mut md = String::from("## System scale: the M = 3 actors deployed unchanged\n\n");
+    let _ = writeln!(
+        md,
+        "{episodes} episodes per evaluation, 2 users and 1 target per UAV. Return (mean ± 95% interval):\n"
+    );
+    let columns: Vec<String> = ms.iter().map(|m| format!("M = {m}")).collect();
+    let _ = writeln!(md, "| method | {} |\n|---|{}", columns.join(" | "), "---|".repeat(ms.len()));
+    let (ret, of) = (METRICS[0].of, &METRICS[0].of);
+    for (method, name) in METHODS.iter().filter(|(k, _)| scale.values().any(|p| p.contains_key(*k))) {
+        let cell = |m: &usize| {
+            scale[m].get(*method).map_or("–".into(), |e| fmt(&estimate(e, &|x| episode_mean(x, ret), of)))
+        };
+        let _ = writeln!(md, "| {name} | {} |", ms.iter().map(cell).collect::<Vec<_>>().join(" | "));
+    }
+    let panels: Vec<(String, Vec<NamedLine>)> = METRICS
+        .iter()
+        .map(|metric| {
+            let lines = METHODS
                 .iter()
-                .map(|m| {
-                    scale[m].get(method).map_or("–".into(), |e| {
-                        fmt(&estimate(e, &|x| episode_mean(x, METRICS[0].of), &METRICS[0].of))
-                    })
+                .filter(|(k, _)| scale.values().any(|p| p.contains_key(*k)))
+                .map(|(k, name)| {
+                    let point = |m: &usize| {
+                        let evals = scale[m].get(*k)?;
+                        Some((*m as f64, estimate(evals, &|x| episode_mean(x, metric.of), &metric.of).mean))
+                    };
+                    (short(name), ms.iter().filter_map(point).collect())
                 })
                 .collect();
-            let _ = writeln!(md, "| {name} | {} |", cells.join(" | "));
-        }
-        let panels: Vec<(String, Vec<NamedLine>)> = METRICS
-            .iter()
-            .map(|metric| {
-                let lines = METHODS
-                    .iter()
-                    .filter(|(k, _)| scale.values().any(|p| p.contains_key(*k)))
-                    .map(|(k, name)| {
-                        let pts = ms
-                            .iter()
-                            .filter_map(|m| {
-                                scale[m]
-                                    .get(*k)
-                                    .map(|e| (*m as f64, estimate(e, &|x| episode_mean(x, metric.of), &metric.of).mean))
-                            })
-                            .collect();
-                        (name.split(' ').next().unwrap_or(name).to_string(), pts)
-                    })
-                    .collect();
-                (format!("{}{}", metric.name, if metric.higher_is_better { " ↑" } else { " ↓" }), lines)
-            })
-            .collect();
-        let owned: Vec<(String, Vec<Series>)> = panels
-            .iter()
-            .map(|(t, lines)| {
-                (t.clone(), lines.iter().map(|(n, p)| Series { name: n.as_str(), points: p.clone() }).collect())
-            })
-            .collect();
-        line_panels(
-            &plots.join("scale_metrics.png"),
-            "System scale (M = 3 actors, deployed unchanged)",
-            "UAVs M",
-            &owned,
-        )?;
-        md.push_str("\n![scale](plots/scale_metrics.png)\n\n");
-    }
+            (format!("{}{}", metric.name, if metric.higher_is_better { " ↑" } else { " ↓" }), lines)
+        })
+        .collect();
+    let owned: Vec<(String, Vec<Series>)> = panels
+        .iter()
+        .map(|(t, lines)| {
+            (t.clone(), lines.iter().map(|(n, p)| Series { name: n.as_str(), points: p.clone() }).collect())
+        })
+        .collect();
+    let title = "System scale (M = 3 actors, deployed unchanged)";
+    line_panels(&plots.join("scale_metrics.png"), title, "UAVs M", &owned)?;
+    md.push_str("\n![scale](plots/scale_metrics.png)\n\n");
+    Ok(md)
+}
 
-    // Zero-shot road-map deployment: eval/road_<scene>_m<M>.
-    let mut roads: BTreeMap<usize, BTreeMap<String, BTreeMap<String, Vec<Evaluation>>>> = BTreeMap::new();
-    if let Ok(entries) = std::fs::read_dir(results.join("eval")) {
-        for entry in entries.flatten() {
-            let name = entry.file_name().to_string_lossy().to_string();
-            if let Some((scene, m)) = name.strip_prefix("road_").and_then(|r| r.rsplit_once("_m")) {
-                if let Ok(m) = m.parse() {
-                    roads.entry(m).or_default().insert(scene.to_string(), load_protocol(&entry.path())?);
-                }
-            }
-        }
-    }
+/// A method's name without its parenthesis, for plot legends.
+fn short(name: &str) -> String {
+    name.split(' ').next().unwrap_or(name).to_string()
+}
+
+/// The frozen M = 3 actors on the shipped OpenStreetMap scenes, and the pipeline's drawn rollout.
+fn road_deployment(results: &Path) -> Result<String> {
+    let roads = load_roads(results)?;
+    let mut md = String::new();
     if !roads.is_empty() {
-        let _ = writeln!(
-            md,
-            "## Zero-shot road-map deployment
-"
-        );
         let episodes = roads
             .values()
             .flat_map(|s| s.values())
@@ -602,31 +611,27 @@ pub fn write(results: &Path, runs: &Path, preset: &str, inputs: StageInputs) -> 
             .unwrap_or(0);
         let _ = writeln!(
             md,
-            "The frozen M = 3 actors on the shipped OpenStreetMap scenes (launch_scripts/scenes/: users and targets walk the roads, UAVs fly free), {episodes} episodes per evaluation; no road data was used in training, tuning or checkpoint choice. Mean ± 95% interval as above; **bold** best, _italic_ second best per row.
-"
+            "## Zero-shot road-map deployment\n\nThe frozen M = 3 actors on the shipped OpenStreetMap scenes \
+            (launch_scripts/scenes/: users and targets walk the roads, UAVs fly free), {episodes} episodes per \
+            evaluation; no road data was used in training, tuning or checkpoint choice. Mean ± 95% interval as \
+            above; **bold** best, _italic_ second best per row.\n"
         );
         for (m, scenes) in &roads {
-            let _ = writeln!(
-                md,
-                "### M = {m}
-
-{}",
-                road_table(scenes)
-            );
+            let _ = writeln!(md, "### M = {m}\n\n{}", road_table(scenes));
         }
     }
     if results.join("plots/road_trajectory.png").exists() {
         md.push_str(
-            "### A representative rollout on a road scene
-
-![road trajectory](plots/road_trajectory.png)
-
-Positions per slot: `plots/road_trajectory.csv`.
-
-",
+            "### A representative rollout on a road scene\n\n![road trajectory](plots/road_trajectory.png)\n\n\
+            Positions per slot: `plots/road_trajectory.csv`.\n\n",
         );
     }
+    Ok(md)
+}
 
+/// The hand-written discussion, the pipeline's commands and the versions that produced the report.
+fn provenance(results: &Path) -> String {
+    let mut md = String::new();
     if let Ok(discussion) = std::fs::read_to_string(results.join("DISCUSSION.md")) {
         md.push_str(&discussion);
         md.push('\n');
@@ -635,23 +640,17 @@ Positions per slot: `plots/road_trajectory.csv`.
     if let Ok(commands) = std::fs::read_to_string(results.join("commands.txt")) {
         let _ = writeln!(md, "```sh\n{}\n```\n", commands.trim());
     }
+    let cpu = std::fs::read_to_string("/proc/cpuinfo").ok().and_then(|c| {
+        let line = c.lines().find(|l| l.starts_with("model name"))?;
+        Some(line.split(':').nth(1).unwrap_or("").trim().to_string())
+    });
     let _ = writeln!(
         md,
         "Versions: aeris-rs {} (git {}), {}, tch 0.26.0 on libtorch 2.13.0 (PyPI torch==2.13.0), CPU: {}.",
         env!("CARGO_PKG_VERSION"),
         command_output("git", &["rev-parse", "--short", "HEAD"]),
         command_output("rustc", &["--version"]),
-        std::fs::read_to_string("/proc/cpuinfo")
-            .ok()
-            .and_then(|c| c.lines().find(|l| l.starts_with("model name")).map(|l| l
-                .split(':')
-                .nth(1)
-                .unwrap_or("")
-                .trim()
-                .to_string()))
-            .unwrap_or_else(|| "unknown".into())
+        cpu.unwrap_or_else(|| "unknown".into())
     );
-    let path = results.join("REPORT.md");
-    std::fs::write(&path, md)?;
-    Ok(path)
+    md
 }
