@@ -5,6 +5,7 @@
 
 use crate::checkpoint::{self, base_actions, Architecture, Normalization, Sidecar};
 use crate::nets::{MlpActor, MlpConfig, TwinCritic};
+use crate::offline::critic::TwinQ;
 use crate::replay::Replay;
 use crate::{soft_update, target_of, LearnError, LearnedPolicy};
 use aeris_msgs::layout::ACTION_SIZE;
@@ -318,12 +319,8 @@ struct Agent {
     actor: MlpActor,
     actor_target_vs: nn::VarStore,
     actor_target: MlpActor,
-    critic_vs: nn::VarStore,
-    critic: TwinCritic,
-    critic_target_vs: nn::VarStore,
-    critic_target: TwinCritic,
+    critic: TwinQ,
     actor_opt: nn::Optimizer,
-    critic_opt: nn::Optimizer,
 }
 
 /// The local observations inside a batch of global states: `[B, S]` → `[B·M, n]` (the last M·n values).
@@ -341,24 +338,10 @@ impl Agent {
             actor.start_near_zero();
         }
         let (actor_target_vs, actor_target) = target_of(&actor_vs, |p| MlpActor::new(p, ac))?;
-        let critic_vs = nn::VarStore::new(device);
         let twin = |p: &nn::Path| TwinCritic::new(p, state_len, m * ACTION_SIZE, &cfg.hidden);
-        let critic = twin(&critic_vs.root());
-        let (critic_target_vs, critic_target) = target_of(&critic_vs, twin)?;
+        let critic = TwinQ::with(device, cfg.learning_rate, cfg.tau, twin)?;
         let actor_opt = nn::Adam::default().build(&actor_vs, cfg.actor_learning_rate.unwrap_or(cfg.learning_rate))?;
-        let critic_opt = nn::Adam::default().build(&critic_vs, cfg.learning_rate)?;
-        Ok(Agent {
-            actor_vs,
-            actor,
-            actor_target_vs,
-            actor_target,
-            critic_vs,
-            critic,
-            critic_target_vs,
-            critic_target,
-            actor_opt,
-            critic_opt,
-        })
+        Ok(Agent { actor_vs, actor, actor_target_vs, actor_target, critic, actor_opt })
     }
 }
 
@@ -521,12 +504,11 @@ pub fn train(
                         cfg.noise_clip,
                     )
                     .reshape([bsz, -1]);
-                    let q2 = agent.critic_target.min_q(&s2, &a2);
+                    let q2 = agent.critic.target_min_q(&s2, &a2);
                     Ok(&r + (1.0 - &d) * cfg.gamma * q2)
                 })?;
-                let (q1, q2) = agent.critic.forward(&s, &a);
-                let loss = (&q1 - &target).square().mean(Kind::Float) + (&q2 - &target).square().mean(Kind::Float);
-                agent.critic_opt.backward_step(&loss);
+                let (loss, q1) = agent.critic.td_loss(&s, &a, &target);
+                agent.critic.step(&loss);
                 critic_loss = loss.double_value(&[]);
                 q_mean = q1.mean(Kind::Float).double_value(&[]);
                 gradient_steps += 1;
@@ -534,13 +516,13 @@ pub fn train(
                     if gradient_steps > cfg.critic_warmup_updates {
                         let o = local_observations(&s, m as i64, obs_len as i64);
                         let pi = act(&agent.actor, base, &o)?.reshape([bsz, -1]);
-                        let (qa, _) = agent.critic.forward(&s, &pi);
+                        let (qa, _) = agent.critic.net.forward(&s, &pi);
                         let loss = -qa.mean(Kind::Float);
                         agent.actor_opt.backward_step(&loss);
                         actor_loss = loss.double_value(&[]);
                         soft_update(&mut agent.actor_target_vs, &agent.actor_vs, cfg.tau);
                     }
-                    soft_update(&mut agent.critic_target_vs, &agent.critic_vs, cfg.tau);
+                    agent.critic.update_target();
                 }
             }
         }

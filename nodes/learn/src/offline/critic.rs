@@ -56,13 +56,23 @@ impl TwinQ {
         cfg: &OfflineConfig,
         device: Device,
     ) -> Result<Self, LearnError> {
+        TwinQ::with(device, cfg.critic_learning_rate, cfg.polyak_tau, |p| input.twin(p, data, cfg))
+    }
+
+    /// Twins that `build` makes on a store, their target copy and Adam at `learning_rate`; Polyak `tau`.
+    pub fn with(
+        device: Device,
+        learning_rate: f64,
+        tau: f64,
+        build: impl Fn(&nn::Path) -> TwinCritic,
+    ) -> Result<Self, LearnError> {
         let vs = nn::VarStore::new(device);
-        let net = input.twin(&vs.root(), data, cfg);
-        let (mut target_vs, target) = target_of(&vs, |p| input.twin(p, data, cfg))?;
+        let net = build(&vs.root());
+        let (mut target_vs, target) = target_of(&vs, build)?;
         // Gradients pass through the targets to actions (R_Q, rectification), never into them.
         target_vs.freeze();
-        let opt = nn::Adam::default().build(&vs, cfg.critic_learning_rate)?;
-        Ok(TwinQ { vs, net, target_vs, target, opt, tau: cfg.polyak_tau, grad_clip: None })
+        let opt = nn::Adam::default().build(&vs, learning_rate)?;
+        Ok(TwinQ { vs, net, target_vs, target, opt, tau, grad_clip: None })
     }
 
     /// Clips the gradient norm of every step at `clip`.
