@@ -29,9 +29,10 @@ case "$preset" in
     *) echo "collect.sh: unknown preset '$preset' (smoke, cpu, paper)" >&2; exit 2 ;;
 esac
 if ((build)); then "$root/launch_scripts/build.sh"; fi
-# The preset's log episodes, the log's run seed and fleet size: the trainer's experiment plan.
-eval "$("$root/target/release/trainer" plan --preset "$preset")"
-episodes=$log_episodes
+# The preset's log episodes, the log's run seed and fleet size: the trainer's experiment plan (read in a
+# subshell, so its other names, `checkpoint` among them, do not replace this script's).
+plan=$("$root/target/release/trainer" plan --preset "$preset")
+read -r episodes log_run_seed log_uavs < <(eval "$plan"; echo "$log_episodes $log_run_seed $log_uavs")
 : "${seed:=$log_run_seed}" "${uavs:=$log_uavs}"
 [ -e "$checkpoint" ] || { echo "collect.sh: no checkpoint $checkpoint (train one: trainer td3 --preset cpu --out results/local/td3_cpu)" >&2; exit 1; }
 [ -n "$out" ] || out="$root/bags/local/log_${preset}_m${uavs}"

@@ -48,6 +48,6 @@ fn collect_script_logs_on_the_log_seed() {
     assert!(shell.lines().any(|l| l == format!("log_run_seed={LOG_RUN_SEED}")), "{shell}");
     let script =
         std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../launch_scripts/collect.sh")).unwrap();
-    assert!(script.contains(r#"eval "$("$root/target/release/trainer" plan --preset "$preset")""#), "reads the plan");
+    assert!(script.contains(r#"plan=$("$root/target/release/trainer" plan --preset "$preset")"#), "reads the plan");
     assert!(script.contains(r#": "${seed:=$log_run_seed}""#), "collect.sh's default --seed is the plan's log run seed");
 }
