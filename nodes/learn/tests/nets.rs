@@ -222,20 +222,28 @@ fn a_residual_actor_starts_at_its_base_and_moves_off_it_where_the_network_says()
     let load = |path| LearnedPolicy::load(path, n).unwrap();
     let (mut plain, mut residual, mut near) = (load(&plain), load(&residual), load(&near));
     let pre_image = |v: f32| v.clamp(-1.0 + 1e-6, 1.0 - 1e-6).atanh();
-    let (mut moved, mut moved_near) = (0.0f32, 0.0f32);
+    let (mut moved, mut moved_near, mut checked) = (0.0f32, 0.0f32, 0);
     for obs in &observations {
         let h = heuristic.action(obs).unwrap();
         let (p, r, s) = (plain.act(obs).unwrap(), residual.act(obs).unwrap(), near.act(obs).unwrap());
         for j in 0..6 {
+            moved = moved.max((r[j] - h[j]).abs());
+            moved_near = moved_near.max((s[j] - h[j]).abs());
+            // The weights are unseeded (tests share libtorch's generator), so a plain output can round
+            // to ±1 in f32: its pre-image, which the shrunk actor scales, is lost; such a dimension
+            // proves nothing either way.
+            if p[j].abs() > 1.0 - 1e-4 {
+                continue;
+            }
+            checked += 1;
             let expected = (p[j].atanh() + pre_image(h[j])).tanh();
             assert!((r[j] - expected).abs() < 1e-4, "dimension {j}: {} against {expected}", r[j]);
             // atanh of a plain output near ±1 has f32 rounding of about 1e-2 (times 0.01 here).
             let expected_near = (0.01 * p[j].atanh() + pre_image(h[j])).tanh();
             assert!((s[j] - expected_near).abs() < 1e-3, "shrunk, dimension {j}: {} against {expected_near}", s[j]);
-            moved = moved.max((r[j] - h[j]).abs());
-            moved_near = moved_near.max((s[j] - h[j]).abs());
         }
     }
+    assert!(checked >= observations.len() * 3, "only {checked} unsaturated dimensions to check");
     assert!(
         moved > 0.05 && moved_near < moved / 5.0,
         "full-size moves the action off the base ({moved}), shrunk far less ({moved_near})"
