@@ -67,13 +67,13 @@ def wait_for(path):
 
 def stage0():
     if claim(TD3):
-        committed = f"{ROOT}/results/td3_cpu/td3_best"
+        committed = f"{ROOT}/results/td3_cpu_rerun/td3_best"
         if not os.path.exists(f"{TD3}/td3_best.safetensors") and os.path.exists(committed + ".safetensors"):
-            # A later checkout: the retrained checkpoint was committed once found identical.
+            # A later checkout: the checkpoint retrained on 2026-12-19 is committed (results/td3_cpu_rerun).
             os.makedirs(TD3, exist_ok=True)
             for ext in [".safetensors", ".json"]:
                 shutil.copy(committed + ext, f"{TD3}/td3_best{ext}")
-            shutil.copy(f"{ROOT}/results/td3_cpu/validation.json", f"{TD3}/validation.json")
+            shutil.copy(f"{ROOT}/results/td3_cpu_rerun/validation.json", f"{TD3}/validation.json")
         if not os.path.exists(f"{TD3}/td3_best.safetensors"):
             sh([T, "td3", "--preset", "cpu", "--seed", "1", "--out", TD3], TD3 + ".log")
         same = json.load(open(f"{TD3}/validation.json")) == json.load(open(f"{ROOT}/results/td3_cpu/validation.json"))
