@@ -5,10 +5,11 @@ per-episode return the rule pairs over; so every run of the rule is redone here 
 built from this checkout (`target/release/trainer`), and each run's small outputs are copied into
 `results/fair_training/local_history/RUN/seedN/` as soon as it finishes, so a later checkout keeps them.
 
-Stage 0 (once): TD3 (`trainer td3 --preset cpu --seed 1`, the committed run's command) and the cpu log
-(`collect.sh --preset cpu`); the TD3 run's validation.json is compared with the committed
-results/td3_cpu/validation.json and the log's summary with the committed log summary, so a different
-behaviour controller or log is reported, not hidden.
+Stage 0 (once): the behavior controller (the checkpoint committed in results/td3_cpu_rerun, or, where it
+is missing, `trainer td3 --preset cpu --seed 1`) and the cpu log (`collect.sh --preset cpu`); the
+validation.json and the log's summary are compared with the committed ones (results/td3_cpu_rerun), so a
+different controller or log is reported, not hidden. (On 2026-12-19 the retrained TD3 differed from the
+2026-12-16 one in results/td3_cpu; see results/td3_cpu_rerun/README.md.)
 Stage 1: the rule's twelve runs (context 1 and the five context-4 variants, training seeds 1 and 2), each
 trained with the same settings as before (dt_final: lr 1e-3, no dropout, no timestep input) and flown on
 TD3's validation episodes 0..50. A worker that several copies can run at once: a job is claimed by creating
@@ -76,8 +77,8 @@ def stage0():
             shutil.copy(f"{ROOT}/results/td3_cpu_rerun/validation.json", f"{TD3}/validation.json")
         if not os.path.exists(f"{TD3}/td3_best.safetensors"):
             sh([T, "td3", "--preset", "cpu", "--seed", "1", "--out", TD3], TD3 + ".log")
-        same = json.load(open(f"{TD3}/validation.json")) == json.load(open(f"{ROOT}/results/td3_cpu/validation.json"))
-        log(f"TD3 retrained: validation.json {'identical to' if same else 'DIFFERS from'} results/td3_cpu's")
+        same = json.load(open(f"{TD3}/validation.json")) == json.load(open(f"{ROOT}/results/td3_cpu_rerun/validation.json"))
+        log(f"TD3: validation.json {'identical to' if same else 'DIFFERS from'} results/td3_cpu_rerun's")
         if not os.path.exists(f"{BAG}/metadata.yaml"):
             # Not niced: a fleet over DDS in lockstep; a starved actor would make the world fall back.
             with open(BAG + ".collect.log", "w") as f:
@@ -86,11 +87,11 @@ def stage0():
                                stdout=f, stderr=subprocess.STDOUT, check=True)
         summary = subprocess.run([T, "inspect", BAG], capture_output=True, text=True, check=True).stdout
         open(f"{KEEP}/log_cpu_m3_inspect.txt", "w").write(summary)
-        committed = open(f"{ROOT}/results/td3_cpu/log/log_cpu_m3_sigma0.1.txt").read()
+        committed = open(f"{ROOT}/results/td3_cpu_rerun/log/log_cpu_m3_sigma0.1.txt").read()
         digest = lambda text: next((l for l in text.splitlines() if l.startswith("dataset digest")), "?")
         same = digest(summary) == digest(committed)
         log(f"cpu log collected ({digest(summary)}): {'the same dataset as' if same else 'a DIFFERENT dataset from'} "
-            "the committed log (results/td3_cpu/log); trainer inspect in local_history/log_cpu_m3_inspect.txt")
+            "the committed log (results/td3_cpu_rerun/log); trainer inspect in local_history/log_cpu_m3_inspect.txt")
         open(f"{EXP}/stage0.done", "w").write("done\n")
     wait_for(f"{EXP}/stage0.done")
 
