@@ -354,9 +354,9 @@ impl Default for OfflineConfig {
 }
 
 impl OfflineConfig {
-    /// `paper`: Table I sizes (for a GPU). `cpu`: Transformer 128 wide, 3 layers, 4 heads, context 1 without
-    /// action tokens (the validation pilots: every longer local history flew worse, see README "Experiment protocol
-    /// and results"); critics 256-256; 256 slots per step for every actor; 2,500 steps; the Transformer optimizer
+    /// `paper`: Table I sizes (for a GPU). `cpu`: Transformer 128 wide, 3 layers, 4 heads, context 4 without
+    /// action tokens and without past slots' feedback features (the local-history runs on TD3's validation
+    /// episodes, README "Experiment protocol and results"); critics 256-256; 256 slots per step for every actor; 2,500 steps; the Transformer optimizer
     /// chosen by the pre-registered rule on the log's validation split (docs/learning.md).
     /// `smoke`: seconds, for tests.
     pub fn preset(name: &str) -> Result<Self, LearnError> {
@@ -371,9 +371,12 @@ impl OfflineConfig {
                 validation_slots: 256,
                 critic_pretrain_steps: 2_000,
                 critic_hidden: vec![256, 256],
-                // Context 1 and no action tokens: chosen on TD3's validation episodes (README).
+                // Context 4 without action tokens, past slots without their previous-action and
+                // previous-reward features: the local-history rule's choice on TD3's validation episodes
+                // (README, docs/learning.md "A local history that helps").
                 transformer: TransformerSize {
-                    context: 1,
+                    context: 4,
+                    past_feedback: false,
                     d_model: 128,
                     layers: 3,
                     heads: 4,
