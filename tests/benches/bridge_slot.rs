@@ -53,10 +53,6 @@ fn client(port: u16, stall: bool, stop: Arc<AtomicBool>, frames: Arc<AtomicU64>)
     }
 }
 
-fn percentile(sorted: &[u64], p: f64) -> f64 {
-    sorted[((sorted.len() as f64 - 1.0) * p).round() as usize] as f64 / 1000.0
-}
-
 fn main() {
     let quick = std::env::args().any(|a| a == "--quick");
     let episodes = if quick { 1 } else { 3 };
@@ -100,7 +96,7 @@ fn main() {
             frames.load(Ordering::Relaxed).to_string()
         };
         let max = *us.last().unwrap() as f64 / 1000.0;
-        let (median, p99) = (percentile(&us, 0.5), percentile(&us, 0.99));
+        let (median, p99) = (percentile_ms(&us, 0.5), percentile_ms(&us, 0.99));
         println!("{:<26} {:>7} {:>10.3} {:>8.3} {:>8.3} {:>14}", case.label(), us.len(), median, p99, max, frames);
         drop(bridge);
     }

@@ -6,11 +6,6 @@
 use aeris_sitl::*;
 use std::time::{Duration, Instant};
 
-fn percentile(sorted: &[u64], p: f64) -> f64 {
-    let i = ((sorted.len() as f64 - 1.0) * p).round() as usize;
-    sorted[i] as f64 / 1000.0
-}
-
 fn main() {
     let quick = std::env::args().any(|a| a == "--quick");
     let (episodes, horizon) = if quick { (1, 200) } else { (5, 200) };
@@ -46,8 +41,8 @@ fn main() {
             "{:>4} {:>8} {:>12.3} {:>10.3} {:>10.3} {:>12.2}",
             m,
             us.len(),
-            percentile(&us, 0.5),
-            percentile(&us, 0.99),
+            percentile_ms(&us, 0.5),
+            percentile_ms(&us, 0.99),
             *us.last().unwrap() as f64 / 1000.0,
             episodes as f64 / slot_time
         );

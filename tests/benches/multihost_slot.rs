@@ -11,11 +11,6 @@ use aeris_sitl::netns::HostFleet;
 use aeris_sitl::*;
 use std::time::Duration;
 
-fn percentile(sorted: &[u64], p: f64) -> f64 {
-    let i = ((sorted.len() as f64 - 1.0) * p).round() as usize;
-    sorted[i] as f64 / 1000.0
-}
-
 /// A link setting of one table row: which hosts get `impairment` (both directions); `None` = veth links.
 struct Row {
     label: &'static str,
@@ -77,8 +72,8 @@ fn main() {
                 "{m:>4} {:>20} {:>8} {:>12.3} {:>10.3} {:>10}",
                 row.label,
                 us.len(),
-                percentile(&us, 0.5),
-                percentile(&us, 0.99),
+                percentile_ms(&us, 0.5),
+                percentile_ms(&us, 0.99),
                 fallbacks
             );
         }

@@ -6,7 +6,6 @@
 //! here); `--uavs M`, `--horizon T`, `--split-mb MB`, `--window-slots N`, `--sample-s S`.
 
 use aeris_sitl::soak::{run, SoakConfig};
-use std::path::PathBuf;
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -21,7 +20,8 @@ fn main() {
         split_mb: number("--split-mb", 100.0) as u64,
         window_slots: number("--window-slots", 50_000.0) as u64,
         sample_s: number("--sample-s", 5.0),
-        out: flag("--out").map(PathBuf::from),
+        // Relative to the workspace root, not to tests/ where cargo runs a bench.
+        out: flag("--out").map(|p| aeris_sitl::workspace_root().join(p)),
     };
     let report = run(config).unwrap_or_else(|e| {
         eprintln!("soak: {e:#}");

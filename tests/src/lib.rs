@@ -1,6 +1,7 @@
 //! Harness for tests that run the real binaries: they are built once per test process (release, as the
 //! test command builds everything), every child has a deadline and is killed when its guard drops.
 
+pub mod chaos;
 pub mod foxglove;
 pub mod launch;
 pub mod linkemu;
@@ -168,6 +169,12 @@ pub fn read_reports(path: &Path) -> Result<Vec<isac::EpisodeReport>> {
 pub fn read_latencies_us(path: &Path) -> Result<Vec<u64>> {
     let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     text.lines().map(|l| l.parse().with_context(|| format!("bad line in {}: {l}", path.display()))).collect()
+}
+
+/// The `p` quantile (nearest rank) of `sorted_us`, latencies in µs sorted ascending, in ms; NaN if empty.
+pub fn percentile_ms(sorted_us: &[u64], p: f64) -> f64 {
+    let rank = ((sorted_us.len() as f64 - 1.0) * p).round() as usize;
+    sorted_us.get(rank).map_or(f64::NAN, |&us| us as f64 / 1000.0)
 }
 
 /// A ROS domain id of its own for each fleet a test process starts, so parallel runs never cross.

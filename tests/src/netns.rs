@@ -91,7 +91,8 @@ pub enum Links {
 }
 
 impl Links {
-    fn namespace(&self, h: usize) -> &str {
+    /// The network namespace of host `h`.
+    pub fn namespace(&self, h: usize) -> &str {
         match self {
             Links::Veth(net) => &net.hosts[h],
             Links::Emulated { hosts, .. } => &hosts.names[h],
@@ -102,9 +103,11 @@ impl Links {
 /// A fleet across test hosts: host 0 is the world's, host u + 1 runs `/uav{u}/actor`; logs in `dir`.
 pub struct HostFleet {
     // Declared first so the actors stop before their namespaces go.
-    _actors: Vec<crate::ChildGuard>,
+    pub actors: Vec<crate::ChildGuard>,
     pub links: Links,
     pub dir: crate::TempDir,
+    domain: u16,
+    actor_args: &'static [&'static str],
 }
 
 impl HostFleet {
@@ -130,22 +133,30 @@ impl HostFleet {
         HostFleet::with_links(Links::Emulated { emulator, hosts }, label, uavs, domain, actor_args)
     }
 
-    fn with_links(links: Links, label: &str, uavs: usize, domain: u16, actor_args: &[&str]) -> HostFleet {
+    fn with_links(
+        links: Links,
+        label: &str,
+        uavs: usize,
+        domain: u16,
+        actor_args: &'static [&'static str],
+    ) -> HostFleet {
         let dir = crate::TempDir::new(&format!("multihost-{label}")).unwrap();
-        let mut fleet = HostFleet { _actors: Vec::new(), links, dir };
-        fleet._actors = (0..uavs)
-            .map(|u| {
-                let log = std::fs::File::create(fleet.dir.path().join(format!("actor{u}.log"))).unwrap();
-                let mut cmd = fleet.command(u + 1, &crate::binary("actor"));
-                cmd.args(actor_args)
-                    .args(["--ros-args", "-r", &format!("__ns:=/uav{u}")])
-                    .env("ROS_DOMAIN_ID", domain.to_string())
-                    .stdout(log.try_clone().unwrap())
-                    .stderr(log);
-                crate::ChildGuard::spawn(&format!("actor{u}"), &mut cmd).unwrap()
-            })
-            .collect();
+        let mut fleet = HostFleet { actors: Vec::new(), links, dir, domain, actor_args };
+        fleet.actors = (0..uavs).map(|u| fleet.spawn_actor(u, &format!("actor{u}.log")).unwrap()).collect();
         fleet
+    }
+
+    /// Starts `/uav{u}/actor` on its host (a first start, or a restart after a kill), logging to `log` in
+    /// the fleet's folder.
+    pub fn spawn_actor(&self, u: usize, log: &str) -> anyhow::Result<crate::ChildGuard> {
+        let log = std::fs::File::create(self.dir.path().join(log))?;
+        let mut cmd = self.command(u + 1, &crate::binary("actor"));
+        cmd.args(self.actor_args)
+            .args(["--ros-args", "-r", &format!("__ns:=/uav{u}")])
+            .env("ROS_DOMAIN_ID", self.domain.to_string())
+            .stdout(log.try_clone()?)
+            .stderr(log);
+        crate::ChildGuard::spawn(&format!("actor{u}"), &mut cmd)
     }
 
     /// `ip netns exec HOST program` as a Command.

@@ -29,14 +29,20 @@ pub enum Mode {
 
 /// Answers `/uav0/observation` as `mode` says until `stop` is set; returns how many messages it sent.
 pub fn run(domain: u16, stop: std::sync::Arc<std::sync::atomic::AtomicBool>, mode: Mode) -> usize {
+    run_as(domain, 0, stop, mode)
+}
+
+/// The same for UAV `uav`'s topics (the modes' "UAV 0" read as this one).
+pub fn run_as(domain: u16, uav: u32, stop: std::sync::Arc<std::sync::atomic::AtomicBool>, mode: Mode) -> usize {
     std::env::set_var("ROS_DOMAIN_ID", domain.to_string());
     let mut node = RosNode::new("/", "rogue", &RosArgs::default()).unwrap();
-    let obs = node.subscription::<UavObservation>("/uav0/observation", qos::OBSERVATION).unwrap();
-    let actions = node.publisher::<UavAction>("/uav0/action", qos::ACTION).unwrap();
+    let obs = node.subscription::<UavObservation>(&format!("/uav{uav}/observation"), qos::OBSERVATION).unwrap();
+    let action_topic = format!("/uav{uav}/action");
+    let actions = node.publisher::<UavAction>(&action_topic, qos::ACTION).unwrap();
     let topic = node
         .node
         .create_topic(
-            &aeris_ros::ros2_client::Name::parse("/uav0/action").unwrap(),
+            &aeris_ros::ros2_client::Name::parse(&action_topic).unwrap(),
             aeris_ros::ros2_client::MessageTypeName::new("aeris_msgs", "UavAction"),
             &qos::ACTION,
         )
@@ -55,7 +61,7 @@ pub fn run(domain: u16, stop: std::sync::Arc<std::sync::atomic::AtomicBool>, mod
                     header,
                     episode: 0,
                     slot,
-                    uav_id: 0,
+                    uav_id: uav,
                     action: vec![1.0, 1.0, 1.0, 0.5, -0.5, 0.9],
                 });
                 sent += 1;
@@ -80,7 +86,7 @@ pub fn run(domain: u16, stop: std::sync::Arc<std::sync::atomic::AtomicBool>, mod
                 header: Header::default(),
                 episode: o.episode,
                 slot: o.slot,
-                uav_id: 0,
+                uav_id: uav,
                 action: vec![0.0; 6],
             };
             if let Mode::ValidBetween { first, last } = mode {
@@ -93,7 +99,7 @@ pub fn run(domain: u16, stop: std::sync::Arc<std::sync::atomic::AtomicBool>, mod
             let bad = match o.slot % 4 {
                 0 => UavAction { action: vec![f32::NAN, 0.0, 0.0, 0.0, 0.0, 0.0], ..base },
                 1 => UavAction { action: vec![0.0; 3], ..base },
-                2 => UavAction { uav_id: 7, ..base },
+                2 => UavAction { uav_id: uav + 7, ..base },
                 _ => {
                     let _ = garbage.publish(Garbage { junk: vec![0xff; 3] });
                     sent += 1;

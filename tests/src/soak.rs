@@ -76,10 +76,11 @@ fn dir_bytes(dir: &Path) -> u64 {
         .map_or(0, |entries| entries.flatten().filter_map(|e| e.metadata().ok()).map(|m| m.len()).sum())
 }
 
-fn percentile_ms(values: &[u64], p: f64) -> f64 {
+/// The `p` quantile (ms) of unsorted latencies (µs).
+fn percentile_of(values: &[u64], p: f64) -> f64 {
     let mut sorted = values.to_vec();
     sorted.sort_unstable();
-    sorted.get(((sorted.len() as f64 - 1.0) * p).round() as usize).map_or(f64::NAN, |&us| us as f64 / 1000.0)
+    crate::percentile_ms(&sorted, p)
 }
 
 /// Least-squares slope of `y` against `x`.
@@ -203,8 +204,8 @@ impl SoakReport {
             })
             .collect();
         let last = self.windows().saturating_sub(1);
-        self.p99_first_ms = percentile_ms(self.latencies_of(1.min(last)), 0.99);
-        self.p99_last_ms = percentile_ms(self.latencies_of(last), 0.99);
+        self.p99_first_ms = percentile_of(self.latencies_of(1.min(last)), 0.99);
+        self.p99_last_ms = percentile_of(self.latencies_of(last), 0.99);
     }
 
     /// The targets that were missed, each in words; empty when all held.
@@ -275,8 +276,8 @@ impl SoakReport {
                 "| {}–{} | {:.3} | {:.3} | {:.1} |",
                 w * c.window_slots,
                 (w + 1) * c.window_slots,
-                percentile_ms(lat, 0.5),
-                percentile_ms(lat, 0.99),
+                percentile_of(lat, 0.5),
+                percentile_of(lat, 0.99),
                 bag as f64 / 1e6
             );
             for i in 0..self.names.len() {
@@ -346,8 +347,8 @@ impl SoakReport {
             .map(|w| {
                 (
                     (w as f64 + 0.5) * self.config.window_slots as f64,
-                    percentile_ms(self.latencies_of(w), 0.5),
-                    percentile_ms(self.latencies_of(w), 0.99),
+                    percentile_of(self.latencies_of(w), 0.5),
+                    percentile_of(self.latencies_of(w), 0.99),
                 )
             })
             .collect();

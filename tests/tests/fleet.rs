@@ -121,6 +121,44 @@ fn a_killed_actor_falls_back_and_rejoins_when_restarted() {
     println!("fallbacks while the actor was down: {timeouts}");
 }
 
+#[test]
+fn a_stopped_and_continued_actor_acts_again() {
+    // SIGSTOP then SIGCONT (an operator's Ctrl-Z and fg): Linux fails the DDS event loops' epoll_wait
+    // with EINTR on resume; unpatched RustDDS ended both loops there and the actor never spoke again.
+    let _lock = fleet_lock();
+    let dir = TempDir::new("stop").unwrap();
+    let domain = unique_domain();
+    let actors = spawn_actors(domain, 0..3, &[], dir.path());
+    let metrics = dir.path().join("metrics.jsonl");
+    let mut args = world_args(3, 4, 6, 100, 150, &metrics);
+    args.extend(["--real-time-factor".to_string(), "100".to_string()]);
+    let mut world = spawn_world(domain, &args, &dir.path().join("world.log")).unwrap();
+    let started = Instant::now();
+    while !std::fs::read_to_string(dir.path().join("world.log")).unwrap_or_default().contains("running episodes")
+        && started.elapsed() < Duration::from_secs(60)
+    {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    let pid = actors[1].id() as libc::pid_t;
+    // SAFETY: kill(2) on a child this test spawned and has not reaped.
+    unsafe { libc::kill(pid, libc::SIGSTOP) };
+    std::thread::sleep(Duration::from_millis(800));
+    unsafe { libc::kill(pid, libc::SIGCONT) };
+    let status = world.wait_for(Duration::from_secs(120)).unwrap();
+    let log = std::fs::read_to_string(dir.path().join("world.log")).unwrap_or_default();
+    assert!(status.success(), "world failed: {log}");
+    let reports = read_reports(&metrics).unwrap();
+    println!("{}", isac::format_table(&reports));
+    assert_eq!(reports.len(), 4, "every episode completes");
+    let timeouts: u64 = reports.iter().map(|r| r.fallback_timeout).sum();
+    assert!(timeouts >= 3, "the stopped actor's slots are counted as fallbacks ({timeouts})\n{log}");
+    let actor_log = std::fs::read_to_string(dir.path().join("actor1.log")).unwrap_or_default();
+    assert_eq!(reports.last().unwrap().fallback_timeout, 0, "the continued actor acts again\n{log}\n{actor_log}");
+    assert!(!actor_log.contains("poll failed"), "its DDS event loop survived the stop\n{actor_log}");
+    println!("fallbacks while the actor was stopped: {timeouts}");
+}
+
 fn run_with_rogue(real_actor0: bool, mode: rogue::Mode) -> (Vec<isac::EpisodeReport>, usize, String) {
     let _lock = fleet_lock();
     let dir = TempDir::new("rogue").unwrap();
