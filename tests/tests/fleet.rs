@@ -159,6 +159,35 @@ fn a_stopped_and_continued_actor_acts_again() {
     println!("fallbacks while the actor was stopped: {timeouts}");
 }
 
+#[test]
+fn the_world_streams_its_slot_latencies_instead_of_keeping_them() {
+    // A world that flies for hours must not keep a number per slot: its latency file holds every finished
+    // episode's slots while it still runs (the soak found a world that kept them all until the end).
+    let _lock = fleet_lock();
+    let dir = TempDir::new("latency").unwrap();
+    let domain = unique_domain();
+    let _actors = spawn_actors(domain, 0..3, &[], dir.path());
+    let metrics = dir.path().join("metrics.jsonl");
+    let latency = dir.path().join("latency_us.txt");
+    let mut args = world_args(3, 3, 8, 100, 10_000, &metrics);
+    // 50 slots a second: after the first episode two more take 4 s.
+    args.extend(["--real-time-factor", "50", "--ros-args", "-p"].map(String::from));
+    args.push(format!("latency_out:={}", latency.display()));
+    let mut world = spawn_world(domain, &args, &dir.path().join("world.log")).unwrap();
+    let started = Instant::now();
+    while read_reports(&metrics).map_or(0, |r| r.len()) < 1 && started.elapsed() < Duration::from_secs(90) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let during = read_latencies_us(&latency).map_or(0, |l| l.len());
+    let running = world.try_wait().unwrap().is_none();
+    let status = world.wait_for(Duration::from_secs(120)).unwrap();
+    let log = std::fs::read_to_string(dir.path().join("world.log")).unwrap_or_default();
+    assert!(status.success(), "world failed: {log}");
+    assert!(running, "the world was still flying when its file was read\n{log}");
+    assert!(during >= 100, "after the first episode the file holds its 100 slots, not {during}\n{log}");
+    assert_eq!(read_latencies_us(&latency).unwrap().len(), 300, "every slot once at the end");
+}
+
 fn run_with_rogue(real_actor0: bool, mode: rogue::Mode) -> (Vec<isac::EpisodeReport>, usize, String) {
     let _lock = fleet_lock();
     let dir = TempDir::new("rogue").unwrap();

@@ -55,7 +55,7 @@ pub struct WorldNodeParams {
     /// leaves).
     pub recorder_timeout_s: f64,
     /// Control-slot latency of every slot in microseconds (observations out → all actions in → state
-    /// out), one per line, for the latency benchmark.
+    /// out), one per line, for the latency benchmark and the soak; streamed, flushed at every episode's end.
     pub latency_out: Option<String>,
     /// Publish the scene as `visualization_msgs/MarkerArray` on `/world/markers` every slot (RViz2, Foxglove).
     pub publish_markers: bool,
@@ -348,6 +348,10 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
             }
         }
         let report = run.finish();
+        if let Some(file) = latency_file.as_mut() {
+            // Whole episodes on disk: the file can be watched, and a killed world loses at most one.
+            file.flush()?;
+        }
         sent.publish(&io.episode, report.to_msg(stamp(cfg, episode + 1, 0)));
         if let Some(file) = metrics_file.as_mut() {
             writeln!(file, "{}", serde_json::to_string(&report)?)?;
