@@ -1,9 +1,10 @@
 //! A seeded chaos schedule: one long run of a recorded M-UAV fleet across emulated hosts (host 0 the
-//! world's, host u + 1 actor u's, host M + 1 the recorder's, on the userspace [`LinkEmulator`]), with faults
-//! drawn from one seeded stream and injected at their times, several at once: actor SIGKILL and restart,
-//! actor and recorder SIGSTOP/SIGCONT, world SIGKILL with a standby started with `--resume`, burst loss,
-//! delay and blackouts on one host's link, and an impostor sending crafted bad actions for a UAV. At the
-//! end it accounts for every episode and every recorded slot, and checks that no process is left.
+//! world's, host u + 1 actor u's, host M + 1 the recorder's, on the userspace
+//! [`LinkEmulator`](crate::linkemu::LinkEmulator)), with faults drawn from one seeded stream and
+//! injected at their times, several at once: actor SIGKILL and restart, actor and recorder
+//! SIGSTOP/SIGCONT, world SIGKILL with a standby started with `--resume`, burst loss, delay and blackouts
+//! on one host's link, and an impostor sending crafted bad actions for a UAV. At the end it accounts for
+//! every episode and every recorded slot, and checks that no process is left.
 //! The same seed draws the same schedule (printed, and written beside the table), so a failure replays.
 
 use crate::linkemu::{Burst, Impairment};
@@ -522,7 +523,8 @@ impl ChaosReport {
         let mut s = String::new();
         let _ = writeln!(
             s,
-            "Chaos: seed {}, M = {}, {} episodes of {} slots at {} slots/s, a fault every {} s on average; {:.0} s wall\n",
+            "Chaos: seed {}, M = {}, {} episodes of {} slots at {} slots/s, a fault every {} s on average; \
+             {:.0} s wall\n",
             c.seed, c.uavs, c.episodes, c.horizon, c.slots_per_s, c.mean_gap_s, self.wall_s
         );
         let _ = writeln!(s, "| fault | planned | injected |\n|---|---|---|");
