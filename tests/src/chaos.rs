@@ -212,11 +212,6 @@ struct Fleet {
     impostors: Vec<(usize, Arc<AtomicBool>, std::thread::JoinHandle<Result<usize>>)>,
 }
 
-fn signal(guard: &ChildGuard, sig: libc::c_int) {
-    // SAFETY: kill(2) on a child this process spawned and has not reaped; no memory is shared.
-    unsafe { libc::kill(guard.id() as libc::pid_t, sig) };
-}
-
 impl Fleet {
     fn recorder_host(&self) -> usize {
         self.config.uavs + 1
@@ -247,8 +242,8 @@ impl Fleet {
         let emulator = self.hosts.emulator();
         match *fault {
             Fault::KillActor { uav } => self.hosts.actors[uav].kill(),
-            Fault::StopActor { uav } => signal(&self.hosts.actors[uav], libc::SIGSTOP),
-            Fault::StopRecorder => signal(&self.recorder, libc::SIGSTOP),
+            Fault::StopActor { uav } => self.hosts.actors[uav].signal(libc::SIGSTOP),
+            Fault::StopRecorder => self.recorder.signal(libc::SIGSTOP),
             Fault::KillWorld => {
                 if let Some(mut world) = self.world.take() {
                     world.kill();
@@ -290,8 +285,8 @@ impl Fleet {
                 self.restarts += 1;
                 self.hosts.actors[uav] = self.hosts.spawn_actor(uav, &format!("actor{uav}-{}.log", self.restarts))?;
             }
-            Fault::StopActor { uav } => signal(&self.hosts.actors[uav], libc::SIGCONT),
-            Fault::StopRecorder => signal(&self.recorder, libc::SIGCONT),
+            Fault::StopActor { uav } => self.hosts.actors[uav].signal(libc::SIGCONT),
+            Fault::StopRecorder => self.recorder.signal(libc::SIGCONT),
             Fault::KillWorld => self.start_world()?,
             Fault::LossBurst { host } | Fault::Delay { host, .. } | Fault::Blackout { host } => {
                 self.hosts.emulator().set(host, Some(Impairment::default()), Some(Impairment::default()));
@@ -340,14 +335,8 @@ pub fn run(config: ChaosConfig) -> Result<ChaosReport> {
     let started = Instant::now();
     fleet.start_world()?;
     // Faults count from the first slot: start-up and discovery are not under test here.
-    let running = Instant::now();
-    let first_log = out.join("world0.log");
-    while !std::fs::read_to_string(&first_log).unwrap_or_default().contains("running episodes") {
-        if running.elapsed() > Duration::from_secs(120) {
-            bail!("the fleet did not start within 120 s: see {}", first_log.display());
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    crate::wait_for_line(&out.join("world0.log"), "running episodes", Duration::from_secs(120))
+        .context("the fleet did not start")?;
     let zero = Instant::now();
     let mut events: Vec<(Duration, bool, usize)> =
         planned.iter().enumerate().flat_map(|(i, p)| [(p.at, true, i), (p.at + p.lasting, false, i)]).collect();

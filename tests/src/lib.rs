@@ -110,6 +110,26 @@ impl ChildGuard {
     pub fn child_mut(&mut self) -> Option<&mut Child> {
         self.child.as_mut()
     }
+
+    /// Sends `sig` to the child alone (SIGSTOP, SIGCONT, ...); nothing once it has been reaped.
+    pub fn signal(&self, sig: libc::c_int) {
+        if let Some(child) = &self.child {
+            // SAFETY: kill(2) on a child this process spawned and has not reaped; no memory is shared.
+            unsafe { libc::kill(child.id() as libc::pid_t, sig) };
+        }
+    }
+}
+
+/// Waits until the file `log` holds `needle` (a node's log line), failing after `deadline`.
+pub fn wait_for_line(log: &Path, needle: &str, deadline: Duration) -> Result<()> {
+    let start = Instant::now();
+    while !std::fs::read_to_string(log).unwrap_or_default().contains(needle) {
+        if start.elapsed() > deadline {
+            bail!("no `{needle}` in {} within {deadline:?}", log.display());
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    Ok(())
 }
 
 impl Drop for ChildGuard {

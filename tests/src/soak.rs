@@ -2,8 +2,10 @@
 //! targets an operator who leaves a fleet flying overnight checks. The world, M actors, a recorder that
 //! splits its bag and an `aeris-topic echo` subscriber run as separate processes; every `sample_s` seconds
 //! each one's RSS and CPU time, the slots done (from the world's metrics lines) and the bag's size are
-//! sampled; at the end the world's per-slot latencies and the bag's slot count are read. Windows are
-//! counted in slots, so the figures are ratios within one run, whatever else the machine is doing.
+//! sampled, with the host's CPU time (busy and stolen by the hypervisor); at the end the world's per-slot
+//! latencies and the bag's slot count are read. Windows are counted in slots, so the figures are ratios
+//! within one run; the actors' CPU time per slot (the same inference every slot) and the host's steal say
+//! whether the machine itself got slower.
 
 use crate::{spawn_actors, spawn_node, spawn_recorder, spawn_world, ChildGuard, TempDir, ACTOR_RECORDED};
 use aeris_bag::{Bag, ReadMode};
@@ -37,12 +39,21 @@ struct ProcSample {
     cpu_ticks: u64,
 }
 
+/// The host's CPU time over all cores (from /proc/stat), in ticks.
+#[derive(Debug, Clone, Copy)]
+struct HostCpu {
+    total: u64,
+    steal: u64,
+}
+
 #[derive(Debug, Clone)]
 struct Sample {
     elapsed_s: f64,
     slots: u64,
     procs: Vec<Option<ProcSample>>,
+    host: Option<HostCpu>,
     bag_bytes: u64,
+    bag_files: usize,
 }
 
 /// A finished soak: what was sampled and what the targets say.
@@ -55,10 +66,17 @@ pub struct SoakReport {
     pub bag_slots: u64,
     pub fallbacks: u64,
     pub wall_s: f64,
+    /// Slots before the steady state the targets are judged on: window 0, or up to the end of the window in
+    /// which the recorder started its second file, whichever is later (until its first split the recorder
+    /// holds the open file's chunk index, which it must write at the file's end, so it grows by design).
+    pub warm_up_slots: u64,
     /// Per process: RSS growth per 100k slots after the warm-up window, relative to its RSS then.
     pub rss_growth: Vec<(String, f64)>,
     pub p99_first_ms: f64,
     pub p99_last_ms: f64,
+    /// The actors' CPU time per slot in the last window over the first after warm-up: how much slower the
+    /// machine ran the same work (1 when it could not be measured).
+    pub machine_slowdown: f64,
 }
 
 fn proc_sample(pid: u32) -> Option<ProcSample> {
@@ -71,9 +89,19 @@ fn proc_sample(pid: u32) -> Option<ProcSample> {
     Some(ProcSample { rss_kb, cpu_ticks })
 }
 
-fn dir_bytes(dir: &Path) -> u64 {
-    std::fs::read_dir(dir)
-        .map_or(0, |entries| entries.flatten().filter_map(|e| e.metadata().ok()).map(|m| m.len()).sum())
+fn host_cpu() -> Option<HostCpu> {
+    let stat = std::fs::read_to_string("/proc/stat").ok()?;
+    // `cpu  user nice system idle iowait irq softirq steal ...` (guest time is inside user already).
+    let ticks: Vec<u64> =
+        stat.lines().next()?.split_whitespace().skip(1).take(8).map(|v| v.parse().ok()).collect::<Option<_>>()?;
+    Some(HostCpu { total: ticks.iter().sum(), steal: *ticks.get(7)? })
+}
+
+/// Bytes and number of files in `dir`.
+fn dir_usage(dir: &Path) -> (u64, usize) {
+    let sizes: Vec<u64> = std::fs::read_dir(dir)
+        .map_or_else(|_| Vec::new(), |e| e.flatten().filter_map(|e| e.metadata().ok()).map(|m| m.len()).collect());
+    (sizes.iter().sum(), sizes.len())
 }
 
 /// The `p` quantile (ms) of unsorted latencies (µs).
@@ -131,11 +159,14 @@ pub fn run(config: SoakConfig) -> Result<SoakReport> {
     let mut samples = Vec::new();
     let status = loop {
         let lines = std::fs::read_to_string(&metrics).map_or(0, |t| t.lines().count() as u64);
+        let (bag_bytes, bag_files) = dir_usage(&bag);
         samples.push(Sample {
             elapsed_s: started.elapsed().as_secs_f64(),
             slots: lines * config.horizon as u64,
             procs: pids.iter().map(|&p| proc_sample(p)).collect(),
-            bag_bytes: dir_bytes(&bag),
+            host: host_cpu(),
+            bag_bytes,
+            bag_files,
         });
         if let Some(status) = world.try_wait()? {
             break status;
@@ -164,9 +195,11 @@ pub fn run(config: SoakConfig) -> Result<SoakReport> {
         bag_slots,
         fallbacks,
         wall_s,
+        warm_up_slots: 0,
         rss_growth: Vec::new(),
         p99_first_ms: 0.0,
         p99_last_ms: 0.0,
+        machine_slowdown: 1.0,
     };
     report.measure();
     if report.config.out.is_some() {
@@ -187,9 +220,18 @@ impl SoakReport {
         &self.latencies_us[start.min(self.latencies_us.len())..((window as usize + 1) * w).min(self.latencies_us.len())]
     }
 
-    /// The growth and latency figures the targets are checked on: window 0 is the warm-up.
+    /// The first window after the warm-up.
+    fn first_steady_window(&self) -> u64 {
+        self.warm_up_slots / self.config.window_slots
+    }
+
+    /// The growth and latency figures the targets are checked on, after the warm-up.
     fn measure(&mut self) {
-        let warm = self.config.window_slots;
+        let w = self.config.window_slots;
+        // A second file in the bag folder means a split before this sample (metadata.yaml comes at the end).
+        let split_at = self.samples.iter().find(|s| s.bag_files >= 2).map(|s| s.slots);
+        self.warm_up_slots = split_at.map_or(w, |slots| (slots / w + 1) * w).max(w);
+        let warm = self.warm_up_slots;
         self.rss_growth = (0..self.names.len())
             .map(|i| {
                 let points: Vec<(f64, f64)> = self
@@ -204,32 +246,56 @@ impl SoakReport {
             })
             .collect();
         let last = self.windows().saturating_sub(1);
-        self.p99_first_ms = percentile_of(self.latencies_of(1.min(last)), 0.99);
+        self.p99_first_ms = percentile_of(self.latencies_of(self.first_steady_window().min(last)), 0.99);
         self.p99_last_ms = percentile_of(self.latencies_of(last), 0.99);
+        let first = self.first_steady_window();
+        self.machine_slowdown = match (self.window_actor_cpu_ms(first), self.window_actor_cpu_ms(last)) {
+            (Some(a), Some(b)) if a > 0.0 => b / a,
+            _ => 1.0,
+        };
+    }
+
+    /// The p99 ratio the target judges: last window over the first after warm-up, divided by the machine's
+    /// own slowdown when it ran the same work slower (a noisy neighbour is not the fleet's drift).
+    pub fn p99_ratio_for_the_machine(&self) -> f64 {
+        self.p99_last_ms / self.p99_first_ms / self.machine_slowdown.max(1.0)
     }
 
     /// The targets that were missed, each in words; empty when all held.
     pub fn failures(&self) -> Vec<String> {
+        self.failures_with_rss_limit(MAX_RSS_GROWTH_PER_100K_SLOTS)
+    }
+
+    /// As [`SoakReport::failures`], with RSS growth allowed up to `rss_limit` per 100k slots: a run of a few
+    /// minutes cannot judge 2% (RSS moves by megabytes as the allocator takes and returns pages).
+    pub fn failures_with_rss_limit(&self, rss_limit: f64) -> Vec<String> {
         let mut failed = Vec::new();
-        if self.windows() < 3 {
+        if self.windows() < self.first_steady_window() + 2 {
             failed.push(format!(
-                "only {} windows of {} slots: too short to judge",
+                "only {} windows of {} slots, {} of them warm-up: too short to judge",
                 self.windows(),
-                self.config.window_slots
+                self.config.window_slots,
+                self.first_steady_window()
             ));
         }
         for (name, growth) in &self.rss_growth {
             // NaN (too few samples) fails as well.
-            let held = growth.abs() <= MAX_RSS_GROWTH_PER_100K_SLOTS;
+            let held = growth.abs() <= rss_limit;
             if !held {
-                failed.push(format!("{name}: RSS grows {:+.2}% per 100k slots (at most 2%)", growth * 100.0));
+                let (grows, limit) = (growth * 100.0, rss_limit * 100.0);
+                failed.push(format!("{name}: RSS grows {grows:+.2}% per 100k slots (at most {limit}%)"));
             }
         }
-        let p99_held = self.p99_last_ms <= MAX_P99_RATIO * self.p99_first_ms;
+        // NaN (no latencies) fails as well.
+        let p99_held = self.p99_ratio_for_the_machine() <= MAX_P99_RATIO;
         if !p99_held {
             failed.push(format!(
-                "p99 slot latency {:.3} ms in the last window against {:.3} ms in the first after warm-up",
-                self.p99_last_ms, self.p99_first_ms
+                "p99 slot latency {:.3} ms in the last window against {:.3} ms in the first after warm-up \
+                 (×{:.2} with the machine ×{:.2} slower)",
+                self.p99_last_ms,
+                self.p99_first_ms,
+                self.p99_ratio_for_the_machine(),
+                self.machine_slowdown
             ));
         }
         if self.fallbacks != 0 {
@@ -241,12 +307,17 @@ impl SoakReport {
         failed
     }
 
-    /// RSS (MB) of process `i` at the last sample of each window; CPU % over the window.
-    fn window_procs(&self, window: u64, i: usize) -> (Option<f64>, Option<f64>) {
+    /// The sample before window `window` (or the first) and the window's last one.
+    fn window_bounds(&self, window: u64) -> Option<(&Sample, &Sample)> {
         let w = self.config.window_slots;
-        let inside: Vec<&Sample> = self.samples.iter().filter(|s| s.slots / w == window).collect();
-        let before = self.samples.iter().rev().find(|s| s.slots / w < window).or(self.samples.first());
-        let (Some(first), Some(last)) = (before, inside.last()) else { return (None, None) };
+        let before = self.samples.iter().rev().find(|s| s.slots / w < window).or(self.samples.first())?;
+        let last = self.samples.iter().rfind(|s| s.slots / w == window)?;
+        Some((before, last))
+    }
+
+    /// RSS (MB) of process `i` at the last sample of the window; CPU % over the window.
+    fn window_procs(&self, window: u64, i: usize) -> (Option<f64>, Option<f64>) {
+        let Some((first, last)) = self.window_bounds(window) else { return (None, None) };
         let rss = last.procs[i].map(|p| p.rss_kb as f64 / 1024.0);
         let cpu = match (first.procs[i], last.procs[i]) {
             (Some(a), Some(b)) if last.elapsed_s > first.elapsed_s => {
@@ -257,17 +328,37 @@ impl SoakReport {
         (rss, cpu)
     }
 
+    /// The host's stolen share of CPU time over the window (%).
+    fn window_steal(&self, window: u64) -> Option<f64> {
+        let (a, b) = self.window_bounds(window)?;
+        let (a, b) = (a.host?, b.host?);
+        let total = b.total.checked_sub(a.total).filter(|&t| t > 0)?;
+        Some(b.steal.saturating_sub(a.steal) as f64 / total as f64 * 100.0)
+    }
+
+    /// The actors' mean CPU time per slot over the window (ms): the same inference every slot, so a
+    /// change says the machine got slower or faster, not the fleet's code.
+    fn window_actor_cpu_ms(&self, window: u64) -> Option<f64> {
+        let (a, b) = self.window_bounds(window)?;
+        let slots = b.slots.checked_sub(a.slots).filter(|&n| n > 0)?;
+        let actors: Vec<u64> = (1..=self.config.uavs)
+            .map(|i| Some(b.procs[i]?.cpu_ticks.saturating_sub(a.procs[i]?.cpu_ticks)))
+            .collect::<Option<_>>()?;
+        // Ticks are 10 ms.
+        Some(actors.iter().sum::<u64>() as f64 * 10.0 / actors.len() as f64 / slots as f64)
+    }
+
     /// The table: per window of slots, latency, bag size and each process's RSS and CPU; then the
     /// targets.
     pub fn table(&self) -> String {
         let c = &self.config;
         let mut s = String::new();
         let _ = writeln!(s, "Soak: M = {}, {} episodes of {} slots, recorder --compress --split-mb {}, aeris-topic echo /world/state; {:.0} s wall\n", c.uavs, c.episodes, c.horizon, c.split_mb, self.wall_s);
-        let mut head = "| window (slots) | p50 ms | p99 ms | bag MB |".to_string();
+        let mut head = "| window (slots) | p50 ms | p99 ms | bag MB | host steal % | actor CPU ms/slot |".to_string();
         for n in &self.names {
             let _ = write!(head, " {n} MB / CPU % |");
         }
-        let _ = writeln!(s, "{head}\n|{}", "---|".repeat(4 + self.names.len()));
+        let _ = writeln!(s, "{head}\n|{}", "---|".repeat(6 + self.names.len()));
         for w in 0..self.windows() {
             let lat = self.latencies_of(w);
             let bag = self.samples.iter().rfind(|x| x.slots / c.window_slots == w).map_or(0, |x| x.bag_bytes);
@@ -280,6 +371,8 @@ impl SoakReport {
                 percentile_of(lat, 0.99),
                 bag as f64 / 1e6
             );
+            let or_dash = |v: Option<f64>, digits: usize| v.map_or("–".to_string(), |v| format!("{v:.digits$}"));
+            let _ = write!(s, " {} | {} |", or_dash(self.window_steal(w), 1), or_dash(self.window_actor_cpu_ms(w), 3));
             for i in 0..self.names.len() {
                 match self.window_procs(w, i) {
                     (Some(rss), Some(cpu)) => {
@@ -293,16 +386,30 @@ impl SoakReport {
             }
             s.push('\n');
         }
-        let _ = writeln!(s, "\nWindow 0 is the warm-up. Targets:");
+        let first = self.first_steady_window();
+        let _ =
+            writeln!(s, "\nWarm-up: the first {} slots (windows 0–{}). Targets:", self.warm_up_slots, first.max(1) - 1);
         for (name, g) in &self.rss_growth {
             let _ = writeln!(s, "- {name}: RSS growth after warm-up {:+.3}% per 100k slots (at most 2%)", g * 100.0);
         }
+        let last = self.windows().saturating_sub(1);
+        let steal = |w| self.window_steal(w).map_or("–".to_string(), |v| format!("{v:.1}%"));
         let _ = writeln!(
             s,
-            "- p99 slot latency: last window {:.3} ms, first after warm-up {:.3} ms, ratio {:.3} (at most 1.25)",
+            "- machine: the actors' CPU time per slot (the same inference every slot), last window against the \
+             first after warm-up, ×{:.2}; host steal {} → {}",
+            self.machine_slowdown,
+            steal(first),
+            steal(last)
+        );
+        let _ = writeln!(
+            s,
+            "- p99 slot latency: last window {:.3} ms, first after warm-up {:.3} ms, ratio {:.3}; over the \
+             machine's slowdown (when above 1) {:.3} (at most 1.25)",
             self.p99_last_ms,
             self.p99_first_ms,
-            self.p99_last_ms / self.p99_first_ms
+            self.p99_last_ms / self.p99_first_ms,
+            self.p99_ratio_for_the_machine()
         );
         let _ = writeln!(s, "- fallbacks: {} (none allowed)", self.fallbacks);
         let _ = writeln!(s, "- slots: world {}, bag {}", self.world_slots, self.bag_slots);
@@ -371,5 +478,88 @@ impl SoakReport {
         chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
         root.present()?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A report of one world, one actor and a recorder over `windows` windows of 10k slots, sampled every
+    /// 1k slots: the recorder grows until its first split at 25k slots and is flat after; the actor's CPU
+    /// per slot is `actor_ms` per window; every window's latencies are `p99_ms`.
+    fn report(windows: u64, actor_ms: &[f64], p99_ms: &[u64]) -> SoakReport {
+        let w = 10_000;
+        let mut actor_ticks = 0.0;
+        let samples = (0..=windows * 10)
+            .map(|k| {
+                let slots = k * 1000;
+                let window = (slots / w).min(windows - 1) as usize;
+                if k > 0 {
+                    actor_ticks += actor_ms[window] * 1000.0 / 10.0;
+                }
+                let recorder_kb = 40_000 + 200 * slots.min(25_000) / 1000;
+                let procs = [50_000, 120_000, recorder_kb]
+                    .map(|rss_kb| Some(ProcSample { rss_kb, cpu_ticks: actor_ticks as u64 }))
+                    .to_vec();
+                let host = Some(HostCpu { total: 1000 * k, steal: k });
+                let bag_files = if slots >= 25_000 { 2 } else { 1 };
+                Sample { elapsed_s: k as f64, slots, procs, host, bag_bytes: 0, bag_files }
+            })
+            .collect();
+        let latencies_us = (0..windows * w).map(|s| p99_ms[(s / w) as usize] * 1000).collect();
+        let config = SoakConfig {
+            uavs: 1,
+            episodes: windows * 50,
+            horizon: 200,
+            split_mb: 1,
+            window_slots: w,
+            sample_s: 1.0,
+            out: None,
+        };
+        let mut r = SoakReport {
+            config,
+            names: vec!["world".into(), "actor0".into(), "recorder".into()],
+            samples,
+            latencies_us,
+            world_slots: windows * w,
+            bag_slots: windows * w,
+            fallbacks: 0,
+            wall_s: 1.0,
+            warm_up_slots: 0,
+            rss_growth: Vec::new(),
+            p99_first_ms: 0.0,
+            p99_last_ms: 0.0,
+            machine_slowdown: 1.0,
+        };
+        r.measure();
+        r
+    }
+
+    #[test]
+    fn the_warm_up_lasts_until_the_window_after_the_recorders_first_split() {
+        let r = report(6, &[0.2; 6], &[5; 6]);
+        assert_eq!(r.warm_up_slots, 30_000);
+        assert!(r.failures().is_empty(), "{:?}", r.failures());
+        // Judged from window 0 on, the recorder's growth before its split would miss the target.
+        let mut early = report(6, &[0.2; 6], &[5; 6]);
+        early.samples.iter_mut().for_each(|s| s.bag_files = 1);
+        early.measure();
+        assert_eq!(early.warm_up_slots, 10_000);
+        assert!(early.failures().iter().any(|f| f.starts_with("recorder")), "{:?}", early.failures());
+    }
+
+    #[test]
+    fn a_slower_machine_excuses_only_its_own_share_of_the_latency() {
+        // The host ran the same inference 1.6 times slower in the last window, and p99 rose 1.6 times.
+        let r = report(6, &[0.2, 0.2, 0.2, 0.2, 0.2, 0.32], &[5, 5, 5, 5, 5, 8]);
+        assert!((r.machine_slowdown - 1.6).abs() < 1e-6, "{}", r.machine_slowdown);
+        assert!(r.failures().is_empty(), "{:?}", r.failures());
+        // The same rise on a machine that did not slow is the fleet's own drift.
+        let r = report(6, &[0.2; 6], &[5, 5, 5, 5, 5, 8]);
+        assert!(r.failures().iter().any(|f| f.starts_with("p99")), "{:?}", r.failures());
+        // A machine that got faster does not make the target stricter.
+        let r = report(6, &[0.2, 0.2, 0.2, 0.2, 0.2, 0.1], &[5, 5, 5, 5, 5, 6]);
+        assert!(r.failures().is_empty(), "{:?}", r.failures());
     }
 }

@@ -100,3 +100,44 @@ fn a_killed_world_resumes_from_its_last_completed_episode_without_losing_or_dupl
         );
     }
 }
+
+#[test]
+fn a_world_writes_an_episode_as_done_only_once_the_recorder_holds_it() {
+    // A standby world skips what the metrics file calls done, so a line written before the recorder had
+    // the episode's samples would lose them if the world died right after it.
+    let _lock = fleet_lock();
+    let dir = TempDir::new("commit").unwrap();
+    let domain = unique_domain();
+    let bag = dir.path().join("bag");
+    let recorder = spawn_recorder(domain, &bag, &["--uavs", "3"], &dir.path().join("recorder.log")).unwrap();
+    let _actors = spawn_actors(domain, 0..3, ACTOR_RECORDED, dir.path());
+    let metrics = dir.path().join("metrics.jsonl");
+    let args: Vec<String> = ["--uavs", "3", "--episodes", "3", "--seed", "32", "--horizon", "60"]
+        .into_iter()
+        .chain(["--timeout-ms", "10000", "--real-time-factor", "60", "--metrics", metrics.to_str().unwrap()])
+        .chain(["--ros-args", "-p", "wait_for_recorder:=true"])
+        .map(String::from)
+        .collect();
+    let mut world = spawn_world(domain, &args, &dir.path().join("world.log")).unwrap();
+    let lines = || std::fs::read_to_string(&metrics).unwrap_or_default().lines().count();
+    let started = Instant::now();
+    while lines() < 1 && started.elapsed() < Duration::from_secs(90) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert_eq!(lines(), 1, "the first episode is done");
+    recorder.signal(libc::SIGSTOP);
+    // Two episodes' worth of flying (a second each): the world finishes the one under way and waits.
+    std::thread::sleep(Duration::from_millis(2500));
+    let while_stopped = lines();
+    recorder.signal(libc::SIGCONT);
+    let status = world.wait_for(Duration::from_secs(120)).unwrap();
+    let log = std::fs::read_to_string(dir.path().join("world.log")).unwrap_or_default();
+    assert!(status.success(), "world failed: {log}");
+    assert_eq!(while_stopped, 1, "no episode was written as done while the recorder could not take it\n{log}");
+    assert_eq!(lines(), 3);
+    let mut recorder = recorder;
+    recorder.interrupt_and_wait(Duration::from_secs(20)).unwrap();
+    let dataset = load_dataset(&Bag::open(&bag).unwrap(), ReadMode::Strict, false).unwrap();
+    let ids: Vec<u32> = dataset.episodes.iter().map(|e| e.episode).collect();
+    assert_eq!(ids, vec![0, 1, 2], "every episode in the bag");
+}

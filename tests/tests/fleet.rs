@@ -83,36 +83,50 @@ fn six_uavs_over_dds_equal_the_in_process_run() {
     fleet_matches_in_process(6, 1, 12, 120);
 }
 
+/// A 3-UAV fleet flying `episodes` episodes of 100 slots at 100 slots per second (so a fault lands
+/// mid-episode), returned once its first slot is under way: on a loaded machine start-up and discovery
+/// take seconds, and a fault before the run starts would cost no slot.
+struct FaultFleet {
+    dir: TempDir,
+    domain: u16,
+    actors: Vec<ChildGuard>,
+    world: ChildGuard,
+}
+
+impl FaultFleet {
+    fn start(name: &str, seed: u64) -> Self {
+        let dir = TempDir::new(name).unwrap();
+        let domain = unique_domain();
+        let actors = spawn_actors(domain, 0..3, &[], dir.path());
+        let mut args = world_args(3, 4, seed, 100, 150, &dir.path().join("metrics.jsonl"));
+        args.extend(["--real-time-factor".to_string(), "100".to_string()]);
+        let world = spawn_world(domain, &args, &dir.path().join("world.log")).unwrap();
+        wait_for_line(&dir.path().join("world.log"), "running episodes", Duration::from_secs(60)).unwrap();
+        std::thread::sleep(Duration::from_millis(300));
+        FaultFleet { dir, domain, actors, world }
+    }
+
+    /// Waits for the world; returns its episode reports (every one of the four completed) and its log.
+    fn finish(mut self) -> (Vec<isac::EpisodeReport>, String, TempDir) {
+        let status = self.world.wait_for(Duration::from_secs(120)).unwrap();
+        let log = std::fs::read_to_string(self.dir.path().join("world.log")).unwrap_or_default();
+        assert!(status.success(), "world failed: {log}");
+        let reports = read_reports(&self.dir.path().join("metrics.jsonl")).unwrap();
+        println!("{}", isac::format_table(&reports));
+        assert_eq!(reports.len(), 4, "every episode completes");
+        (reports, log, self.dir)
+    }
+}
+
 #[test]
 fn a_killed_actor_falls_back_and_rejoins_when_restarted() {
     let _lock = fleet_lock();
-    let dir = TempDir::new("kill").unwrap();
-    let domain = unique_domain();
-    let mut actors = spawn_actors(domain, 0..3, &[], dir.path());
-    let metrics = dir.path().join("metrics.jsonl");
-    let mut args = world_args(3, 4, 5, 100, 150, &metrics);
-    // 100 slots per second, so the kill lands mid-episode.
-    args.extend(["--real-time-factor".to_string(), "100".to_string()]);
-    let mut world = spawn_world(domain, &args, &dir.path().join("world.log")).unwrap();
-    // Wait until the fleet runs (every actor discovered, the first slot under way) before killing UAV 1's
-    // actor: on a loaded machine start-up and discovery take seconds, and a kill before the run starts
-    // would cost no slot.
-    let started = Instant::now();
-    while !std::fs::read_to_string(dir.path().join("world.log")).unwrap_or_default().contains("running episodes")
-        && started.elapsed() < Duration::from_secs(60)
-    {
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    std::thread::sleep(Duration::from_millis(300));
-    actors[1].kill();
+    let mut fleet = FaultFleet::start("kill", 5);
+    fleet.actors[1].kill();
     std::thread::sleep(Duration::from_millis(900));
-    actors[1] = spawn_actor(domain, 1, &[], &dir.path().join("actor1-restarted.log")).unwrap();
-    let status = world.wait_for(Duration::from_secs(120)).unwrap();
-    let log = std::fs::read_to_string(dir.path().join("world.log")).unwrap_or_default();
-    assert!(status.success(), "world failed: {log}");
-    let reports = read_reports(&metrics).unwrap();
-    println!("{}", isac::format_table(&reports));
-    assert_eq!(reports.len(), 4, "every episode completes");
+    let restarted = fleet.dir.path().join("actor1-restarted.log");
+    fleet.actors[1] = spawn_actor(fleet.domain, 1, &[], &restarted).unwrap();
+    let (reports, log, _dir) = fleet.finish();
     let timeouts: u64 = reports.iter().map(|r| r.fallback_timeout).sum();
     assert!(timeouts >= 3, "the dead actor's slots are counted as fallbacks ({timeouts})\n{log}");
     assert!(reports.iter().all(|r| r.slots == 100));
@@ -126,31 +140,11 @@ fn a_stopped_and_continued_actor_acts_again() {
     // SIGSTOP then SIGCONT (an operator's Ctrl-Z and fg): Linux fails the DDS event loops' epoll_wait
     // with EINTR on resume; unpatched RustDDS ended both loops there and the actor never spoke again.
     let _lock = fleet_lock();
-    let dir = TempDir::new("stop").unwrap();
-    let domain = unique_domain();
-    let actors = spawn_actors(domain, 0..3, &[], dir.path());
-    let metrics = dir.path().join("metrics.jsonl");
-    let mut args = world_args(3, 4, 6, 100, 150, &metrics);
-    args.extend(["--real-time-factor".to_string(), "100".to_string()]);
-    let mut world = spawn_world(domain, &args, &dir.path().join("world.log")).unwrap();
-    let started = Instant::now();
-    while !std::fs::read_to_string(dir.path().join("world.log")).unwrap_or_default().contains("running episodes")
-        && started.elapsed() < Duration::from_secs(60)
-    {
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    std::thread::sleep(Duration::from_millis(300));
-    let pid = actors[1].id() as libc::pid_t;
-    // SAFETY: kill(2) on a child this test spawned and has not reaped.
-    unsafe { libc::kill(pid, libc::SIGSTOP) };
+    let fleet = FaultFleet::start("stop", 6);
+    fleet.actors[1].signal(libc::SIGSTOP);
     std::thread::sleep(Duration::from_millis(800));
-    unsafe { libc::kill(pid, libc::SIGCONT) };
-    let status = world.wait_for(Duration::from_secs(120)).unwrap();
-    let log = std::fs::read_to_string(dir.path().join("world.log")).unwrap_or_default();
-    assert!(status.success(), "world failed: {log}");
-    let reports = read_reports(&metrics).unwrap();
-    println!("{}", isac::format_table(&reports));
-    assert_eq!(reports.len(), 4, "every episode completes");
+    fleet.actors[1].signal(libc::SIGCONT);
+    let (reports, log, dir) = fleet.finish();
     let timeouts: u64 = reports.iter().map(|r| r.fallback_timeout).sum();
     assert!(timeouts >= 3, "the stopped actor's slots are counted as fallbacks ({timeouts})\n{log}");
     let actor_log = std::fs::read_to_string(dir.path().join("actor1.log")).unwrap_or_default();

@@ -382,7 +382,10 @@ fn receive<M: RosMessage + 'static>(
     smol::block_on(executor.run(async {
         let mut stream = std::pin::pin!(sub.async_stream());
         let mut seen = 0;
+        // `echo` may watch a fleet for hours.
+        let mut release_memory = aeris_ros::memory::ReleaseEvery::new(Duration::from_secs(1));
         loop {
+            release_memory.tick();
             if count.is_some_and(|c| seen >= c) || Shutdown::requested() {
                 return Ok(());
             }

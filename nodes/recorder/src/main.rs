@@ -60,6 +60,9 @@ impl Recorded {
 const SHUTDOWN_QUIET: Duration = Duration::from_millis(300);
 const SHUTDOWN_DRAIN_MAX: Duration = Duration::from_secs(3);
 
+/// A recorder that runs for hours gives its freed heap back this often (`aeris_ros::memory`).
+const RELEASE_MEMORY_EVERY: Duration = Duration::from_secs(1);
+
 /// Starts recording `topic` (in the recorder's namespace) into `bag`.
 fn subscribe(node: &mut RosNode, bag: &mut BagWriter, tally: &mut StatusTally, topic: Topic) -> Result<Recorded> {
     // The street graph is published once: a recorder that starts after it still takes it, as a latched
@@ -113,6 +116,7 @@ fn run() -> Result<()> {
     let started = Instant::now();
     let mut total = 0usize;
     let mut last_discovery = Instant::now() - Duration::from_secs(1);
+    let mut release_memory = aeris_ros::memory::ReleaseEvery::new(RELEASE_MEMORY_EVERY);
     smol::block_on(executor.run(async {
         loop {
             let mut n = 0;
@@ -122,6 +126,7 @@ fn run() -> Result<()> {
             total += n;
             bag.tick()?;
             tally.tick();
+            release_memory.tick();
             if Shutdown::requested() || flags.duration_s.is_some_and(|d| started.elapsed().as_secs_f64() >= d) {
                 // Samples of the publishers' last moments may still be in flight or in the socket: take
                 // what arrives until the domain has been quiet for a while, then stop.

@@ -4,6 +4,7 @@
 
 pub mod args;
 pub mod logging;
+pub mod memory;
 pub mod params;
 pub mod tap;
 

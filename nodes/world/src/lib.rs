@@ -48,11 +48,13 @@ pub struct WorldNodeParams {
     /// JSON lines, one per episode.
     pub metrics_out: Option<String>,
     /// Also wait for a recorder (a second reader of every observation and a reader of the state) before
-    /// the first slot, so the bag starts with slot 0, and after the last episode until the recorder's
-    /// `/recorder/status` counts every sample this world published, so the bag ends with the last one.
+    /// the first slot, so the bag starts with slot 0; at every episode's end, before the episode's line
+    /// in `metrics_out`, until the recorder's `/recorder/status` counts every sample this world published,
+    /// so an episode a resumed world skips as done is in the bag; and after the last episode, so the bag
+    /// ends with the last sample.
     pub wait_for_recorder: bool,
-    /// The longest the world waits at the end for the recorder to count every sample (then it warns and
-    /// leaves).
+    /// The longest the world waits for the recorder to count every sample (then it warns and goes on; at
+    /// an episode's end it stops waiting until the recorder has caught up).
     pub recorder_timeout_s: f64,
     /// Control-slot latency of every slot in microseconds (observations out → all actions in → state
     /// out), one per line, for the latency benchmark and the soak; streamed, flushed at every episode's end.
@@ -277,6 +279,8 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
         None => None,
     };
     let mut sent = Sent::default();
+    let mut recorders = io.recorder_status.as_ref().map(RecorderWatch::new);
+    let recorder_timeout = Duration::from_secs_f64(params.recorder_timeout_s);
     if let (Some(out), Some(roads)) = (&io.roads, world.roads()) {
         sent.publish(out, road_markers(cfg, roads));
     }
@@ -353,10 +357,15 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
             file.flush()?;
         }
         sent.publish(&io.episode, report.to_msg(stamp(cfg, episode + 1, 0)));
+        if let Some(watch) = recorders.as_mut() {
+            watch.commit(&sent, recorder_timeout).await;
+        }
         if let Some(file) = metrics_file.as_mut() {
             writeln!(file, "{}", serde_json::to_string(&report)?)?;
             file.flush()?;
         }
+        // Between episodes, outside any slot's latency: a world that flies for hours keeps its RSS flat.
+        aeris_ros::memory::release_free_memory();
         tracing::info!(
             "episode {episode}: return {:.2}, comm {:.3}, pass {:.3}, fallbacks {}",
             report.episode_return,
@@ -369,8 +378,10 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
     if let Some(mut file) = latency_file {
         file.flush()?;
     }
-    if let Some(status) = &io.recorder_status {
-        wait_until_recorded(status, &sent, Duration::from_secs_f64(params.recorder_timeout_s)).await;
+    if let Some(watch) = recorders.as_mut() {
+        if !watch.wait(&sent, recorder_timeout).await {
+            tracing::warn!("leaving without knowing the bags are complete");
+        }
     }
     let linger = async {
         smol::Timer::after(Duration::from_secs_f64(params.linger_s)).await;
@@ -379,29 +390,62 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
     Ok(reports)
 }
 
-/// Waits until every recorder that reported a status counts all we sent (a recorder's reader may lag
-/// behind a fast world on a loaded machine, and the samples it has not acknowledged leave with our
-/// participant), or `timeout`.
-async fn wait_until_recorded(status: &Subscription<RecorderStatus>, sent: &Sent, timeout: Duration) {
-    let start = Instant::now();
-    let mut latest: BTreeMap<String, RecorderStatus> = BTreeMap::new();
-    loop {
-        while let Ok(Some((msg, info))) = status.take() {
-            latest.insert(tap::gid_hex(info.publisher_gid()), msg);
+/// The latest `/recorder/status` of every recorder on the domain, to know whether the bags hold all we
+/// sent (a recorder's reader may lag behind a fast world on a loaded machine, and the samples it has not
+/// acknowledged leave with our participant).
+struct RecorderWatch<'a> {
+    status: &'a Subscription<RecorderStatus>,
+    latest: BTreeMap<String, RecorderStatus>,
+    /// Set when a wait timed out: later episodes are committed without waiting until the recorders catch up.
+    gave_up: bool,
+}
+
+impl<'a> RecorderWatch<'a> {
+    fn new(status: &'a Subscription<RecorderStatus>) -> Self {
+        RecorderWatch { status, latest: BTreeMap::new(), gave_up: false }
+    }
+
+    /// The bags of the recorders that do not count every sample of ours yet; `None` before any status.
+    fn behind(&mut self, sent: &Sent) -> Option<Vec<String>> {
+        while let Ok(Some((msg, info))) = self.status.take() {
+            self.latest.insert(tap::gid_hex(info.publisher_gid()), msg);
         }
-        let behind: Vec<&str> = latest.values().filter(|s| !sent.all_recorded_by(s)).map(|s| s.bag.as_str()).collect();
-        if !latest.is_empty() && behind.is_empty() {
-            return;
-        }
-        if start.elapsed() >= timeout || Shutdown::requested() {
-            if latest.is_empty() {
-                tracing::warn!("no recorder status within {timeout:?}: leaving without knowing the bag is complete");
-            } else {
-                tracing::warn!("after {timeout:?} these bags still lack samples of ours: {behind:?}; leaving");
+        let behind = self.latest.values().filter(|s| !sent.all_recorded_by(s)).map(|s| s.bag.clone()).collect();
+        (!self.latest.is_empty()).then_some(behind)
+    }
+
+    /// Waits until every recorder that reported a status counts all we sent, or `timeout` (then warns).
+    async fn wait(&mut self, sent: &Sent, timeout: Duration) -> bool {
+        let start = Instant::now();
+        loop {
+            let behind = self.behind(sent);
+            if behind.as_ref().is_some_and(Vec::is_empty) {
+                return true;
             }
-            return;
+            if start.elapsed() >= timeout || Shutdown::requested() {
+                match behind {
+                    None => tracing::warn!("no recorder status within {timeout:?}: the bag may lack our samples"),
+                    Some(bags) => tracing::warn!("after {timeout:?} these bags still lack samples of ours: {bags:?}"),
+                }
+                return false;
+            }
+            smol::Timer::after(Duration::from_millis(5)).await;
         }
-        smol::Timer::after(Duration::from_millis(10)).await;
+    }
+
+    /// Before an episode is written to `metrics_out` (which a resumed world trusts as done), waits until
+    /// the recorders hold it, so a world killed right after the line loses no sample of that episode.
+    /// After one timeout it stops waiting until a status shows the recorders caught up.
+    async fn commit(&mut self, sent: &Sent, timeout: Duration) {
+        if self.gave_up {
+            if self.behind(sent).is_some_and(|b| b.is_empty()) {
+                tracing::info!("the recorders caught up: waiting for them at every episode's end again");
+                self.gave_up = false;
+            }
+        } else if !self.wait(sent, timeout).await {
+            tracing::warn!("committing episodes without waiting for the recorders until they catch up");
+            self.gave_up = true;
+        }
     }
 }
 
