@@ -6,7 +6,37 @@ use aeris_bag::dataset::load_dataset;
 use aeris_bag::reader::{Bag, ReadMode};
 use aeris_sitl::*;
 use isac::{HeuristicPolicy, Policy, WorldConfig};
+use std::path::Path;
 use std::time::{Duration, Instant};
+
+/// A recorded 3-UAV world's arguments: a generous deadline (no fallbacks, so a run is comparable bit for
+/// bit) and 60 slots/s, so an episode lasts about a second and a fault lands inside one.
+fn world_args(episodes: u64, seed: u64, horizon: usize, metrics: &Path, resume: bool) -> Vec<String> {
+    let mut a: Vec<String> = ["--uavs", "3", "--episodes", &episodes.to_string(), "--seed", &seed.to_string()]
+        .into_iter()
+        .chain(["--horizon", &horizon.to_string(), "--timeout-ms", "10000", "--real-time-factor", "60"])
+        .chain(["--metrics", metrics.to_str().unwrap()])
+        .map(String::from)
+        .collect();
+    if resume {
+        a.push("--resume".into());
+    }
+    a.extend(["--ros-args", "-p", "wait_for_recorder:=true"].map(String::from));
+    a
+}
+
+/// Episodes the metrics file records as done.
+fn metrics_lines(metrics: &Path) -> usize {
+    std::fs::read_to_string(metrics).unwrap_or_default().lines().count()
+}
+
+/// Waits (at most 90 s) until the metrics file records `n` episodes.
+fn wait_for_metrics_lines(metrics: &Path, n: usize) {
+    let started = Instant::now();
+    while metrics_lines(metrics) < n && started.elapsed() < Duration::from_secs(90) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
 
 #[test]
 fn a_killed_world_resumes_from_its_last_completed_episode_without_losing_or_duplicating_one() {
@@ -18,40 +48,10 @@ fn a_killed_world_resumes_from_its_last_completed_episode_without_losing_or_dupl
     let mut recorder = spawn_recorder(domain, &bag, &["--uavs", "3"], &dir.path().join("recorder.log")).unwrap();
     let _actors = spawn_actors(domain, 0..3, ACTOR_RECORDED, dir.path());
     let metrics = dir.path().join("metrics.jsonl");
-    let args = |resume: bool| -> Vec<String> {
-        let mut a: Vec<String> = [
-            "--uavs",
-            "3",
-            "--episodes",
-            &episodes.to_string(),
-            "--seed",
-            &seed.to_string(),
-            "--horizon",
-            &horizon.to_string(),
-            // A generous deadline (no fallbacks, so the run is comparable bit for bit) and 60 slots/s,
-            // so an episode lasts about a second and the kill lands inside one.
-            "--timeout-ms",
-            "10000",
-            "--real-time-factor",
-            "60",
-            "--metrics",
-            metrics.to_str().unwrap(),
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
-        if resume {
-            a.push("--resume".into());
-        }
-        a.extend(["--ros-args", "-p", "wait_for_recorder:=true"].map(String::from));
-        a
-    };
+    let args = |resume: bool| world_args(episodes, seed, horizon, &metrics, resume);
     let mut world = spawn_world(domain, &args(false), &dir.path().join("world1.log")).unwrap();
-    let started = Instant::now();
-    let lines = || std::fs::read_to_string(&metrics).unwrap_or_default().lines().count();
-    while lines() < 2 && started.elapsed() < Duration::from_secs(90) {
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    let lines = || metrics_lines(&metrics);
+    wait_for_metrics_lines(&metrics, 2);
     assert_eq!(
         lines(),
         2,
@@ -109,21 +109,13 @@ fn a_world_writes_an_episode_as_done_only_once_the_recorder_holds_it() {
     let dir = TempDir::new("commit").unwrap();
     let domain = unique_domain();
     let bag = dir.path().join("bag");
-    let recorder = spawn_recorder(domain, &bag, &["--uavs", "3"], &dir.path().join("recorder.log")).unwrap();
+    let mut recorder = spawn_recorder(domain, &bag, &["--uavs", "3"], &dir.path().join("recorder.log")).unwrap();
     let _actors = spawn_actors(domain, 0..3, ACTOR_RECORDED, dir.path());
     let metrics = dir.path().join("metrics.jsonl");
-    let args: Vec<String> = ["--uavs", "3", "--episodes", "3", "--seed", "32", "--horizon", "60"]
-        .into_iter()
-        .chain(["--timeout-ms", "10000", "--real-time-factor", "60", "--metrics", metrics.to_str().unwrap()])
-        .chain(["--ros-args", "-p", "wait_for_recorder:=true"])
-        .map(String::from)
-        .collect();
-    let mut world = spawn_world(domain, &args, &dir.path().join("world.log")).unwrap();
-    let lines = || std::fs::read_to_string(&metrics).unwrap_or_default().lines().count();
-    let started = Instant::now();
-    while lines() < 1 && started.elapsed() < Duration::from_secs(90) {
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    let mut world =
+        spawn_world(domain, &world_args(3, 32, 60, &metrics, false), &dir.path().join("world.log")).unwrap();
+    let lines = || metrics_lines(&metrics);
+    wait_for_metrics_lines(&metrics, 1);
     assert_eq!(lines(), 1, "the first episode is done");
     recorder.signal(libc::SIGSTOP);
     // Two episodes' worth of flying (a second each): the world finishes the one under way and waits.
@@ -135,7 +127,6 @@ fn a_world_writes_an_episode_as_done_only_once_the_recorder_holds_it() {
     assert!(status.success(), "world failed: {log}");
     assert_eq!(while_stopped, 1, "no episode was written as done while the recorder could not take it\n{log}");
     assert_eq!(lines(), 3);
-    let mut recorder = recorder;
     recorder.interrupt_and_wait(Duration::from_secs(20)).unwrap();
     let dataset = load_dataset(&Bag::open(&bag).unwrap(), ReadMode::Strict, false).unwrap();
     let ids: Vec<u32> = dataset.episodes.iter().map(|e| e.episode).collect();
