@@ -5,7 +5,7 @@
 //! Run: `cargo bench -p aeris-sitl --bench soak -- --episodes 5000 --out results/soak/DATE` (over an hour
 //! here); `--uavs M`, `--horizon T`, `--split-mb MB`, `--window-slots N`, `--sample-s S`.
 
-use aeris_sitl::soak::{run, SoakConfig};
+use aeris_sitl::soak::{run, SoakConfig, SoakTargets};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -22,6 +22,7 @@ fn main() {
         sample_s: number("--sample-s", 5.0),
         // Relative to the workspace root, not to tests/ where cargo runs a bench.
         out: flag("--out").map(|p| aeris_sitl::workspace_root().join(p)),
+        targets: SoakTargets::HOUR,
     };
     let report = run(config).unwrap_or_else(|e| {
         eprintln!("soak: {e:#}");

@@ -26,11 +26,27 @@ pub struct SoakConfig {
     pub sample_s: f64,
     /// Where the bag, the logs, the samples and the plot go (a scratch folder if `None`).
     pub out: Option<PathBuf>,
+    pub targets: SoakTargets,
 }
 
 /// The targets, checked at the end.
-pub const MAX_RSS_GROWTH_PER_100K_SLOTS: f64 = 0.02;
-pub const MAX_P99_RATIO: f64 = 1.25;
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SoakTargets {
+    /// RSS growth of any process after the warm-up, per 100k slots, relative to its RSS then.
+    pub max_rss_growth_per_100k_slots: f64,
+    /// The last window's p99 slot latency over the first's after warm-up, over the machine's slowdown.
+    pub max_p99_ratio: f64,
+}
+
+impl SoakTargets {
+    /// An hour or more: the targets an operator leaving a fleet overnight checks.
+    pub const HOUR: Self = Self { max_rss_growth_per_100k_slots: 0.02, max_p99_ratio: 1.25 };
+    /// Five minutes on a shared 2-core machine cannot judge those: over 100k slots RSS moved by −0.5% and
+    /// +7.2% in two runs of the same code as the allocator took and returned pages, and one window's p99
+    /// swung between 7.4 and 11.7 ms in one CI run as the host's steal went from 0.8% to 7.6%. These catch
+    /// a leak of tens of bytes a slot and a tail latency that doubles, not the hour's 2% and 25%.
+    pub const FIVE_MINUTES: Self = Self { max_rss_growth_per_100k_slots: 0.15, max_p99_ratio: 2.0 };
+}
 
 /// One sample of one process.
 #[derive(Debug, Clone, Copy)]
@@ -261,14 +277,9 @@ impl SoakReport {
         self.p99_last_ms / self.p99_first_ms / self.machine_slowdown.max(1.0)
     }
 
-    /// The targets that were missed, each in words; empty when all held.
+    /// The targets (the config's) that were missed, each in words; empty when all held.
     pub fn failures(&self) -> Vec<String> {
-        self.failures_with_rss_limit(MAX_RSS_GROWTH_PER_100K_SLOTS)
-    }
-
-    /// As [`SoakReport::failures`], with RSS growth allowed up to `rss_limit` per 100k slots: a run of a few
-    /// minutes cannot judge 2% (RSS moves by megabytes as the allocator takes and returns pages).
-    pub fn failures_with_rss_limit(&self, rss_limit: f64) -> Vec<String> {
+        let SoakTargets { max_rss_growth_per_100k_slots: rss_limit, max_p99_ratio } = self.config.targets;
         let mut failed = Vec::new();
         if self.windows() < self.first_steady_window() + 2 {
             failed.push(format!(
@@ -287,11 +298,11 @@ impl SoakReport {
             }
         }
         // NaN (no latencies) fails as well.
-        let p99_held = self.p99_ratio_for_the_machine() <= MAX_P99_RATIO;
+        let p99_held = self.p99_ratio_for_the_machine() <= max_p99_ratio;
         if !p99_held {
             failed.push(format!(
                 "p99 slot latency {:.3} ms in the last window against {:.3} ms in the first after warm-up \
-                 (×{:.2} with the machine ×{:.2} slower)",
+                 (×{:.2} with the machine ×{:.2} slower; at most ×{max_p99_ratio})",
                 self.p99_last_ms,
                 self.p99_first_ms,
                 self.p99_ratio_for_the_machine(),
@@ -389,8 +400,11 @@ impl SoakReport {
         let first = self.first_steady_window();
         let _ =
             writeln!(s, "\nWarm-up: the first {} slots (windows 0–{}). Targets:", self.warm_up_slots, first.max(1) - 1);
+        let targets = c.targets;
+        let rss_limit = targets.max_rss_growth_per_100k_slots * 100.0;
         for (name, g) in &self.rss_growth {
-            let _ = writeln!(s, "- {name}: RSS growth after warm-up {:+.3}% per 100k slots (at most 2%)", g * 100.0);
+            let g = g * 100.0;
+            let _ = writeln!(s, "- {name}: RSS growth after warm-up {g:+.3}% per 100k slots (at most {rss_limit}%)");
         }
         let last = self.windows().saturating_sub(1);
         let steal = |w| self.window_steal(w).map_or("–".to_string(), |v| format!("{v:.1}%"));
@@ -405,11 +419,12 @@ impl SoakReport {
         let _ = writeln!(
             s,
             "- p99 slot latency: last window {:.3} ms, first after warm-up {:.3} ms, ratio {:.3}; over the \
-             machine's slowdown (when above 1) {:.3} (at most 1.25)",
+             machine's slowdown (when above 1) {:.3} (at most {})",
             self.p99_last_ms,
             self.p99_first_ms,
             self.p99_last_ms / self.p99_first_ms,
-            self.p99_ratio_for_the_machine()
+            self.p99_ratio_for_the_machine(),
+            targets.max_p99_ratio
         );
         let _ = writeln!(s, "- fallbacks: {} (none allowed)", self.fallbacks);
         let _ = writeln!(s, "- slots: world {}, bag {}", self.world_slots, self.bag_slots);
@@ -516,6 +531,7 @@ mod tests {
             window_slots: w,
             sample_s: 1.0,
             out: None,
+            targets: SoakTargets::HOUR,
         };
         let mut r = SoakReport {
             config,
@@ -561,5 +577,16 @@ mod tests {
         // A machine that got faster does not make the target stricter.
         let r = report(6, &[0.2, 0.2, 0.2, 0.2, 0.2, 0.1], &[5, 5, 5, 5, 5, 6]);
         assert!(r.failures().is_empty(), "{:?}", r.failures());
+    }
+
+    #[test]
+    fn the_five_minute_targets_pass_a_tail_half_as_slow_again_and_miss_one_that_doubles() {
+        let mut r = report(6, &[0.2; 6], &[5, 5, 5, 5, 5, 8]);
+        r.config.targets = SoakTargets::FIVE_MINUTES;
+        assert!(r.failures().is_empty(), "{:?}", r.failures());
+        let mut r = report(6, &[0.2; 6], &[5, 5, 5, 5, 5, 11]);
+        r.config.targets = SoakTargets::FIVE_MINUTES;
+        assert!(r.failures().iter().any(|f| f.starts_with("p99")), "{:?}", r.failures());
+        assert!(r.table().contains("(at most 2)"), "{}", r.table());
     }
 }
