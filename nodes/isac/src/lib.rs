@@ -21,7 +21,7 @@ pub use action::{resolve_action, Action, ActionStatus, FALLBACK_ACTION};
 pub use batch::BatchedWorld;
 pub use config::{ConfigError, Mobility, RewardWeights, WorldConfig};
 pub use episode::EpisodeRun;
-pub use metrics::{format_table, EpisodeAccumulator, EpisodeReport};
+pub use metrics::{format_table, EpisodeAccumulator, EpisodeReport, EpisodeTable};
 pub use policy::{BatchPolicy, HeuristicPolicy, NoisyPolicy, PerRow, Policy, PolicyError};
 pub use world::{SlotPositions, StepOutcome, World, WorldError};
 

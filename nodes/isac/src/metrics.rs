@@ -141,25 +141,58 @@ fn metric_values(r: &EpisodeReport) -> [f64; 6] {
 
 /// A fixed-width table of episodes with a mean row, as the command-line runners print it.
 pub fn format_table(reports: &[EpisodeReport]) -> String {
-    let mut s = String::new();
-    s.push_str(&format!(
-        "{:>7} {:>4} {:>10} {:>8} {:>7} {:>8} {:>10} {:>9} {:>9}\n",
-        "episode", "M", "return", "comm", "pass", "margin", "coll.risk", "viol.cost", "fallbacks"
-    ));
-    let row = |label: String, m: usize, v: [f64; 6], fallbacks: String| {
-        format!(
-            "{:>7} {:>4} {:>10.2} {:>8.3} {:>7.3} {:>8.3} {:>10.3} {:>9.3} {:>9}\n",
-            label, m, v[0], v[1], v[2], v[3], v[4], v[5], fallbacks
-        )
-    };
+    let mut table = EpisodeTable::default();
+    let mut s = table.header();
     for r in reports {
-        let fallbacks = r.fallback_timeout + r.fallback_malformed + r.fallback_non_finite;
-        s.push_str(&row(r.episode.to_string(), r.num_uavs, metric_values(r), fallbacks.to_string()));
+        s.push_str(&table.row(r));
     }
-    if let Some(mean) = mean_report(reports) {
-        s.push_str(&row("mean".into(), reports[0].num_uavs, mean, String::new()));
-    }
+    s.push_str(&table.mean_row().unwrap_or_default());
     s
+}
+
+/// [`format_table`] one row at a time. It keeps the running sums only, so a world node that flies for hours
+/// prints each episode as it ends instead of holding every report until it exits.
+#[derive(Debug, Default, Clone)]
+pub struct EpisodeTable {
+    episodes: usize,
+    num_uavs: usize,
+    sums: [f64; 6],
+}
+
+impl EpisodeTable {
+    pub fn header(&self) -> String {
+        format!(
+            "{:>7} {:>4} {:>10} {:>8} {:>7} {:>8} {:>10} {:>9} {:>9}\n",
+            "episode", "M", "return", "comm", "pass", "margin", "coll.risk", "viol.cost", "fallbacks"
+        )
+    }
+
+    /// The episode's row; the episode counts towards the mean.
+    pub fn row(&mut self, r: &EpisodeReport) -> String {
+        if self.episodes == 0 {
+            self.num_uavs = r.num_uavs;
+        }
+        self.episodes += 1;
+        let values = metric_values(r);
+        for (sum, v) in self.sums.iter_mut().zip(values) {
+            *sum += v;
+        }
+        let fallbacks = r.fallback_timeout + r.fallback_malformed + r.fallback_non_finite;
+        table_row(&r.episode.to_string(), r.num_uavs, values, &fallbacks.to_string())
+    }
+
+    /// The mean over the rows so far; `None` before the first.
+    pub fn mean_row(&self) -> Option<String> {
+        let n = self.episodes as f64;
+        (self.episodes > 0).then(|| table_row("mean", self.num_uavs, self.sums.map(|sum| sum / n), ""))
+    }
+}
+
+fn table_row(label: &str, m: usize, v: [f64; 6], fallbacks: &str) -> String {
+    format!(
+        "{:>7} {:>4} {:>10.2} {:>8.3} {:>7.3} {:>8.3} {:>10.3} {:>9.3} {:>9}\n",
+        label, m, v[0], v[1], v[2], v[3], v[4], v[5], fallbacks
+    )
 }
 
 impl EpisodeReport {
@@ -185,5 +218,35 @@ impl EpisodeReport {
             rejected_malformed: n(self.rejected_malformed),
             rejected_non_finite: n(self.rejected_non_finite),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn report(episode: u64, episode_return: f64, fallbacks: u64) -> EpisodeReport {
+        let mut r = EpisodeAccumulator::default().finish(episode, 7, 3);
+        r.episode_return = episode_return;
+        r.comm_sum_rate = episode_return / 100.0;
+        r.fallback_timeout = fallbacks;
+        r
+    }
+
+    #[test]
+    fn the_table_streamed_row_by_row_is_the_table_of_all_reports() {
+        let reports: Vec<_> = (0..5).map(|e| report(e, 400.0 + 13.7 * e as f64, e % 2)).collect();
+        let mut table = EpisodeTable::default();
+        assert_eq!(table.mean_row(), None);
+        let mut streamed = table.header();
+        for r in &reports {
+            streamed.push_str(&table.row(r));
+        }
+        streamed.push_str(&table.mean_row().expect("five rows"));
+        assert_eq!(streamed, format_table(&reports));
+        let mean = mean_report(&reports).expect("five reports");
+        let expected = format!("{:>10.2}", mean[0]);
+        assert!(streamed.lines().last().is_some_and(|l| l.starts_with("   mean    3") && l.contains(&expected)));
+        assert_eq!(streamed.lines().count(), 7);
     }
 }

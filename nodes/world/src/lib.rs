@@ -177,9 +177,9 @@ impl Sent {
     }
 }
 
-/// Runs the world node until its episodes are done or a shutdown signal arrives; returns the reports of
-/// the finished episodes.
-pub fn run(params: WorldNodeParams, ros: &RosArgs) -> Result<Vec<EpisodeReport>> {
+/// Runs the world node until its episodes are done or a shutdown signal arrives, handing each finished
+/// episode's report to `on_episode` as it ends (none is kept: a world that flies for hours stays flat).
+pub fn run(params: WorldNodeParams, ros: &RosArgs, mut on_episode: impl FnMut(&EpisodeReport)) -> Result<()> {
     params.validate()?;
     let m = params.world.num_uavs;
     let mut node = RosNode::with_parameters("/", "world", ros, &params)?;
@@ -206,11 +206,11 @@ pub fn run(params: WorldNodeParams, ros: &RosArgs) -> Result<Vec<EpisodeReport>>
     let spinner = node.spinner()?;
     let executor = smol::Executor::new();
     executor.spawn(spinner).detach();
-    let reports = smol::block_on(executor.run(lockstep(&node, &io, &params)));
+    let done = smol::block_on(executor.run(lockstep(&node, &io, &params, &mut on_episode)));
     // Dropping the node and its context here tells the peers the participant left.
     drop(io);
     drop(node);
-    reports
+    done
 }
 
 /// Waits until every actor's observation reader and action writer matched ours, or the startup timeout.
@@ -234,7 +234,12 @@ async fn wait_for_actors(node: &RosNode, io: &Io, timeout: Duration, recorder: b
     }
 }
 
-async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<Vec<EpisodeReport>> {
+async fn lockstep(
+    node: &RosNode,
+    io: &Io,
+    params: &WorldNodeParams,
+    on_episode: &mut dyn FnMut(&EpisodeReport),
+) -> Result<()> {
     let cfg = &params.world;
     let m = cfg.num_uavs;
     let mut world = World::new(cfg.clone())?;
@@ -268,7 +273,6 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
     );
     let mut bad_input_log = RateLimitedLog::new(Duration::from_secs(2));
     let mut registry = PublisherRegistry::new(m, params.rebind_after_slots);
-    let mut reports = Vec::new();
     let started = Instant::now();
     let mut slots_done: u64 = 0;
     // Streamed, not kept: a world that flies for hours must not grow by a number per slot.
@@ -290,7 +294,7 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
         while !run.is_done() {
             if Shutdown::requested() {
                 tracing::info!("shutdown requested: stopping in episode {episode} at slot {}", run.world().slot());
-                return Ok(reports);
+                return Ok(());
             }
             let slot = run.world().slot();
             let slot_started = Instant::now();
@@ -373,7 +377,7 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
             report.sensing_pass_rate,
             report.fallback_timeout + report.fallback_malformed + report.fallback_non_finite
         );
-        reports.push(report);
+        on_episode(&report);
     }
     if let Some(mut file) = latency_file {
         file.flush()?;
@@ -387,7 +391,7 @@ async fn lockstep(node: &RosNode, io: &Io, params: &WorldNodeParams) -> Result<V
         smol::Timer::after(Duration::from_secs_f64(params.linger_s)).await;
     };
     smol::future::or(linger, Shutdown::wait()).await;
-    Ok(reports)
+    Ok(())
 }
 
 /// The latest `/recorder/status` of every recorder on the domain, to know whether the bags hold all we

@@ -73,7 +73,10 @@ fn run() -> Result<()> {
     let fqn = ros.fully_qualified_name("/", "world");
     let params: aeris_world::WorldNodeParams = resolve(base, &ros, &fqn, &overrides)?;
     Shutdown::install()?;
-    let reports = aeris_world::run(params, &ros)?;
-    print!("{}", isac::format_table(&reports));
+    // Each row as its episode ends (stdout is line-buffered): the table of a long flight is never held.
+    let mut table = isac::EpisodeTable::default();
+    print!("{}", table.header());
+    aeris_world::run(params, &ros, |report| print!("{}", table.row(report)))?;
+    print!("{}", table.mean_row().unwrap_or_default());
     Ok(())
 }
