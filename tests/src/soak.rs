@@ -496,9 +496,49 @@ impl SoakReport {
     }
 }
 
+/// The least heap in use the world logged (`--log-level aeris_world:=debug`, one line per episode) in each
+/// whole `bucket_s`-second span of its log's timestamps, in KB, first span first. A DDS writer frees the
+/// samples its readers acknowledged once a second, so the heap in use is a saw-tooth over the samples in
+/// flight; its troughs are what the process keeps, and they rise only if something is kept per episode.
+pub fn heap_troughs_kb(world_log: &str, bucket_s: u32) -> Vec<u64> {
+    let mut troughs: Vec<(u32, u64)> = Vec::new();
+    for line in world_log.lines() {
+        let Some(kb) = line.split("heap in use ").nth(1).and_then(|r| r.split(' ').next()?.parse().ok()) else {
+            continue;
+        };
+        // "2026-12-21T17:22:03.123456Z DEBUG ...": the seconds of the day.
+        let Some(second) = line.get(11..19).and_then(|hms| {
+            let mut p = hms.split(':').map(|v| v.parse::<u32>().ok());
+            Some(p.next()?? * 3600 + p.next()?? * 60 + p.next()??)
+        }) else {
+            continue;
+        };
+        let bucket = second / bucket_s.max(1);
+        match troughs.last_mut() {
+            Some((b, least)) if *b == bucket => *least = (*least).min(kb),
+            _ => troughs.push((bucket, kb)),
+        }
+    }
+    troughs.into_iter().map(|(_, kb)| kb).collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_heap_troughs_are_the_least_in_use_per_span_of_seconds() {
+        let log = "2026-12-21T17:22:03.1Z DEBUG aeris_world: episode 0: heap in use 3384 KB, held 9000 KB
+2026-12-21T17:22:03.9Z  INFO aeris_world: episode 0: return 1.00, comm 0.200, pass 1.000, fallbacks 0
+2026-12-21T17:22:04.2Z DEBUG aeris_world: episode 1: heap in use 9967 KB, held 9999 KB
+2026-12-21T17:22:05.0Z DEBUG aeris_world: episode 2: heap in use 3300 KB, held 9999 KB
+2026-12-21T17:22:06.5Z DEBUG aeris_world: episode 3: heap in use 7000 KB, held 9999 KB
+2026-12-21T17:22:07.5Z DEBUG aeris_world: episode 4: heap in use 4000 KB, held 9999 KB
+";
+        assert_eq!(heap_troughs_kb(log, 2), vec![3384, 3300, 4000]);
+        assert_eq!(heap_troughs_kb(log, 1), vec![3384, 9967, 3300, 7000, 4000]);
+        assert_eq!(heap_troughs_kb("no heap lines\n", 2), Vec::<u64>::new());
+    }
 
     /// A report of one world, one actor and a recorder over `windows` windows of 10k slots, sampled every
     /// 1k slots: the recorder grows until its first split at 25k slots and is flat after; the actor's CPU

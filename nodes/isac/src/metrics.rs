@@ -120,19 +120,11 @@ impl EpisodeAccumulator {
     }
 }
 
-/// Mean of each metric over episodes.
+/// Mean of each metric over episodes (the same sums as the table's mean row).
 pub fn mean_report(reports: &[EpisodeReport]) -> Option<[f64; 6]> {
-    if reports.is_empty() {
-        return None;
-    }
-    let n = reports.len() as f64;
-    let mut m = [0.0; 6];
-    for r in reports {
-        for (acc, v) in m.iter_mut().zip(metric_values(r)) {
-            *acc += v / n;
-        }
-    }
-    Some(m)
+    let mut table = EpisodeTable::default();
+    reports.iter().for_each(|r| table.add(r));
+    table.mean()
 }
 
 fn metric_values(r: &EpisodeReport) -> [f64; 6] {
@@ -169,22 +161,31 @@ impl EpisodeTable {
 
     /// The episode's row; the episode counts towards the mean.
     pub fn row(&mut self, r: &EpisodeReport) -> String {
+        self.add(r);
+        let fallbacks = r.fallback_timeout + r.fallback_malformed + r.fallback_non_finite;
+        table_row(&r.episode.to_string(), r.num_uavs, metric_values(r), &fallbacks.to_string())
+    }
+
+    /// Counts the episode towards the mean without printing it.
+    pub fn add(&mut self, r: &EpisodeReport) {
         if self.episodes == 0 {
             self.num_uavs = r.num_uavs;
         }
         self.episodes += 1;
-        let values = metric_values(r);
-        for (sum, v) in self.sums.iter_mut().zip(values) {
+        for (sum, v) in self.sums.iter_mut().zip(metric_values(r)) {
             *sum += v;
         }
-        let fallbacks = r.fallback_timeout + r.fallback_malformed + r.fallback_non_finite;
-        table_row(&r.episode.to_string(), r.num_uavs, values, &fallbacks.to_string())
     }
 
-    /// The mean over the rows so far; `None` before the first.
-    pub fn mean_row(&self) -> Option<String> {
+    /// The mean of each metric over the episodes so far; `None` before the first.
+    pub fn mean(&self) -> Option<[f64; 6]> {
         let n = self.episodes as f64;
-        (self.episodes > 0).then(|| table_row("mean", self.num_uavs, self.sums.map(|sum| sum / n), ""))
+        (self.episodes > 0).then(|| self.sums.map(|sum| sum / n))
+    }
+
+    /// The mean row over the rows so far; `None` before the first.
+    pub fn mean_row(&self) -> Option<String> {
+        self.mean().map(|mean| table_row("mean", self.num_uavs, mean, ""))
     }
 }
 
@@ -244,9 +245,12 @@ mod tests {
         }
         streamed.push_str(&table.mean_row().expect("five rows"));
         assert_eq!(streamed, format_table(&reports));
+        // 400 + 13.7 · (0 + 1 + 2 + 3 + 4) / 5 = 427.4; comm is return / 100.
         let mean = mean_report(&reports).expect("five reports");
-        let expected = format!("{:>10.2}", mean[0]);
-        assert!(streamed.lines().last().is_some_and(|l| l.starts_with("   mean    3") && l.contains(&expected)));
+        assert!((mean[0] - 427.4).abs() < 1e-9 && (mean[1] - 4.274).abs() < 1e-12, "mean {mean:?}");
+        assert_eq!(mean_report(&[]), None);
+        let last = streamed.lines().last().unwrap_or_default();
+        assert!(last.starts_with("   mean    3") && last.contains("    427.40    4.274"), "mean row {last:?}");
         assert_eq!(streamed.lines().count(), 7);
     }
 }

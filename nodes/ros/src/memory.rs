@@ -17,6 +17,28 @@ pub fn release_free_memory() {
     }
 }
 
+/// What the allocator hands out and what it holds from the OS, in bytes, summed over its arenas.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct HeapUsage {
+    /// Bytes in chunks the program holds (allocated and not freed).
+    pub in_use: usize,
+    /// Bytes the allocator took from the OS, free chunks included: what can outgrow `in_use`.
+    pub held: usize,
+}
+
+/// The allocator's own account (glibc's `mallinfo2`), which tells a leak (`in_use` rising) from pages the
+/// allocator keeps (`held` rising alone); `None` on other allocators.
+pub fn heap_usage() -> Option<HeapUsage> {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    {
+        // SAFETY: mallinfo2 takes the allocator's locks and only reads its bookkeeping.
+        let info = unsafe { libc::mallinfo2() };
+        Some(HeapUsage { in_use: info.uordblks + info.hblkhd, held: info.arena + info.hblkhd })
+    }
+    #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+    None
+}
+
 /// Calls [`release_free_memory`] at most once per `every`, from a loop that ticks it.
 pub struct ReleaseEvery {
     every: std::time::Duration,
@@ -33,5 +55,26 @@ impl ReleaseEvery {
             release_free_memory();
             self.last = std::time::Instant::now();
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    #[test]
+    fn the_heap_in_use_counts_an_allocation_until_it_is_freed() {
+        // 64 MiB against a 16 MiB allowance for what the other tests' threads allocate meanwhile.
+        const BLOCK: usize = 64 << 20;
+        const SLACK: usize = 16 << 20;
+        let before = heap_usage().expect("glibc");
+        let block = vec![1u8; BLOCK];
+        let during = heap_usage().expect("glibc");
+        assert!(during.in_use + SLACK >= before.in_use + BLOCK, "{before:?} -> {during:?}");
+        assert!(during.held >= during.in_use);
+        drop(std::hint::black_box(block));
+        let after = heap_usage().expect("glibc");
+        assert!(after.in_use + BLOCK <= during.in_use + SLACK, "{during:?} -> {after:?}");
     }
 }

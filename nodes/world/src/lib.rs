@@ -370,6 +370,10 @@ async fn lockstep(
         }
         // Between episodes, outside any slot's latency: a world that flies for hours keeps its RSS flat.
         aeris_ros::memory::release_free_memory();
+        if let Some(heap) = aeris_ros::memory::heap_usage() {
+            // With `--log-level aeris_world:=debug`: a long flight's heap, leak or kept pages (docs/benchmarks.md).
+            tracing::debug!("episode {episode}: heap in use {} KB, held {} KB", heap.in_use >> 10, heap.held >> 10);
+        }
         tracing::info!(
             "episode {episode}: return {:.2}, comm {:.3}, pass {:.3}, fallbacks {}",
             report.episode_return,
