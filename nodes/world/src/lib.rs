@@ -370,8 +370,9 @@ async fn lockstep(
         }
         // Between episodes, outside any slot's latency: a world that flies for hours keeps its RSS flat.
         aeris_ros::memory::release_free_memory();
-        if let Some(heap) = aeris_ros::memory::heap_usage() {
-            // With `--log-level aeris_world:=debug`: a long flight's heap, leak or kept pages (docs/benchmarks.md).
+        // With `--log-level aeris_world:=debug`: a long flight's heap, leak or kept pages (docs/benchmarks.md).
+        // mallinfo2 walks every arena under its lock, so only when the line is wanted.
+        if let Some(heap) = tracing::enabled!(tracing::Level::DEBUG).then(aeris_ros::memory::heap_usage).flatten() {
             tracing::debug!("episode {episode}: heap in use {} KB, held {} KB", heap.in_use >> 10, heap.held >> 10);
         }
         tracing::info!(
