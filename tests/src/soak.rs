@@ -95,12 +95,17 @@ pub struct SoakReport {
     pub machine_slowdown: f64,
 }
 
+/// The fields of a `/proc/.../stat` line after the parenthesized command (which may hold spaces): state is
+/// the first (field 3), utime the 12th and stime the 13th (fields 14 and 15).
+fn stat_fields(stat: &str) -> Vec<&str> {
+    stat.rsplit_once(')').map_or_else(Vec::new, |(_, rest)| rest.split_whitespace().collect())
+}
+
 fn proc_sample(pid: u32) -> Option<ProcSample> {
     let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
     let rss_kb = status.lines().find_map(|l| l.strip_prefix("VmRSS:"))?.split_whitespace().next()?.parse().ok()?;
     let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
-    // Fields after the parenthesized command: state is field 3, utime 14 and stime 15.
-    let fields: Vec<&str> = stat.rsplit_once(')')?.1.split_whitespace().collect();
+    let fields = stat_fields(&stat);
     let cpu_ticks = fields.get(11)?.parse::<u64>().ok()? + fields.get(12)?.parse::<u64>().ok()?;
     Some(ProcSample { rss_kb, cpu_ticks })
 }
@@ -208,19 +213,15 @@ fn thread_stacks(pid: u32) -> Vec<(String, usize)> {
         for task in tasks {
             let read = |f: &str| std::fs::read_to_string(task.path().join(f)).unwrap_or_default().trim().to_string();
             let stat = read("stat");
-            let state = stat.rsplit_once(')').map_or("", |(_, rest)| rest.trim()).chars().next().unwrap_or('?');
+            let state = stat_fields(&stat).first().copied().unwrap_or("?").to_string();
             stacks.push(format!("{} {state} in {}", read("comm"), read("wchan")));
         }
     }
-    stacks.sort();
-    let mut counted: Vec<(String, usize)> = Vec::new();
+    let mut counted = std::collections::BTreeMap::<String, usize>::new();
     for stack in stacks {
-        match counted.last_mut() {
-            Some((last, n)) if *last == stack => *n += 1,
-            _ => counted.push((stack, 1)),
-        }
+        *counted.entry(stack).or_default() += 1;
     }
-    counted
+    counted.into_iter().collect()
 }
 
 /// Runs the soak to the end of its episodes.
@@ -617,6 +618,13 @@ pub fn heap_troughs_kb(world_log: &str, bucket_s: u32) -> Vec<u64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn stat_fields_start_after_a_command_with_spaces_and_parentheses() {
+        let fields = stat_fields("4242 (RustDDS (x) 1) S 1 2 3 4 5 6 7 8 9 10 120 30 0");
+        assert_eq!((fields[0], fields[11], fields[12]), ("S", "120", "30"));
+        assert!(stat_fields("no command").is_empty());
+    }
 
     #[test]
     fn a_stall_report_names_each_thread_of_a_waiting_process() {
