@@ -1,7 +1,10 @@
 //! Gradient steps per second of every offline algorithm at the `cpu` and `paper` presets, on the committed
 //! 3-UAV sample log (real observation and state sizes), STAR-CRDT's cost per step relative to CRDT, and
 //! where a STAR-CRDT step goes: the CPU-side batch assembly (sampling slots, gathering the transition batch
-//! and the windows into tensors) against the whole step.
+//! and the windows into tensors) against the whole step. Also each method's critic pre-fit step and the
+//! validation critic's step, and what they add up to for one training seed of the preset (every method's
+//! pre-fit, actor steps and validation critic): the compute a seed of the protocol costs before its
+//! evaluations, at this thread count.
 //!
 //! Run: `cargo bench -p aeris-learn --bench offline_steps` (`-- --preset cpu`, `-- --threads N`,
 //! `-- --quick`). A table is printed; nothing is asserted.
@@ -25,11 +28,12 @@ fn main() {
     let dataset =
         load_dataset(&Bag::open(&bag).expect("sample bag"), ReadMode::Strict, false).expect("sample bag reads");
     println!("offline gradient steps on {} ({} threads, M = {})", bag.display(), threads, dataset.num_uavs);
-    println!("{:<7} {:<10} {:>10} {:>12}", "preset", "algorithm", "ms/step", "steps/s");
+    println!("{:<7} {:<14} {:>10} {:>12} {:>14}", "preset", "algorithm", "ms/step", "steps/s", "pre-fit ms");
     for preset in presets {
         let cfg = OfflineConfig::preset(&preset).expect("preset");
         let data = OfflineData::new(&dataset, cfg.validation_fraction, cfg.seed).expect("dataset");
         let mut per_step = std::collections::BTreeMap::new();
+        let mut seed_s = 0.0;
         for name in ALGORITHMS {
             tch::manual_seed(0);
             let mut algo = offline::build(name, &cfg, &data, Device::Cpu).expect("algorithm");
@@ -41,6 +45,12 @@ fn main() {
                 (_, true, false) => 20,
                 _ => 50,
             };
+            algo.critic_pretrain_step(&data, &mut rng).expect("warm-up pre-fit step");
+            let t = Instant::now();
+            for _ in 0..steps {
+                algo.critic_pretrain_step(&data, &mut rng).expect("pre-fit step");
+            }
+            let pre = t.elapsed().as_secs_f64() / steps as f64;
             algo.train_step(&data, &mut rng, 0.5).expect("warm-up step");
             let t = Instant::now();
             for _ in 0..steps {
@@ -48,8 +58,33 @@ fn main() {
             }
             let s = t.elapsed().as_secs_f64() / steps as f64;
             per_step.insert(name, s);
-            println!("{:<7} {:<10} {:>10.1} {:>12.2}", preset, name, s * 1e3, 1.0 / s);
+            seed_s += cfg.critic_pretrain_steps as f64 * pre + cfg.gradient_steps as f64 * s;
+            println!("{:<7} {:<14} {:>10.1} {:>12.2} {:>14.1}", preset, name, s * 1e3, 1.0 / s, pre * 1e3);
         }
+        // Every run fits its own log-only validation critic (the same one, from its own seeded stream).
+        let mut validator = offline::Validator::new(&cfg, &data, Device::Cpu).expect("validation critic");
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+        let reps = if quick { 5 } else { 50 };
+        let t = Instant::now();
+        for _ in 0..reps {
+            validator
+                .critic
+                .update(&data.transitions(&data.sample_transition_slots(&mut rng, cfg.batch_size), Device::Cpu));
+        }
+        let validation = t.elapsed().as_secs_f64() / reps as f64;
+        seed_s += ALGORITHMS.len() as f64 * cfg.critic_pretrain_steps as f64 * validation;
+        println!(
+            "{:<7} validation critic {:.1} ms/step; one training seed ({} methods: {} pre-fit steps, {} actor \
+             steps and {} validation-critic steps each) {:.0} s of compute on {} threads",
+            preset,
+            validation * 1e3,
+            ALGORITHMS.len(),
+            cfg.critic_pretrain_steps,
+            cfg.gradient_steps,
+            cfg.critic_pretrain_steps,
+            seed_s,
+            threads
+        );
         println!(
             "{:<7} STAR-CRDT / CRDT cost per step: {:.2}x (goal <= 1.5x)",
             preset,

@@ -516,7 +516,7 @@ pub fn train(
                     if gradient_steps > cfg.critic_warmup_updates {
                         let o = local_observations(&s, m as i64, obs_len as i64);
                         let pi = act(&agent.actor, base, &o)?.reshape([bsz, -1]);
-                        let (qa, _) = agent.critic.net.forward(&s, &pi);
+                        let qa = agent.critic.net.q1(&s, &pi);
                         let loss = -qa.mean(Kind::Float);
                         agent.actor_opt.backward_step(&loss);
                         actor_loss = loss.double_value(&[]);

@@ -125,12 +125,21 @@ impl TwinCritic {
 
     /// (Q1, Q2), each `[B]`.
     pub fn forward(&self, state: &Tensor, action: &Tensor) -> (Tensor, Tensor) {
+        let x = self.input(state, action);
+        (self.q1.forward(&x).squeeze_dim(1), self.q2.forward(&x).squeeze_dim(1))
+    }
+
+    /// Q1 alone, `[B]`: what an actor's loss or a search reads (TD3's reference), without paying for Q2.
+    pub fn q1(&self, state: &Tensor, action: &Tensor) -> Tensor {
+        self.q1.forward(&self.input(state, action)).squeeze_dim(1)
+    }
+
+    fn input(&self, state: &Tensor, action: &Tensor) -> Tensor {
         let action = match &self.action_scale {
             Some((mean, scale)) => (action - mean) / scale,
             None => action.shallow_clone(),
         };
-        let x = Tensor::cat(&[state, &action], 1);
-        (self.q1.forward(&x).squeeze_dim(1), self.q2.forward(&x).squeeze_dim(1))
+        Tensor::cat(&[state, &action], 1)
     }
 
     pub fn min_q(&self, state: &Tensor, action: &Tensor) -> Tensor {

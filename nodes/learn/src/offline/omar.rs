@@ -58,7 +58,7 @@ impl Omar {
         let (rows, count, _) = samples.size3().expect("[N, S, 6]");
         let n = obs.size()[1];
         let o = obs.unsqueeze(1).expand([rows, count, n], false).reshape([rows * count, n]);
-        self.critic.net.forward(&o, &samples.reshape([rows * count, A])).0.view([rows, count])
+        self.critic.net.q1(&o, &samples.reshape([rows * count, A])).view([rows, count])
     }
 }
 
@@ -107,11 +107,11 @@ impl OfflineAlgorithm for Omar {
                 best =
                     (bq, samples.gather(1, &bi.view([rows, 1, 1]).expand([rows, 1, A], false), false).squeeze_dim(1));
             }
-            let q_pi = self.critic.net.forward(&obs, &pi.detach()).0;
+            let q_pi = self.critic.net.q1(&obs, &pi.detach());
             let better = best.0.gt_tensor(&q_pi).unsqueeze(1).to_kind(Kind::Float);
             (&best.1 * &better + pi.detach() * (1.0 - &better), q_pi.mean(Kind::Float).double_value(&[]))
         });
-        let q_pi = self.critic.net.forward(&obs, &pi).0;
+        let q_pi = self.critic.net.q1(&obs, &pi);
         let actor_loss = (&pi - &target_action).square().mean(Kind::Float) * c.coef
             - q_pi.mean(Kind::Float) * (1.0 - c.coef)
             + pi.square().mean(Kind::Float) * 1e-3;

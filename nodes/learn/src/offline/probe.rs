@@ -295,7 +295,7 @@ impl FitPoint {
     ) -> FitPoint {
         tch::no_grad(|| {
             let y = critic.td_target(held_out);
-            let (q1, _) = critic.q.net.forward(&held_out.state, &held_out.action);
+            let q1 = critic.q.net.q1(&held_out.state, &held_out.action);
             let mean = |t: &Tensor| t.mean(Kind::Double).double_value(&[]);
             FitPoint {
                 steps,

@@ -81,7 +81,7 @@ impl OfflineAlgorithm for Td3Bc {
         // The actor's update on the last critic batch, as the reference does.
         let n = b.state.size()[0];
         let pi = self.actor.policy.forward(&b.obs);
-        let q = self.critic.net.forward(&b.state, &pi.view([n, -1])).0;
+        let q = self.critic.net.q1(&b.state, &pi.view([n, -1]));
         let q_size = q.abs().mean(Kind::Float).detach();
         let lambda = c.alpha / q_size.clamp_min(self.q_floor.max(1e-6));
         let bc = (&pi - b.action.view([n, data.num_uavs as i64, ACTION_SIZE as i64])).square().mean(Kind::Float);
