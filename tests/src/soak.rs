@@ -34,7 +34,8 @@ pub struct SoakConfig {
 pub struct SoakTargets {
     /// RSS growth of any process after the warm-up, per 100k slots, relative to its RSS then.
     pub max_rss_growth_per_100k_slots: f64,
-    /// The last window's p99 slot latency over the first's after warm-up, over the machine's slowdown.
+    /// The later half's p99 slot latency over the earlier half's after warm-up (each half's quietest
+    /// window), over the machine's slowdown between those two windows.
     pub max_p99_ratio: f64,
 }
 
@@ -81,6 +82,10 @@ pub struct SoakReport {
     pub world_slots: u64,
     pub bag_slots: u64,
     pub fallbacks: u64,
+    /// Log lines where a writer set a reliable reader aside as unresponsive (patched RustDDS): the fleet
+    /// flies on, so without a fault injected such a line is the only sign of a reader that stopped
+    /// acknowledging, the stall one CI run hit.
+    pub readers_set_aside: Vec<String>,
     pub wall_s: f64,
     /// Slots before the steady state the targets are judged on: window 0, or up to the end of the window in
     /// which the recorder started its second file, whichever is later (until its first split the recorder
@@ -88,10 +93,15 @@ pub struct SoakReport {
     pub warm_up_slots: u64,
     /// Per process: RSS growth per 100k slots after the warm-up window, relative to its RSS then.
     pub rss_growth: Vec<(String, f64)>,
-    pub p99_first_ms: f64,
-    pub p99_last_ms: f64,
-    /// The actors' CPU time per slot in the last window over the first after warm-up: how much slower the
-    /// machine ran the same work (1 when it could not be measured).
+    /// The windows the p99 target compares: the quietest (least p99) of the earlier half of the windows
+    /// after warm-up, and of the later half. A drift raises every later window; a noisy neighbour, one or
+    /// two of them, so the least of each half says which it was.
+    pub early_window: u64,
+    pub late_window: u64,
+    pub p99_early_ms: f64,
+    pub p99_late_ms: f64,
+    /// The actors' CPU time per slot in the late window over the early one: how much slower the machine
+    /// ran the same work (1 when it could not be measured).
     pub machine_slowdown: f64,
 }
 
@@ -292,6 +302,14 @@ pub fn run(config: SoakConfig) -> Result<SoakReport> {
     let reports = crate::read_reports(&metrics)?;
     let fallbacks = reports.iter().map(|r| r.fallback_timeout + r.fallback_malformed + r.fallback_non_finite).sum();
     let latencies_us = crate::read_latencies_us(&latency)?;
+    let readers_set_aside = names
+        .iter()
+        .flat_map(|name| {
+            let text = std::fs::read_to_string(out.join(format!("{name}.log"))).unwrap_or_default();
+            let lines = text.lines().filter(|l| l.contains("set aside as unresponsive"));
+            lines.map(|l| format!("{name}: {l}")).collect::<Vec<_>>()
+        })
+        .collect();
     let mut bag_slots = 0u64;
     Bag::open(&bag)?.for_each(ReadMode::Strict, |msg| bag_slots += u64::from(msg.topic == "/world/state"))?;
     let world_slots = latencies_us.len() as u64;
@@ -303,11 +321,14 @@ pub fn run(config: SoakConfig) -> Result<SoakReport> {
         world_slots,
         bag_slots,
         fallbacks,
+        readers_set_aside,
         wall_s,
         warm_up_slots: 0,
         rss_growth: Vec::new(),
-        p99_first_ms: 0.0,
-        p99_last_ms: 0.0,
+        early_window: 0,
+        late_window: 0,
+        p99_early_ms: 0.0,
+        p99_late_ms: 0.0,
         machine_slowdown: 1.0,
     };
     report.measure();
@@ -355,19 +376,33 @@ impl SoakReport {
             })
             .collect();
         let last = self.windows().saturating_sub(1);
-        self.p99_first_ms = percentile_of(self.latencies_of(self.first_steady_window().min(last)), 0.99);
-        self.p99_last_ms = percentile_of(self.latencies_of(last), 0.99);
-        let first = self.first_steady_window();
-        self.machine_slowdown = match (self.window_actor_cpu_ms(first), self.window_actor_cpu_ms(last)) {
+        let first = self.first_steady_window().min(last);
+        // Two halves of the steady windows; with an odd count the middle one is in neither.
+        let steady = last - first + 1;
+        let half = (steady / 2).max(1);
+        (self.early_window, self.p99_early_ms) = self.quietest_window(first..=first + half - 1);
+        (self.late_window, self.p99_late_ms) = self.quietest_window(last + 1 - half..=last);
+        let cpu = |w| self.window_actor_cpu_ms(w);
+        self.machine_slowdown = match (cpu(self.early_window), cpu(self.late_window)) {
             (Some(a), Some(b)) if a > 0.0 => b / a,
             _ => 1.0,
         };
     }
 
-    /// The p99 ratio the target judges: last window over the first after warm-up, divided by the machine's
-    /// own slowdown when it ran the same work slower (a noisy neighbour is not the fleet's drift).
+    /// The window of `windows` with the least p99 slot latency (the earliest of equals), and that p99.
+    fn quietest_window(&self, windows: std::ops::RangeInclusive<u64>) -> (u64, f64) {
+        let start = *windows.start();
+        let p99 = |w| percentile_of(self.latencies_of(w), 0.99);
+        windows
+            .map(|w| (w, p99(w)))
+            .fold((start, f64::NAN), |best, w| if w.1 < best.1 || best.1.is_nan() { w } else { best })
+    }
+
+    /// The p99 ratio the target judges: the later half's quietest window over the earlier half's, divided
+    /// by the machine's own slowdown when it ran the same work slower (a noisy neighbour is not the fleet's
+    /// drift).
     pub fn p99_ratio_for_the_machine(&self) -> f64 {
-        self.p99_last_ms / self.p99_first_ms / self.machine_slowdown.max(1.0)
+        self.p99_late_ms / self.p99_early_ms / self.machine_slowdown.max(1.0)
     }
 
     /// The targets (the config's) that were missed, each in words; empty when all held.
@@ -394,16 +429,23 @@ impl SoakReport {
         let p99_held = self.p99_ratio_for_the_machine() <= max_p99_ratio;
         if !p99_held {
             failed.push(format!(
-                "p99 slot latency {:.3} ms in the last window against {:.3} ms in the first after warm-up \
-                 (×{:.2} with the machine ×{:.2} slower; at most ×{max_p99_ratio})",
-                self.p99_last_ms,
-                self.p99_first_ms,
+                "p99 slot latency {:.3} ms in the later half's quietest window ({}) against {:.3} ms in the \
+                 earlier half's ({}) after warm-up (×{:.2} with the machine ×{:.2} slower; at most \
+                 ×{max_p99_ratio})",
+                self.p99_late_ms,
+                self.late_window,
+                self.p99_early_ms,
+                self.early_window,
                 self.p99_ratio_for_the_machine(),
                 self.machine_slowdown
             ));
         }
         if self.fallbacks != 0 {
             failed.push(format!("{} slots fell back without any fault", self.fallbacks));
+        }
+        if let Some(first) = self.readers_set_aside.first() {
+            let n = self.readers_set_aside.len();
+            failed.push(format!("a reliable reader stopped acknowledging without any fault ({n} lines; {first})"));
         }
         if self.bag_slots != self.world_slots {
             failed.push(format!("the bag holds {} slots, the world stepped {}", self.bag_slots, self.world_slots));
@@ -499,27 +541,30 @@ impl SoakReport {
             let g = g * 100.0;
             let _ = writeln!(s, "- {name}: RSS growth after warm-up {g:+.3}% per 100k slots (at most {rss_limit}%)");
         }
-        let last = self.windows().saturating_sub(1);
+        let (early, late) = (self.early_window, self.late_window);
         let steal = |w| self.window_steal(w).map_or("–".to_string(), |v| format!("{v:.1}%"));
         let _ = writeln!(
             s,
-            "- machine: the actors' CPU time per slot (the same inference every slot), last window against the \
-             first after warm-up, ×{:.2}; host steal {} → {}",
+            "- machine: the actors' CPU time per slot (the same inference every slot), window {late} against \
+             window {early}, ×{:.2}; host steal {} → {}",
             self.machine_slowdown,
-            steal(first),
-            steal(last)
+            steal(early),
+            steal(late)
         );
         let _ = writeln!(
             s,
-            "- p99 slot latency: last window {:.3} ms, first after warm-up {:.3} ms, ratio {:.3}; over the \
-             machine's slowdown (when above 1) {:.3} (at most {})",
-            self.p99_last_ms,
-            self.p99_first_ms,
-            self.p99_last_ms / self.p99_first_ms,
+            "- p99 slot latency, the quietest window of each half after warm-up: later (window {late}) {:.3} \
+             ms, earlier (window {early}) {:.3} ms, ratio {:.3}; over the machine's slowdown (when above 1) \
+             {:.3} (at most {})",
+            self.p99_late_ms,
+            self.p99_early_ms,
+            self.p99_late_ms / self.p99_early_ms,
             self.p99_ratio_for_the_machine(),
             targets.max_p99_ratio
         );
         let _ = writeln!(s, "- fallbacks: {} (none allowed)", self.fallbacks);
+        let set_aside = self.readers_set_aside.len();
+        let _ = writeln!(s, "- reliable readers set aside as unresponsive: {set_aside} (none allowed)");
         let _ = writeln!(s, "- slots: world {}, bag {}", self.world_slots, self.bag_slots);
         let failed = self.failures();
         let _ = writeln!(
@@ -693,11 +738,14 @@ mod tests {
             world_slots: windows * w,
             bag_slots: windows * w,
             fallbacks: 0,
+            readers_set_aside: Vec::new(),
             wall_s: 1.0,
             warm_up_slots: 0,
             rss_growth: Vec::new(),
-            p99_first_ms: 0.0,
-            p99_last_ms: 0.0,
+            early_window: 0,
+            late_window: 0,
+            p99_early_ms: 0.0,
+            p99_late_ms: 0.0,
             machine_slowdown: 1.0,
         };
         r.measure();
@@ -729,6 +777,28 @@ mod tests {
         // A machine that got faster does not make the target stricter.
         let r = report(6, &[0.2, 0.2, 0.2, 0.2, 0.2, 0.1], &[5, 5, 5, 5, 5, 6]);
         assert!(r.failures().is_empty(), "{:?}", r.failures());
+    }
+
+    #[test]
+    fn one_noisy_window_is_not_a_drift_but_a_later_half_that_is_slower_throughout_is() {
+        // Warm-up ends at 30k slots: windows 3 and 4 are the earlier half, 6 and 7 the later.
+        let r = report(8, &[0.2; 8], &[5, 5, 5, 5, 5, 5, 5, 11]);
+        assert_eq!((r.early_window, r.late_window), (3, 6));
+        assert!(r.failures().is_empty(), "{:?}", r.failures());
+        let r = report(8, &[0.2; 8], &[5, 5, 5, 5, 5, 5, 8, 8]);
+        assert!(r.failures().iter().any(|f| f.starts_with("p99")), "{:?}", r.failures());
+        // A noisy window in the earlier half does not raise the baseline a drift is judged against.
+        let r = report(8, &[0.2; 8], &[5, 5, 5, 11, 5, 5, 7, 7]);
+        assert_eq!((r.early_window, r.p99_early_ms), (4, 5.0));
+        assert!(r.failures().iter().any(|f| f.starts_with("p99")), "{:?}", r.failures());
+    }
+
+    #[test]
+    fn a_reader_set_aside_fails_a_soak_that_held_every_other_target() {
+        let mut r = report(6, &[0.2; 6], &[5; 6]);
+        assert!(r.failures().is_empty(), "{:?}", r.failures());
+        r.readers_set_aside.push("world: WARN reliable reader ... set aside as unresponsive".into());
+        assert!(r.failures().iter().any(|f| f.starts_with("a reliable reader")), "{:?}", r.failures());
     }
 
     #[test]

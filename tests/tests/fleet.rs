@@ -154,6 +154,67 @@ fn a_stopped_and_continued_actor_acts_again() {
 }
 
 #[test]
+fn a_recorder_stopped_for_good_does_not_stop_the_fleet() {
+    // A reliable reader that stops acknowledging holds its writers' send window (8,192 samples): in one
+    // soak a reader of actor 0's actions acknowledged nothing, and after 8,192 slots every write of that
+    // actor failed for an hour. RustDDS (patched) now sets such a reader aside once it holds three
+    // quarters of the window and has acknowledged nothing for 2 s. A recorder stopped with SIGSTOP is
+    // such a reader: here it stays stopped for 40,000 slots, five times the window.
+    let _lock = fleet_lock();
+    let dir = TempDir::new("stuck-reader").unwrap();
+    let domain = unique_domain();
+    let bag = dir.path().join("bag");
+    let recorder_log = dir.path().join("recorder.log");
+    let mut recorder = spawn_recorder(domain, &bag, &["--uavs", "1"], &recorder_log).unwrap();
+    let _actors = spawn_actors(domain, 0..1, &[], dir.path());
+    let metrics = dir.path().join("metrics.jsonl");
+    let world_log = dir.path().join("world.log");
+    let mut world = spawn_world(domain, &world_args(1, 200, 5, 200, 1_000, &metrics), &world_log).unwrap();
+    let started = Instant::now();
+    while read_reports(&metrics).map_or(0, |r| r.len()) < 1 && started.elapsed() < Duration::from_secs(60) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // The recorder has matched every writer by the end of the first episode; one more second to be sure.
+    std::thread::sleep(Duration::from_secs(1));
+    recorder.signal(libc::SIGSTOP);
+    let stopped_at = Instant::now();
+    let status = world.wait_for(Duration::from_secs(240));
+    let flew_s = stopped_at.elapsed().as_secs_f64();
+    recorder.signal(libc::SIGCONT);
+    let log = std::fs::read_to_string(&world_log).unwrap_or_default();
+    let actor_log = std::fs::read_to_string(dir.path().join("actor0.log")).unwrap_or_default();
+    let status = status.unwrap_or_else(|e| panic!("the fleet stalled behind the stopped recorder: {e}\n{log}"));
+    assert!(status.success(), "world failed ({status})\n{log}");
+    let reports = read_reports(&metrics).unwrap();
+    assert_eq!(reports.len(), 200, "every episode flown\n{log}");
+    let fallbacks: u64 = reports.iter().map(|r| r.fallback_timeout + r.fallback_malformed).sum();
+    let timed_out = |text: &str| text.matches("Write timed out").count();
+    println!(
+        "39,800 slots in {flew_s:.1} s with the recorder stopped; {fallbacks} fallbacks; writes timed out: world \
+         {}, actor {}",
+        timed_out(&log),
+        timed_out(&actor_log)
+    );
+    let set_aside = |text: &str| text.matches("set aside as unresponsive").count();
+    assert!(set_aside(&log) >= 1, "the world's writers set the stopped recorder aside\n{log}");
+    assert!(set_aside(&actor_log) >= 1, "so does the actor's action writer\n{actor_log}");
+    // Set aside once it holds 3/4 of the window and 2 s after its last acknowledgement, the recorder
+    // never holds the whole window while the fleet flies below 4,096 slots a second (about 3,200 here):
+    // no write waits. Unpatched, this run had 461 timed-out writes and 36 fallbacks over 59 s, until
+    // the stopped participant's discovery lease ran out (which a live but silent reader never reaches).
+    assert_eq!(timed_out(&log) + timed_out(&actor_log), 0, "no write waited on the stopped recorder\n{log}");
+    assert_eq!(fallbacks, 0, "no slot fell back\n{log}");
+    // Continued, the recorder still finishes a bag that reads.
+    recorder.interrupt_and_wait(Duration::from_secs(60)).unwrap();
+    let mut slots = 0u64;
+    aeris_bag::Bag::open(&bag)
+        .unwrap()
+        .for_each(aeris_bag::ReadMode::Strict, |m| slots += u64::from(m.topic == "/world/state"))
+        .unwrap();
+    println!("the bag holds {slots} of 40,000 slots");
+}
+
+#[test]
 fn the_world_streams_its_slot_latencies_instead_of_keeping_them() {
     // A world that flies for hours must not keep a number per slot: its latency file holds every finished
     // episode's slots while it still runs (the soak found a world that kept them all until the end).
