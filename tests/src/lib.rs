@@ -245,6 +245,17 @@ pub fn spawn_world(domain: u16, args: &[String], log: &Path) -> Result<ChildGuar
     spawn_node("world", "world", domain, args, log)
 }
 
+/// What patched RustDDS logs when a writer sets a reliable reader aside as unresponsive (PATCHED.md).
+pub const READER_SET_ASIDE: &str = "set aside as unresponsive";
+
+/// The slots a bag holds: its `/world/state` messages, read strictly.
+pub fn bag_slots(bag: &Path) -> Result<u64> {
+    let mut slots = 0u64;
+    let state = aeris_msgs::contract::STATE;
+    aeris_bag::Bag::open(bag)?.for_each(aeris_bag::ReadMode::Strict, |msg| slots += u64::from(msg.topic == state))?;
+    Ok(slots)
+}
+
 /// Starts a recorder writing the bag `out`, with `extra` flags, logging to `log`.
 pub fn spawn_recorder(domain: u16, out: &Path, extra: &[&str], log: &Path) -> Result<ChildGuard> {
     let args: Vec<&std::ffi::OsStr> = [std::ffi::OsStr::new("--out"), out.as_os_str()]

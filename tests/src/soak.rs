@@ -8,7 +8,6 @@
 //! whether the machine itself got slower.
 
 use crate::{spawn_actors, spawn_node, spawn_recorder, spawn_world, ChildGuard, TempDir, ACTOR_RECORDED};
-use aeris_bag::{Bag, ReadMode};
 use anyhow::{bail, Context, Result};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -306,12 +305,11 @@ pub fn run(config: SoakConfig) -> Result<SoakReport> {
         .iter()
         .flat_map(|name| {
             let text = std::fs::read_to_string(out.join(format!("{name}.log"))).unwrap_or_default();
-            let lines = text.lines().filter(|l| l.contains("set aside as unresponsive"));
+            let lines = text.lines().filter(|l| l.contains(crate::READER_SET_ASIDE));
             lines.map(|l| format!("{name}: {l}")).collect::<Vec<_>>()
         })
         .collect();
-    let mut bag_slots = 0u64;
-    Bag::open(&bag)?.for_each(ReadMode::Strict, |msg| bag_slots += u64::from(msg.topic == "/world/state"))?;
+    let bag_slots = crate::bag_slots(&bag)?;
     let world_slots = latencies_us.len() as u64;
     let mut report = SoakReport {
         config,
@@ -393,9 +391,8 @@ impl SoakReport {
     fn quietest_window(&self, windows: std::ops::RangeInclusive<u64>) -> (u64, f64) {
         let start = *windows.start();
         let p99 = |w| percentile_of(self.latencies_of(w), 0.99);
-        windows
-            .map(|w| (w, p99(w)))
-            .fold((start, f64::NAN), |best, w| if w.1 < best.1 || best.1.is_nan() { w } else { best })
+        // total_cmp puts an empty window's NaN after every number; min_by keeps the first of equals.
+        windows.map(|w| (w, p99(w))).min_by(|a, b| a.1.total_cmp(&b.1)).unwrap_or((start, f64::NAN))
     }
 
     /// The p99 ratio the target judges: the later half's quietest window over the earlier half's, divided

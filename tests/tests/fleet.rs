@@ -195,7 +195,7 @@ fn a_recorder_stopped_for_good_does_not_stop_the_fleet() {
         timed_out(&log),
         timed_out(&actor_log)
     );
-    let set_aside = |text: &str| text.matches("set aside as unresponsive").count();
+    let set_aside = |text: &str| text.matches(READER_SET_ASIDE).count();
     assert!(set_aside(&log) >= 1, "the world's writers set the stopped recorder aside\n{log}");
     assert!(set_aside(&actor_log) >= 1, "so does the actor's action writer\n{actor_log}");
     // Set aside once it holds 3/4 of the window and 2 s after its last acknowledgement, the recorder
@@ -206,12 +206,7 @@ fn a_recorder_stopped_for_good_does_not_stop_the_fleet() {
     assert_eq!(fallbacks, 0, "no slot fell back\n{log}");
     // Continued, the recorder still finishes a bag that reads.
     recorder.interrupt_and_wait(Duration::from_secs(60)).unwrap();
-    let mut slots = 0u64;
-    aeris_bag::Bag::open(&bag)
-        .unwrap()
-        .for_each(aeris_bag::ReadMode::Strict, |m| slots += u64::from(m.topic == "/world/state"))
-        .unwrap();
-    println!("the bag holds {slots} of 40,000 slots");
+    println!("the bag holds {} of 40,000 slots", bag_slots(&bag).unwrap());
 }
 
 #[test]

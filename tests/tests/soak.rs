@@ -1,8 +1,8 @@
 //! The soak's five-minute variant (docs/benchmarks.md "Soak"): a 6-UAV fleet over DDS with a recorder that
 //! splits its bag every 20 MB and an echo subscriber, 600 episodes of 200 slots, checked as the hour-long
 //! run is (RSS growth after warm-up, the later half's p99 against the earlier half's, each by its
-//! quietest window, over the machine's slowdown, no fallbacks, as many slots in the bag as the world stepped), with the limits a shared 2-core
-//! machine can judge in five minutes (`SoakTargets::FIVE_MINUTES`: RSS 15% per 100k slots, p99 ×2), not
+//! quietest window, over the machine's slowdown, no fallbacks, no reader set aside, as many slots in the
+//! bag as the world stepped), with the limits a shared 2-core machine can judge in five minutes (`SoakTargets::FIVE_MINUTES`: RSS 15% per 100k slots, p99 ×2), not
 //! the hour's 2% and ×1.25.
 
 use aeris_sitl::soak::{heap_troughs_kb, run, SoakConfig, SoakTargets};

@@ -62,15 +62,12 @@ fn main() {
             println!("{:<7} {:<14} {:>10.1} {:>12.2} {:>14.1}", preset, name, s * 1e3, 1.0 / s, pre * 1e3);
         }
         // Every run fits its own log-only validation critic (the same one, from its own seeded stream).
+        // Timed through `Validator::fit` itself, for fewer steps.
         let mut validator = offline::Validator::new(&cfg, &data, Device::Cpu).expect("validation critic");
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
         let reps = if quick { 5 } else { 50 };
+        let fit = OfflineConfig { critic_pretrain_steps: reps, ..cfg.clone() };
         let t = Instant::now();
-        for _ in 0..reps {
-            validator
-                .critic
-                .update(&data.transitions(&data.sample_transition_slots(&mut rng, cfg.batch_size), Device::Cpu));
-        }
+        validator.fit(&fit, &data, Device::Cpu);
         let validation = t.elapsed().as_secs_f64() / reps as f64;
         seed_s += ALGORITHMS.len() as f64 * cfg.critic_pretrain_steps as f64 * validation;
         println!(
