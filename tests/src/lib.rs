@@ -9,6 +9,7 @@ pub mod netns;
 pub mod record;
 pub mod rogue;
 pub mod soak;
+pub mod stall;
 use anyhow::{bail, Context, Result};
 pub use record::record_in_process;
 use std::path::{Path, PathBuf};
@@ -73,19 +74,46 @@ impl ChildGuard {
 
     /// Waits for the child to exit, failing (and killing it) after `deadline`.
     pub fn wait_for(&mut self, deadline: Duration) -> Result<ExitStatus> {
+        match self.wait_until(deadline)? {
+            Some(status) => Ok(status),
+            None => {
+                self.kill();
+                bail!("{} did not finish within {:?}", self.name, deadline)
+            }
+        }
+    }
+
+    /// `wait_for`, but a child still running at `deadline` fails with what it and `others` were doing
+    /// (`stall::report`: their threads' stacks and the end of each `<name>.log` in `logs`), taken before
+    /// it is killed: a stall that CI hits once in many runs is then read from CI's log.
+    pub fn wait_for_or_report(
+        &mut self,
+        deadline: Duration,
+        logs: &Path,
+        others: &[&ChildGuard],
+    ) -> Result<ExitStatus> {
+        if let Some(status) = self.wait_until(deadline)? {
+            return Ok(status);
+        }
+        let fleet = std::iter::once(&*self).chain(others.iter().copied());
+        let (pids, names): (Vec<u32>, Vec<String>) = fleet.map(|c| (c.id(), c.name.clone())).unzip();
+        let report = stall::report(logs, &pids, &names);
+        self.kill();
+        bail!("{} did not finish within {deadline:?}; what the processes were doing:\n{report}", self.name)
+    }
+
+    /// The child's exit status once it exits, `None` if it still runs after `deadline`.
+    fn wait_until(&mut self, deadline: Duration) -> Result<Option<ExitStatus>> {
         let start = Instant::now();
         let child = self.child.as_mut().context("child already reaped")?;
-        loop {
+        while start.elapsed() <= deadline {
             if let Some(status) = child.try_wait()? {
                 self.child = None;
-                return Ok(status);
-            }
-            if start.elapsed() > deadline {
-                self.kill();
-                bail!("{} did not finish within {:?}", self.name, deadline);
+                return Ok(Some(status));
             }
             std::thread::sleep(Duration::from_millis(20));
         }
+        Ok(None)
     }
 
     /// Sends SIGINT (a node's clean shutdown) and waits for it to exit 0 within `deadline`.

@@ -108,19 +108,33 @@ pub struct HostFleet {
     pub dir: crate::TempDir,
     domain: u16,
     actor_args: &'static [&'static str],
+    /// Environment every process on the hosts gets (DDS Security's keystore, say).
+    env: Vec<(String, String)>,
 }
 
 impl HostFleet {
     /// Makes `uavs + 1` hosts on veth links and starts one heuristic actor on each but the first.
     pub fn start(label: &str, uavs: usize, domain: u16) -> HostFleet {
         let net = TestNetwork::new(label, uavs + 1).expect("network namespaces (needs root and iproute2)");
-        HostFleet::with_links(Links::Veth(net), label, uavs, domain, &[])
+        HostFleet::with_links(Links::Veth(net), label, uavs, domain, &[], Vec::new())
     }
 
     /// Makes `uavs + 1` hosts on the userspace link emulator (its random streams seeded with `seed`), with
     /// no impairment until the test sets one, and starts the actors. With `recorder`, one more host (index
     /// `uavs + 1`) for a recorder, and the actors wait for it (`wait_for_recorder`).
     pub fn start_emulated(label: &str, uavs: usize, domain: u16, seed: u64, recorder: bool) -> HostFleet {
+        HostFleet::start_emulated_with_env(label, uavs, domain, seed, recorder, &[])
+    }
+
+    /// `start_emulated`, every process on the hosts (the actors now, the world later) with `env` set.
+    pub fn start_emulated_with_env(
+        label: &str,
+        uavs: usize,
+        domain: u16,
+        seed: u64,
+        recorder: bool,
+        env: &[(&str, String)],
+    ) -> HostFleet {
         let count = uavs + 1 + usize::from(recorder);
         let hosts = crate::linkemu::Hosts::new(label, count).expect("network namespaces (needs root)");
         let subnet = (crate::unique_domain() % 250) as u8;
@@ -130,7 +144,8 @@ impl HostFleet {
             ip(&["-n", ns, "route", "add", "224.0.0.0/4", "dev", "tap0"]).expect("multicast route");
         }
         let actor_args = if recorder { crate::ACTOR_RECORDED } else { &[] };
-        HostFleet::with_links(Links::Emulated { emulator, hosts }, label, uavs, domain, actor_args)
+        let env = env.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
+        HostFleet::with_links(Links::Emulated { emulator, hosts }, label, uavs, domain, actor_args, env)
     }
 
     fn with_links(
@@ -139,9 +154,10 @@ impl HostFleet {
         uavs: usize,
         domain: u16,
         actor_args: &'static [&'static str],
+        env: Vec<(String, String)>,
     ) -> HostFleet {
         let dir = crate::TempDir::new(&format!("multihost-{label}")).unwrap();
-        let mut fleet = HostFleet { actors: Vec::new(), links, dir, domain, actor_args };
+        let mut fleet = HostFleet { actors: Vec::new(), links, dir, domain, actor_args, env };
         fleet.actors = (0..uavs).map(|u| fleet.spawn_actor(u, &format!("actor{u}.log")).unwrap()).collect();
         fleet
     }
@@ -162,7 +178,7 @@ impl HostFleet {
     /// `ip netns exec HOST program` as a Command.
     pub fn command(&self, h: usize, program: &std::path::Path) -> Command {
         let mut c = Command::new("ip");
-        c.args(["netns", "exec", self.links.namespace(h)]).arg(program);
+        c.args(["netns", "exec", self.links.namespace(h)]).arg(program).envs(self.env.iter().map(|(k, v)| (k, v)));
         c
     }
 

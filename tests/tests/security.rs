@@ -2,17 +2,25 @@
 //! `security` feature): the fleet flies exactly as in-process, a participant without credentials cannot
 //! reach the world at all, and a fleet member's credentials cannot steer another UAV.
 
+use aeris_sitl::linkemu::Impairment;
+use aeris_sitl::netns::HostFleet;
 use aeris_sitl::*;
 use isac::{HeuristicPolicy, Policy, WorldConfig};
 use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
 
+/// SROS2's variables that turn DDS Security on, enforced, with `keystore`'s credentials.
+fn security_env(keystore: &Path) -> [(&'static str, String); 3] {
+    [
+        ("ROS_SECURITY_ENABLE", "true".into()),
+        ("ROS_SECURITY_STRATEGY", "Enforce".into()),
+        ("ROS_SECURITY_KEYSTORE", keystore.display().to_string()),
+    ]
+}
+
 fn secure(cmd: &mut Command, domain: u16, keystore: &Path) {
-    cmd.env("ROS_DOMAIN_ID", domain.to_string())
-        .env("ROS_SECURITY_ENABLE", "true")
-        .env("ROS_SECURITY_STRATEGY", "Enforce")
-        .env("ROS_SECURITY_KEYSTORE", keystore);
+    cmd.env("ROS_DOMAIN_ID", domain.to_string()).envs(security_env(keystore));
 }
 
 fn spawn_secure(name: &str, bin: &str, args: &[&str], domain: u16, keystore: &Path, log: &Path) -> ChildGuard {
@@ -23,12 +31,12 @@ fn spawn_secure(name: &str, bin: &str, args: &[&str], domain: u16, keystore: &Pa
     ChildGuard::spawn(name, &mut cmd).unwrap()
 }
 
-fn keystore(dir: &Path) -> std::path::PathBuf {
+fn keystore(dir: &Path, uavs: usize) -> std::path::PathBuf {
     // security.sh reads the enclaves from the built aeris-topic.
     binary("aeris-topic");
     let keystore = dir.join("keystore");
     let out = Command::new(workspace_root().join("launch_scripts/security.sh"))
-        .args(["--keystore", keystore.to_str().unwrap(), "--uavs", "3"])
+        .args(["--keystore", keystore.to_str().unwrap(), "--uavs", &uavs.to_string()])
         .output()
         .unwrap();
     assert!(out.status.success(), "security.sh: {}", String::from_utf8_lossy(&out.stderr));
@@ -39,10 +47,10 @@ fn keystore(dir: &Path) -> std::path::PathBuf {
 fn with_dds_security_on_no_outsider_and_no_other_uav_can_steer_uav_0() {
     let _lock = fleet_lock();
     let dir = TempDir::new("security").unwrap();
-    let keystore = keystore(dir.path());
+    let keystore = keystore(dir.path(), 3);
     let domain = unique_domain();
     let horizon = 60u32;
-    let _actors: Vec<ChildGuard> = (0..3)
+    let actors: Vec<ChildGuard> = (0..3)
         .map(|u| {
             let ns = format!("__ns:=/uav{u}");
             spawn_secure(
@@ -98,7 +106,10 @@ fn with_dds_security_on_no_outsider_and_no_other_uav_can_steer_uav_0() {
         metrics.to_str().unwrap(),
     ];
     let mut world = spawn_secure("world", "world", &args, domain, &keystore, &dir.path().join("world.log"));
-    let status = world.wait_for(Duration::from_secs(180)).unwrap();
+    let fleet: Vec<&ChildGuard> = actors.iter().chain([&member]).collect();
+    let status =
+        world.wait_for_or_report(Duration::from_secs(180), dir.path(), &fleet).unwrap_or_else(|e| panic!("{e}"));
+    drop(fleet);
     stop.store(true, std::sync::atomic::Ordering::SeqCst);
     let sent = outsider.join().unwrap();
     let log = std::fs::read_to_string(dir.path().join("world.log")).unwrap_or_default();
@@ -136,4 +147,45 @@ fn with_dds_security_on_no_outsider_and_no_other_uav_can_steer_uav_0() {
         reference.into_iter().map(unstale).collect::<Vec<_>>(),
         "{log}"
     );
+}
+
+/// The authentication handshake outlives ten lost tries: for its first 25 s the actor hears nothing, for
+/// the next 25 s the world hears nothing. Whichever of the two sends the handshake request (the one with
+/// the lower GUID), all ten of its tries fall in a silent window before the other has even discovered it.
+/// Unpatched RustDDS then never sent the request again, and the world flew without its UAV (the code's
+/// account of a CI run whose secure fleet overran); the seventh AERIS patch refills the tries each time the
+/// remote announces itself.
+#[test]
+fn a_handshake_whose_first_ten_tries_are_lost_still_completes() {
+    let _lock = fleet_lock();
+    let dir = TempDir::new("handshake").unwrap();
+    let keystore = keystore(dir.path(), 1);
+    let domain = unique_domain();
+    let f = HostFleet::start_emulated_with_env("k", 1, domain, 15, false, &security_env(&keystore));
+    let silent = |from: u64, to: u64| Impairment {
+        blackouts: vec![(Duration::from_secs(from), Duration::from_secs(to))],
+        ..Default::default()
+    };
+    // Host 0 is the world's, host 1 the actor's; the windows count from now.
+    f.emulator().set(1, None, Some(silent(0, 25)));
+    f.emulator().set(0, None, Some(silent(25, 50)));
+    let args: Vec<String> = ["--uavs", "1", "--episodes", "1", "--seed", "43", "--horizon", "10"]
+        .into_iter()
+        .chain(["--timeout-ms", "10000", "--startup-timeout-s", "100"])
+        .map(String::from)
+        .collect();
+    let (reports, seconds, log) = f.run_world(domain, &args);
+    assert!(!log.contains("not every actor was discovered"), "the handshake never completed:\n{log}");
+    let cfg = WorldConfig { num_uavs: 1, horizon: 10, ..Default::default() };
+    let reference = in_process(&cfg, 43, 1, &|_| Box::new(HeuristicPolicy::new(&cfg)) as Box<dyn Policy>);
+    let unstale = |mut r: isac::EpisodeReport| {
+        r.stale_actions = 0;
+        r
+    };
+    assert_eq!(
+        reports.unwrap().into_iter().map(unstale).collect::<Vec<_>>(),
+        reference.into_iter().map(unstale).collect::<Vec<_>>(),
+        "{log}"
+    );
+    println!("the secure fleet authenticated after 50 s of silent windows and flew its episode ({seconds:.1} s)");
 }
