@@ -199,7 +199,7 @@ impl HostFleet {
     }
 
     /// Runs the world on host 0 with `args` (plus `--metrics`) to the end: its reports, wall seconds and
-    /// log. Panics if the world fails.
+    /// log. Panics if the world fails, or with the stall report if it runs past 300 s.
     pub fn run_world(&self, domain: u16, args: &[String]) -> (Result<Vec<isac::EpisodeReport>>, f64, String) {
         let metrics = self.dir.path().join("metrics.jsonl");
         let log_path = self.dir.path().join("world.log");
@@ -212,7 +212,9 @@ impl HostFleet {
             .stderr(log);
         let started = std::time::Instant::now();
         let mut world = crate::ChildGuard::spawn("world", &mut cmd).unwrap();
-        let status = world.wait_for(std::time::Duration::from_secs(300)).unwrap();
+        let actors: Vec<&crate::ChildGuard> = self.actors.iter().collect();
+        let deadline = std::time::Duration::from_secs(300);
+        let status = world.wait_for_or_report(deadline, self.dir.path(), &actors).unwrap_or_else(|e| panic!("{e}"));
         let seconds = started.elapsed().as_secs_f64();
         let text = std::fs::read_to_string(&log_path).unwrap_or_default();
         assert!(status.success(), "{text}");

@@ -31,6 +31,12 @@ fn spawn_secure(name: &str, bin: &str, args: &[&str], domain: u16, keystore: &Pa
     ChildGuard::spawn(name, &mut cmd).unwrap()
 }
 
+/// The reports with their stale actions zeroed: a stale action (an answer to a re-sent observation landing
+/// after its slot) is timing, not flight.
+fn unstale(reports: Vec<isac::EpisodeReport>) -> Vec<isac::EpisodeReport> {
+    reports.into_iter().map(|r| isac::EpisodeReport { stale_actions: 0, ..r }).collect()
+}
+
 fn keystore(dir: &Path, uavs: usize) -> std::path::PathBuf {
     // security.sh reads the enclaves from the built aeris-topic.
     binary("aeris-topic");
@@ -109,7 +115,6 @@ fn with_dds_security_on_no_outsider_and_no_other_uav_can_steer_uav_0() {
     let fleet: Vec<&ChildGuard> = actors.iter().chain([&member]).collect();
     let status =
         world.wait_for_or_report(Duration::from_secs(180), dir.path(), &fleet).unwrap_or_else(|e| panic!("{e}"));
-    drop(fleet);
     stop.store(true, std::sync::atomic::Ordering::SeqCst);
     let sent = outsider.join().unwrap();
     let log = std::fs::read_to_string(dir.path().join("world.log")).unwrap_or_default();
@@ -137,16 +142,7 @@ fn with_dds_security_on_no_outsider_and_no_other_uav_can_steer_uav_0() {
         (0, 0, 0),
         "nothing unauthorized reached the world\n{log}\n{member_log}"
     );
-    // A stale action (an answer to a re-sent observation landing after its slot) is timing, not flight.
-    let unstale = |mut r: isac::EpisodeReport| {
-        r.stale_actions = 0;
-        r
-    };
-    assert_eq!(
-        reports.into_iter().map(unstale).collect::<Vec<_>>(),
-        reference.into_iter().map(unstale).collect::<Vec<_>>(),
-        "{log}"
-    );
+    assert_eq!(unstale(reports), unstale(reference), "{log}");
 }
 
 /// The authentication handshake outlives ten lost tries: for its first 25 s the actor hears nothing, for
@@ -169,23 +165,11 @@ fn a_handshake_whose_first_ten_tries_are_lost_still_completes() {
     // Host 0 is the world's, host 1 the actor's; the windows count from now.
     f.emulator().set(1, None, Some(silent(0, 25)));
     f.emulator().set(0, None, Some(silent(25, 50)));
-    let args: Vec<String> = ["--uavs", "1", "--episodes", "1", "--seed", "43", "--horizon", "10"]
-        .into_iter()
-        .chain(["--timeout-ms", "10000", "--startup-timeout-s", "100"])
-        .map(String::from)
-        .collect();
-    let (reports, seconds, log) = f.run_world(domain, &args);
+    let args = "--uavs 1 --episodes 1 --seed 43 --horizon 10 --timeout-ms 10000 --startup-timeout-s 100";
+    let (reports, seconds, log) = f.run_world(domain, &args.split(' ').map(String::from).collect::<Vec<_>>());
     assert!(!log.contains("not every actor was discovered"), "the handshake never completed:\n{log}");
     let cfg = WorldConfig { num_uavs: 1, horizon: 10, ..Default::default() };
     let reference = in_process(&cfg, 43, 1, &|_| Box::new(HeuristicPolicy::new(&cfg)) as Box<dyn Policy>);
-    let unstale = |mut r: isac::EpisodeReport| {
-        r.stale_actions = 0;
-        r
-    };
-    assert_eq!(
-        reports.unwrap().into_iter().map(unstale).collect::<Vec<_>>(),
-        reference.into_iter().map(unstale).collect::<Vec<_>>(),
-        "{log}"
-    );
+    assert_eq!(unstale(reports.unwrap()), unstale(reference), "{log}");
     println!("the secure fleet authenticated after 50 s of silent windows and flew its episode ({seconds:.1} s)");
 }
