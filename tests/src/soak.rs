@@ -554,26 +554,22 @@ impl SoakReport {
 }
 
 /// The least heap in use the world logged (`--log-level aeris_world:=debug`, one line per episode) in each
-/// whole `bucket_s`-second span of its log's timestamps, in KB, first span first. A DDS writer frees the
-/// samples its readers acknowledged once a second, so the heap in use is a saw-tooth over the samples in
-/// flight; its troughs are what the process keeps, and they rise only if something is kept per episode.
-pub fn heap_troughs_kb(world_log: &str, bucket_s: u32) -> Vec<u64> {
-    let mut troughs: Vec<(u32, u64)> = Vec::new();
+/// span of `episodes_per_span` episodes (episode `e` in span `e / episodes_per_span`), in KB, first span
+/// first. A DDS writer frees the samples its readers acknowledged once a second, so the heap in use is a
+/// saw-tooth over the samples in flight; its troughs are what the process keeps, and they rise only if
+/// something is kept per episode. Spans are counted in episodes, so a run of N episodes always gives the
+/// same number of spans; the caller paces the world so that each span lasts long enough to hold a cleaning.
+pub fn heap_troughs_kb(world_log: &str, episodes_per_span: u64) -> Vec<u64> {
+    let mut troughs: Vec<(u64, u64)> = Vec::new();
     for line in world_log.lines() {
-        let Some(kb) = line.split("heap in use ").nth(1).and_then(|r| r.split(' ').next()?.parse().ok()) else {
-            continue;
-        };
-        // "2026-12-21T17:22:03.123456Z DEBUG ...": the seconds of the day.
-        let Some(second) = line.get(11..19).and_then(|hms| {
-            let mut p = hms.split(':').map(|v| v.parse::<u32>().ok());
-            Some(p.next()?? * 3600 + p.next()?? * 60 + p.next()??)
-        }) else {
-            continue;
-        };
-        let bucket = second / bucket_s.max(1);
+        // "... DEBUG aeris_world: episode 12: heap in use 3384 KB, held 9000 KB"
+        let Some((head, rest)) = line.split_once(": heap in use ") else { continue };
+        let Some(kb) = rest.split(' ').next().and_then(|v| v.parse().ok()) else { continue };
+        let Some(episode) = head.rsplit("episode ").next().and_then(|v| v.parse::<u64>().ok()) else { continue };
+        let span = episode / episodes_per_span.max(1);
         match troughs.last_mut() {
-            Some((b, least)) if *b == bucket => *least = (*least).min(kb),
-            _ => troughs.push((bucket, kb)),
+            Some((s, least)) if *s == span => *least = (*least).min(kb),
+            _ => troughs.push((span, kb)),
         }
     }
     troughs.into_iter().map(|(_, kb)| kb).collect()
@@ -584,7 +580,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_heap_troughs_are_the_least_in_use_per_span_of_seconds() {
+    fn the_heap_troughs_are_the_least_in_use_per_span_of_episodes() {
         let log = "2026-12-21T17:22:03.1Z DEBUG aeris_world: episode 0: heap in use 3384 KB, held 9000 KB
 2026-12-21T17:22:03.9Z  INFO aeris_world: episode 0: return 1.00, comm 0.200, pass 1.000, fallbacks 0
 2026-12-21T17:22:04.2Z DEBUG aeris_world: episode 1: heap in use 9967 KB, held 9999 KB
@@ -594,6 +590,7 @@ mod tests {
 ";
         assert_eq!(heap_troughs_kb(log, 2), vec![3384, 3300, 4000]);
         assert_eq!(heap_troughs_kb(log, 1), vec![3384, 9967, 3300, 7000, 4000]);
+        assert_eq!(heap_troughs_kb(log, 5), vec![3300]);
         assert_eq!(heap_troughs_kb("no heap lines\n", 2), Vec::<u64>::new());
     }
 

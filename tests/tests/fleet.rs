@@ -153,13 +153,15 @@ fn a_stopped_and_continued_actor_acts_again() {
     println!("fallbacks while the actor was stopped: {timeouts}");
 }
 
-#[test]
-fn a_recorder_stopped_for_good_does_not_stop_the_fleet() {
-    // A reliable reader that stops acknowledging holds its writers' send window (8,192 samples): in one
-    // soak a reader of actor 0's actions acknowledged nothing, and after 8,192 slots every write of that
-    // actor failed for an hour. RustDDS (patched) now sets such a reader aside once it holds three
-    // quarters of the window and has acknowledged nothing for 2 s. A recorder stopped with SIGSTOP is
-    // such a reader: here it stays stopped for 40,000 slots, five times the window.
+/// A reliable reader that stops acknowledging holds its writers' send window (8,192 samples): in one soak
+/// a reader of actor 0's actions acknowledged nothing, and after 8,192 slots every write of that actor
+/// failed for an hour. RustDDS (patched) sets such a reader aside once it holds three quarters of the
+/// window and has acknowledged nothing while its writer wrote 1,024 more samples: counted in samples, so
+/// the rule holds at any slot rate (a rule of 2 s of silence let a fleet faster than 4,096 slots a second
+/// fill the window first, and writes waited). A recorder stopped with SIGSTOP is such a reader: here it
+/// stays stopped for 40,000 slots, five times the window, with the world paced at `slots_per_s` (`None`:
+/// as fast as the machine goes).
+fn a_stopped_recorder_is_set_aside_without_a_wait(slots_per_s: Option<u32>) {
     let _lock = fleet_lock();
     let dir = TempDir::new("stuck-reader").unwrap();
     let domain = unique_domain();
@@ -169,7 +171,11 @@ fn a_recorder_stopped_for_good_does_not_stop_the_fleet() {
     let _actors = spawn_actors(domain, 0..1, &[], dir.path());
     let metrics = dir.path().join("metrics.jsonl");
     let world_log = dir.path().join("world.log");
-    let mut world = spawn_world(domain, &world_args(1, 200, 5, 200, 1_000, &metrics), &world_log).unwrap();
+    let mut args = world_args(1, 200, 5, 200, 1_000, &metrics);
+    if let Some(rate) = slots_per_s {
+        args.extend(["--real-time-factor".to_string(), rate.to_string()]);
+    }
+    let mut world = spawn_world(domain, &args, &world_log).unwrap();
     let started = Instant::now();
     while read_reports(&metrics).map_or(0, |r| r.len()) < 1 && started.elapsed() < Duration::from_secs(60) {
         std::thread::sleep(Duration::from_millis(20));
@@ -190,23 +196,38 @@ fn a_recorder_stopped_for_good_does_not_stop_the_fleet() {
     let fallbacks: u64 = reports.iter().map(|r| r.fallback_timeout + r.fallback_malformed).sum();
     let timed_out = |text: &str| text.matches("Write timed out").count();
     println!(
-        "39,800 slots in {flew_s:.1} s with the recorder stopped; {fallbacks} fallbacks; writes timed out: world \
-         {}, actor {}",
+        "paced at {slots_per_s:?} slots/s: 39,800 slots in {flew_s:.1} s ({:.0} a second) with the recorder \
+         stopped; {fallbacks} fallbacks; writes timed out: world {}, actor {}",
+        39_800.0 / flew_s,
         timed_out(&log),
         timed_out(&actor_log)
     );
     let set_aside = |text: &str| text.matches(READER_SET_ASIDE).count();
     assert!(set_aside(&log) >= 1, "the world's writers set the stopped recorder aside\n{log}");
     assert!(set_aside(&actor_log) >= 1, "so does the actor's action writer\n{actor_log}");
-    // Set aside once it holds 3/4 of the window and 2 s after its last acknowledgement, the recorder
-    // never holds the whole window while the fleet flies below 4,096 slots a second (about 3,200 here):
-    // no write waits. Unpatched, this run had 461 timed-out writes and 36 fallbacks over 59 s, until
-    // the stopped participant's discovery lease ran out (which a live but silent reader never reaches).
+    // Set aside with a quarter of the window still free, whatever the rate: no write waits. Unpatched,
+    // this run had 461 timed-out writes and 36 fallbacks over 59 s, until the stopped participant's
+    // discovery lease ran out (which a live but silent reader never reaches).
     assert_eq!(timed_out(&log) + timed_out(&actor_log), 0, "no write waited on the stopped recorder\n{log}");
     assert_eq!(fallbacks, 0, "no slot fell back\n{log}");
     // Continued, the recorder still finishes a bag that reads.
     recorder.interrupt_and_wait(Duration::from_secs(60)).unwrap();
     println!("the bag holds {} of 40,000 slots", bag_slots(&bag).unwrap());
+}
+
+#[test]
+fn a_recorder_stopped_for_good_does_not_stop_a_fleet_paced_at_2000_slots_a_second() {
+    a_stopped_recorder_is_set_aside_without_a_wait(Some(2_000));
+}
+
+#[test]
+fn a_recorder_stopped_for_good_does_not_stop_a_fleet_paced_at_5000_slots_a_second() {
+    a_stopped_recorder_is_set_aside_without_a_wait(Some(5_000));
+}
+
+#[test]
+fn a_recorder_stopped_for_good_does_not_stop_an_unpaced_fleet() {
+    a_stopped_recorder_is_set_aside_without_a_wait(None);
 }
 
 #[test]

@@ -30,18 +30,21 @@ fn a_five_minute_soak_grows_no_process_slows_no_slot_and_loses_no_slot() {
     assert!(failures.is_empty(), "missed: {failures:?}");
 }
 
-/// What a world keeps per episode, at the rate a short test can reach: 20,000 one-slot episodes (a few
-/// thousand a second here) against one heuristic actor and no other reader. Before, the world kept each
-/// episode's report for its exit table (136 B an episode) and RustDDS kept up to 8,192 samples of every
-/// topic no reader matched; either lifted the heap's troughs by megabytes over this run. Now the troughs
-/// stay within 0.4 MB of the first span's here; the allowance is 1 MB.
+/// What a world keeps per episode: 20,000 one-slot episodes, paced at 2,000 a second, against one heuristic
+/// actor and no other reader. Before, the world kept each episode's report for its exit table (136 B an
+/// episode) and RustDDS kept up to 8,192 samples of every topic no reader matched; either lifted the
+/// heap's troughs by megabytes over this run. Now the troughs stay within 0.4 MB of the first span's
+/// here; the allowance is 1 MB. Paced, each span of 4,000 episodes lasts at least 2 s (a cleaning of
+/// every writer) on any machine, and there are always five of them (unpaced, a fast machine flew the
+/// whole run in under three 2-second spans and the test could not judge).
 #[test]
 fn a_world_that_flies_twenty_thousand_episodes_keeps_nothing_per_episode() {
     let _lock = fleet_lock();
     let dir = TempDir::new("world-heap").unwrap();
     let domain = unique_domain();
     let _actor = spawn_actor(domain, 0, &["--policy", "heuristic"], &dir.path().join("actor.log")).unwrap();
-    let args: Vec<String> = ["--uavs", "1", "--horizon", "1", "--episodes", "20000", "--ros-args"]
+    let args: Vec<String> =
+        ["--uavs", "1", "--horizon", "1", "--episodes", "20000", "--real-time-factor", "2000", "--ros-args"]
         .into_iter()
         .chain(["--log-level", "aeris_world:=debug"])
         .map(String::from)
@@ -51,12 +54,12 @@ fn a_world_that_flies_twenty_thousand_episodes_keeps_nothing_per_episode() {
     let status = world.wait_for(Duration::from_secs(300)).unwrap();
     let text = std::fs::read_to_string(&log).unwrap();
     assert!(status.success(), "the world failed ({status}):\n{text}");
-    // A two-second span holds a cleaning of every writer. The first span starts from the heap before any
-    // sample was sent, the baseline; the last may be too short to hold a cleaning, so it is left out.
-    let troughs = heap_troughs_kb(&text, 2);
-    assert!(troughs.len() >= 3, "too few spans of heap lines to judge: {troughs:?}");
+    // The first span starts from the heap before any sample was sent, the baseline; the last one's
+    // samples are still in flight when the world stops, so it is left out.
+    let troughs = heap_troughs_kb(&text, 4_000);
+    assert_eq!(troughs.len(), 5, "one trough per 4,000 episodes: {troughs:?}");
     let whole = &troughs[..troughs.len() - 1];
     let (least, most) = (whole.iter().min().unwrap(), whole.iter().max().unwrap());
-    println!("heap troughs, KB per 2 s: {troughs:?}");
+    println!("heap troughs, KB per 4,000 episodes: {troughs:?}");
     assert!(most - least <= 1024, "the heap's troughs rose {} KB over the run: {troughs:?}", most - least);
 }
