@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The paper's experiments, from log to report, resumable (finished runs are not redone):
-#   1 TD3 behavior controller   2 frozen log through the node graph (collect.sh)
-#   3 offline training: 9 methods x seeds   4 evaluation: random mobility M=3 (+ support test), scale M=3..8
-#   5 report: RESULTS/REPORT.md + RESULTS/plots/*.png
+#   1 TD3 behavior controller   2 frozen log through the node graph (collect.sh), its beam labels and headroom
+#   3 offline training: 10 methods x seeds   4 evaluation: random mobility M=3 (+ support test and the beam
+#   references), scale M=3..8, roads; the share of the log's beam headroom every run captures
+#   5 critic probe, road rollout   6 report: RESULTS/REPORT.md + RESULTS/plots/*.png
 #
 #   pipeline.sh --preset smoke|cpu|paper [--seeds "1 2 3"] [--results DIR] [--runs DIR] [--log BAG]
 #               [--td3 DIR] [--parallel N] [--jobs DIR | --slurm DIR] [--no-build] [--export-default]
@@ -97,12 +98,16 @@ job 1-td3.jobs "$td3/td3_best.safetensors" "$trainer td3 --preset $preset --seed
 collect="$(q "$root/launch_scripts/collect.sh") --preset $preset --checkpoint $(q "$td3/td3_best.safetensors") --no-build"
 job 2-log.jobs "$log/metadata.yaml" "$collect --out $(q "$log")"
 [ "$preset" = smoke ] || job 2-log.jobs "${log}_sigma0.3/metadata.yaml" "$collect --sigma 0.3 --out $(q "${log}_sigma0.3")"
+# 2c The log's beam labels, computed once on both cores and cached for every training run (labels is
+# the cache), and the log's beam headroom.
+labels="$runs/../labels"
+job 2c-labels.jobs "$results/headroom_log.json" "$trainer headroom --bag $(q "$log") --preset $preset --label-cache $(q "$labels") --label-threads $parallel --out $(q "$results/headroom_log.json") > $(q "$results/headroom_log.txt")"
 # 3 Offline training, seed by seed so every method has seed 1 first (a finished run is not redone, an
 # interrupted one resumes).
 for seed in $seeds; do for algo in $methods; do
     out="$runs/$algo/seed$seed"
     grep -q '"done": true' "$out/state/run.json" 2>/dev/null && continue
-    echo "mkdir -p $(q "$runs/$algo") && $trainer train --algo $algo --bag $(q "$log") --preset $preset --seed $seed --threads 1 --no-ros --out $(q "$out") > $(q "$out.log") 2>&1" >> "$jobs_dir/3-train.jobs"
+    echo "mkdir -p $(q "$runs/$algo") && $trainer train --algo $algo --bag $(q "$log") --preset $preset --seed $seed --threads 1 --label-cache $(q "$labels") --label-threads 1 --no-ros --out $(q "$out") > $(q "$out.log") 2>&1" >> "$jobs_dir/3-train.jobs"
 done; done
 # 4 Evaluation: every method × seed, TD3 and the heuristic, per protocol (`trainer evaluate` writes its
 # file whole or not at all, so an interrupted job leaves nothing that looks finished).
@@ -114,6 +119,16 @@ protocol() {
         policies+=("${algo}_seed$seed=$runs/$algo/seed$seed/$checkpoint.safetensors")
     done; done
     policies+=("td3=$td3/td3_best.safetensors" "heuristic=heuristic")
+    # The beam references (trainer plan's beam_references, NAME=PREFIXBASE) on the main table's protocol only.
+    if [ "$(basename "$dir")" = "$random_protocol" ]; then
+        local reference
+        for reference in $beam_references; do
+            local name=${reference%%=*} spec=${reference#*=}
+            local base=${spec##*:}
+            [ "$base" = td3 ] && base=$td3/td3_best.safetensors
+            policies+=("$name=${spec%:*}:$base")
+        done
+    fi
     for entry in "${policies[@]}"; do
         local name=${entry%%=*} policy=${entry#*=} flags="$*"
         [ "$name" = heuristic ] || flags="$flags $support"
@@ -127,6 +142,13 @@ while read -r folder support n uavs scene; do
     if [ "$support" = yes ]; then support="--support-bag $(q "$log")"; else support=""; fi
     protocol "$results/eval/$folder" "$support" "${flags[@]}"
 done <<< "$protocol_lines"
+# 4b The share of the log's beam headroom each run's beams capture at the log's states, on the log episodes
+# its training held out (one job: the log is read once).
+headroom_policies=""
+for seed in $seeds; do for algo in $methods; do
+    headroom_policies="$headroom_policies --policy ${algo}_seed$seed=$(q "$runs/$algo/seed$seed/$checkpoint.safetensors")"
+done; done
+job 4b-headroom.jobs "$results/headroom.json" "$trainer headroom --bag $(q "$log") --preset $preset --label-cache $(q "$labels") --held-out --policy td3=$(q "$td3/td3_best.safetensors")$headroom_policies --out $(q "$results/headroom.json") > $(q "$results/headroom.txt")"
 # 5 The critic probe of every trained run (log data only: can its critics rank beam corrections?) and one
 # representative STAR-CRDT rollout on the dense road scene (the paper's Fig. 8); 6 the report.
 probe_runs=""
@@ -183,9 +205,12 @@ parallel_all=$parallel parallel=1
 run_stage "2 frozen logs (collect.sh)" 2-log.jobs
 parallel=$parallel_all
 grep -q "collect.sh" "$commands" || echo "launch_scripts/collect.sh --preset $preset --checkpoint $td3/td3_best.safetensors --out $log" >> "$commands"
+run_stage "2c beam labels and the log's headroom" 2c-labels.jobs
+grep -q "trainer headroom" "$commands" || echo "trainer headroom --bag $log --preset $preset --label-cache $labels --out $results/headroom_log.json   # with --held-out --policy NAME=RUN/$checkpoint.safetensors ...: $results/headroom.json" >> "$commands"
 run_stage "3 offline training" 3-train.jobs
 grep -q "trainer train" "$commands" || echo "trainer train --algo ALGO --bag $log --preset $preset --seed SEED --threads 1 --out $runs/ALGO/seedSEED   # ALGO in $methods, SEED in $seeds" >> "$commands"
 run_stage "4 evaluation" 4-evaluate.jobs
+run_stage "4b captured beam headroom" 4b-headroom.jobs
 grep -q "trainer evaluate" "$commands" || echo "trainer evaluate --policy RUN/$checkpoint.safetensors --episodes $episodes --support-bag $log --out $results/eval/$random_protocol/ALGO_seedSEED.json   # scale: --uavs M --episodes $scale_episodes; roads: --roads launch_scripts/scenes/SCENE.yaml --uavs M --episodes $scale_episodes" >> "$commands"
 run_stage "5 critic probe and road trajectory" 5-probe.jobs
 grep -q "trainer critic-probe" "$commands" || echo "trainer critic-probe --bag $log --run RUN ... --out $results/critic_probe.json   # every trained run" >> "$commands"

@@ -79,6 +79,33 @@ fn a_fleet_on_an_osm_road_scene_over_dds_equals_the_in_process_run() {
 }
 
 #[test]
+fn the_local_beam_optimizer_over_dds_equals_the_in_process_run() {
+    // The deployable reference controller: each actor node optimizes its own beams from its own
+    // observation, exactly as `isac::LocalBeams` does in-process.
+    let _lock = fleet_lock();
+    let dir = TempDir::new("local-beams").unwrap();
+    let domain = unique_domain();
+    let _actors = spawn_actors(domain, 0..3, &["--policy", "local-beams:heuristic"], dir.path());
+    let metrics = dir.path().join("metrics.jsonl");
+    let (seed, horizon) = (21, 60);
+    let mut world =
+        spawn_world(domain, &world_args(3, 1, seed, horizon, 10_000, &metrics), &dir.path().join("world.log")).unwrap();
+    let status = world.wait_for(Duration::from_secs(180)).unwrap();
+    let log = std::fs::read_to_string(dir.path().join("world.log")).unwrap_or_default();
+    assert!(status.success(), "world failed: {log}");
+    let cfg = WorldConfig { horizon, ..Default::default() };
+    let local = |_| -> Box<dyn Policy> {
+        Box::new(
+            isac::LocalBeams::new(Box::new(HeuristicPolicy::new(&cfg)), &cfg, isac::BeamSearch::default()).unwrap(),
+        )
+    };
+    let over_dds = read_reports(&metrics).unwrap();
+    assert_eq!(over_dds, in_process(&cfg, seed, 1, &local), "local beams over DDS differ from in-process\n{log}");
+    let plain = in_process(&cfg, seed, 1, &heuristic(&cfg));
+    println!("heuristic {:.2}, with local beams {:.2}", plain[0].episode_return, over_dds[0].episode_return);
+}
+
+#[test]
 fn six_uavs_over_dds_equal_the_in_process_run() {
     fleet_matches_in_process(6, 1, 12, 120);
 }

@@ -72,7 +72,8 @@ fn a_trained_star_crdt_transformer_flies_the_same_over_dds_as_in_the_evaluator()
     let bag = aeris_bag::reader::Bag::open(&workspace_root().join("bags/sample_heuristic_m3")).unwrap();
     let dataset = aeris_bag::dataset::load_dataset(&bag, aeris_bag::reader::ReadMode::Strict, false).unwrap();
     let cfg = aeris_learn::offline::OfflineConfig::preset("smoke").unwrap();
-    let data = aeris_learn::offline::OfflineData::new(&dataset, cfg.validation_fraction, 1).unwrap();
+    let mut data = aeris_learn::offline::OfflineData::new(&dataset, cfg.validation_fraction, 1).unwrap();
+    aeris_learn::labels::attach_computed(&mut data, 2).unwrap();
     let outcome =
         aeris_learn::offline::train(&data, "star_crdt", &cfg, &dir.path().join("run"), tch::Device::Cpu, &mut |_| {})
             .unwrap();

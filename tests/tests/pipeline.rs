@@ -38,11 +38,15 @@ fn smoke_pipeline_runs_end_to_end_and_reports_every_method() {
         "CRDT",
         "DT",
         "BC",
+        "BC on beam labels",
         "TD3+BC",
         "CRR",
         "OMIGA",
         "OMAR",
         "TD3 (behavior)",
+        "TD3 + local beam optimizer (reference)",
+        "Heuristic + local beam optimizer (reference)",
+        "TD3 + global-state beam oracle (reference)",
         "Heuristic (reference)",
     ] {
         assert!(report.contains(&format!("| {method} | ")), "{method} missing from the report:\n{report}");
@@ -65,7 +69,10 @@ fn smoke_pipeline_runs_end_to_end_and_reports_every_method() {
         "### Paired, per seed",
         "| STAR-CRDT − TD3+BC |",
         "| STAR-CRDT − STAR-CRDT (IQL critic) |",
-        "STAR-CRDT's candidates are ranked by world-model slot reward",
+        "STAR-CRDT's teacher takes a_i* from the log's beam labels",
+        "| STAR-CRDT − BC on beam labels |",
+        "## Beam headroom (log data only)",
+        "| method | runs | captured share of the headroom |",
         "Spearman",
         "| star_crdt/seed1, run critic |",
     ] {
@@ -75,10 +82,10 @@ fn smoke_pipeline_runs_end_to_end_and_reports_every_method() {
     for row in [
         "| 1 TD3 behavior controller | 1 run |",
         "| 2 frozen log (collect.sh) | 1 fleet over DDS |",
-        "| 3 offline training, seed1 | 9 runs |",
-        "| 3 offline training, seed2 | 9 runs |",
-        "| 4 evaluation, random_m3 | 20 evaluations |",
-        "| 4 evaluation, road scenes | 120 evaluations |",
+        "| 3 offline training, seed1 | 10 runs |",
+        "| 3 offline training, seed2 | 10 runs |",
+        "| 4 evaluation, random_m3 | 25 evaluations |",
+        "| 4 evaluation, road scenes | 132 evaluations |",
     ] {
         assert!(report.contains(row), "{row} missing:\n{report}");
     }
@@ -103,7 +110,11 @@ fn smoke_pipeline_runs_end_to_end_and_reports_every_method() {
                 .count()
         })
         .sum::<usize>();
-    assert_eq!(evaluations, 12 * (9 * 2 + 2), "9 methods × 2 seeds + TD3 + heuristic per protocol");
+    assert_eq!(
+        evaluations,
+        12 * (10 * 2 + 2) + 3,
+        "10 methods × 2 seeds + TD3 + heuristic per protocol, and the 3 beam references on random_m3"
+    );
     // The pre-registered rule: every method is evaluated at its last checkpoint.
     let star = std::fs::read_to_string(dir.path().join("results/eval/random_m3/star_crdt_seed1.json")).unwrap();
     assert!(star.contains("star_crdt/seed1/last.safetensors"), "{star}");
@@ -113,8 +124,10 @@ fn smoke_pipeline_runs_end_to_end_and_reports_every_method() {
     for stage in [
         "1 TD3 behavior controller: already done",
         "2 frozen logs (collect.sh): already done",
+        "2c beam labels and the log's headroom: already done",
         "3 offline training: already done",
         "4 evaluation: already done",
+        "4b captured beam headroom: already done",
         "5 critic probe and road trajectory: already done",
     ] {
         assert!(second.contains(stage), "{stage}:\n{second}");

@@ -45,10 +45,10 @@ fn a_world_that_flies_twenty_thousand_episodes_keeps_nothing_per_episode() {
     let _actor = spawn_actor(domain, 0, &["--policy", "heuristic"], &dir.path().join("actor.log")).unwrap();
     let args: Vec<String> =
         ["--uavs", "1", "--horizon", "1", "--episodes", "20000", "--real-time-factor", "2000", "--ros-args"]
-        .into_iter()
-        .chain(["--log-level", "aeris_world:=debug"])
-        .map(String::from)
-        .collect();
+            .into_iter()
+            .chain(["--log-level", "aeris_world:=debug"])
+            .map(String::from)
+            .collect();
     let log = dir.path().join("world.log");
     let mut world = spawn_world(domain, &args, &log).unwrap();
     let status = world.wait_for(Duration::from_secs(300)).unwrap();

@@ -15,7 +15,8 @@ use std::time::Duration;
 pub struct ActorNodeParams {
     /// Which UAV this is; `null` takes it from the namespace (`/uav2` → 2).
     pub uav_id: Option<u32>,
-    /// `heuristic`, or the path of a checkpoint (`.safetensors` with its `.json` sidecar).
+    /// `heuristic`, or the path of a checkpoint (`.safetensors` with its `.json` sidecar), or `local-beams:`
+    /// before either (its movement, this UAV's beams optimized from its own observation).
     pub policy: String,
     /// The world constants the policy was made for (the heuristic needs Lx and V_max).
     pub world: WorldConfig,

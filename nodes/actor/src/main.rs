@@ -13,7 +13,7 @@ struct Flags {
     /// World config YAML the policy was made for (the `world` parameters).
     #[arg(long)]
     config: Option<PathBuf>,
-    /// `heuristic` or a checkpoint path (parameter `policy`).
+    /// `heuristic`, a checkpoint path, or `local-beams:` before either (parameter `policy`).
     #[arg(long)]
     policy: Option<String>,
     /// Which UAV (default: from the namespace).

@@ -6,6 +6,7 @@
 
 pub mod action;
 pub mod batch;
+pub mod beams;
 pub mod channel;
 pub mod config;
 pub mod episode;
@@ -19,6 +20,7 @@ pub mod world;
 
 pub use action::{resolve_action, Action, ActionStatus, FALLBACK_ACTION};
 pub use batch::BatchedWorld;
+pub use beams::{BeamOptimum, BeamSearch, LocalBeamOptimizer, LocalBeams, LocalBeamsBatch};
 pub use config::{ConfigError, Mobility, RewardWeights, WorldConfig};
 pub use episode::EpisodeRun;
 pub use metrics::{format_table, EpisodeAccumulator, EpisodeReport, EpisodeTable};
@@ -88,6 +90,20 @@ pub fn batched_rollouts(
     episodes: std::ops::Range<u64>,
     on_slot: &mut dyn FnMut(usize, &World, &StepOutcome),
 ) -> Result<Vec<EpisodeReport>, RolloutError> {
+    batched_rollouts_overseen(cfg, policy, run_seed, episodes, &mut |_, _| {}, on_slot)
+}
+
+/// [`batched_rollouts`] with `oversee` shown each episode's world and the joint action its UAVs chose,
+/// which it may change before the world applies it: for controllers that read more than a UAV's own
+/// observation (the global-state oracle of `isac::beams::oracle_beams`), so evaluation only.
+pub fn batched_rollouts_overseen(
+    cfg: &WorldConfig,
+    policy: &mut dyn BatchPolicy,
+    run_seed: u64,
+    episodes: std::ops::Range<u64>,
+    oversee: &mut dyn FnMut(&World, &mut [Action]),
+    on_slot: &mut dyn FnMut(usize, &World, &StepOutcome),
+) -> Result<Vec<EpisodeReport>, RolloutError> {
     let ids: Vec<u64> = episodes.collect();
     let mut batch = BatchedWorld::new(cfg.clone(), ids.len())?;
     let seeds: Vec<u64> = ids.iter().map(|&e| episode_seed(run_seed, e)).collect();
@@ -102,6 +118,9 @@ pub fn batched_rollouts(
     while batch.worlds().first().is_some_and(|w| !w.is_done()) {
         batch.observations_into(&mut observations);
         policy.act_rows(&observations, &mut actions).map_err(RolloutError::BatchPolicy)?;
+        for (world, joint) in batch.worlds().iter().zip(actions.chunks_mut(m.max(1))) {
+            oversee(world, joint);
+        }
         batch.step(&actions)?;
         for (i, ((a, out), world)) in acc.iter_mut().zip(batch.outcomes()).zip(batch.worlds()).enumerate() {
             a.add(cfg, out, &out.status);

@@ -585,10 +585,36 @@ impl World {
     /// without moving anything. The slot reward of a step depends on the action's beam dimensions only
     /// through this, so it prices a beam change exactly (the critic probe's ground truth).
     pub fn slot_reward(&mut self, actions: &[Action]) -> StepOutcome {
-        let mut out = StepOutcome { applied: actions.to_vec(), ..Default::default() };
-        self.form_beams(actions);
-        self.evaluate(&mut out);
+        let mut out = StepOutcome::default();
+        self.slot_reward_into(actions, &mut out);
         out
+    }
+
+    /// `slot_reward` without allocating once `out` has held a slot of this fleet: the beam search's
+    /// inner loop.
+    pub fn slot_reward_into(&mut self, actions: &[Action], out: &mut StepOutcome) {
+        out.applied.clear();
+        out.applied.extend_from_slice(actions);
+        self.form_beams(actions);
+        self.evaluate(out);
+    }
+
+    /// Where every UAV, user and target is now.
+    pub fn positions(&self) -> SlotPositions {
+        SlotPositions {
+            uavs: self.uavs.clone(),
+            users: self.user_positions().collect(),
+            targets: self.target_positions().collect(),
+        }
+    }
+
+    /// Where everything will be at the end of the next slot if `joint` is applied: the step simulated
+    /// on a copy (movement follows the actions, the ground walk the world's own stream, which the beams
+    /// do not touch). `None` once the episode is over or for a joint action of the wrong size.
+    pub fn end_of_slot_positions(&self, joint: &[Action]) -> Option<SlotPositions> {
+        let mut copy = self.clone();
+        copy.step(joint).ok()?;
+        Some(copy.positions())
     }
 
     /// The positions a global state (`global_state_into`'s layout) holds, in metres. `None` if `state`

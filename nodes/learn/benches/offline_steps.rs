@@ -31,7 +31,8 @@ fn main() {
     println!("{:<7} {:<14} {:>10} {:>12} {:>14}", "preset", "algorithm", "ms/step", "steps/s", "pre-fit ms");
     for preset in presets {
         let cfg = OfflineConfig::preset(&preset).expect("preset");
-        let data = OfflineData::new(&dataset, cfg.validation_fraction, cfg.seed).expect("dataset");
+        let mut data = OfflineData::new(&dataset, cfg.validation_fraction, cfg.seed).expect("dataset");
+        aeris_learn::labels::attach_computed(&mut data, threads).expect("beam labels");
         let mut per_step = std::collections::BTreeMap::new();
         let mut seed_s = 0.0;
         for name in ALGORITHMS {

@@ -324,15 +324,38 @@ pub fn evaluate(
 ) -> Result<Evaluation, LearnError> {
     let started = std::time::Instant::now();
     let m = world.num_uavs;
-    let mut batch_policy = crate::batch_policy_from_spec(policy, world)?;
+    let oracle = policy.strip_prefix(aeris_policy::ORACLE_BEAMS);
+    if oracle.is_some() && world.rician_k_db.is_some() {
+        return Err(LearnError::InvalidConfig(format!(
+            "`{policy}`: the oracle optimizes beams for a known channel; small-scale fading (rician_k_db) \
+             draws it at random"
+        )));
+    }
+    let mut batch_policy = crate::batch_policy_from_spec(oracle.unwrap_or(policy), world)?;
     let support = support.filter(|s| s.dim() == m * aeris_msgs::layout::ACTION_SIZE);
+    // The oracle's scratch world, placed at each slot's end-of-slot geometry.
+    let mut scratch = oracle.map(|_| isac::World::new(world.clone())).transpose()?;
+    let search = isac::BeamSearch::default();
+    let mut oversee = |w: &isac::World, joint: &mut [isac::Action]| {
+        if let Some(scratch) = scratch.as_mut() {
+            isac::beams::oracle_beams(w, scratch, joint, &search);
+        }
+    };
     // Per episode, so the support test sees the joint actions in the order one-at-a-time stepping has.
     let mut applied: Vec<Vec<f32>> = vec![Vec::new(); episodes as usize];
-    let reports = isac::batched_rollouts(world, batch_policy.as_mut(), run_seed, 0..episodes, &mut |e, _, out| {
+    let mut on_slot = |e: usize, _: &isac::World, out: &isac::StepOutcome| {
         if support.is_some() {
             applied[e].extend(out.applied.iter().flatten());
         }
-    })?;
+    };
+    let reports = isac::batched_rollouts_overseen(
+        world,
+        batch_policy.as_mut(),
+        run_seed,
+        0..episodes,
+        &mut oversee,
+        &mut on_slot,
+    )?;
     let applied: Vec<f32> = applied.concat();
     let support = support.map(|s| s.test(&applied)).transpose()?;
     Ok(Evaluation {

@@ -3,10 +3,13 @@
 //! needs live in `aeris-policy` (re-exported here), so the actor links none of this crate.
 
 pub use aeris_policy::{
-    batch_policy_from_spec, checkpoint, device, nets, policy_from_spec, set_threads, LearnError, LearnedPolicy, Sidecar,
+    batch_policy_from_spec, checkpoint, device, nets, policy_from_spec, set_threads, LearnError, LearnedPolicy,
+    Sidecar, LOCAL_BEAMS, ORACLE_BEAMS,
 };
 
 pub mod evaluation;
+pub mod headroom;
+pub mod labels;
 pub mod offline;
 pub mod plan;
 pub mod replay;

@@ -8,7 +8,7 @@ use crate::seeds::{EVALUATION_RUN_SEED, LOG_RUN_SEED, TD3_TRAINING_RUN_SEED};
 use crate::LearnError;
 use std::fmt::Write as _;
 
-/// The pre-registered selection rule (README "Experiment protocol and results"): every method deploys its
+/// The pre-registered selection rule (results/PROTOCOL.md): every method deploys its
 /// last checkpoint; `best` (the log-only score's pick) is kept as a diagnostic only.
 pub const DEPLOYED_CHECKPOINT: &str = "last";
 /// The method whose checkpoint is the embedded default (demo.sh's fleet) and whose rollout is drawn.
@@ -90,7 +90,22 @@ pub fn parse_evaluation_stem(stem: &str) -> (String, Option<u64>) {
     }
 }
 
-/// The name a table gives a method (an offline algorithm, `td3` or `heuristic`).
+/// The reference controllers of the beam headroom, evaluated on the main table's protocol beside TD3 and
+/// the heuristic and never ranked with the learners: (method, policy prefix, base), the base being `td3`
+/// (the behavior controller) or `heuristic`. `local-beams:` is deployable (each UAV's beams from its own
+/// observation), `oracle-beams:` reads the global state (an upper reference, evaluation only).
+pub const BEAM_REFERENCES: [(&str, &str, &str); 3] = [
+    ("td3_local_beams", crate::LOCAL_BEAMS, "td3"),
+    ("heuristic_local_beams", crate::LOCAL_BEAMS, "heuristic"),
+    ("td3_oracle_beams", crate::ORACLE_BEAMS, "td3"),
+];
+
+/// Whether a report row is a reference (the heuristic, a beam reference) rather than a compared method.
+pub fn is_reference(method: &str) -> bool {
+    method == "heuristic" || BEAM_REFERENCES.iter().any(|(name, _, _)| *name == method)
+}
+
+/// The name a table gives a method (an offline algorithm, `td3`, a beam reference or `heuristic`).
 pub fn display_name(method: &str) -> &str {
     match method {
         "star_crdt" => "STAR-CRDT",
@@ -98,20 +113,32 @@ pub fn display_name(method: &str) -> &str {
         "crdt" => "CRDT",
         "dt" => "DT",
         "bc" => "BC",
+        "bc_labels" => "BC on beam labels",
         "td3_bc" => "TD3+BC",
         "crr" => "CRR",
         "omiga" => "OMIGA",
         "omar" => "OMAR",
         "td3" => "TD3 (behavior)",
+        "td3_local_beams" => "TD3 + local beam optimizer (reference)",
+        "heuristic_local_beams" => "Heuristic + local beam optimizer (reference)",
+        "td3_oracle_beams" => "TD3 + global-state beam oracle (reference)",
         "heuristic" => "Heuristic (reference)",
         other => other,
     }
 }
 
-/// Every method a report has a row for, in table order: the offline algorithms, then the two
-/// references (TD3, the behavior controller, and the heuristic).
+/// Every method a report has a row for, in table order: the offline algorithms, TD3 (the behavior
+/// controller), then the references (the beam references and the heuristic).
 pub fn reported_methods() -> Vec<(&'static str, &'static str)> {
-    ALGORITHMS.iter().copied().chain(["td3", "heuristic"]).map(|m| (m, display_name(m))).collect()
+    let references = BEAM_REFERENCES.iter().map(|(name, _, _)| *name);
+    ALGORITHMS
+        .iter()
+        .copied()
+        .chain(["td3"])
+        .chain(references)
+        .chain(["heuristic"])
+        .map(|m| (m, display_name(m)))
+        .collect()
 }
 
 impl ExperimentPlan {
@@ -165,6 +192,9 @@ impl ExperimentPlan {
         let _ = writeln!(out, "scale_episodes={}", self.scale_episodes);
         let _ = writeln!(out, "random_protocol={RANDOM_PROTOCOL}");
         let _ = writeln!(out, "trajectory_scene={TRAJECTORY_SCENE}");
+        let references: Vec<String> =
+            BEAM_REFERENCES.iter().map(|(n, prefix, base)| format!("{n}={prefix}{base}")).collect();
+        let _ = writeln!(out, "beam_references='{}'", references.join(" "));
         let lines: Vec<String> = self
             .protocols()
             .iter()

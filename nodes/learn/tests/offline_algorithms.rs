@@ -15,6 +15,13 @@ fn sample_bag() -> Dataset {
     load_dataset(&Bag::open(&path).unwrap(), ReadMode::Strict, false).unwrap()
 }
 
+/// `dataset` as training data with its beam labels attached (STAR-CRDT's teacher and bc_labels read them).
+fn labelled_data(dataset: &Dataset, validation_fraction: f64, seed: u64) -> OfflineData {
+    let mut data = OfflineData::new(dataset, validation_fraction, seed).unwrap();
+    aeris_learn::labels::attach_computed(&mut data, 2).unwrap();
+    data
+}
+
 fn temp_dir(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("aeris-offline-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
@@ -37,7 +44,7 @@ fn config(steps: usize) -> OfflineConfig {
 fn every_algorithm_lowers_its_losses_and_writes_a_checkpoint_the_actor_loads() {
     aeris_learn::set_threads(2);
     let dataset = sample_bag();
-    let data = OfflineData::new(&dataset, 0.3, 1).unwrap();
+    let data = labelled_data(&dataset, 0.3, 1);
     assert_eq!((data.train_episodes, data.validation_episodes), (2, 1));
     let cfg = config(300);
     let world = isac::WorldConfig { horizon: 20, ..Default::default() };
@@ -83,7 +90,7 @@ fn every_algorithm_lowers_its_losses_and_writes_a_checkpoint_the_actor_loads() {
 #[test]
 fn an_interrupted_run_resumes_from_its_last_state_and_a_finished_one_is_not_redone() {
     aeris_learn::set_threads(1);
-    let data = OfflineData::new(&sample_bag(), 0.3, 1).unwrap();
+    let data = labelled_data(&sample_bag(), 0.3, 1);
     let out = temp_dir("resume");
     // "Interrupt" after 100 steps: a run whose budget ends there leaves the state of step 100.
     let short = OfflineConfig { gradient_steps: 100, ..config(100) };

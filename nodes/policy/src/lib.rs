@@ -79,13 +79,39 @@ pub fn set_threads(n: usize) {
     tch::set_num_threads(n.max(1) as i32);
 }
 
-/// The policy a `policy` setting names: `heuristic`, or the path of a checkpoint (`.safetensors` with its
-/// `.json` sidecar). One object per UAV; learned ones run libtorch on the calling thread.
+/// The prefix of the deployable reference controller: `local-beams:BASE` flies BASE's movement with each
+/// UAV's beams optimized from its own observation (`isac::beams::LocalBeams`).
+pub const LOCAL_BEAMS: &str = "local-beams:";
+
+/// The prefix of the global-state oracle: `oracle-beams:BASE` flies BASE's movement with the joint optimum
+/// of every UAV's beams at the geometry the slot ends in. It reads every position, so only evaluation runs
+/// it (`aeris_learn::evaluation`); a UAV cannot.
+pub const ORACLE_BEAMS: &str = "oracle-beams:";
+
+/// The policy a `policy` setting names: `heuristic`, the path of a checkpoint (`.safetensors` with its
+/// `.json` sidecar), or `local-beams:` before either. One object per UAV; learned ones run libtorch on the
+/// calling thread. `oracle-beams:` is refused: a UAV does not know the global state it needs.
 pub fn policy_from_spec(spec: &str, world: &isac::WorldConfig) -> Result<Box<dyn isac::Policy>, LearnError> {
+    if let Some(base) = spec.strip_prefix(LOCAL_BEAMS) {
+        let base = policy_from_spec(base, world)?;
+        return Ok(Box::new(isac::LocalBeams::new(base, world, isac::BeamSearch::default())?));
+    }
+    refuse_oracle(spec)?;
     match spec {
         "heuristic" => Ok(Box::new(isac::HeuristicPolicy::new(world))),
         path => Ok(Box::new(load_checkpoint_spec(path, world)?)),
     }
+}
+
+fn refuse_oracle(spec: &str) -> Result<(), LearnError> {
+    if spec.starts_with(ORACLE_BEAMS) {
+        return Err(LearnError::UnknownPolicy(format!(
+            "`{spec}`: the global-state oracle reads every UAV's and user's position, which no UAV has; it \
+             runs in evaluation only (`trainer evaluate --policy {spec}`); `{LOCAL_BEAMS}...` is the deployable \
+             beam optimizer"
+        )));
+    }
+    Ok(())
 }
 
 fn load_checkpoint_spec(spec: &str, world: &isac::WorldConfig) -> Result<LearnedPolicy, LearnError> {
@@ -93,7 +119,8 @@ fn load_checkpoint_spec(spec: &str, world: &isac::WorldConfig) -> Result<Learned
     let (weights, _) = checkpoint::checkpoint_paths(p);
     if !weights.exists() {
         return Err(LearnError::UnknownPolicy(format!(
-            "unknown policy `{spec}`: not `heuristic` and no checkpoint {} exists",
+            "unknown policy `{spec}`: not `heuristic`, `{LOCAL_BEAMS}BASE` or `{ORACLE_BEAMS}BASE`, and no \
+             checkpoint {} exists",
             weights.display()
         )));
     }
@@ -101,8 +128,14 @@ fn load_checkpoint_spec(spec: &str, world: &isac::WorldConfig) -> Result<Learned
 }
 
 /// [`policy_from_spec`] for many rows at once (batched evaluation): a checkpoint acts on every row in one
-/// network call per slot; the heuristic runs one instance per row.
+/// network call per slot; the heuristic runs one instance per row. `oracle-beams:` is refused here too
+/// (`aeris_learn::evaluation` runs it with the world in hand).
 pub fn batch_policy_from_spec(spec: &str, world: &isac::WorldConfig) -> Result<Box<dyn isac::BatchPolicy>, LearnError> {
+    if let Some(base) = spec.strip_prefix(LOCAL_BEAMS) {
+        let base = batch_policy_from_spec(base, world)?;
+        return Ok(Box::new(isac::LocalBeamsBatch::new(base, world, isac::BeamSearch::default())?));
+    }
+    refuse_oracle(spec)?;
     match spec {
         "heuristic" => {
             let world = world.clone();
@@ -114,6 +147,21 @@ pub fn batch_policy_from_spec(spec: &str, world: &isac::WorldConfig) -> Result<B
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn a_uav_gets_the_local_beam_optimizer_but_not_the_oracle() {
+        let world = isac::WorldConfig::default();
+        let local = super::policy_from_spec("local-beams:heuristic", &world).unwrap();
+        assert_eq!(local.name(), "local-beams:heuristic");
+        for spec in ["oracle-beams:heuristic", "local-beams:oracle-beams:heuristic"] {
+            let err = super::policy_from_spec(spec, &world).err().expect("refused").to_string();
+            assert!(err.contains("evaluation only"), "{spec}: {err}");
+            assert!(super::batch_policy_from_spec(spec, &world).is_err(), "{spec}");
+        }
+        let err =
+            super::policy_from_spec("local-beams:/no/such.safetensors", &world).err().expect("missing").to_string();
+        assert!(err.contains("no checkpoint /no/such.safetensors exists"), "{err}");
+    }
+
     #[test]
     fn a_libtorch_error_is_its_first_line_without_the_backtrace() {
         let raw = "shape '[24, 35]' is invalid for input of size 560\nException raised from infer_size_impl at \

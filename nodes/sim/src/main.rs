@@ -25,8 +25,8 @@ struct Args {
     /// World config YAML (the defaults for every key it leaves out).
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Policy for every UAV: `heuristic`, or a checkpoint (`.safetensors` with its `.json` sidecar), as the
-    /// actor node takes it.
+    /// Policy for every UAV: `heuristic`, or a checkpoint (`.safetensors` with its `.json` sidecar), or
+    /// `local-beams:` before either, as the actor node takes it.
     #[arg(long, default_value = "heuristic")]
     policy: String,
     /// Write one JSON line per episode here.

@@ -10,7 +10,9 @@ use std::path::PathBuf;
 pub struct Args {
     #[command(flatten)]
     world: WorldArgs,
-    /// `heuristic` or a checkpoint path.
+    /// `heuristic`, a checkpoint path, `local-beams:BASE` (BASE's movement, each UAV's beams optimized from
+    /// its own observation) or `oracle-beams:BASE` (the joint optimum of the beams at the slot's true
+    /// end-of-slot geometry: reads the global state, evaluation only).
     #[arg(long)]
     policy: String,
     #[arg(long, default_value_t = 50)]

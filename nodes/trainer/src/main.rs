@@ -2,7 +2,7 @@
 //! Logs: `inspect` summarizes a bag, `capture` records one from live topics. Learning: `train` runs one
 //! offline algorithm on a bag, `td3` trains the behavior controller online in-process, `config` prints a
 //! preset, `plan` the experiment plan the shell executors read. Measuring: `evaluate` flies any policy on held-out episodes, `critic-probe` and `actor-probe`
-//! test critics and actors on held-out log slots, `export` writes a bag's dataset as D4RL-style HDF5, `risk` is the online-risk diagnostic, `trajectory` draws
+//! test critics and actors on held-out log slots, `export` writes a bag's dataset as D4RL-style HDF5, `headroom` measures a log's beam headroom, `risk` is the online-risk diagnostic, `trajectory` draws
 //! a rollout, `report` writes a pipeline's REPORT.md.
 
 mod actor_probe_cmd;
@@ -10,6 +10,7 @@ mod capture_cmd;
 mod config_cmd;
 mod evaluate_cmd;
 mod export_cmd;
+mod headroom_cmd;
 mod inspect;
 mod plan_cmd;
 mod plot;
@@ -59,6 +60,9 @@ enum Command {
     /// JSON lines per episode.
     #[command(visible_alias = "eval")]
     Evaluate(evaluate_cmd::Args),
+    /// The log's beam headroom: every slot's best beams for its logged movement (the cached beam labels),
+    /// the open-loop return they give against the logged one, and the share a policy's beams capture.
+    Headroom(headroom_cmd::Args),
     /// Write the offline dataset of a bag as HDF5 with D4RL's keys (for d3rlpy, CORL, Minari).
     Export(export_cmd::Args),
     /// Write REPORT.md and its plots from a pipeline's results folder.
@@ -90,6 +94,7 @@ fn run(cli: Cli, ros: aeris_ros::RosArgs) -> Result<()> {
         Command::Risk(args) => risk_cmd::run(args),
         Command::Evaluate(args) => evaluate_cmd::run(args),
         Command::Export(args) => export_cmd::run(args),
+        Command::Headroom(args) => headroom_cmd::run(args),
         Command::Report(args) => report::run(args),
         Command::Trajectory(args) => trajectory_cmd::run(args),
     }

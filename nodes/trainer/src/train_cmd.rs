@@ -4,7 +4,7 @@
 
 use crate::config_cmd::offline_config;
 use crate::plot::{line_plot, Series};
-use crate::world_args::{ComputeArgs, WorldArgs};
+use crate::world_args::{ComputeArgs, LabelArgs, WorldArgs};
 use aeris_bag::dataset::load_dataset;
 use aeris_bag::reader::{Bag, ReadMode};
 use aeris_learn::offline::{self, OfflineConfig, OfflineData, OfflineOutcome, Progress};
@@ -42,6 +42,9 @@ pub struct Args {
     out: PathBuf,
     #[command(flatten)]
     compute: ComputeArgs,
+    /// The beam labels of the methods that train on them (STAR-CRDT with `teacher: labels`, bc_labels).
+    #[command(flatten)]
+    labels: LabelArgs,
     /// Read a damaged bag as far as it goes instead of refusing it.
     #[arg(long)]
     salvage: bool,
@@ -122,10 +125,13 @@ pub fn run(args: Args, ros: &RosArgs) -> Result<()> {
     let cfg = offline_config(&args.preset, args.algo_config.as_deref(), args.seed)?;
     let device = args.compute.apply();
     let world = args.world.load()?;
-    let Args { algorithm, bag, out, salvage, keep_incomplete, no_ros, .. } = args;
+    let Args { algorithm, bag, out, salvage, keep_incomplete, no_ros, labels, .. } = args;
     let (algorithm, bag, out) = (algorithm.as_str(), bag.as_path(), out.as_path());
     let mut data = load_data(bag, salvage, keep_incomplete, &cfg)?;
     data.world = isac::WorldConfig { num_uavs: data.num_uavs, ..world };
+    if offline::needs_labels(algorithm, &cfg) {
+        data.attach_labels(&labels.labels(&data)?)?;
+    }
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     std::fs::write(
         out.join("config.json"),

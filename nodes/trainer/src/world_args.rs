@@ -54,3 +54,41 @@ impl ComputeArgs {
         aeris_learn::device(self.cuda)
     }
 }
+
+/// Where the log's beam labels are cached, and how many threads compute them when they are not.
+#[derive(clap::Args, Debug)]
+pub struct LabelArgs {
+    /// Folder of cached beam labels (one file per dataset, world and search; default
+    /// `$XDG_CACHE_HOME/aeris-rs/beam-labels`).
+    #[arg(long)]
+    label_cache: Option<PathBuf>,
+    /// Threads the beam search uses when the labels are not cached yet (default: every core).
+    #[arg(long)]
+    label_threads: Option<usize>,
+}
+
+impl LabelArgs {
+    /// The labels of `data` in its world, from the cache or computed (and then cached); says which.
+    pub fn labels(&self, data: &aeris_learn::offline::OfflineData) -> Result<aeris_learn::labels::BeamLabels> {
+        let dir = self.label_cache.clone().unwrap_or_else(aeris_learn::labels::default_cache_dir);
+        let threads = self.label_threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+        let (labels, path) = aeris_learn::labels::BeamLabels::load_or_compute(
+            data,
+            &data.world,
+            &isac::BeamSearch::default(),
+            &dir,
+            threads,
+        )?;
+        if labels.seconds > 0.0 {
+            eprintln!(
+                "beam labels: {} slots searched in {:.0} s on {threads} threads → {}",
+                labels.slot_count(),
+                labels.seconds,
+                path.display()
+            );
+        } else {
+            eprintln!("beam labels: read from {}", path.display());
+        }
+        Ok(labels)
+    }
+}

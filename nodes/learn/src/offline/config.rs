@@ -108,6 +108,21 @@ impl Default for IqlConfig {
     }
 }
 
+/// Where STAR-CRDT's teacher takes a_i* from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TeacherSource {
+    /// The paper's candidate search, scored by the ranker at every step (`ranker`, `n_r`, `sigma_pi`,
+    /// `sigma_beta`).
+    #[default]
+    Search,
+    /// The log's beam labels (`aeris_learn::labels`): every slot's best beams for its logged movement at its
+    /// logged end-of-slot geometry, computed once by the world model's exact slot reward. The teacher then
+    /// corrects the beam dimensions only, at every target position of a window, and those dimensions leave
+    /// the cloning term.
+    Labels,
+}
+
 /// STAR-CRDT (paper §IV-B). The paper leaves β_τ, m_τ, σ_τ, the anchor, Q_floor, the backbone mix, the λ
 /// schedules and the ranker's form open; the values chosen here and why are in the field docs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -148,6 +163,12 @@ pub struct StarCrdtConfig {
     pub sigma_tau: f64,
     /// η in L_base = (1 − η)·BC + η·AWBC (paper: "mixes plain and advantage-weighted behavior cloning").
     pub awbc_mix: f64,
+    /// Where a_i* comes from: the paper's candidate search, or the log's beam labels.
+    pub teacher: TeacherSource,
+    /// Whether trust decays with the pick's distance from the anchor (the exp(−‖a* − a_anc‖²/σ_τ) factor).
+    /// Off, the teacher is not held near the logged action: for an exact ranker, whose pick is right however
+    /// far it lies.
+    pub anchor_trust: bool,
 }
 
 impl Default for StarCrdtConfig {
@@ -168,6 +189,26 @@ impl Default for StarCrdtConfig {
             noise_floor: 1e-4,
             sigma_tau: 0.5,
             awbc_mix: 0.5,
+            teacher: TeacherSource::Search,
+            anchor_trust: true,
+        }
+    }
+}
+
+impl StarCrdtConfig {
+    /// The teacher of the cpu and smoke presets (results/PROTOCOL.md, amendment of 2026-12-24): a_i* from
+    /// the log's beam labels, which the world model's exact slot reward computed, so the trust gate counts
+    /// the label's gain in the noise of an exact ranker (none: τ = 1 for any real gain) and does not decay
+    /// with the distance from the logged beams. The slot-reward ranker stays the search's ranker for a
+    /// config that switches the teacher back (the ranker rule of 2026-12-17).
+    pub fn with_exact_labels() -> Self {
+        StarCrdtConfig {
+            ranker: RankerKind::SlotReward,
+            teacher: TeacherSource::Labels,
+            tau_max_start: 1.0,
+            tau_max_end: 1.0,
+            anchor_trust: false,
+            ..StarCrdtConfig::default()
         }
     }
 }
@@ -356,7 +397,7 @@ impl Default for OfflineConfig {
 impl OfflineConfig {
     /// `paper`: Table I sizes (for a GPU). `cpu`: Transformer 128 wide, 3 layers, 4 heads, context 4 without
     /// action tokens and without past slots' feedback features (the local-history runs on TD3's validation
-    /// episodes, README "Experiment protocol and results"); critics 256-256; 256 slots per step for every actor; 2,500 steps; the Transformer optimizer
+    /// episodes, results/PROTOCOL.md); critics 256-256; 256 slots per step for every actor; 2,500 steps; the Transformer optimizer
     /// chosen by the pre-registered rule on the log's validation split (docs/learning.md).
     /// `smoke`: seconds, for tests.
     pub fn preset(name: &str) -> Result<Self, LearnError> {
@@ -388,10 +429,7 @@ impl OfflineConfig {
                 // lr 1e-3, dropout 0, no timestep input: the settings rule's choice (actor probe, seed 1,
                 // docs/learning.md).
                 dt: DtConfig { learning_rate: 1e-3, warmup_steps: 250, ..DtConfig::default() },
-                // The ranker rule's choice (README, 2026-12-17; docs/learning.md "The four rankers at the
-                // cpu run's budget"): the only ranker whose picks gained on both probed logs; κ = 0, the
-                // gate being open at every κ.
-                star_crdt: StarCrdtConfig { ranker: RankerKind::SlotReward, ..StarCrdtConfig::default() },
+                star_crdt: StarCrdtConfig::with_exact_labels(),
                 ..paper
             },
             "smoke" => OfflineConfig {
@@ -412,7 +450,7 @@ impl OfflineConfig {
                 },
                 dt: DtConfig { learning_rate: 1e-3, warmup_steps: 5, ..DtConfig::default() },
                 // As the cpu preset, whose protocol this preset runs in minutes.
-                star_crdt: StarCrdtConfig { ranker: RankerKind::SlotReward, ..StarCrdtConfig::default() },
+                star_crdt: StarCrdtConfig::with_exact_labels(),
                 ..paper
             },
             other => return Err(LearnError::UnknownPreset(other.to_string())),

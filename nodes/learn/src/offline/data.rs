@@ -64,6 +64,20 @@ pub struct OfflineData {
     /// sets another (`trainer train --config/--roads`). The slot-reward ranker recomputes the logged
     /// rewards in it and refuses a world that does not reproduce them.
     pub world: isac::WorldConfig,
+    /// The dataset's digest (`aeris_dataset::Dataset::digest`): what beam labels are cached under.
+    pub digest: String,
+    /// Beam labels, once attached ([`OfflineData::attach_labels`]).
+    labels: Option<AttachedLabels>,
+}
+
+/// Beam labels as training data, in the flat slot numbering.
+struct AttachedLabels {
+    /// Every slot's joint action with the labels' beams and the logged movement (the logged action where
+    /// unlabelled), clipped to the box.
+    actions: Vec<f32>,
+    labelled: Vec<bool>,
+    /// The label's slot reward over the logged beams', scaled like the rewards (≥ 0).
+    gain: Vec<f32>,
 }
 
 /// Centralized transitions: s `[B,S]`, a `[B,M·6]`, r `[B]`, s' `[B,S]`, o `[B,M,n]`, o' `[B,M,n]`, and the
@@ -81,7 +95,9 @@ pub struct TransitionBatch {
 /// Windows of K slots ending at B sampled slots, one per UAV (row b·M + i is UAV i of slot b):
 /// `rtg [B·M,K,1]`, `obs [B·M,K,n]`, `act [B·M,K,6]`, `timesteps [B·M,K]`, `valid [B·M,K]`; per window
 /// position the centralized view `pos_state [B,K,S]`, `pos_action [B,K,M·6]`, `pos_valid [B,K]`; and the
-/// last slot's `state [B,S]` and logged joint action `action [B,M,6]`.
+/// last slot's `state [B,S]` and logged joint action `action [B,M,6]`. With beam labels attached, per
+/// window position too: `label_act [B·M,K,6]` (the logged movement with the label's beams),
+/// `labelled [B·M,K]` and the label's scaled gain `label_gain [B·M,K]`.
 pub struct WindowBatch {
     pub rtg: Tensor,
     pub obs: Tensor,
@@ -93,6 +109,14 @@ pub struct WindowBatch {
     pub pos_valid: Tensor,
     pub state: Tensor,
     pub action: Tensor,
+    pub labels: Option<WindowLabels>,
+}
+
+/// The beam labels of a window batch's positions (see [`WindowBatch`]).
+pub struct WindowLabels {
+    pub act: Tensor,
+    pub labelled: Tensor,
+    pub gain: Tensor,
 }
 
 impl WindowBatch {
@@ -199,6 +223,8 @@ impl OfflineData {
             return_scale: 1.0,
             target_return: 0.0,
             world: isac::WorldConfig { num_uavs: m, ..Default::default() },
+            digest: dataset.digest(),
+            labels: None,
         };
         // Statistics come from the training episodes (all of them when nothing is held out).
         let is_train = |i: usize| held_out == 0 || !validation_ids.contains(&i);
@@ -285,6 +311,70 @@ impl OfflineData {
     /// Slots of the log (train and validation), the range of every flat slot index.
     pub fn slot_count(&self) -> usize {
         self.slot.len()
+    }
+
+    /// The flat slots of each episode, in the dataset's order of its non-empty episodes.
+    pub fn episode_ranges(&self) -> Vec<std::ops::Range<usize>> {
+        let mut ranges: Vec<std::ops::Range<usize>> = Vec::new();
+        for (t, &start) in self.episode_start.iter().enumerate() {
+            match ranges.last_mut() {
+                Some(r) if r.start == start => r.end = t + 1,
+                _ => ranges.push(start..t + 1),
+            }
+        }
+        ranges
+    }
+
+    /// Indices (into [`Self::episode_ranges`]) of the episodes held out of training for validation.
+    pub fn held_out_episodes(&self) -> Vec<usize> {
+        let held_out: std::collections::BTreeSet<usize> =
+            self.validation.iter().map(|&t| self.episode_start[t]).collect();
+        self.episode_ranges().iter().enumerate().filter(|(_, r)| held_out.contains(&r.start)).map(|(i, _)| i).collect()
+    }
+
+    /// Makes `labels` (computed for this dataset) training data: windows and [`Self::label_actions`]
+    /// carry them from now on.
+    pub fn attach_labels(&mut self, labels: &crate::labels::BeamLabels) -> Result<(), LearnError> {
+        if labels.digest != self.digest || labels.slot_count() != self.slot_count() || labels.num_uavs != self.num_uavs
+        {
+            return Err(LearnError::Data(format!(
+                "beam labels of dataset {} ({} slots, M = {}) do not belong to this log ({}, {} slots, M = {})",
+                labels.digest,
+                labels.slot_count(),
+                labels.num_uavs,
+                self.digest,
+                self.slot_count(),
+                self.num_uavs
+            )));
+        }
+        let mut attached = AttachedLabels {
+            actions: Vec::with_capacity(self.actions.len()),
+            labelled: labels.labelled.clone(),
+            gain: Vec::with_capacity(self.slot_count()),
+        };
+        for t in 0..self.slot_count() {
+            attached.actions.extend(labels.joint_action(t, self.joint_action(t)).iter().map(|v| v.clamp(-1.0, 1.0)));
+            let gain = (labels.label_reward[t] - labels.logged_reward[t]).max(0.0) * self.reward_scale;
+            attached.gain.push(gain as f32);
+        }
+        self.labels = Some(attached);
+        Ok(())
+    }
+
+    pub fn has_labels(&self) -> bool {
+        self.labels.is_some()
+    }
+
+    /// The labelled joint actions `[B,M,6]` of `slots` and whether each is labelled `[B]`: `None` without
+    /// labels attached.
+    pub fn label_actions(&self, slots: &[usize], device: Device) -> Option<(Tensor, Tensor)> {
+        let labels = self.labels.as_ref()?;
+        let width = self.num_uavs * A;
+        let rows: Vec<f32> =
+            slots.iter().flat_map(|&t| labels.actions[t * width..(t + 1) * width].iter().copied()).collect();
+        let labelled: Vec<bool> = slots.iter().map(|&t| labels.labelled[t]).collect();
+        let shape = [slots.len() as i64, self.num_uavs as i64, A as i64];
+        Some((Tensor::from_slice(&rows).view(shape).to_device(device), Tensor::from_slice(&labelled).to_device(device)))
     }
 
     pub fn joint_action_len(&self) -> usize {
@@ -431,6 +521,11 @@ impl OfflineData {
             ReturnToGo::Logged => &self.rtg,
             ReturnToGo::Deployed => &self.deployed_rtg,
         };
+        let labels = self.labels.as_ref();
+        let rows_with_labels = if labels.is_some() { b * m * k } else { 0 };
+        let mut label_act = vec![0.0f32; rows_with_labels * A];
+        let mut labelled = vec![false; rows_with_labels];
+        let mut label_gain = vec![0.0f32; rows_with_labels];
         let scale = self.return_scale as f32;
         for (bi, &end) in slots.iter().enumerate() {
             let first = end.saturating_sub(k - 1).max(self.episode_start[end]);
@@ -448,6 +543,12 @@ impl OfflineData {
                     act[row * A..(row + 1) * A].copy_from_slice(&self.actions[(t * m + u) * A..(t * m + u + 1) * A]);
                     ts[row] = self.slot[t] as i64;
                     valid[row] = true;
+                    if let Some(l) = labels {
+                        label_act[row * A..(row + 1) * A]
+                            .copy_from_slice(&l.actions[(t * m + u) * A..(t * m + u + 1) * A]);
+                        labelled[row] = l.labelled[t];
+                        label_gain[row] = l.gain[t];
+                    }
                 }
             }
         }
@@ -466,6 +567,11 @@ impl OfflineData {
             pos_valid: Tensor::from_slice(&pos_valid).view([b, k]).to_device(device),
             state: f(&last_state, &[b, s]),
             action: f(&last_action, &[b, m, A as i64]),
+            labels: labels.map(|_| WindowLabels {
+                act: f(&label_act, &[b * m, k, A as i64]),
+                labelled: Tensor::from_slice(&labelled).view([b * m, k]).to_device(device),
+                gain: f(&label_gain, &[b * m, k]),
+            }),
         }
     }
 

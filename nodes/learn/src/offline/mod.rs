@@ -38,14 +38,32 @@ pub type Losses = Vec<(&'static str, f64)>;
 /// Every method in the comparison, in the report's order.
 /// `star_crdt_iql` is the ablation: STAR-CRDT ranking with the paper's centralized IQL critic whatever
 /// ranker the preset chose (see [`algorithm_config`]).
-pub const ALGORITHMS: [&str; 9] = ["star_crdt", "star_crdt_iql", "crdt", "dt", "bc", "td3_bc", "crr", "omiga", "omar"];
+/// `bc_labels` is BC on the log's beam labels, STAR-CRDT's companion: what the labels give without the rest.
+pub const ALGORITHMS: [&str; 10] =
+    ["star_crdt", "star_crdt_iql", "crdt", "dt", "bc", "bc_labels", "td3_bc", "crr", "omiga", "omar"];
 
-/// The config algorithm `name` runs with: `cfg`, except that the `star_crdt_iql` ablation ranks with the
-/// IQL critic. Training saves this one, so a run's `config.json` says what it ran.
+/// Whether algorithm `name` with `cfg` trains on the log's beam labels (`aeris_learn::labels`), which the
+/// driver must then attach to the data.
+pub fn needs_labels(name: &str, cfg: &OfflineConfig) -> bool {
+    let cfg = algorithm_config(name, cfg);
+    name == "bc_labels"
+        || (matches!(name, "star_crdt" | "star_crdt_iql") && cfg.star_crdt.teacher == config::TeacherSource::Labels)
+}
+
+/// The config algorithm `name` runs with: `cfg`, except that the `star_crdt_iql` ablation is the paper's
+/// STAR-CRDT whatever the preset chose: the candidate search ranked by the IQL critic, Table I's trust
+/// 0.35 → 0.45 anchored at the logged action. Training saves this one, so a run's `config.json` says what
+/// it ran.
 pub fn algorithm_config(name: &str, cfg: &OfflineConfig) -> OfflineConfig {
     let mut cfg = cfg.clone();
     if name == "star_crdt_iql" {
-        cfg.star_crdt.ranker = ranker::RankerKind::Iql;
+        let paper = config::StarCrdtConfig::default();
+        let star = &mut cfg.star_crdt;
+        star.ranker = ranker::RankerKind::Iql;
+        star.teacher = paper.teacher;
+        star.tau_max_start = paper.tau_max_start;
+        star.tau_max_end = paper.tau_max_end;
+        star.anchor_trust = paper.anchor_trust;
     }
     cfg
 }
@@ -94,6 +112,7 @@ pub fn build(
         "crdt" => Box::new(crdt::new(cfg, data, device)?),
         "dt" => Box::new(dt::Dt::new(cfg, data, device)?),
         "bc" => Box::new(bc::Bc::new(cfg, data, device)?),
+        "bc_labels" => Box::new(bc::Bc::on_labels(cfg, data, device)?),
         "td3_bc" => Box::new(td3_bc::Td3Bc::new(cfg, data, device)?),
         "crr" => Box::new(crr::Crr::new(cfg, data, device)?),
         "omiga" => Box::new(omiga::Omiga::new(cfg, data, device)?),

@@ -22,8 +22,9 @@
 //! no trust gate, no teacher.
 
 use super::actors::{action_error, SequenceActor};
+use super::config::TeacherSource;
 use super::critic::IqlCritic;
-use super::data::{masked_mean, OfflineData, ReturnToGo};
+use super::data::{masked_mean, OfflineData, ReturnToGo, WindowBatch, WindowLabels};
 use super::ranker::{RankQuery, Ranker, RankerKind, RankerModels, SlotRewardModel};
 use super::{Losses, OfflineAlgorithm, OfflineConfig};
 use crate::LearnError;
@@ -145,6 +146,16 @@ pub fn teacher(anchor: &Tensor, rectified: &Tensor, tau: &Tensor) -> Tensor {
     anchor * (1.0 - &t) + rectified * &t
 }
 
+/// The cloning error per window position `[B·M,K]` over the dimensions the teacher does not own: the
+/// movement always, the beams only where the position has no label.
+pub fn cloning_error_without_labelled_beams(pred: &Tensor, logged: &Tensor, labels: &WindowLabels) -> Tensor {
+    let unlabelled = labels.labelled.logical_not().to_kind(Kind::Float).unsqueeze(-1);
+    let movement = Tensor::from_slice(&[1.0f32, 1.0, 1.0, 0.0, 0.0, 0.0]).to_device(pred.device());
+    let kept = &movement + unlabelled * (1.0 - &movement);
+    ((pred - logged).square() * &kept).sum_dim_intlist(-1, false, Kind::Float)
+        / kept.sum_dim_intlist(-1, false, Kind::Float)
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Variant {
     StarCrdt,
@@ -173,8 +184,16 @@ pub struct StarCrdt {
 impl StarCrdt {
     pub fn new(cfg: &OfflineConfig, data: &OfflineData, device: Device, variant: Variant) -> Result<Self, LearnError> {
         let star = &cfg.star_crdt;
-        // CRDT has no search: its ranker is never read.
-        let kind = if variant == Variant::Crdt { RankerKind::Iql } else { star.ranker };
+        // CRDT has no search, and a teacher of labels none either: their ranker is never read.
+        let searches = variant != Variant::Crdt && star.teacher == TeacherSource::Search;
+        let kind = if searches { star.ranker } else { RankerKind::Iql };
+        if variant != Variant::Crdt && star.teacher == TeacherSource::Labels && !data.has_labels() {
+            return Err(LearnError::InvalidConfig(
+                "offline config: `star_crdt.teacher: labels` needs the log's beam labels (`trainer train` attaches \
+                 them; aeris_learn::labels)"
+                    .into(),
+            ));
+        }
         if star.ensemble > REWARD_STORES.len() {
             return Err(LearnError::InvalidConfig(format!(
                 "offline config: `star_crdt.ensemble` is at most {}",
@@ -203,6 +222,53 @@ impl StarCrdt {
             slot_reward: self.slot_reward.as_ref(),
             gamma: self.cfg.gamma,
         }
+    }
+
+    /// L_T with the log's beam labels as a_i*, at every target position of the windows: τ from the label's
+    /// exact gain over the logged beams (an exact ranker: no noise beyond `noise_floor`), the teacher
+    /// (1 − τ)·a^β + τ·a* on the beam dimensions, and L_T = MSE(â, ã) there. Returns L_T and the trust's
+    /// diagnostics.
+    fn label_teacher(
+        &self,
+        pred: &Tensor,
+        w: &WindowBatch,
+        labels: &WindowLabels,
+        targets: &Tensor,
+        progress: f64,
+        reward_scale: f64,
+    ) -> (Tensor, Losses) {
+        let star = &self.cfg.star_crdt;
+        let beams = |t: &Tensor| t.narrow(-1, 3, 3);
+        let (logged, label) = (beams(&w.act), beams(&labels.act));
+        let (teacher_beams, tau) = tch::no_grad(|| {
+            let distance_sq = if star.anchor_trust {
+                (&label - &logged).square().sum_dim_intlist(-1, false, Kind::Float)
+            } else {
+                labels.gain.zeros_like()
+            };
+            let tau_max = star.tau_max_start + (star.tau_max_end - star.tau_max_start) * progress;
+            let noise = labels.gain.zeros_like();
+            let tau = trust_coefficient(
+                &labels.gain,
+                &noise,
+                &distance_sq,
+                tau_max,
+                star.trust_margin,
+                star.noise_floor,
+                star.sigma_tau,
+            );
+            (teacher(&logged, &label, &tau), tau)
+        });
+        let mask = targets.logical_and(&labels.labelled);
+        let loss = masked_mean(&action_error(&beams(pred), &teacher_beams), &mask);
+        let mean = |t: &Tensor| masked_mean(t, &mask).double_value(&[]);
+        let diagnostics = vec![
+            ("trust", mean(&tau)),
+            ("claimed_gain", mean(&labels.gain) / reward_scale),
+            ("ranker_noise", 0.0),
+            ("trust_open", mean(&tau.gt(0.0).to_kind(Kind::Float))),
+        ];
+        (loss, diagnostics)
     }
 
     /// One step of the critics and of the ranker's reward models, each on batches of its own.
@@ -249,7 +315,14 @@ impl OfflineAlgorithm for StarCrdt {
             (awbc * star.awbc_mix + (1.0 - star.awbc_mix)).expand([b, m, k], false).reshape([b * m, k])
         });
         let error = action_error(&pred, &w.act);
-        let base_loss = masked_mean(&(&error * &weight), &targets);
+        let labels =
+            w.labels.as_ref().filter(|_| self.variant != Variant::Crdt && star.teacher == TeacherSource::Labels);
+        // With labels the labelled beam dimensions leave the cloning term: the teacher owns them.
+        let cloned = match labels {
+            Some(l) => cloning_error_without_labelled_beams(&pred, &w.act, l),
+            None => error.shallow_clone(),
+        };
+        let base_loss = masked_mean(&(&cloned * &weight), &targets);
 
         // Centralized Q-regularizer on the joint action predicted for each window's last slot.
         let a_hat = pred.select(1, k - 1).reshape([b, m, A]);
@@ -267,7 +340,13 @@ impl OfflineAlgorithm for StarCrdt {
             ("r_q", r_q.double_value(&[])),
         ]);
 
-        if self.variant != Variant::Crdt {
+        if let Some(l) = labels {
+            let (teacher_loss, trust) = self.label_teacher(&pred, &w, l, &targets, progress, data.reward_scale);
+            // Exact labels need no warm-up: λ_T applies from the first step.
+            loss += &teacher_loss * star.lambda_t;
+            losses.push(("teacher_loss", teacher_loss.double_value(&[])));
+            losses.extend(trust);
+        } else if self.variant != Variant::Crdt {
             let next_state = data.next_states(&slots, self.device);
             let ranker = self.ranker();
             let query = |rows: &Tensor, joint: &Tensor| {
@@ -298,7 +377,11 @@ impl OfflineAlgorithm for StarCrdt {
                 let r = rectify(&score, a_beta, &context_pi, &candidates);
                 let delta_q = &r.score - &r.anchor_score;
                 let gap = twin_gap(&query, a_beta, &context_pi, &r);
-                let distance_sq = (&r.action - a_beta).square().sum_dim_intlist(-1, false, Kind::Float);
+                let distance_sq = if star.anchor_trust {
+                    (&r.action - a_beta).square().sum_dim_intlist(-1, false, Kind::Float)
+                } else {
+                    delta_q.zeros_like()
+                };
                 let tau_max = star.tau_max_start + (star.tau_max_end - star.tau_max_start) * progress;
                 let tau = trust_coefficient(
                     &delta_q,

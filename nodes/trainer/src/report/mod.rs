@@ -13,7 +13,7 @@ mod data;
 
 use crate::plot::{bar_panels, line_panels, line_plot, scatter, Bar, Series};
 use aeris_learn::evaluation::Evaluation;
-use aeris_learn::plan::{display_name, Protocol};
+use aeris_learn::plan::{display_name, is_reference, Protocol};
 use aeris_learn::stats::t_interval;
 use anyhow::Result;
 pub use data::StageInputs;
@@ -60,20 +60,20 @@ fn metric_table(evals: &BTreeMap<String, Vec<Evaluation>>) -> (String, BTreeMap<
         .max()
         .unwrap_or(0);
     if seeds >= 2 {
-        md.push_str("\n**bold** best, _italic_ second best (the heuristic reference is not ranked). ± is the 95% \
+        md.push_str("\n**bold** best, _italic_ second best (the references are not ranked). ± is the 95% \
             t-interval over training seeds (each seed's mean over the evaluation episodes); for single policies (TD3, heuristic) it is over episodes.\n");
     } else {
-        md.push_str("\n**bold** best, _italic_ second best (the heuristic reference is not ranked). One training seed \
+        md.push_str("\n**bold** best, _italic_ second best (the references are not ranked). One training seed \
             so far: ± is the 95% t-interval over the evaluation episodes, which says nothing about the spread between training seeds.\n");
     }
     (md, est)
 }
 
-/// Best (`**`) and second best (`_`) per metric index among the compared methods (the reference
-/// heuristic is not ranked).
+/// Best (`**`) and second best (`_`) per metric index among the compared methods (the references, the
+/// heuristic and the beam optimizers, are not ranked).
 fn rank_marks(est: &BTreeMap<String, Vec<Estimate>>) -> BTreeMap<(usize, String), &'static str> {
     let ranked: Vec<&str> =
-        METHODS.iter().map(|(k, _)| *k).filter(|k| *k != "heuristic" && est.contains_key(*k)).collect();
+        METHODS.iter().map(|(k, _)| *k).filter(|k| !is_reference(k) && est.contains_key(*k)).collect();
     let mut marks = BTreeMap::new();
     for (mi, metric) in METRICS.iter().enumerate() {
         let mut order = ranked.clone();
@@ -98,7 +98,7 @@ fn road_table(scenes: &BTreeMap<String, BTreeMap<String, Vec<Evaluation>>>) -> S
     let methods: Vec<(&str, &str)> = METHODS
         .iter()
         .copied()
-        .filter(|(k, _)| *k != "heuristic" && scenes.values().any(|p| p.contains_key(*k)))
+        .filter(|(k, _)| !is_reference(k) && scenes.values().any(|p| p.contains_key(*k)))
         .collect();
     let mut md = format!(
         "| scene | metric | {} |\n|---|---|{}\n",
@@ -143,6 +143,12 @@ fn road_table(scenes: &BTreeMap<String, BTreeMap<String, Vec<Evaluation>>>) -> S
     md
 }
 
+/// STAR-CRDT's own variants, paired against it but no baselines: the ablation with the paper's teacher
+/// and BC on the same beam labels.
+fn is_companion(method: &str) -> bool {
+    matches!(method, "star_crdt" | "star_crdt_iql" | "bc_labels")
+}
+
 fn improvements(est: &BTreeMap<String, Vec<Estimate>>) -> String {
     let Some(star) = est.get("star_crdt") else { return "STAR-CRDT was not evaluated.\n".into() };
     let mut md = String::from(
@@ -150,10 +156,8 @@ fn improvements(est: &BTreeMap<String, Vec<Estimate>>) -> String {
         intervals overlap |\n|---|---|---|---|---|---|\n",
     );
     for (mi, metric) in METRICS.iter().enumerate() {
-        let baselines = METHODS
-            .iter()
-            .map(|(k, _)| *k)
-            .filter(|k| !matches!(*k, "star_crdt" | "star_crdt_iql" | "heuristic") && est.contains_key(*k));
+        let baselines =
+            METHODS.iter().map(|(k, _)| *k).filter(|k| !is_companion(k) && !is_reference(k) && est.contains_key(*k));
         let best = baselines.max_by(|a, b| {
             let (x, y) = (est[*a][mi].mean, est[*b][mi].mean);
             if metric.higher_is_better {
@@ -191,7 +195,9 @@ fn improvements(est: &BTreeMap<String, Vec<Estimate>>) -> String {
     }
     md.push_str(
         "\nRelative improvement: (STAR-CRDT − best baseline) / |best baseline| per metric, sign flipped for \
-        Coll. risk (lower is better); the strongest baseline is the best other method on that metric, TD3 included.\n",
+        Coll. risk (lower is better); the strongest baseline is the best other learned method on that metric, TD3 \
+        included; STAR-CRDT's own companions (its IQL-critic ablation, BC on its beam labels) and the references \
+        are no baselines.\n",
     );
     md
 }
@@ -215,16 +221,28 @@ fn bars(evals: &BTreeMap<String, Vec<Evaluation>>, est: &BTreeMap<String, Vec<Es
         .collect()
 }
 
-/// Which ranker the STAR-CRDT row's runs searched with, from the first run's saved config: the reader
-/// must know when it is the world model's slot reward, which is not the paper's method.
-fn star_crdt_ranker(runs: &Path) -> String {
+/// Where the STAR-CRDT row's teacher took a_i* from, from the first run's saved config: the reader must
+/// know when it is the world model's slot reward (a ranker or the labels), which is not the paper's method.
+fn star_crdt_teacher(runs: &Path) -> String {
     let first = std::fs::read_dir(runs.join("star_crdt")).ok().and_then(|dir| {
         let mut seeds: Vec<_> = dir.flatten().map(|e| e.path()).filter(|p| p.join("state").is_dir()).collect();
         seeds.sort();
         seeds.into_iter().next()
     });
     let Some(Ok((_, cfg))) = first.map(|run| aeris_learn::offline::read_run(&run)) else { return String::new() };
-    let ranker = cfg.star_crdt.ranker;
+    let star = &cfg.star_crdt;
+    if star.teacher == aeris_learn::offline::config::TeacherSource::Labels {
+        return format!(
+            "\nSTAR-CRDT's teacher takes a_i* from the log's beam labels: every slot's best beams for its logged \
+            movement at its logged end-of-slot geometry, from the ISAC world model's exact slot reward (part of the \
+            problem, not the paper's method), trusted as an exact ranker (τ_max {} → {}, {} the distance from the \
+            logged beams). BC on beam labels reads the same labels; STAR-CRDT (IQL critic) is the paper's teacher.\n",
+            star.tau_max_start,
+            star.tau_max_end,
+            if star.anchor_trust { "decaying with" } else { "not decaying with" }
+        );
+    }
+    let ranker = star.ranker;
     let note = if ranker == aeris_learn::offline::ranker::RankerKind::SlotReward {
         ": the ISAC world model's exact slot reward at the logged end-of-slot geometry, part of the problem \
         but not the paper's method; STAR-CRDT (IQL critic) is the paper's ranker"
@@ -366,14 +384,15 @@ fn write(results: &Path, runs: &Path, preset: &str, inputs: StageInputs) -> Resu
     let timings = run_timings(runs);
     let mut md = format!(
         "# AERIS-rs results, `{preset}` preset\n\nGenerated by `trainer report` from `{}` (training runs in `{}`).\n\n",
-        results.display(),
-        runs.display()
+        relative(results).display(),
+        relative(runs).display()
     );
     md.push_str(&stage_times(results, &timings, inputs)?);
     if let Some(td3) = inputs.td3 {
         md.push_str(&behavior_controller(td3)?);
     }
     md.push_str(&random_mobility(results, runs, &plots)?);
+    md.push_str(&beam_headroom(results));
     md.push_str(&training_times(&timings));
     md.push_str(&training_curves_section(runs, &plots)?);
     md.push_str(&critic_probe(results));
@@ -383,6 +402,85 @@ fn write(results: &Path, runs: &Path, preset: &str, inputs: StageInputs) -> Resu
     let path = results.join("REPORT.md");
     std::fs::write(&path, md)?;
     Ok(path)
+}
+
+/// `path` relative to the working directory where it lies under it (a report names no machine's folders).
+fn relative(path: &Path) -> PathBuf {
+    let absolute = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
+    std::env::current_dir()
+        .ok()
+        .and_then(|cwd| absolute.strip_prefix(cwd).ok().map(Path::to_path_buf))
+        .unwrap_or_else(|| path.to_path_buf())
+}
+
+/// The log's beam headroom (`headroom_log.json`) and the share of it each method's runs capture on their
+/// held-out log episodes (`headroom.json`), from `trainer headroom`.
+fn beam_headroom(results: &Path) -> String {
+    use crate::headroom_cmd::HeadroomReport;
+    let read = |name: &str| -> Option<HeadroomReport> {
+        serde_json::from_str(&std::fs::read_to_string(results.join(name)).ok()?).ok()
+    };
+    let mut md = String::from("## Beam headroom (log data only)\n\n");
+    let Some(log) = read("headroom_log.json") else {
+        md.push_str("No headroom_log.json (`trainer headroom --bag LOG`).\n\n");
+        return md;
+    };
+    let _ = writeln!(
+        md,
+        "Beams move nothing, so with the log's movement replayed slot rewards add up exactly. Over the log's {} \
+        episodes ({} of {} slots labelled; the world model's exact slot reward at each logged end-of-slot \
+        geometry): logged beams {:.2} per episode; every UAV's best response to the others' logged beams {:.2} \
+        ({} paired); after the joint polish (the beam labels) {:.2} ({} paired, {:+.1}%). Search: grid {} per \
+        dimension, compass from {} halved {} times, {} polish rounds; {:.0} s to label the log.\n",
+        log.episodes,
+        log.labelled_slots,
+        log.slots,
+        log.logged_return,
+        log.best_response_return,
+        log.best_response_gain,
+        log.label_return,
+        log.headroom,
+        100.0 * log.headroom.mean / log.logged_return.abs().max(1e-9),
+        log.search.grid,
+        log.search.refine_step,
+        log.search.refine_halvings,
+        log.search.polish_rounds,
+        log.label_seconds
+    );
+    let Some(runs) = read("headroom.json") else {
+        md.push_str("No headroom.json yet (the captured shares).\n\n");
+        return md;
+    };
+    md.push_str(
+        "Captured: Σ(policy − logged) / Σ(labels − logged) with the policy's beams at the log's states (its own \
+        movement not flown), on the log episodes each run's training held out; ± 95% t over seeds.\n\n\
+        | method | runs | captured share of the headroom | return gain over the logged beams |\n|---|---|---|---|\n",
+    );
+    let mut by_method: BTreeMap<String, Vec<&crate::headroom_cmd::PolicyHeadroom>> = BTreeMap::new();
+    for p in &runs.policies {
+        by_method.entry(aeris_learn::plan::parse_evaluation_stem(&p.name).0).or_default().push(p);
+    }
+    for &(method, name) in METHODS.iter() {
+        let Some(rows) = by_method.get(method) else { continue };
+        let (share, share_half) = t_interval(&rows.iter().map(|p| p.captured).collect::<Vec<_>>());
+        let (gain, gain_half) = t_interval(&rows.iter().map(|p| p.policy_return - p.logged_return).collect::<Vec<_>>());
+        let interval = |m: f64, h: f64, scale: f64| {
+            if h.is_finite() {
+                format!("{:.1} ± {:.1}", m * scale, h * scale)
+            } else {
+                format!("{:.1}", m * scale)
+            }
+        };
+        let _ = writeln!(
+            md,
+            "| {name} | {} | {}% | {} |",
+            rows.len(),
+            interval(share, share_half, 100.0),
+            interval(gain, gain_half, 1.0)
+        );
+    }
+    md.push('\n');
+    md
 }
 
 fn stage_times(results: &Path, timings: &[RunTiming], inputs: StageInputs) -> Result<String> {
@@ -425,10 +523,10 @@ fn random_mobility(results: &Path, runs: &Path, plots: &Path) -> Result<String> 
         );
         let (table, est) = metric_table(&random);
         md.push_str(&table);
-        md.push_str(&star_crdt_ranker(runs));
+        md.push_str(&star_crdt_teacher(runs));
         let _ = writeln!(md, "\n### STAR-CRDT against the strongest baseline\n\n{}", improvements(&est));
         md.push_str("\n### Paired, per seed\n\n");
-        for other in ["star_crdt_iql", "crdt", "td3_bc", "td3"] {
+        for other in ["star_crdt_iql", "bc_labels", "crdt", "td3_bc", "td3", "td3_local_beams"] {
             if let Some(table) = paired_comparison(&random, other) {
                 md.push_str(&table);
                 md.push('\n');
