@@ -414,7 +414,7 @@ impl OfflineConfig {
                 critic_hidden: vec![256, 256],
                 // Context 4 without action tokens, past slots without their previous-action and
                 // previous-reward features: the local-history rule's choice on TD3's validation episodes
-                // (README, docs/learning.md "A local history that helps").
+                // (results/PROTOCOL.md, docs/learning.md "A local history that helps").
                 transformer: TransformerSize {
                     context: 4,
                     past_feedback: false,
