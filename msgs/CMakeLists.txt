@@ -13,6 +13,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/UavAction.msg"
   "msg/WorldState.msg"
   "msg/EpisodeSummary.msg"
+  "msg/EpisodeCommit.msg"
   "msg/TrainerProgress.msg"
   "msg/RecorderStatus.msg"
   DEPENDENCIES builtin_interfaces geometry_msgs std_msgs

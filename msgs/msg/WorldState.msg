@@ -23,3 +23,5 @@ float64 sensing_margin_sum    # sum of normalized margins
 uint32 sensing_violations     # target links below threshold
 uint32 collision_risk_pairs   # UAV pairs closer than d_min
 bool done                     # last slot of the episode
+uint64 attempt                # which start of the world flew this slot (its start time, ns since the epoch):
+                              # a world resumed after a failure flies an unfinished episode again as a new attempt

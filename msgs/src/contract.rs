@@ -7,12 +7,13 @@
 //! without crosstalk. The constants and [`Topic::name`] are the names in the root namespace.
 
 use crate::{
-    Clock, EpisodeSummary, MarkerArray, RecorderStatus, RosMessage, TrainerProgress, UavAction, UavObservation,
-    WorldState,
+    Clock, EpisodeCommit, EpisodeSummary, MarkerArray, RecorderStatus, RosMessage, TrainerProgress, UavAction,
+    UavObservation, WorldState,
 };
 
 pub const STATE: &str = "/world/state";
 pub const EPISODE: &str = "/world/episode";
+pub const COMMIT: &str = "/world/commit";
 pub const CLOCK: &str = "/clock";
 pub const MARKERS: &str = "/world/markers";
 pub const ROADS: &str = "/world/roads";
@@ -57,6 +58,9 @@ pub enum Topic {
     State,
     /// `/world/episode` (`EpisodeSummary`): one per episode, latched so a late monitor sees the last one.
     Episode,
+    /// `/world/commit` (`EpisodeCommit`): which attempt of an episode counts, once the recorders hold it;
+    /// latched.
+    Commit,
     /// `/clock` (`rosgraph_msgs/Clock`): simulated time, for `use_sim_time` consumers.
     Clock,
     /// `/world/markers` (`visualization_msgs/MarkerArray`): the scene, for RViz2 and Foxglove.
@@ -85,7 +89,7 @@ impl Topic {
 
     pub fn fleet(uavs: usize) -> Vec<Topic> {
         let per_uav = (0..uavs).flat_map(|u| [Topic::Observation(u), Topic::Action(u)]);
-        per_uav.chain([Topic::State, Topic::Episode, Topic::Clock]).collect()
+        per_uav.chain([Topic::State, Topic::Episode, Topic::Commit, Topic::Clock]).collect()
     }
 
     pub fn name(self) -> String {
@@ -94,6 +98,7 @@ impl Topic {
             Topic::Action(u) => format!("/uav{u}/action"),
             Topic::State => STATE.into(),
             Topic::Episode => EPISODE.into(),
+            Topic::Commit => COMMIT.into(),
             Topic::Clock => CLOCK.into(),
             Topic::Markers => MARKERS.into(),
             Topic::Roads => ROADS.into(),
@@ -122,6 +127,7 @@ impl Topic {
         Some(match name {
             STATE => Topic::State,
             EPISODE => Topic::Episode,
+            COMMIT => Topic::Commit,
             CLOCK => Topic::Clock,
             MARKERS => Topic::Markers,
             ROADS => Topic::Roads,
@@ -144,7 +150,9 @@ impl Topic {
 
     pub const fn qos(self) -> TopicQos {
         match self {
-            Topic::Observation(_) | Topic::Episode | Topic::Roads | Topic::RecorderStatus => TopicQos::latched(),
+            Topic::Observation(_) | Topic::Episode | Topic::Commit | Topic::Roads | Topic::RecorderStatus => {
+                TopicQos::latched()
+            }
             Topic::Action(_) | Topic::State | Topic::Clock | Topic::Markers | Topic::TrainerProgress => {
                 TopicQos::volatile()
             }
@@ -166,6 +174,7 @@ impl Topic {
             Topic::Action(_) => visitor.visit::<UavAction>(self),
             Topic::State => visitor.visit::<WorldState>(self),
             Topic::Episode => visitor.visit::<EpisodeSummary>(self),
+            Topic::Commit => visitor.visit::<EpisodeCommit>(self),
             Topic::Clock => visitor.visit::<Clock>(self),
             Topic::Markers | Topic::Roads => visitor.visit::<MarkerArray>(self),
             Topic::TrainerProgress => visitor.visit::<TrainerProgress>(self),
@@ -212,9 +221,13 @@ impl Topic {
     /// The node that publishes this topic in a fleet (the player republishes any of them).
     pub const fn publisher(self) -> Publisher {
         match self {
-            Topic::Observation(_) | Topic::State | Topic::Episode | Topic::Clock | Topic::Markers | Topic::Roads => {
-                Publisher::World
-            }
+            Topic::Observation(_)
+            | Topic::State
+            | Topic::Episode
+            | Topic::Commit
+            | Topic::Clock
+            | Topic::Markers
+            | Topic::Roads => Publisher::World,
             Topic::Action(u) => Publisher::Actor(u),
             Topic::TrainerProgress => Publisher::Trainer,
             Topic::RecorderStatus => Publisher::Recorder,
@@ -265,8 +278,8 @@ impl Publisher {
 
 /// For error messages: the topics this contract knows, as patterns.
 pub const KNOWN: &str =
-    "/uavN/observation, /uavN/action, /world/state, /world/episode, /clock, /world/markers, /world/roads, \
-     /trainer/progress, /recorder/status";
+    "/uavN/observation, /uavN/action, /world/state, /world/episode, /world/commit, /clock, /world/markers, \
+     /world/roads, /trainer/progress, /recorder/status";
 
 #[cfg(test)]
 mod tests {
@@ -287,7 +300,7 @@ mod tests {
         assert_eq!(Topic::Roads.qos().durability, Durability::TransientLocal);
         assert_eq!(Topic::Observation(3).type_name(), "aeris_msgs/msg/UavObservation");
         assert_eq!(Topic::Observation(0).qos().durability, Durability::TransientLocal);
-        assert_eq!(Topic::fleet(3).len(), 9);
+        assert_eq!(Topic::fleet(3).len(), 10);
         assert_eq!(Topic::of_type("aeris_msgs/msg/UavAction"), Some(Topic::Action(0)));
         assert_eq!(Topic::of_type("std_msgs/msg/String"), None);
         assert_eq!(Topic::parse_namespaced("/fleet_a/uav2/observation"), Some(("/fleet_a", Topic::Observation(2))));

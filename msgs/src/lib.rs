@@ -12,7 +12,7 @@ pub mod msgdef;
 include!(concat!(env!("OUT_DIR"), "/generated.rs"));
 
 pub use self::aeris_msgs::msg::{
-    EpisodeSummary, RecorderStatus, TrainerProgress, UavAction, UavObservation, WorldState,
+    EpisodeCommit, EpisodeSummary, RecorderStatus, TrainerProgress, UavAction, UavObservation, WorldState,
 };
 pub use self::builtin_interfaces::msg::Duration;
 pub use self::builtin_interfaces::msg::Time;
@@ -98,6 +98,22 @@ pub fn from_cdr<M: RosMessage>(bytes: &[u8]) -> Result<M, MsgError> {
         return Err(MsgError::TrailingBytes { type_name: M::type_name(), extra });
     }
     Ok(msg)
+}
+
+/// A `/world/state` payload in any layout `WorldState` has had: today's, or the one before its `attempt`
+/// field (bags recorded until 2026-12-23), read with `attempt` 0, so older bags stay readable.
+pub fn world_state_from_cdr(bytes: &[u8]) -> Result<WorldState, MsgError> {
+    match from_cdr::<WorldState>(bytes) {
+        Err(error @ MsgError::Decode { .. }) if bytes.len() > 4 => {
+            // The old layout is today's without the trailing uint64: pad to its 8-byte alignment, then 8
+            // zero bytes for `attempt`.
+            let pad = (8 - (bytes.len() - 4) % 8) % 8;
+            let mut extended = bytes.to_vec();
+            extended.resize(bytes.len() + pad + 8, 0);
+            from_cdr::<WorldState>(&extended).map_err(|_| error)
+        }
+        other => other,
+    }
 }
 
 /// The parsed definition of `package/Name` from the .msg files the types were generated from.
@@ -215,6 +231,7 @@ mod tests {
         check::<UavAction>();
         check::<WorldState>();
         check::<EpisodeSummary>();
+        check::<EpisodeCommit>();
         check::<TrainerProgress>();
         check::<RecorderStatus>();
         check::<Header>();

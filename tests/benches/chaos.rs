@@ -4,7 +4,9 @@
 //! (docs/benchmarks.md "Chaos"). Needs root (network namespaces, /dev/net/tun).
 //!
 //! Run: `cargo bench -p aeris-sitl --bench chaos -- --seed 7 --episodes 100 --out results/chaos/DATE`;
-//! `--uavs M`, `--horizon T`, `--slots-per-s R`, `--mean-gap-s S`, `--timeout-ms MS`.
+//! `--seeds A..B` instead of `--seed` runs seeds A to B one after another and prints one row per seed and
+//! the totals (`sweep.md`, each run under OUT/seedS); `--uavs M`, `--horizon T`, `--slots-per-s R`,
+//! `--mean-gap-s S`, `--timeout-ms MS`.
 
 use aeris_sitl::chaos::{run, ChaosConfig};
 
@@ -19,30 +21,72 @@ fn main() {
             std::process::exit(2)
         }
     };
-    let config = ChaosConfig {
-        uavs: number("--uavs", 6.0) as usize,
-        episodes: number("--episodes", 100.0) as u64,
-        horizon: number("--horizon", 200.0) as usize,
-        seed: number("--seed", 7.0) as u64,
-        slots_per_s: number("--slots-per-s", 50.0),
-        mean_gap_s: number("--mean-gap-s", 3.0),
-        timeout_ms: number("--timeout-ms", 200.0) as u64,
-        // Relative to the workspace root, not to tests/ where cargo runs a bench.
-        out: flag("--out").map(|p| aeris_sitl::workspace_root().join(p)),
+    // `--seeds A..B` sweeps the seeds A to B (inclusive), one table row each, each run under OUT/seedS.
+    let seeds: Vec<u64> = match flag("--seeds") {
+        Some(range) => match range.split_once("..").and_then(|(a, b)| Some((a.parse().ok()?, b.parse().ok()?))) {
+            Some((a, b)) if a <= b => (a..=b).collect(),
+            _ => {
+                eprintln!("chaos: --seeds: expected A..B with A ≤ B, got {range}");
+                std::process::exit(2)
+            }
+        },
+        None => vec![number("--seed", 7.0) as u64],
     };
-    println!("chaos: seed {} (the same seed draws the same schedule)", config.seed);
-    let report = run(config).unwrap_or_else(|e| {
-        eprintln!("chaos: {e:#}");
-        std::process::exit(2)
-    });
-    let table = report.table();
-    print!("{table}");
-    if let Some(out) = &report.config.out {
-        if let Err(e) = std::fs::write(out.join("chaos.md"), &table) {
-            eprintln!("chaos: writing {}: {e}", out.join("chaos.md").display());
+    let out = flag("--out").map(|p| aeris_sitl::workspace_root().join(p));
+    let mut rows = Vec::new();
+    let mut failed = false;
+    for &seed in &seeds {
+        let config = ChaosConfig {
+            uavs: number("--uavs", 6.0) as usize,
+            episodes: number("--episodes", 100.0) as u64,
+            horizon: number("--horizon", 200.0) as usize,
+            seed,
+            slots_per_s: number("--slots-per-s", 50.0),
+            mean_gap_s: number("--mean-gap-s", 3.0),
+            timeout_ms: number("--timeout-ms", 200.0) as u64,
+            // Relative to the workspace root, not to tests/ where cargo runs a bench.
+            out: out.as_ref().map(|o| if seeds.len() > 1 { o.join(format!("seed{seed}")) } else { o.clone() }),
+        };
+        println!("chaos: seed {} (the same seed draws the same schedule)", config.seed);
+        let report = run(config).unwrap_or_else(|e| {
+            eprintln!("chaos: {e:#}");
+            std::process::exit(2)
+        });
+        let table = report.table();
+        print!("{table}");
+        if let Some(out) = &report.config.out {
+            if let Err(e) = std::fs::write(out.join("chaos.md"), &table) {
+                eprintln!("chaos: writing {}: {e}", out.join("chaos.md").display());
+            }
+        }
+        failed |= !report.failures().is_empty();
+        rows.push(report);
+    }
+    if seeds.len() > 1 {
+        let mut sweep = format!("{}\n", aeris_sitl::chaos::ChaosReport::SWEEP_HEADER);
+        for r in &rows {
+            sweep.push_str(&r.sweep_row());
+            sweep.push('\n');
+        }
+        let held = rows.iter().filter(|r| r.failures().is_empty()).count();
+        let faults: usize = rows.iter().map(|r| r.injected.iter().sum::<usize>()).sum();
+        let starts: usize = rows.iter().map(|r| r.world_starts).sum();
+        let lost: usize = rows.iter().map(|r| r.messages_lost).sum();
+        let unequal: usize = rows.iter().map(|r| r.return_mismatches).sum();
+        let wall: f64 = rows.iter().map(|r| r.wall_s).sum();
+        sweep.push_str(&format!(
+            "| all {} seeds | {faults} | {starts} | | | | {lost} | {unequal} | | | {wall:.0} | {held} of {} held |\n",
+            rows.len(),
+            rows.len()
+        ));
+        print!("\n{sweep}");
+        if let Some(out) = &out {
+            if let Err(e) = std::fs::create_dir_all(out).and_then(|_| std::fs::write(out.join("sweep.md"), &sweep)) {
+                eprintln!("chaos: writing {}: {e}", out.join("sweep.md").display());
+            }
         }
     }
-    if !report.failures().is_empty() {
+    if failed {
         std::process::exit(1);
     }
 }

@@ -506,6 +506,34 @@ impl ChaosReport {
         failed
     }
 
+    /// The header of a seed sweep's table ([`ChaosReport::sweep_row`]).
+    pub const SWEEP_HEADER: &'static str = "| seed | faults (most at once) | world starts | episodes (world / bag) | \
+        UAV-slots on fallback | rejected / impostor sent | messages lost | bag returns unequal | episodes \
+        flown again | processes left | wall s | checks |\n|---|---|---|---|---|---|---|---|---|---|---|---|";
+
+    /// One row of a seed sweep: this run's faults and outcome, and whether every check held.
+    pub fn sweep_row(&self) -> String {
+        let failures = self.failures();
+        format!(
+            "| {} | {} ({}) | {} | {} / {} | {} | {} / {} | {} | {} | {} | {} | {:.0} | {} |",
+            self.config.seed,
+            self.injected.iter().sum::<usize>(),
+            self.max_at_once,
+            self.world_starts,
+            self.metrics_episodes.len(),
+            self.bag_episodes.len(),
+            self.fallbacks,
+            self.rejected,
+            self.impostor_sent,
+            self.messages_lost,
+            self.return_mismatches,
+            self.restarted_episodes,
+            self.processes_left,
+            self.wall_s,
+            if failures.is_empty() { "all held".to_string() } else { format!("FAILED: {}", failures.join("; ")) }
+        )
+    }
+
     /// The table: faults per kind, then what was held, survived and lost.
     pub fn table(&self) -> String {
         let c = &self.config;
@@ -535,7 +563,7 @@ impl ChaosReport {
             ("bag slots / world slots (complete episodes)", format!("{} / {}", self.bag_slots, self.world_slots)),
             ("messages lost (states, summaries)", format!("{}", self.messages_lost)),
             ("bag returns unequal to the world's", format!("{}", self.return_mismatches)),
-            ("salvaged: cut-off copies of replayed episodes dropped", format!("{}", self.restarted_episodes)),
+            ("salvaged: episodes flown again, the committed attempt kept", format!("{}", self.restarted_episodes)),
             ("salvaged: incomplete episodes dropped", format!("{}", self.incomplete_dropped)),
             ("salvaged: duplicate states dropped", format!("{}", self.duplicate_states)),
             ("undecodable messages / storage files cut", format!("{} / {}", self.undecodable, self.files_salvaged)),

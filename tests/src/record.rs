@@ -24,6 +24,9 @@ pub fn record_in_process(
         (0..m).map(|u| writer.add_topic(spec(Topic::Action(u)))).collect::<Result<_, _>>()?;
     let state_topic = writer.add_topic(spec(Topic::State))?;
     let episode_topic = writer.add_topic(spec(Topic::Episode))?;
+    let commit_topic = writer.add_topic(spec(Topic::Commit))?;
+    // One attempt: nothing fails in-process.
+    const ATTEMPT: u64 = 1;
     let mut reports = Vec::new();
     for episode in episodes {
         let mut run = isac::EpisodeRun::start(world, run_seed, episode);
@@ -49,7 +52,8 @@ pub fn record_in_process(
             }
             let global_state = run.world().global_state();
             let (world, outcome) = run.step(&joint, None)?;
-            let state = isac::messages::state_message(world, episode, global_state, outcome, &outcome.status);
+            let state =
+                isac::messages::state_message(world, (episode, ATTEMPT), global_state, outcome, &outcome.status);
             let t = state.header.stamp.as_nanos() as u64;
             writer.write(state_topic, t, t, &to_cdr(&state)?)?;
         }
@@ -57,6 +61,8 @@ pub fn record_in_process(
         let header = isac::messages::stamp(world.config(), episode + 1, 0);
         let t = header.stamp.as_nanos() as u64;
         writer.write(episode_topic, t, t, &to_cdr(&report.to_msg(header))?)?;
+        let commit = isac::messages::commit_message(world.config(), &report, ATTEMPT);
+        writer.write(commit_topic, t, t, &to_cdr(&commit)?)?;
         reports.push(report);
     }
     Ok(reports)

@@ -43,13 +43,15 @@ fn rosbags_decodes_every_message_of_a_bag_recorded_from_a_live_fleet() {
     for m in &msgs {
         *ours.entry(m.topic.clone()).or_default() += 1;
     }
-    // 2 episodes × 100 slots of each UAV's observation and action, the state and the clock; 2 summaries.
+    // 2 episodes × 100 slots of each UAV's observation and action, the state and the clock; 2 summaries and
+    // 2 commits.
     // An observation the world re-sent (no action within retry_ms on a loaded machine) is recorded too, and
     // so is the action an actor repeats for it unless the copies queued up: a UAV's observations may exceed
     // 200 and its actions lie between 200 and its observations. Nothing may be missing.
     let count = |topic: &str| ours.get(topic).copied().unwrap_or(0);
     let mut expected: std::collections::BTreeMap<String, u64> =
         [("/world/state".to_string(), 200), ("/clock".to_string(), 200), ("/world/episode".to_string(), 2)].into();
+    expected.insert("/world/commit".to_string(), 2);
     for u in 0..3 {
         let (observations, actions) = (count(&format!("/uav{u}/observation")), count(&format!("/uav{u}/action")));
         let in_range = observations >= 200 && (200..=observations).contains(&actions);
@@ -74,8 +76,8 @@ fn rosbags_decodes_every_message_of_a_bag_recorded_from_a_live_fleet() {
     }
     assert_eq!(
         rihs.as_object().unwrap().len(),
-        6,
-        "UavObservation, UavAction, WorldState, EpisodeSummary, TrainerProgress, RecorderStatus"
+        7,
+        "UavObservation, UavAction, WorldState, EpisodeSummary, EpisodeCommit, TrainerProgress, RecorderStatus"
     );
 }
 

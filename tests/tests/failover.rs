@@ -132,3 +132,54 @@ fn a_world_writes_an_episode_as_done_only_once_the_recorder_holds_it() {
     let ids: Vec<u32> = dataset.episodes.iter().map(|e| e.episode).collect();
     assert_eq!(ids, vec![0, 1, 2], "every episode in the bag");
 }
+
+#[test]
+fn an_episode_flown_again_after_a_kill_during_its_commit_is_read_as_the_attempt_the_world_counts() {
+    // The world flies episode 1 to its last slot while the recorder is stopped, so it waits to commit it;
+    // it is killed there. The standby flies episode 1 again, and its noisy actors (the noise stream goes
+    // on) take other actions, so the bag may hold two whole copies that differ. The dataset must equal
+    // what the worlds' metrics count, episode by episode and slot by slot.
+    let _lock = fleet_lock();
+    let dir = TempDir::new("commit-kill").unwrap();
+    let domain = unique_domain();
+    let (episodes, horizon, seed) = (3u64, 60usize, 33u64);
+    let bag = dir.path().join("bag");
+    let mut recorder = spawn_recorder(domain, &bag, &["--uavs", "3"], &dir.path().join("recorder.log")).unwrap();
+    let noisy = ["--ros-args", "-p", "wait_for_recorder:=true", "-p", "action_noise_std:=0.2", "--"];
+    let _actors = spawn_actors(domain, 0..3, &noisy, dir.path());
+    let metrics = dir.path().join("metrics.jsonl");
+    let args = |resume: bool| world_args(episodes, seed, horizon, &metrics, resume);
+    let mut world = spawn_world(domain, &args(false), &dir.path().join("world1.log")).unwrap();
+    wait_for_metrics_lines(&metrics, 1);
+    recorder.signal(libc::SIGSTOP);
+    // Episode 1 takes a second at 60 slots a second; then the world waits for the stopped recorder.
+    std::thread::sleep(Duration::from_millis(2500));
+    assert_eq!(metrics_lines(&metrics), 1, "episode 1 is not committed while the recorder is stopped");
+    world.kill();
+    recorder.signal(libc::SIGCONT);
+    std::thread::sleep(Duration::from_millis(500));
+    let mut standby = spawn_world(domain, &args(true), &dir.path().join("world2.log")).unwrap();
+    let status = standby.wait_for(Duration::from_secs(120)).unwrap();
+    let log = std::fs::read_to_string(dir.path().join("world2.log")).unwrap_or_default();
+    assert!(status.success() && log.contains("resuming at episode 1"), "standby: {log}");
+    std::thread::sleep(Duration::from_millis(500));
+    recorder.interrupt_and_wait(Duration::from_secs(20)).unwrap();
+
+    let reports = read_reports(&metrics).unwrap();
+    let dataset = load_dataset(&Bag::open(&bag).unwrap(), ReadMode::Salvage, false).unwrap();
+    let r = &dataset.report;
+    println!(
+        "bag: {} episodes, {} flown more than once, {} attempts dropped {:?}, {} commits, {} duplicate states",
+        dataset.episodes.len(),
+        r.restarted_episodes,
+        r.dropped_attempts.len(),
+        r.dropped_attempts,
+        r.commits,
+        r.duplicate_states
+    );
+    assert_eq!(dataset.episodes.iter().map(|e| e.episode as u64).collect::<Vec<_>>(), [0, 1, 2]);
+    assert_eq!(r.restarted_episodes, 1, "episode 1 was flown by both worlds");
+    for (e, report) in dataset.episodes.iter().zip(&reports) {
+        assert_eq!((e.len(), e.episode_return()), (report.slots, report.episode_return), "episode {}", e.episode);
+    }
+}

@@ -66,7 +66,8 @@ fn fleet_script_fails_when_a_node_fails() {
     assert_eq!(out.status.code(), Some(1), "{stderr}");
     assert!(stderr.contains("exited early"), "{stderr}");
     let log = std::fs::read_to_string(dir.path().join("actor0.log")).unwrap();
-    assert!(log.contains("unknown policy `no-such-policy`: not `heuristic` and no checkpoint"), "{log}");
+    assert!(log.contains("unknown policy `no-such-policy`: not `heuristic`"), "{log}");
+    assert!(log.contains("no checkpoint no-such-policy.safetensors exists"), "{log}");
 }
 
 #[test]
@@ -100,7 +101,7 @@ fn two_namespaced_fleets_share_a_domain_without_crosstalk() {
     // The recorder ran in /fleet_a and recorded that fleet only.
     let (messages, _) = Bag::open(&bag).unwrap().read_all(ReadMode::Strict).unwrap();
     let topics: std::collections::BTreeSet<String> = messages.into_iter().map(|m| m.topic).collect();
-    assert_eq!(topics.len(), 9, "{topics:?}");
+    assert_eq!(topics.len(), aeris_msgs::contract::Topic::fleet(3).len(), "every fleet topic: {topics:?}");
     assert!(topics.iter().all(|t| t.starts_with("/fleet_a/")), "{topics:?}");
 }
 

@@ -97,6 +97,6 @@ fn the_launch_file_flies_its_fleet() {
     let (messages, report) = Bag::open(&bag).unwrap().read_all(ReadMode::Strict).unwrap();
     assert!(report.is_complete(), "{}", report.describe());
     let topics: BTreeSet<String> = messages.into_iter().map(|m| m.topic).collect();
-    assert_eq!(topics.len(), 9, "{topics:?}");
+    assert_eq!(topics.len(), aeris_msgs::contract::Topic::fleet(3).len(), "every fleet topic: {topics:?}");
     assert!(topics.iter().all(|t| t.starts_with("/launched/")), "{topics:?}");
 }

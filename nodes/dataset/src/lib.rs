@@ -5,7 +5,7 @@
 //! stack. Incomplete episodes (a cut log) are reported and dropped unless asked for.
 
 use aeris_msgs::contract::Topic;
-use aeris_msgs::{from_cdr, EpisodeSummary, UavObservation, WorldState};
+use aeris_msgs::{from_cdr, EpisodeCommit, EpisodeSummary, UavObservation, WorldState};
 use std::collections::BTreeMap;
 
 /// One episode of the log.
@@ -64,10 +64,16 @@ pub struct DatasetReport {
     pub topic_counts: BTreeMap<String, usize>,
     /// (episode, slots present, why incomplete)
     pub incomplete: Vec<(u32, usize, String)>,
-    /// Repeated /world/state (episode, slot) pairs, dropped.
+    /// Repeated /world/state (episode, slot) pairs of one attempt, dropped.
     pub duplicate_states: usize,
-    /// Episodes a restarted world replayed from slot 0 (the cut-off first copy was dropped).
+    /// Episodes flown by more than one attempt (a world resumed after a failure flies an unfinished
+    /// episode again); one attempt of each is kept.
     pub restarted_episodes: usize,
+    /// The attempts not kept: (episode, `WorldState.attempt`, its slots in the log). The kept one is the
+    /// attempt the episode's last `/world/commit` names, or, in a log without commits, its last complete one.
+    pub dropped_attempts: Vec<(u32, u64, usize)>,
+    /// Episode commits read (`/world/commit`).
+    pub commits: usize,
     /// Observations missing from their topic, taken from the global state instead.
     pub observations_from_state: usize,
     /// Messages that did not decode as their topic's type.
@@ -117,18 +123,40 @@ impl Dataset {
     }
 }
 
-/// Whether `episode` already has states but no final one: a new slot 0 for it is a restart.
-fn restarts(states: &BTreeMap<(u32, u32), WorldState>, episode: u32) -> bool {
-    let mut slots = states.range((episode, 0)..=(episode, u32::MAX)).peekable();
-    slots.peek().is_some() && !slots.any(|(_, s)| s.done)
+/// The states of one attempt of one episode, by slot.
+#[derive(Debug)]
+struct Attempt {
+    episode: u32,
+    /// `WorldState.attempt` (0 in logs recorded before it existed).
+    id: u64,
+    states: BTreeMap<u32, WorldState>,
+}
+
+impl Attempt {
+    fn is_done(&self) -> bool {
+        self.states.values().next_back().is_some_and(|s| s.done)
+    }
 }
 
 /// Builds a dataset from messages as they come, from a bag file or from live topics (`trainer capture`):
 /// the same messages in the same order give the same dataset either way.
+///
+/// An episode can be in a log more than once: a world killed mid-episode (or after its last slot but
+/// before its commit) is resumed by a world that flies the episode again, as a new attempt whose states
+/// carry another `attempt` id. Of every episode the dataset keeps exactly the attempt its last
+/// `/world/commit` names (the one the world's metrics count), and reports the others as dropped; an
+/// episode a log with commits never committed is incomplete. Logs without commits (recorded before
+/// 2026-12-24) keep each episode's last complete attempt, an attempt starting where a state of slot 0
+/// arrives again.
 #[derive(Debug, Default)]
 pub struct DatasetBuilder {
     report: DatasetReport,
-    states: BTreeMap<(u32, u32), WorldState>,
+    /// Every attempt, in the order its first state arrived.
+    attempts: Vec<Attempt>,
+    /// The attempt (index into `attempts`) that each episode's states go to.
+    current: BTreeMap<u32, usize>,
+    /// The attempt each episode's last commit names.
+    committed: BTreeMap<u32, u64>,
     observations: BTreeMap<(u32, u32, usize), Vec<f32>>,
 }
 
@@ -138,25 +166,19 @@ impl DatasetBuilder {
         let report = &mut self.report;
         *report.topic_counts.entry(topic.to_string()).or_default() += 1;
         match Topic::parse_namespaced(topic).map(|(_, t)| t) {
-            Some(Topic::State) => match from_cdr::<WorldState>(data) {
-                Ok(s) if s.slot == 0 && restarts(&self.states, s.episode) => {
-                    // A restarted world (failover) replays the episode it was cut off in from slot 0: the
-                    // cut-off copy is dropped so the episode is in the dataset once, whole.
-                    report.restarted_episodes += 1;
-                    self.states.retain(|(e, _), _| *e != s.episode);
-                    self.observations.retain(|(e, _, _), _| *e != s.episode);
-                    self.states.insert((s.episode, 0), s);
-                }
-                Ok(s) => match self.states.entry((s.episode, s.slot)) {
-                    std::collections::btree_map::Entry::Occupied(_) => report.duplicate_states += 1,
-                    std::collections::btree_map::Entry::Vacant(v) => {
-                        v.insert(s);
-                    }
-                },
+            Some(Topic::State) => match aeris_msgs::world_state_from_cdr(data) {
+                Ok(s) => self.push_state(s),
                 Err(_) => report.undecodable += 1,
             },
             Some(Topic::Episode) => match from_cdr::<EpisodeSummary>(data) {
                 Ok(s) => report.summaries.push(s),
+                Err(_) => report.undecodable += 1,
+            },
+            Some(Topic::Commit) => match from_cdr::<EpisodeCommit>(data) {
+                Ok(c) => {
+                    report.commits += 1;
+                    self.committed.insert(c.episode, c.attempt);
+                }
                 Err(_) => report.undecodable += 1,
             },
             Some(Topic::Observation(uav)) => match from_cdr::<UavObservation>(data) {
@@ -170,29 +192,80 @@ impl DatasetBuilder {
         }
     }
 
+    fn push_state(&mut self, s: WorldState) {
+        let current = self.current.get(&s.episode).map(|&i| &self.attempts[i]);
+        // Another world start, or (in a log without attempt ids) slot 0 again: a new attempt begins.
+        let new_attempt = current.is_none_or(|a| a.id != s.attempt || (s.attempt == 0 && s.slot == 0));
+        if new_attempt {
+            self.current.insert(s.episode, self.attempts.len());
+            self.attempts.push(Attempt { episode: s.episode, id: s.attempt, states: BTreeMap::new() });
+        }
+        let attempt = &mut self.attempts[self.current[&s.episode]];
+        match attempt.states.entry(s.slot) {
+            std::collections::btree_map::Entry::Occupied(_) => self.report.duplicate_states += 1,
+            std::collections::btree_map::Entry::Vacant(v) => {
+                v.insert(s);
+            }
+        }
+    }
+
+    /// The attempt to keep of each episode, and the reason an episode has none that counts (it is then
+    /// incomplete): the one its last commit names; none if a log with commits never committed it; in a
+    /// log without commits its last complete attempt, else its last.
+    fn chosen_attempts(&mut self) -> BTreeMap<u32, (Attempt, Option<String>)> {
+        let any_commit = !self.committed.is_empty();
+        let mut by_episode: BTreeMap<u32, Vec<Attempt>> = BTreeMap::new();
+        for a in std::mem::take(&mut self.attempts) {
+            by_episode.entry(a.episode).or_default().push(a);
+        }
+        let mut chosen = BTreeMap::new();
+        for (e, mut attempts) in by_episode {
+            if attempts.len() > 1 {
+                self.report.restarted_episodes += 1;
+            }
+            let committed = self.committed.get(&e);
+            let (index, why) = match committed {
+                Some(id) => match attempts.iter().rposition(|a| a.id == *id) {
+                    Some(i) => (i, None),
+                    None => (attempts.len() - 1, Some(format!("its commit names attempt {id}, not in the log"))),
+                },
+                None if any_commit => (attempts.len() - 1, Some("never committed".to_string())),
+                None => (attempts.iter().rposition(Attempt::is_done).unwrap_or(attempts.len() - 1), None),
+            };
+            let keep = attempts.remove(index);
+            for dropped in attempts {
+                self.report.dropped_attempts.push((e, dropped.id, dropped.states.len()));
+            }
+            chosen.insert(e, (keep, why));
+        }
+        chosen
+    }
+
     /// Episodes whose final slot (`done`) has arrived.
     pub fn finished_episodes(&self) -> usize {
-        self.states.values().filter(|s| s.done).count()
+        self.attempts.iter().filter(|a| a.is_done()).map(|a| a.episode).collect::<std::collections::BTreeSet<_>>().len()
     }
 
     /// The dataset of the messages pushed; `keep_incomplete` keeps cut episodes (marked `complete: false`).
-    pub fn finish(self, keep_incomplete: bool) -> Result<Dataset, DatasetError> {
-        let DatasetBuilder { mut report, states, mut observations } = self;
-        let mut by_episode: BTreeMap<u32, Vec<WorldState>> = BTreeMap::new();
-        for ((e, _), s) in states {
-            by_episode.entry(e).or_default().push(s);
-        }
+    pub fn finish(mut self, keep_incomplete: bool) -> Result<Dataset, DatasetError> {
+        let chosen = self.chosen_attempts();
+        let DatasetBuilder { mut report, mut observations, .. } = self;
         let mut dataset = Dataset::default();
-        for (e, slots) in by_episode {
+        for (e, (attempt, uncounted)) in chosen {
+            // The observation topics carry no attempt: an episode flown more than once takes its
+            // observations from the kept attempt's states, which hold them exactly.
+            let replayed = report.dropped_attempts.iter().any(|(d, _, _)| *d == e);
+            let slots: Vec<WorldState> = attempt.states.into_values().collect();
             let m = slots[0].num_uavs as usize;
             let contiguous = slots.iter().enumerate().all(|(i, s)| s.slot as usize == i && s.num_uavs as usize == m);
             let ends = slots.last().is_some_and(|s| s.done);
-            let mut ep = Episode { episode: e, num_uavs: m, complete: contiguous && ends, ..Default::default() };
+            let complete = contiguous && ends && uncounted.is_none();
+            let mut ep = Episode { episode: e, num_uavs: m, complete, ..Default::default() };
             if !ep.complete {
-                let why = if !contiguous {
-                    "slots missing".to_string()
-                } else {
-                    "no final slot (cut before done)".to_string()
+                let why = match uncounted {
+                    Some(why) => why,
+                    None if !contiguous => "slots missing".to_string(),
+                    None => "no final slot (cut before done)".to_string(),
                 };
                 report.incomplete.push((e, slots.len(), why));
                 if !keep_incomplete {
@@ -216,7 +289,8 @@ impl DatasetBuilder {
                     )));
                 }
                 for uav in 0..m {
-                    let obs = match observations.remove(&(e, s.slot, uav)) {
+                    let from_topic = observations.remove(&(e, s.slot, uav)).filter(|_| !replayed);
+                    let obs = match from_topic {
                         Some(o) => o,
                         None => {
                             report.observations_from_state += 1;
@@ -238,5 +312,112 @@ impl DatasetBuilder {
         }
         dataset.report = report;
         Ok(dataset)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use aeris_msgs::contract::{COMMIT, STATE};
+    use aeris_msgs::to_cdr;
+
+    /// A one-UAV state of `slots` slots' episode `episode`, flown by `attempt`, with reward `reward`.
+    fn state(episode: u32, slot: u32, slots: u32, attempt: u64, reward: f64) -> Vec<u8> {
+        let msg = WorldState {
+            episode,
+            slot,
+            num_uavs: 1,
+            global_state: vec![slot as f32, reward as f32],
+            observation_len: 1,
+            joint_action: vec![0.0; 6],
+            action_status: vec![0],
+            reward,
+            local_rewards: vec![reward],
+            done: slot + 1 == slots,
+            attempt,
+            ..Default::default()
+        };
+        to_cdr(&msg).unwrap()
+    }
+
+    fn attempt(builder: &mut DatasetBuilder, episode: u32, upto: u32, slots: u32, id: u64, reward: f64) {
+        for slot in 0..upto {
+            builder.push(STATE, &state(episode, slot, slots, id, reward));
+        }
+    }
+
+    fn commit(builder: &mut DatasetBuilder, episode: u32, id: u64) {
+        let msg = EpisodeCommit { episode, attempt: id, slots: 4, ..Default::default() };
+        builder.push(COMMIT, &to_cdr(&msg).unwrap());
+    }
+
+    #[test]
+    fn an_episode_flown_twice_whole_keeps_the_attempt_its_commit_names() {
+        // A world flew episode 0 to its last slot and died before its commit; the resumed world flew it
+        // again with other actions. The bag holds both whole copies; the world's metrics count the second.
+        let mut b = DatasetBuilder::default();
+        attempt(&mut b, 0, 4, 4, 100, 1.0);
+        attempt(&mut b, 0, 4, 4, 200, 2.0);
+        commit(&mut b, 0, 200);
+        let d = b.finish(false).unwrap();
+        assert_eq!(d.episodes.len(), 1);
+        assert_eq!(d.episodes[0].rewards, [2.0; 4], "the committed attempt, not the first whole copy");
+        assert_eq!(d.report.dropped_attempts, [(0, 100, 4)]);
+        assert_eq!((d.report.restarted_episodes, d.report.duplicate_states, d.report.commits), (1, 0, 1));
+        // Its observations come from the kept attempt's own states.
+        assert_eq!(d.episodes[0].observations[0][1], vec![2.0]);
+    }
+
+    #[test]
+    fn a_commit_of_the_first_attempt_keeps_it_and_an_uncommitted_episode_is_incomplete() {
+        let mut b = DatasetBuilder::default();
+        attempt(&mut b, 0, 4, 4, 100, 1.0);
+        commit(&mut b, 0, 100);
+        attempt(&mut b, 1, 4, 4, 100, 3.0);
+        // World 100 died before committing episode 1; world 200 flew part of it and died too.
+        attempt(&mut b, 1, 2, 4, 200, 5.0);
+        let d = b.finish(false).unwrap();
+        assert_eq!(d.episodes.iter().map(|e| e.episode).collect::<Vec<_>>(), [0]);
+        assert_eq!(d.report.incomplete, [(1, 2, "never committed".to_string())]);
+        assert_eq!(d.report.dropped_attempts, [(1, 100, 4)]);
+    }
+
+    #[test]
+    fn a_log_without_attempts_or_commits_keeps_each_episodes_last_complete_copy() {
+        // Logs recorded before attempt ids: a new slot 0 starts another attempt.
+        let mut b = DatasetBuilder::default();
+        attempt(&mut b, 0, 2, 4, 0, 1.0);
+        attempt(&mut b, 0, 4, 4, 0, 2.0);
+        attempt(&mut b, 1, 4, 4, 0, 3.0);
+        attempt(&mut b, 1, 4, 4, 0, 4.0);
+        attempt(&mut b, 1, 1, 4, 0, 9.0);
+        b.push(STATE, &state(1, 0, 4, 0, 9.0));
+        let d = b.finish(false).unwrap();
+        let rewards: Vec<f64> = d.episodes.iter().map(|e| e.rewards[0]).collect();
+        assert_eq!(rewards, [2.0, 4.0]);
+        assert_eq!(d.report.dropped_attempts, [(0, 0, 2), (1, 0, 4), (1, 0, 1), (1, 0, 1)]);
+    }
+
+    #[test]
+    fn a_state_repeated_within_one_attempt_is_a_duplicate() {
+        let mut b = DatasetBuilder::default();
+        attempt(&mut b, 0, 4, 4, 7, 1.0);
+        b.push(STATE, &state(0, 2, 4, 7, 8.0));
+        commit(&mut b, 0, 7);
+        let d = b.finish(false).unwrap();
+        assert_eq!((d.report.duplicate_states, d.episodes[0].rewards[2]), (1, 1.0));
+    }
+
+    #[test]
+    fn a_state_of_the_layout_before_attempts_reads_as_attempt_zero() {
+        // Today's payload without its trailing attempt (and the padding before it) is the old layout.
+        let bytes = state(3, 1, 2, 0, 1.5);
+        let mut old = bytes[..bytes.len() - 8].to_vec();
+        while old.last() == Some(&0) {
+            old.pop();
+        }
+        assert!(from_cdr::<WorldState>(&old).is_err(), "not today's layout");
+        let read = aeris_msgs::world_state_from_cdr(&old).unwrap();
+        assert_eq!((read.episode, read.slot, read.attempt, read.done, read.reward), (3, 1, 0, true, 1.5));
     }
 }

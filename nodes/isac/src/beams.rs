@@ -294,21 +294,47 @@ impl LocalBeamOptimizer {
 }
 
 /// A base policy's movement with its beams from [`LocalBeamOptimizer`]: the deployable reference
-/// controller `local-beams:BASE`.
-pub struct LocalBeams {
-    base: Box<dyn Policy>,
+/// controller `local-beams:BASE`, over one UAV's [`Policy`] or, for batched evaluation, a [`BatchPolicy`]
+/// of many rows (the base acts on every row in one call, then each row's beams are optimized from that
+/// row's own observation).
+pub struct LocalBeams<P> {
+    base: P,
     optimizer: LocalBeamOptimizer,
     name: String,
 }
 
-impl LocalBeams {
-    pub fn new(base: Box<dyn Policy>, cfg: &WorldConfig, search: BeamSearch) -> Result<Self, crate::ConfigError> {
-        let name = format!("local-beams:{}", base.name());
-        Ok(LocalBeams { base, optimizer: LocalBeamOptimizer::new(cfg, search)?, name })
+/// [`LocalBeams`] over a batched base.
+pub type LocalBeamsBatch = LocalBeams<Box<dyn BatchPolicy>>;
+
+impl<P> LocalBeams<P> {
+    fn around(base: P, base_name: &str, cfg: &WorldConfig, search: BeamSearch) -> Result<Self, crate::ConfigError> {
+        Ok(LocalBeams {
+            base,
+            optimizer: LocalBeamOptimizer::new(cfg, search)?,
+            name: format!("local-beams:{base_name}"),
+        })
     }
 }
 
-impl Policy for LocalBeams {
+impl LocalBeams<Box<dyn Policy>> {
+    pub fn new(base: Box<dyn Policy>, cfg: &WorldConfig, search: BeamSearch) -> Result<Self, crate::ConfigError> {
+        let name = base.name().to_string();
+        Self::around(base, &name, cfg, search)
+    }
+}
+
+impl LocalBeams<Box<dyn BatchPolicy>> {
+    pub fn batch(
+        base: Box<dyn BatchPolicy>,
+        cfg: &WorldConfig,
+        search: BeamSearch,
+    ) -> Result<Self, crate::ConfigError> {
+        let name = base.name().to_string();
+        Self::around(base, &name, cfg, search)
+    }
+}
+
+impl Policy for LocalBeams<Box<dyn Policy>> {
     fn name(&self) -> &str {
         &self.name
     }
@@ -323,22 +349,7 @@ impl Policy for LocalBeams {
     }
 }
 
-/// [`LocalBeams`] for many rows at once: the base acts on every row in one call, then each row's beams
-/// are optimized from that row's own observation.
-pub struct LocalBeamsBatch {
-    base: Box<dyn BatchPolicy>,
-    optimizer: LocalBeamOptimizer,
-    name: String,
-}
-
-impl LocalBeamsBatch {
-    pub fn new(base: Box<dyn BatchPolicy>, cfg: &WorldConfig, search: BeamSearch) -> Result<Self, crate::ConfigError> {
-        let name = format!("local-beams:{}", base.name());
-        Ok(LocalBeamsBatch { base, optimizer: LocalBeamOptimizer::new(cfg, search)?, name })
-    }
-}
-
-impl BatchPolicy for LocalBeamsBatch {
+impl BatchPolicy for LocalBeams<Box<dyn BatchPolicy>> {
     fn name(&self) -> &str {
         &self.name
     }

@@ -6,7 +6,8 @@ use crate::config::WorldConfig;
 use crate::roads::RoadGraph;
 use crate::world::{StepOutcome, World};
 use aeris_msgs::{
-    ColorRGBA, Header, Marker, MarkerArray, Point, Pose, Quaternion, Time, UavObservation, Vector3, WorldState,
+    ColorRGBA, EpisodeCommit, Header, Marker, MarkerArray, Point, Pose, Quaternion, Time, UavObservation, Vector3,
+    WorldState,
 };
 
 /// Simulation time of slot `slot` of episode `episode`: episodes follow each other on one time line.
@@ -31,10 +32,11 @@ pub fn observation_message(world: &World, uav: usize, episode: u64) -> UavObserv
     }
 }
 
-/// The `/world/state` of a slot just stepped: `global_state` is the state the actions were taken in.
+/// The `/world/state` of a slot just stepped: `global_state` is the state the actions were taken in, and
+/// `attempt` the world start that flies it (its `WorldState.attempt`).
 pub fn state_message(
     world: &World,
-    episode: u64,
+    (episode, attempt): (u64, u64),
     global_state: Vec<f32>,
     outcome: &StepOutcome,
     status: &[ActionStatus],
@@ -56,6 +58,18 @@ pub fn state_message(
         sensing_violations: outcome.sensing_violations as u32,
         collision_risk_pairs: outcome.collision_pairs as u32,
         done: outcome.done,
+        attempt,
+    }
+}
+
+/// The `/world/commit` of a finished episode flown by `attempt`: sent once the recorders hold it.
+pub fn commit_message(cfg: &WorldConfig, report: &crate::EpisodeReport, attempt: u64) -> EpisodeCommit {
+    EpisodeCommit {
+        header: stamp(cfg, report.episode + 1, 0),
+        episode: report.episode.min(u32::MAX as u64) as u32,
+        attempt,
+        slots: report.slots as u32,
+        episode_return: report.episode_return,
     }
 }
 

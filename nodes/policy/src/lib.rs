@@ -133,7 +133,7 @@ fn load_checkpoint_spec(spec: &str, world: &isac::WorldConfig) -> Result<Learned
 pub fn batch_policy_from_spec(spec: &str, world: &isac::WorldConfig) -> Result<Box<dyn isac::BatchPolicy>, LearnError> {
     if let Some(base) = spec.strip_prefix(LOCAL_BEAMS) {
         let base = batch_policy_from_spec(base, world)?;
-        return Ok(Box::new(isac::LocalBeamsBatch::new(base, world, isac::BeamSearch::default())?));
+        return Ok(Box::new(isac::LocalBeamsBatch::batch(base, world, isac::BeamSearch::default())?));
     }
     refuse_oracle(spec)?;
     match spec {

@@ -43,6 +43,18 @@ pub struct Args {
     threads: usize,
 }
 
+/// Writes `value` as JSON to `path` (its folder made if missing) whole or not at all, so a resumed pipeline
+/// never reads half a file.
+pub fn write_json_whole(path: &std::path::Path, value: &impl serde::Serialize) -> Result<()> {
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir)?;
+    }
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, serde_json::to_string_pretty(value)?)?;
+    std::fs::rename(&tmp, path)?;
+    Ok(())
+}
+
 pub fn run(args: Args) -> Result<()> {
     aeris_learn::set_threads(args.threads.max(1));
     let mut cfg = args.world.load()?;
@@ -57,13 +69,7 @@ pub fn run(args: Args) -> Result<()> {
     let (policy, episodes, seed) = (&args.policy, args.episodes, args.seed);
     let evaluation = aeris_learn::evaluation::evaluate(&cfg, policy, episodes, seed, support.as_ref())?;
     if let Some(out) = &args.out {
-        if let Some(dir) = out.parent() {
-            std::fs::create_dir_all(dir)?;
-        }
-        // Written whole or not at all, so a resumed pipeline never reads half a file.
-        let tmp = out.with_extension("tmp");
-        std::fs::write(&tmp, serde_json::to_string_pretty(&evaluation)?)?;
-        std::fs::rename(&tmp, out)?;
+        write_json_whole(out, &evaluation)?;
     }
     if let Some(path) = &args.metrics {
         let lines = evaluation.episodes.iter().map(|r| serde_json::to_string(r).map(|s| s + "\n"));

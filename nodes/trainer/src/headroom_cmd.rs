@@ -178,12 +178,7 @@ pub fn run(args: Args) -> Result<()> {
     };
     print!("{}", table(&report));
     if let Some(out) = &args.out {
-        if let Some(dir) = out.parent() {
-            std::fs::create_dir_all(dir)?;
-        }
-        let tmp = out.with_extension("tmp");
-        std::fs::write(&tmp, serde_json::to_string_pretty(&report)?)?;
-        std::fs::rename(&tmp, out)?;
+        crate::evaluate_cmd::write_json_whole(out, &report)?;
     }
     Ok(())
 }

@@ -91,10 +91,19 @@ fn inspect(path: &Path, keep_incomplete: bool) -> Result<String> {
     writeln!(s, "logged fallback actions in states: {fallback_slots}")?;
     writeln!(
         s,
-        "gaps and duplicates: {} duplicate states, {} episodes replayed by a restarted world (cut-off copy \
-        dropped), {} observations missing (taken from the state), {} undecodable messages",
-        r.duplicate_states, r.restarted_episodes, r.observations_from_state, r.undecodable
+        "gaps and duplicates: {} duplicate states, {} episodes flown by more than one attempt ({} attempts \
+        dropped, the committed one kept; {} commits), {} observations missing (taken from the state), {} \
+        undecodable messages",
+        r.duplicate_states,
+        r.restarted_episodes,
+        r.dropped_attempts.len(),
+        r.commits,
+        r.observations_from_state,
+        r.undecodable
     )?;
+    for (episode, attempt, slots) in &r.dropped_attempts {
+        writeln!(s, "  dropped: episode {episode}, attempt {attempt}, {slots} slots")?;
+    }
     Ok(s)
 }
 

@@ -7,12 +7,14 @@
 //! valid action gets the fallback, and the episode summary counts it.
 
 use aeris_msgs::contract::Topic;
-use aeris_msgs::{Clock, EpisodeSummary, MarkerArray, RecorderStatus, UavAction, UavObservation, WorldState};
+use aeris_msgs::{
+    Clock, EpisodeCommit, EpisodeSummary, MarkerArray, RecorderStatus, UavAction, UavObservation, WorldState,
+};
 use aeris_ros::ros2_client::{Publisher, Subscription};
 use aeris_ros::{qos, tap, RateLimitedLog, RosArgs, RosNode, Shutdown};
 use anyhow::{Context as _, Result};
 use futures::{FutureExt, StreamExt};
-use isac::messages::{observation_message, road_markers, scene_markers, stamp, state_message};
+use isac::messages::{commit_message, observation_message, road_markers, scene_markers, stamp, state_message};
 use isac::{EpisodeReport, EpisodeRun, Mobility, World, WorldConfig};
 use serde::{Deserialize, Serialize};
 use slot::{ClosedSlot, PublisherRegistry, SlotCollector, Verdict};
@@ -126,6 +128,7 @@ struct Io {
     action_topics: Vec<String>,
     state: Out<WorldState>,
     episode: Out<EpisodeSummary>,
+    commit: Out<EpisodeCommit>,
     clock: Out<Clock>,
     markers: Option<Out<MarkerArray>>,
     /// The street graph, once, on road scenes with markers on.
@@ -190,6 +193,7 @@ pub fn run(params: WorldNodeParams, ros: &RosArgs, mut on_episode: impl FnMut(&E
         action_topics,
         state: Out::new(&mut node, Topic::State)?,
         episode: Out::new(&mut node, Topic::Episode)?,
+        commit: Out::new(&mut node, Topic::Commit)?,
         clock: Out::new(&mut node, Topic::Clock)?,
         markers: if params.publish_markers { Some(Out::new(&mut node, Topic::Markers)?) } else { None },
         roads: if params.publish_markers && params.world.mobility == Mobility::Road {
@@ -283,6 +287,10 @@ async fn lockstep(
         None => None,
     };
     let mut sent = Sent::default();
+    // This start of the world: every state it publishes and every commit names it, so a reader keeps the
+    // attempt that counts when a resumed world flies an unfinished episode again.
+    let attempt = attempt_id();
+    tracing::info!("attempt {attempt}");
     let mut recorders = io.recorder_status.as_ref().map(RecorderWatch::new);
     let recorder_timeout = Duration::from_secs_f64(params.recorder_timeout_s);
     if let (Some(out), Some(roads)) = (&io.roads, world.roads()) {
@@ -340,7 +348,7 @@ async fn lockstep(
             }
             let global_state = run.world().global_state();
             let (world, outcome) = run.step(&joint, Some(&status))?;
-            sent.publish(&io.state, state_message(world, episode, global_state, outcome, &status));
+            sent.publish(&io.state, state_message(world, (episode, attempt), global_state, outcome, &status));
             sent.publish(&io.clock, Clock { clock: stamp(cfg, episode, slot + 1).stamp });
             if let Some(markers) = &io.markers {
                 sent.publish(markers, scene_markers(world, episode));
@@ -361,6 +369,12 @@ async fn lockstep(
             file.flush()?;
         }
         sent.publish(&io.episode, report.to_msg(stamp(cfg, episode + 1, 0)));
+        // The commit follows once the recorders hold the episode, and the episode counts as done (its
+        // metrics line, which a resumed world trusts) once they hold the commit too.
+        if let Some(watch) = recorders.as_mut() {
+            watch.commit(&sent, recorder_timeout).await;
+        }
+        sent.publish(&io.commit, commit_message(cfg, &report, attempt));
         if let Some(watch) = recorders.as_mut() {
             watch.commit(&sent, recorder_timeout).await;
         }
@@ -397,6 +411,13 @@ async fn lockstep(
     };
     smol::future::or(linger, Shutdown::wait()).await;
     Ok(())
+}
+
+/// An id for this start of the world: its start time in nanoseconds since the Unix epoch, so a later start
+/// (a world resumed after a failure) has a larger one.
+fn attempt_id() -> u64 {
+    let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
+    u64::try_from(now.as_nanos()).unwrap_or(u64::MAX).max(1)
 }
 
 /// The latest `/recorder/status` of every recorder on the domain, to know whether the bags hold all we
