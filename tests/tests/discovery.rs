@@ -5,7 +5,7 @@
 //! handle under the DiscoveryDB read lock. Unpatched, the discovery thread held that read lock while it
 //! sent; with the application thread waiting for the write lock (its next endpoint), the event loop
 //! could not take the read lock to drain the channel, and all three waited for good (a soak's actor
-//! stalled at start-up that way; nodes/third_party/rustdds/PATCHED.md, sixth change).
+//! stalled at start-up that way; nodes/third_party/rustdds/patches/0007).
 
 use aeris_ros::ros2_client::dds::rustdds::{self, policy, DomainParticipant, QosPolicies, QosPolicyBuilder, TopicKind};
 use serde::{Deserialize, Serialize};
