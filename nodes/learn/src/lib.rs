@@ -20,6 +20,9 @@ pub mod td3;
 /// The budget presets every offline algorithm and TD3 share (`OfflineConfig::preset`, `Td3Config::preset`).
 pub const PRESETS: [&str; 3] = ["smoke", "cpu", "paper"];
 
+/// The preset every subcommand takes when none is named: the one that finishes in minutes.
+pub const DEFAULT_PRESET: &str = PRESETS[0];
+
 /// Seeds libtorch's generator (weights init, noise) for a reproducible run.
 pub fn seed_torch(seed: u64) {
     tch::manual_seed(seed as i64);

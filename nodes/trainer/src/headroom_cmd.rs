@@ -22,7 +22,7 @@ pub struct Args {
     #[arg(long)]
     bag: PathBuf,
     /// The preset whose validation split `--held-out` uses.
-    #[arg(long, default_value = "smoke", value_parser = PossibleValuesParser::new(aeris_learn::PRESETS))]
+    #[arg(long, default_value = aeris_learn::DEFAULT_PRESET, value_parser = PossibleValuesParser::new(aeris_learn::PRESETS))]
     preset: String,
     /// A policy whose beams to score at the log's states, `NAME=SPEC` or `SPEC` (a checkpoint,
     /// `heuristic`, `local-beams:BASE`); repeatable.

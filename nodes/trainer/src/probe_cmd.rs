@@ -36,7 +36,7 @@ pub struct Args {
     #[arg(long)]
     rankers: bool,
     /// With --fit: the preset and config overlay of the fitted critics.
-    #[arg(long, default_value = "cpu", value_parser = PossibleValuesParser::new(aeris_learn::PRESETS))]
+    #[arg(long, default_value = aeris_learn::DEFAULT_PRESET, value_parser = PossibleValuesParser::new(aeris_learn::PRESETS))]
     preset: String,
     #[arg(long)]
     algo_config: Option<PathBuf>,

@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 pub struct Args {
     #[command(flatten)]
     world: WorldArgs,
-    #[arg(long, default_value = "smoke", value_parser = PossibleValuesParser::new(aeris_learn::PRESETS))]
+    #[arg(long, default_value = aeris_learn::DEFAULT_PRESET, value_parser = PossibleValuesParser::new(aeris_learn::PRESETS))]
     preset: String,
     /// YAML or JSON file with TD3 hyperparameters overriding the preset's (names as in docs/learning.md).
     #[arg(long)]

@@ -30,7 +30,7 @@ pub struct Args {
     /// The log: a bag folder or a lone .mcap file.
     #[arg(long)]
     bag: PathBuf,
-    #[arg(long, default_value = "smoke", value_parser = PossibleValuesParser::new(aeris_learn::PRESETS))]
+    #[arg(long, default_value = aeris_learn::DEFAULT_PRESET, value_parser = PossibleValuesParser::new(aeris_learn::PRESETS))]
     preset: String,
     /// YAML (or JSON) file overriding any hyperparameter of the preset (OfflineConfig names).
     #[arg(long)]
