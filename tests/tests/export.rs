@@ -61,7 +61,7 @@ fn an_exported_bag_reads_back_in_h5py_as_the_trainers_dataset() {
         slots().flat_map(|(e, t)| f32s(e.next_state(t))).collect(),
     );
     expect("actions", "float32", &[n, m * 6], slots().flat_map(|(e, t)| f32s(&e.joint_actions[t])).collect());
-    expect("rewards", "float64", &[n], slots().map(|(e, t)| e.rewards[t]).collect());
+    expect("rewards", "float32", &[n], slots().map(|(e, t)| e.rewards[t] as f32 as f64).collect());
     expect("terminals", "bool", &[n], vec![0.0; n]);
     expect("timeouts", "bool", &[n], slots().map(|(e, t)| f64::from(e.done(t))).collect());
     expect("infos/episode", "uint32", &[n], slots().map(|(e, _)| e.episode as f64).collect());
@@ -78,9 +78,11 @@ fn an_exported_bag_reads_back_in_h5py_as_the_trainers_dataset() {
     expect("infos/episodes/episode_return", "float64", &[episodes], returns);
     let pass = ds.episodes.iter().map(|e| summary(e).sensing_pass_rate).collect();
     expect("infos/episodes/sensing_pass_rate", "float64", &[episodes], pass);
-    // The log's returns are the sums of its rewards, and one episode ends per timeout.
+    // The log's returns are the sums of its rewards (rounded to f32 each), and one episode ends per timeout.
     let (_, _, rewards) = array(&file, "rewards");
-    assert!((rewards.iter().sum::<f64>() - ds.episodes.iter().map(|e| e.episode_return()).sum::<f64>()).abs() < 1e-6);
+    let logged: f64 = ds.episodes.iter().map(|e| e.episode_return()).sum();
+    let magnitude: f64 = rewards.iter().map(|r| r.abs()).sum();
+    assert!((rewards.iter().sum::<f64>() - logged).abs() <= 1e-6 * magnitude.max(1.0));
     assert_eq!(array(&file, "timeouts").2.iter().sum::<f64>() as usize, episodes);
 
     let attrs = &file["attrs"];

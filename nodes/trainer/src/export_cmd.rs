@@ -7,8 +7,10 @@
 //! everywhere and `timeouts` marks each complete episode's last slot, as D4RL writes time-limit ends (the
 //! AERIS learners mask that slot's bootstrap, i.e. they use `terminals | timeouts`). What is per UAV or
 //! per episode sits under `infos/`; the world config and the dataset's shape are file attributes.
-//! Values are stored at the precision the dataset holds (f32 states and actions, f64 rewards), so the
-//! file and the trainer's dataset agree bit for bit.
+//! The top-level keys have D4RL's dtypes (float32 observations, actions and rewards, bool terminals and
+//! timeouts); states and actions are the dataset's own f32 values bit for bit, the team reward is the
+//! dataset's f64 reward rounded to f32. What sits under `infos/` keeps the dataset's precision (the exact
+//! f64 local rewards and episode returns).
 
 use crate::world_args::WorldArgs;
 use aeris_bag::dataset::load_dataset;
@@ -86,7 +88,7 @@ fn write(ds: &Dataset, world_yaml: &str, bag: &Path, out: &Path) -> Result<()> {
     put(&file, "observations", rows(ds, ds.state_len, |e, t| e.global_states[t].clone())?.view().into_dyn())?;
     put(&file, "next_observations", rows(ds, ds.state_len, |e, t| e.next_state(t).to_vec())?.view().into_dyn())?;
     put(&file, "actions", rows(ds, m * 6, |e, t| e.joint_actions[t].clone())?.view().into_dyn())?;
-    file.new_dataset_builder().with_data(&per_slot(ds, |e, t| e.rewards[t])).create("rewards")?;
+    file.new_dataset_builder().with_data(&per_slot(ds, |e, t| e.rewards[t] as f32)).create("rewards")?;
     file.new_dataset_builder().with_data(&per_slot(ds, |_, _| false)).create("terminals")?;
     file.new_dataset_builder().with_data(&per_slot(ds, |e, t| e.done(t))).create("timeouts")?;
 
