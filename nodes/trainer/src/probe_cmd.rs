@@ -144,6 +144,7 @@ fn probe(args: ProbeArgs) -> Result<String> {
     let mut fit_curve = Vec::new();
     let mut exactness = Vec::new();
     let mut cache = None;
+    let mut shared_validation: Vec<(u64, Vec<ProbeReport>)> = Vec::new();
     for run in args.runs {
         let (_, cfg) = offline::read_run(run)?;
         // The run's own split: its critics never trained on these held-out slots.
@@ -152,6 +153,16 @@ fn probe(args: ProbeArgs) -> Result<String> {
         exactness.push(probe.reward_error);
         for (label, critic) in offline::run_critics(run, data, device)? {
             let reports = probe.score(&|q| critic.twins(q.state, q.joint), data.reward_scale, args.kappas, device);
+            if label == offline::VALIDATION_CRITIC {
+                // The runs of one training seed share their validation critic: one row for it, unless a
+                // run's differs.
+                let shared = shared_validation.iter().any(|(s, r)| *s == cfg.seed && *r == reports);
+                if !shared {
+                    shared_validation.push((cfg.seed, reports.clone()));
+                    rows.push(Row { name: format!("seed{}, {label} (shared)", cfg.seed), reports });
+                }
+                continue;
+            }
             rows.push(Row { name: format!("{}, {label}", short_name(run)), reports });
         }
     }

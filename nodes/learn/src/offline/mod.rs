@@ -234,6 +234,9 @@ pub fn read_run(run: &Path) -> Result<(String, OfflineConfig), LearnError> {
     Ok((state.algorithm, state.config))
 }
 
+/// The label [`run_critics`] gives the validation critic (fitted once per training seed's split).
+pub const VALIDATION_CRITIC: &str = "validation critic";
+
 /// The IQL critics a run folder holds, as of its last saved state: the log-only validation critic every
 /// run fits, and the algorithm's own where it is an IQL critic (STAR-CRDT, CRDT).
 pub fn run_critics(
@@ -245,7 +248,7 @@ pub fn run_critics(
     let state = run.join("state");
     let mut critics = Vec::new();
     for (label, prefix, owned) in [
-        ("validation critic", "validation_", true),
+        (VALIDATION_CRITIC, "validation_", true),
         ("run critic", "algo_", matches!(algorithm.as_str(), "star_crdt" | "star_crdt_iql" | "crdt")),
     ] {
         if !owned {

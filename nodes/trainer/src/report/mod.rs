@@ -102,7 +102,7 @@ fn road_table(scenes: &BTreeMap<String, BTreeMap<String, Vec<Evaluation>>>) -> S
         .collect();
     let mut md = format!(
         "| scene | metric | {} |\n|---|---|{}\n",
-        methods.iter().map(|(_, n)| n.split(' ').next().unwrap_or(n)).collect::<Vec<_>>().join(" | "),
+        methods.iter().map(|(_, n)| short(n)).collect::<Vec<_>>().join(" | "),
         "---|".repeat(methods.len())
     );
     let (mut rows, mut best, mut top_two, mut best_return) = (0, 0, 0, 0);
@@ -210,11 +210,7 @@ fn bars(evals: &BTreeMap<String, Vec<Evaluation>>, est: &BTreeMap<String, Vec<Es
             let bars = METHODS
                 .iter()
                 .filter(|(k, _)| evals.contains_key(*k))
-                .map(|(k, name)| Bar {
-                    label: name.split(' ').next().unwrap_or(name).to_string(),
-                    mean: est[*k][mi].mean,
-                    half_width: est[*k][mi].half_width,
-                })
+                .map(|(k, name)| Bar { label: short(name), mean: est[*k][mi].mean, half_width: est[*k][mi].half_width })
                 .collect();
             (format!("{}{}", m.name, if m.higher_is_better { " ↑" } else { " ↓" }), bars)
         })
@@ -689,9 +685,10 @@ fn system_scale(results: &Path, plots: &Path) -> Result<String> {
     Ok(md)
 }
 
-/// A method's name without its parenthesis, for plot legends.
+/// A method's name for table columns and plot legends: without the role that the rows already say
+/// ("(behavior)", "(reference)"), so still one name per method (the companions' names say what they are).
 fn short(name: &str) -> String {
-    name.split(' ').next().unwrap_or(name).to_string()
+    name.trim_end_matches(" (behavior)").trim_end_matches(" (reference)").to_string()
 }
 
 /// The frozen M = 3 actors on the shipped OpenStreetMap scenes, and the pipeline's drawn rollout.
