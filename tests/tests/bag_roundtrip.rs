@@ -29,7 +29,8 @@ fn dataset_from_a_bag_holds_what_the_world_computed() {
     let bag = Bag::open(&dir).unwrap();
     let meta = bag.metadata.as_ref().unwrap();
     assert_eq!(meta.rosbag2_bagfile_information.version, 9);
-    assert_eq!(meta.rosbag2_bagfile_information.message_count, 3 * 40 * 7 + 3);
+    // 40 slots × (3 observations, 3 actions, the state) per episode, and its summary and commit.
+    assert_eq!(meta.rosbag2_bagfile_information.message_count, 3 * 40 * 7 + 3 + 3);
     let ds = load_dataset(&bag, ReadMode::Strict, false).unwrap();
     assert_eq!(ds.episodes.len(), 3);
     assert_eq!(ds.transitions(), 120);

@@ -131,3 +131,40 @@ fn bad_input_is_a_clear_error() {
     assert!(salvaged.status.success() || stderr.contains("no complete episode"), "{stderr}");
     assert!(!stderr.contains("panicked"), "{stderr}");
 }
+
+#[test]
+fn each_input_error_is_one_line_that_names_the_problem_once() {
+    let dir = TempDir::new("trainer-errors").unwrap();
+    let missing = dir.path().join("no_such_bag");
+    let not_a_bag = dir.path().join("file.h5");
+    std::fs::write(&not_a_bag, b"\x89HDF\r\n\x1a\n not an MCAP file").unwrap();
+    let into_missing_folder = dir.path().join("no_such_folder/out.h5");
+    let path = |p: &std::path::Path| p.to_str().unwrap().to_string();
+    let bag = sample_bag();
+    let cases: [(Vec<String>, &str, &str); 4] = [
+        (vec!["inspect".into(), path(&missing)], "no_such_bag", "No such file or directory"),
+        (
+            vec!["export".into(), "--bag".into(), path(&missing), "--out".into(), path(&not_a_bag)],
+            "no_such_bag",
+            "No such file",
+        ),
+        (vec!["inspect".into(), path(&not_a_bag)], "neither a bag folder nor an MCAP file", "file.h5"),
+        (
+            vec!["export".into(), "--bag".into(), bag, "--out".into(), path(&into_missing_folder)],
+            "the folder",
+            "no_such_folder does not exist",
+        ),
+    ];
+    for (args, names, says) in cases {
+        let out = Command::new(binary("trainer")).args(&args).output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {stderr}");
+        let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
+        assert_eq!(lines.len(), 1, "{args:?}: one line, not {stderr}");
+        assert!(lines[0].contains(names) && lines[0].contains(says), "{args:?}: {stderr}");
+        assert_eq!(lines[0].matches(says).count(), 1, "{args:?}: the cause once: {stderr}");
+        for internal in ["H5Fcreate", "o_flags", "Bad magic number", "panicked"] {
+            assert!(!lines[0].contains(internal), "{args:?}: library internals: {stderr}");
+        }
+    }
+}

@@ -15,12 +15,10 @@ pub use writer::{BagWriter, TopicId, TopicSpec, WriterOptions};
 
 #[derive(Debug, thiserror::Error)]
 pub enum BagError {
-    #[error("{path}: {source}")]
-    Io {
-        path: String,
-        #[source]
-        source: std::io::Error,
-    },
+    // The cause is part of the message and not also the error's source, so that a report that prints
+    // the chain (anyhow's `{:#}`) names it once.
+    #[error("{path}: {cause}")]
+    Io { path: String, cause: std::io::Error },
     #[error("{path}: damaged after {messages} messages, at byte {offset}: {reason}")]
     Corrupt { path: String, offset: u64, messages: usize, reason: String },
     #[error("cannot write {path}: {reason}")]

@@ -97,7 +97,14 @@ pub struct Bag {
 }
 
 fn io_err(path: &Path) -> impl Fn(std::io::Error) -> BagError + '_ {
-    move |source| BagError::Io { path: path.display().to_string(), source }
+    move |cause| BagError::Io { path: path.display().to_string(), cause }
+}
+
+fn starts_with_mcap_magic(path: &Path) -> std::io::Result<bool> {
+    use std::io::Read as _;
+    let mut head = Vec::with_capacity(mcap::MAGIC.len());
+    std::fs::File::open(path)?.take(mcap::MAGIC.len() as u64).read_to_end(&mut head)?;
+    Ok(head == mcap::MAGIC)
 }
 
 impl Bag {
@@ -107,6 +114,16 @@ impl Bag {
         if meta.is_file() {
             let compression =
                 if path.extension().is_some_and(|e| e == "zstd") { Compression::File } else { Compression::None };
+            // A lone file named like no MCAP storage file is judged by its first bytes: some other file
+            // (an HDF5 export, a YAML) is refused as such, not reported as a bag damaged at byte 0. A
+            // `.mcap` with a damaged start is still read and salvaged.
+            let named_mcap = path.to_string_lossy().ends_with(".mcap") || compression == Compression::File;
+            if !named_mcap && !starts_with_mcap_magic(path).map_err(io_err(path))? {
+                return Err(BagError::Unsupported(format!(
+                    "{} is neither a bag folder nor an MCAP file (it does not start with MCAP's magic bytes)",
+                    path.display()
+                )));
+            }
             return Ok(Bag {
                 path: path.to_path_buf(),
                 metadata: None,

@@ -100,7 +100,7 @@ impl BagWriter {
         if dir.exists() && std::fs::read_dir(dir).map(|mut d| d.next().is_some()).unwrap_or(true) {
             return Err(BagError::Write { path: dir.display().to_string(), reason: "exists and is not empty".into() });
         }
-        std::fs::create_dir_all(dir).map_err(|e| BagError::Io { path: dir.display().to_string(), source: e })?;
+        std::fs::create_dir_all(dir).map_err(|e| BagError::Io { path: dir.display().to_string(), cause: e })?;
         let name = dir.file_name().map_or_else(|| "bag".to_string(), |n| n.to_string_lossy().into_owned());
         let mut w = BagWriter {
             dir: dir.to_path_buf(),
@@ -125,7 +125,7 @@ impl BagWriter {
     fn open_file(&mut self) -> Result<(), BagError> {
         let file_name = format!("{}_{}.mcap", self.name, self.files.len());
         let path = self.dir.join(&file_name);
-        let file = File::create(&path).map_err(|e| BagError::Io { path: path.display().to_string(), source: e })?;
+        let file = File::create(&path).map_err(|e| BagError::Io { path: path.display().to_string(), cause: e })?;
         let options = mcap::WriteOptions::new()
             .profile("ros2")
             .library(concat!("aeris-bag ", env!("CARGO_PKG_VERSION")))
@@ -291,7 +291,7 @@ impl BagWriter {
         let path = self.dir.join("metadata.yaml");
         let text = serde_yaml::to_string(&info)
             .map_err(|e| BagError::Write { path: path.display().to_string(), reason: e.to_string() })?;
-        std::fs::write(&path, text).map_err(|e| BagError::Io { path: path.display().to_string(), source: e })?;
+        std::fs::write(&path, text).map_err(|e| BagError::Io { path: path.display().to_string(), cause: e })?;
         Ok(info)
     }
 }

@@ -110,7 +110,7 @@ impl BeamLabels {
             }
         }
         let labels = Self::compute(data, world, search, threads)?;
-        std::fs::create_dir_all(cache_dir).map_err(|source| LearnError::Io { path: cache_dir.into(), source })?;
+        std::fs::create_dir_all(cache_dir).map_err(|cause| LearnError::Io { path: cache_dir.into(), cause })?;
         labels.write(&path, &key)?;
         Ok((labels, path))
     }
@@ -154,12 +154,12 @@ impl BeamLabels {
         ]);
         let tmp = path.with_extension("tmp");
         safetensors::tensor::serialize_to_file(tensors, &Some(metadata), &tmp).map_err(|e| bad(format!("{e:?}")))?;
-        std::fs::rename(&tmp, path).map_err(|source| LearnError::Io { path: path.into(), source })
+        std::fs::rename(&tmp, path).map_err(|cause| LearnError::Io { path: path.into(), cause })
     }
 
     fn read(path: &Path, key: &str, data: &OfflineData) -> Result<Self, LearnError> {
         let bad = |reason: String| LearnError::Checkpoint { path: path.display().to_string(), reason };
-        let buffer = std::fs::read(path).map_err(|source| LearnError::Io { path: path.into(), source })?;
+        let buffer = std::fs::read(path).map_err(|cause| LearnError::Io { path: path.into(), cause })?;
         let (_, metadata) = SafeTensors::read_metadata(&buffer).map_err(|e| bad(format!("unreadable: {e:?}")))?;
         let meta = metadata.metadata().clone().unwrap_or_default();
         if meta.get("key").map(String::as_str) != Some(key) {

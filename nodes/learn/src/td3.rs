@@ -302,15 +302,15 @@ impl Td3Validation {
     pub fn save(&self, dir: &Path) -> Result<(), LearnError> {
         let path = dir.join(Self::FILE);
         let text =
-            serde_json::to_string_pretty(self).map_err(|source| LearnError::Json { path: path.clone(), source })?;
-        std::fs::write(&path, text).map_err(|source| LearnError::Io { path, source })
+            serde_json::to_string_pretty(self).map_err(|cause| LearnError::Json { path: path.clone(), cause })?;
+        std::fs::write(&path, text).map_err(|cause| LearnError::Io { path, cause })
     }
 
     /// Reads `dir/validation.json`; a missing, renamed or extra field is an error naming the file.
     pub fn load(dir: &Path) -> Result<Self, LearnError> {
         let path = dir.join(Self::FILE);
-        let text = std::fs::read_to_string(&path).map_err(|source| LearnError::Io { path: path.clone(), source })?;
-        serde_json::from_str(&text).map_err(|source| LearnError::Json { path, source })
+        let text = std::fs::read_to_string(&path).map_err(|cause| LearnError::Io { path: path.clone(), cause })?;
+        serde_json::from_str(&text).map_err(|cause| LearnError::Json { path, cause })
     }
 }
 

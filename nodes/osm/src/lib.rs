@@ -33,7 +33,7 @@ pub const EARTH_RADIUS_M: f64 = 6_371_008.8;
 /// `file name (SHA-256 …)`: how a scene names the extract it was cut from.
 pub fn source_of(path: &std::path::Path) -> Result<String, OsmError> {
     use sha2::{Digest, Sha256};
-    let bytes = std::fs::read(path).map_err(|source| OsmError::Io { path: path.display().to_string(), source })?;
+    let bytes = std::fs::read(path).map_err(|cause| OsmError::Io { path: path.display().to_string(), cause })?;
     let digest: String = Sha256::digest(&bytes).iter().map(|b| format!("{b:02x}")).collect();
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     Ok(format!("{name} (SHA-256 {digest})"))

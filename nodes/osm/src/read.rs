@@ -8,12 +8,9 @@ use std::path::Path;
 
 #[derive(Debug, thiserror::Error)]
 pub enum OsmError {
-    #[error("cannot read {path}: {source}")]
-    Io {
-        path: String,
-        #[source]
-        source: std::io::Error,
-    },
+    // The cause is in the message and not also the error's source (anyhow's `{:#}` would name it twice).
+    #[error("cannot read {path}: {cause}")]
+    Io { path: String, cause: std::io::Error },
     #[error("{path} is empty")]
     Empty { path: String },
     #[error("{path} is not a valid OSM PBF file: {message}")]
@@ -139,7 +136,7 @@ impl OsmData {
 /// when it starts with the bzip2 magic.
 pub fn read(path: &Path, filter: &RoadFilter) -> Result<OsmData, OsmError> {
     let shown = path.display().to_string();
-    let io = |source| OsmError::Io { path: shown.clone(), source };
+    let io = |cause| OsmError::Io { path: shown.clone(), cause };
     let mut file = std::fs::File::open(path).map_err(io)?;
     let mut magic = [0u8; 3];
     let got = file.read(&mut magic).map_err(io)?;

@@ -21,10 +21,12 @@ pub enum LearnError {
     Config(#[from] isac::ConfigError),
     #[error("libtorch: {}", torch_message(.0))]
     Torch(#[from] tch::TchError),
-    #[error("{}: {source}", .path.display())]
-    Io { path: std::path::PathBuf, source: std::io::Error },
-    #[error("{}: {source}", .path.display())]
-    Json { path: std::path::PathBuf, source: serde_json::Error },
+    // The cause is in the message and not also the error's source, so that a report printing the chain
+    // (anyhow's `{:#}`) names it once.
+    #[error("{}: {cause}", .path.display())]
+    Io { path: std::path::PathBuf, cause: std::io::Error },
+    #[error("{}: {cause}", .path.display())]
+    Json { path: std::path::PathBuf, cause: serde_json::Error },
     #[error(transparent)]
     Rollout(#[from] isac::RolloutError),
     #[error(transparent)]

@@ -36,15 +36,21 @@ pub struct Args {
 
 pub fn run(args: Args) -> Result<()> {
     let cfg = args.world.load()?;
+    let folder = args.out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    if !folder.is_dir() {
+        bail!("--out {}: the folder {} does not exist", args.out.display(), folder.display());
+    }
     let ds = load_dataset(&Bag::open(&args.bag)?, ReadMode::Strict, false)?;
     if ds.episodes.is_empty() {
         bail!("{} holds no complete episode to export", args.bag.display());
     }
     if cfg.num_uavs != ds.num_uavs {
         bail!(
-            "the world config has {} UAVs but {} was flown by {}: pass --uavs or --config",
+            "the world config has {} UAVs but {} was flown by {}: give --uavs {} (or a --config for {} UAVs)",
             cfg.num_uavs,
             args.bag.display(),
+            ds.num_uavs,
+            ds.num_uavs,
             ds.num_uavs
         );
     }
