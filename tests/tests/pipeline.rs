@@ -156,8 +156,11 @@ fn smoke_pipeline_runs_end_to_end_and_reports_every_method() {
         }
     }
     let unique: std::collections::BTreeSet<&String> = job_lines.iter().collect();
-    // TD3, the log, 18 trainings, 12 × 20 evaluations, the probe, the trajectory and the report.
-    assert_eq!((job_lines.len(), unique.len()), (1 + 1 + 18 + 12 * 20 + 2 + 1, job_lines.len()), "every job once");
+    // TD3, the log, its beam labels, 10 methods × 2 seeds of training, 12 settings × (20 runs, TD3, the
+    // heuristic) + 3 beam references of evaluation, the captured headroom, the probe, the trajectory and
+    // the report.
+    let expected = 1 + 1 + 1 + 10 * 2 + (12 * (10 * 2 + 2) + 3) + 1 + 2 + 1;
+    assert_eq!((job_lines.len(), unique.len()), (expected, job_lines.len()), "every job once");
     assert!(std::fs::read_to_string(slurm.join("submit.sh")).unwrap().contains("--dependency=afterok:"));
 
     let jobs = dir.path().join("jobs");
