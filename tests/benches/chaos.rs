@@ -63,22 +63,7 @@ fn main() {
         rows.push(report);
     }
     if seeds.len() > 1 {
-        let mut sweep = format!("{}\n", aeris_sitl::chaos::ChaosReport::SWEEP_HEADER);
-        for r in &rows {
-            sweep.push_str(&r.sweep_row());
-            sweep.push('\n');
-        }
-        let held = rows.iter().filter(|r| r.failures().is_empty()).count();
-        let faults: usize = rows.iter().map(|r| r.injected.iter().sum::<usize>()).sum();
-        let starts: usize = rows.iter().map(|r| r.world_starts).sum();
-        let lost: usize = rows.iter().map(|r| r.messages_lost).sum();
-        let unequal: usize = rows.iter().map(|r| r.return_mismatches).sum();
-        let wall: f64 = rows.iter().map(|r| r.wall_s).sum();
-        sweep.push_str(&format!(
-            "| all {} seeds | {faults} | {starts} | | | | {lost} | {unequal} | | | {wall:.0} | {held} of {} held |\n",
-            rows.len(),
-            rows.len()
-        ));
+        let sweep = aeris_sitl::chaos::ChaosReport::sweep_table(&rows);
         print!("\n{sweep}");
         if let Some(out) = &out {
             if let Err(e) = std::fs::create_dir_all(out).and_then(|_| std::fs::write(out.join("sweep.md"), &sweep)) {

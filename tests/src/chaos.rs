@@ -511,6 +511,27 @@ impl ChaosReport {
         UAV-slots on fallback | rejected / impostor sent | messages lost | bag returns unequal | episodes \
         flown again | processes left | wall s | checks |\n|---|---|---|---|---|---|---|---|---|---|---|---|";
 
+    /// A seed sweep's table: the header, one [`ChaosReport::sweep_row`] per run, and the totals.
+    pub fn sweep_table(rows: &[ChaosReport]) -> String {
+        let mut sweep = format!("{}\n", Self::SWEEP_HEADER);
+        for r in rows {
+            sweep.push_str(&r.sweep_row());
+            sweep.push('\n');
+        }
+        let held = rows.iter().filter(|r| r.failures().is_empty()).count();
+        let faults: usize = rows.iter().map(|r| r.injected.iter().sum::<usize>()).sum();
+        let starts: usize = rows.iter().map(|r| r.world_starts).sum();
+        let lost: usize = rows.iter().map(|r| r.messages_lost).sum();
+        let unequal: usize = rows.iter().map(|r| r.return_mismatches).sum();
+        let wall: f64 = rows.iter().map(|r| r.wall_s).sum();
+        sweep.push_str(&format!(
+            "| all {} seeds | {faults} | {starts} | | | | {lost} | {unequal} | | | {wall:.0} | {held} of {} held |\n",
+            rows.len(),
+            rows.len()
+        ));
+        sweep
+    }
+
     /// One row of a seed sweep: this run's faults and outcome, and whether every check held.
     pub fn sweep_row(&self) -> String {
         let failures = self.failures();
