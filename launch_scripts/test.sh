@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Runs every test of the workspace (unit, property, integration and SITL tests) after making sure the
-# set-up is in place, then the unit tests of the published RustDDS with our patches. Extra arguments go to
-# `cargo test` (e.g. `-p isac`) and leave RustDDS's tests out.
+# set-up is in place, then the unit tests of the published RustDDS and mcap with our patches. Extra
+# arguments go to `cargo test` (e.g. `-p isac`) and leave those out.
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$root"
@@ -15,9 +15,11 @@ fi
 status=0
 cargo test --workspace --release --locked "$@" || status=$?
 touch target/release/.aeris-tests-built
-# The unit tests the published RustDDS package ships, on its code with our patch series (PATCHED.md); with
-# arguments (a selection of the workspace's tests) they are left out.
+# The unit tests the published RustDDS and mcap packages ship, on their code with our patch series (each
+# crate's PATCHED.md); with arguments (a selection of the workspace's tests) they are left out.
 if [ "$#" -eq 0 ]; then
-    nodes/third_party/rustdds/patches/check.sh --unit-tests || status=$?
+    for crate in rustdds mcap; do
+        nodes/third_party/check-patches.sh "$crate" --unit-tests || status=$?
+    done
 fi
 exit "$status"

@@ -3,7 +3,7 @@
 //! and the run's logs under --out) and exits 1 if a target was missed (docs/benchmarks.md "Soak").
 //!
 //! Run: `cargo bench -p aeris-sitl --bench soak -- --episodes 5000 --out results/soak/DATE` (over an hour
-//! here); `--uavs M`, `--horizon T`, `--split-mb MB`, `--window-slots N`, `--sample-s S`.
+//! here); `--uavs M`, `--horizon T`, `--split-mb MB` (or `--no-split`: one file), `--window-slots N`, `--sample-s S`.
 
 use aeris_sitl::soak::{run, SoakConfig, SoakTargets};
 
@@ -17,7 +17,7 @@ fn main() {
         uavs: number("--uavs", 6.0) as usize,
         episodes: number("--episodes", 5000.0) as u64,
         horizon: number("--horizon", 200.0) as usize,
-        split_mb: number("--split-mb", 100.0) as u64,
+        split_mb: (!args.iter().any(|a| a == "--no-split")).then(|| number("--split-mb", 100.0) as u64),
         window_slots: number("--window-slots", 50_000.0) as u64,
         sample_s: number("--sample-s", 5.0),
         // Relative to the workspace root, not to tests/ where cargo runs a bench.

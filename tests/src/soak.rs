@@ -1,8 +1,8 @@
-//! A soak run: a real fleet over DDS for a long time, with every process sampled from /proc, and the
-//! targets an operator who leaves a fleet flying overnight checks. The world, M actors, a recorder that
-//! splits its bag and an `aeris-topic echo` subscriber run as separate processes; every `sample_s` seconds
-//! each one's RSS and CPU time, the slots done (from the world's metrics lines) and the bag's size are
-//! sampled, with the host's CPU time (busy and stolen by the hypervisor); at the end the world's per-slot
+//! A soak run: a real fleet over DDS for a long time, with every process sampled from /proc, and the targets
+//! an operator who leaves a fleet flying overnight checks. The world, M actors, a recorder (splitting its bag
+//! or writing one file) and an `aeris-topic echo` subscriber run as separate processes; every `sample_s`
+//! seconds each one's RSS and CPU time, the slots done (from the world's metrics lines) and the bag's size
+//! are sampled, with the host's CPU time (busy and stolen by the hypervisor); at the end the world's per-slot
 //! latencies and the bag's slot count are read. Windows are counted in slots, so the figures are ratios
 //! within one run; the actors' CPU time per slot (the same inference every slot) and the host's steal say
 //! whether the machine itself got slower.
@@ -19,8 +19,8 @@ pub struct SoakConfig {
     pub uavs: usize,
     pub episodes: u64,
     pub horizon: usize,
-    /// The recorder starts a new storage file every this many MB.
-    pub split_mb: u64,
+    /// The recorder starts a new storage file every this many MB (`None`: one file for the whole run).
+    pub split_mb: Option<u64>,
     /// Slots per window of the table.
     pub window_slots: u64,
     pub sample_s: f64,
@@ -70,7 +70,6 @@ struct Sample {
     procs: Vec<Option<ProcSample>>,
     host: Option<HostCpu>,
     bag_bytes: u64,
-    bag_files: usize,
 }
 
 /// A finished soak: what was sampled and what the targets say.
@@ -87,9 +86,9 @@ pub struct SoakReport {
     /// acknowledging, the stall one CI run hit.
     pub readers_set_aside: Vec<String>,
     pub wall_s: f64,
-    /// Slots before the steady state the targets are judged on: window 0, or up to the end of the window in
-    /// which the recorder started its second file, whichever is later (until its first split the recorder
-    /// holds the open file's chunk index, which it must write at the file's end, so it grows by design).
+    /// Slots before the steady state the targets are judged on: window 0 (start-up, discovery, the
+    /// allocator's first pages). A recorder's first split ends no growth: its chunk indexes wait for the
+    /// summary in a file, not in memory (patched mcap), so it is judged from window 1 on, split or not.
     pub warm_up_slots: u64,
     /// Per process: RSS growth per 100k slots after the warm-up window, relative to its RSS then.
     pub rss_growth: Vec<(String, f64)>,
@@ -122,11 +121,11 @@ fn host_cpu() -> Option<HostCpu> {
     Some(HostCpu { total: ticks.iter().sum(), steal: *ticks.get(7)? })
 }
 
-/// Bytes and number of files in `dir`.
-fn dir_usage(dir: &Path) -> (u64, usize) {
+/// Bytes of the files in `dir`.
+fn dir_usage(dir: &Path) -> u64 {
     let sizes: Vec<u64> = std::fs::read_dir(dir)
         .map_or_else(|_| Vec::new(), |e| e.flatten().filter_map(|e| e.metadata().ok()).map(|m| m.len()).collect());
-    (sizes.iter().sum(), sizes.len())
+    sizes.iter().sum()
 }
 
 /// The `p` quantile (ms) of unsorted latencies (µs).
@@ -166,8 +165,11 @@ pub fn run(config: SoakConfig) -> Result<SoakReport> {
     if bag.exists() {
         bail!("{} exists: a soak writes a new bag", bag.display());
     }
-    let split = config.split_mb.to_string();
-    let recorder_args = ["--uavs", &m, "--compress", "--split-mb", &split];
+    let split = config.split_mb.map(|mb| mb.to_string());
+    let mut recorder_args = vec!["--uavs", &m, "--compress"];
+    if let Some(mb) = &split {
+        recorder_args.extend(["--split-mb", mb]);
+    }
     let mut recorder = spawn_recorder(domain, &bag, &recorder_args, &out.join("recorder.log"))?;
     let echo = spawn_node("echo", "aeris-topic", domain, &["echo", "/world/state"], Path::new("/dev/null"))?;
     let actors = spawn_actors(domain, 0..config.uavs, ACTOR_RECORDED, &out);
@@ -191,14 +193,13 @@ pub fn run(config: SoakConfig) -> Result<SoakReport> {
     let (mut last_lines, mut last_progress) = (0, Instant::now());
     let status = loop {
         let lines = std::fs::read_to_string(&metrics).map_or(0, |t| t.lines().count() as u64);
-        let (bag_bytes, bag_files) = dir_usage(&bag);
+        let bag_bytes = dir_usage(&bag);
         samples.push(Sample {
             elapsed_s: started.elapsed().as_secs_f64(),
             slots: lines * config.horizon as u64,
             procs: pids.iter().map(|&p| proc_sample(p)).collect(),
             host: host_cpu(),
             bag_bytes,
-            bag_files,
         });
         if let Some(status) = world.try_wait()? {
             break status;
@@ -278,9 +279,7 @@ impl SoakReport {
     /// The growth and latency figures the targets are checked on, after the warm-up.
     fn measure(&mut self) {
         let w = self.config.window_slots;
-        // A second file in the bag folder means a split before this sample (metadata.yaml comes at the end).
-        let split_at = self.samples.iter().find(|s| s.bag_files >= 2).map(|s| s.slots);
-        self.warm_up_slots = split_at.map_or(w, |slots| (slots / w + 1) * w).max(w);
+        self.warm_up_slots = w;
         let warm = self.warm_up_slots;
         self.rss_growth = (0..self.names.len())
             .map(|i| {
@@ -418,7 +417,8 @@ impl SoakReport {
     pub fn table(&self) -> String {
         let c = &self.config;
         let mut s = String::new();
-        let _ = writeln!(s, "Soak: M = {}, {} episodes of {} slots, recorder --compress --split-mb {}, aeris-topic echo /world/state; {:.0} s wall\n", c.uavs, c.episodes, c.horizon, c.split_mb, self.wall_s);
+        let split = c.split_mb.map_or("one file".to_string(), |mb| format!("--split-mb {mb}"));
+        let _ = writeln!(s, "Soak: M = {}, {} episodes of {} slots, recorder --compress {split}, aeris-topic echo /world/state; {:.0} s wall\n", c.uavs, c.episodes, c.horizon, self.wall_s);
         let mut head = "| window (slots) | p50 ms | p99 ms | bag MB | host steal % | actor CPU ms/slot |".to_string();
         for n in &self.names {
             let _ = write!(head, " {n} MB / CPU % |");
@@ -595,8 +595,8 @@ mod tests {
     }
 
     /// A report of one world, one actor and a recorder over `windows` windows of 10k slots, sampled every
-    /// 1k slots: the recorder grows until its first split at 25k slots and is flat after; the actor's CPU
-    /// per slot is `actor_ms` per window; every window's latencies are `p99_ms`.
+    /// 1k slots: every RSS is flat, the recorder splits its bag at 25k slots; the actor's CPU per slot is
+    /// `actor_ms` per window; every window's latencies are `p99_ms`.
     fn report(windows: u64, actor_ms: &[f64], p99_ms: &[u64]) -> SoakReport {
         let w = 10_000;
         let mut actor_ticks = 0.0;
@@ -607,13 +607,11 @@ mod tests {
                 if k > 0 {
                     actor_ticks += actor_ms[window] * 1000.0 / 10.0;
                 }
-                let recorder_kb = 40_000 + 200 * slots.min(25_000) / 1000;
-                let procs = [50_000, 120_000, recorder_kb]
+                let procs = [50_000, 120_000, 40_000]
                     .map(|rss_kb| Some(ProcSample { rss_kb, cpu_ticks: actor_ticks as u64 }))
                     .to_vec();
                 let host = Some(HostCpu { total: 1000 * k, steal: k });
-                let bag_files = if slots >= 25_000 { 2 } else { 1 };
-                Sample { elapsed_s: k as f64, slots, procs, host, bag_bytes: 0, bag_files }
+                Sample { elapsed_s: k as f64, slots, procs, host, bag_bytes: 0 }
             })
             .collect();
         let latencies_us = (0..windows * w).map(|s| p99_ms[(s / w) as usize] * 1000).collect();
@@ -621,7 +619,7 @@ mod tests {
             uavs: 1,
             episodes: windows * 50,
             horizon: 200,
-            split_mb: 1,
+            split_mb: Some(1),
             window_slots: w,
             sample_s: 1.0,
             out: None,
@@ -650,43 +648,43 @@ mod tests {
     }
 
     #[test]
-    fn the_warm_up_lasts_until_the_window_after_the_recorders_first_split() {
-        let r = report(6, &[0.2; 6], &[5; 6]);
-        assert_eq!(r.warm_up_slots, 30_000);
+    fn a_recorder_that_grows_until_its_first_split_misses_the_target() {
+        let mut r = report(6, &[0.2; 6], &[5; 6]);
+        assert_eq!(r.warm_up_slots, 10_000);
         assert!(r.failures().is_empty(), "{:?}", r.failures());
-        // Judged from window 0 on, the recorder's growth before its split would miss the target.
-        let mut early = report(6, &[0.2; 6], &[5; 6]);
-        early.samples.iter_mut().for_each(|s| s.bag_files = 1);
-        early.measure();
-        assert_eq!(early.warm_up_slots, 10_000);
-        assert!(early.failures().iter().any(|f| f.starts_with("recorder")), "{:?}", early.failures());
+        // 200 B a slot until the split at 25k slots (an unpatched mcap's chunk indexes), flat after.
+        for s in &mut r.samples {
+            s.procs[2] = Some(ProcSample { rss_kb: 40_000 + 200 * s.slots.min(25_000) / 1000, cpu_ticks: 0 });
+        }
+        r.measure();
+        assert!(r.failures().iter().any(|f| f.starts_with("recorder")), "{:?}", r.failures());
     }
 
     #[test]
     fn a_slower_machine_excuses_only_its_own_share_of_the_latency() {
         // The host ran the same inference 1.6 times slower in the last window, and p99 rose 1.6 times.
-        let r = report(6, &[0.2, 0.2, 0.2, 0.2, 0.2, 0.32], &[5, 5, 5, 5, 5, 8]);
+        let r = report(6, &[0.2, 0.2, 0.2, 0.2, 0.32, 0.32], &[5, 5, 5, 5, 8, 8]);
         assert!((r.machine_slowdown - 1.6).abs() < 1e-6, "{}", r.machine_slowdown);
         assert!(r.failures().is_empty(), "{:?}", r.failures());
         // The same rise on a machine that did not slow is the fleet's own drift.
-        let r = report(6, &[0.2; 6], &[5, 5, 5, 5, 5, 8]);
+        let r = report(6, &[0.2; 6], &[5, 5, 5, 5, 8, 8]);
         assert!(r.failures().iter().any(|f| f.starts_with("p99")), "{:?}", r.failures());
         // A machine that got faster does not make the target stricter.
-        let r = report(6, &[0.2, 0.2, 0.2, 0.2, 0.2, 0.1], &[5, 5, 5, 5, 5, 6]);
+        let r = report(6, &[0.2, 0.2, 0.2, 0.2, 0.1, 0.1], &[5, 5, 5, 5, 6, 6]);
         assert!(r.failures().is_empty(), "{:?}", r.failures());
     }
 
     #[test]
     fn one_noisy_window_is_not_a_drift_but_a_later_half_that_is_slower_throughout_is() {
-        // Warm-up ends at 30k slots: windows 3 and 4 are the earlier half, 6 and 7 the later.
+        // Warm-up ends at 10k slots: windows 1 to 3 are the earlier half, 5 to 7 the later.
         let r = report(8, &[0.2; 8], &[5, 5, 5, 5, 5, 5, 5, 11]);
-        assert_eq!((r.early_window, r.late_window), (3, 6));
+        assert_eq!((r.early_window, r.late_window), (1, 5));
         assert!(r.failures().is_empty(), "{:?}", r.failures());
-        let r = report(8, &[0.2; 8], &[5, 5, 5, 5, 5, 5, 8, 8]);
+        let r = report(8, &[0.2; 8], &[5, 5, 5, 5, 5, 8, 8, 8]);
         assert!(r.failures().iter().any(|f| f.starts_with("p99")), "{:?}", r.failures());
         // A noisy window in the earlier half does not raise the baseline a drift is judged against.
-        let r = report(8, &[0.2; 8], &[5, 5, 5, 11, 5, 5, 7, 7]);
-        assert_eq!((r.early_window, r.p99_early_ms), (4, 5.0));
+        let r = report(8, &[0.2; 8], &[5, 11, 5, 5, 5, 7, 7, 7]);
+        assert_eq!((r.early_window, r.p99_early_ms), (2, 5.0));
         assert!(r.failures().iter().any(|f| f.starts_with("p99")), "{:?}", r.failures());
     }
 
@@ -700,10 +698,10 @@ mod tests {
 
     #[test]
     fn the_five_minute_targets_pass_a_tail_half_as_slow_again_and_miss_one_that_doubles() {
-        let mut r = report(6, &[0.2; 6], &[5, 5, 5, 5, 5, 8]);
+        let mut r = report(6, &[0.2; 6], &[5, 5, 5, 5, 8, 8]);
         r.config.targets = SoakTargets::FIVE_MINUTES;
         assert!(r.failures().is_empty(), "{:?}", r.failures());
-        let mut r = report(6, &[0.2; 6], &[5, 5, 5, 5, 5, 11]);
+        let mut r = report(6, &[0.2; 6], &[5, 5, 5, 5, 11, 11]);
         r.config.targets = SoakTargets::FIVE_MINUTES;
         assert!(r.failures().iter().any(|f| f.starts_with("p99")), "{:?}", r.failures());
         assert!(r.table().contains("(at most 2)"), "{}", r.table());

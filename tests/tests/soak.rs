@@ -1,5 +1,5 @@
 //! The soak's five-minute variant (docs/benchmarks.md "Soak"): a 6-UAV fleet over DDS with a recorder that
-//! splits its bag every 20 MB and an echo subscriber, 600 episodes of 200 slots, checked as the hour-long
+//! splits its bag every 20 MB (and once more writing one file) and an echo subscriber, 600 episodes of 200 slots, checked as the hour-long
 //! run is (RSS growth after warm-up, the later half's p99 against the earlier half's, each by its
 //! quietest window, over the machine's slowdown, no fallbacks, no reader set aside, as many slots in the
 //! bag as the world stepped), with the limits a shared 2-core machine can judge in five minutes (`SoakTargets::FIVE_MINUTES`: RSS 15% per 100k slots, p99 ×2), not
@@ -9,14 +9,14 @@ use aeris_sitl::soak::{heap_troughs_kb, run, SoakConfig, SoakTargets};
 use aeris_sitl::{fleet_lock, spawn_actor, spawn_world, unique_domain, TempDir};
 use std::time::Duration;
 
-#[test]
-fn a_five_minute_soak_grows_no_process_slows_no_slot_and_loses_no_slot() {
+/// The five-minute soak with the recorder splitting its bag every `split_mb` MB, or writing one file.
+fn five_minute_soak(split_mb: Option<u64>) {
     let _lock = fleet_lock();
     let config = SoakConfig {
         uavs: 6,
         episodes: 600,
         horizon: 200,
-        split_mb: 20,
+        split_mb,
         window_slots: 20_000,
         sample_s: 2.0,
         out: None,
@@ -28,6 +28,18 @@ fn a_five_minute_soak_grows_no_process_slows_no_slot_and_loses_no_slot() {
     assert_eq!(report.world_slots, 120_000);
     let failures = report.failures();
     assert!(failures.is_empty(), "missed: {failures:?}");
+}
+
+#[test]
+fn a_five_minute_soak_grows_no_process_slows_no_slot_and_loses_no_slot() {
+    five_minute_soak(Some(20));
+}
+
+/// Without splitting, an unpatched mcap writer kept every chunk's index until the file's end: the recorder
+/// grew by about 200 B a slot (about 50% per 100k slots here), far above the 15%.
+#[test]
+fn a_five_minute_soak_recording_one_file_grows_no_process() {
+    five_minute_soak(None);
 }
 
 /// What a world keeps per episode: 20,000 one-slot episodes, paced at 2,000 a second, against one heuristic

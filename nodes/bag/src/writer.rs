@@ -1,6 +1,7 @@
 //! Writes a rosbag2 bag as ROS 2 Jazzy does: a folder with `metadata.yaml` (version 9) and MCAP storage
 //! (profile `ros2`, `ros2msg` schemas, `cdr` channels with QoS and type-hash metadata). Chunks are closed
-//! every `flush_every` messages or `flush_interval`, so a writer killed with SIGKILL loses at most that.
+//! every `flush_every` messages or `flush_interval`, so a writer killed with SIGKILL loses at most that;
+//! the chunks' indexes wait for the summary in a temporary file, so memory does not grow with the bag.
 
 use crate::metadata::{
     qos_text, BagInfo, FileInfo, Metadata, Nanoseconds, QosField, QosProfile, StartingTime, TopicInfo, TopicMetadata,
@@ -130,7 +131,13 @@ impl BagWriter {
             .profile("ros2")
             .library(concat!("aeris-bag ", env!("CARGO_PKG_VERSION")))
             .compression(if self.options.compress { Some(mcap::Compression::Zstd) } else { None });
-        let writer = options.create(BufWriter::new(file)).map_err(mcap_err(&path))?;
+        let mut writer = options.create(BufWriter::new(file)).map_err(mcap_err(&path))?;
+        // One index per chunk, and a chunk every `flush_every` messages: kept in memory they would grow
+        // the recorder by ~14 bytes a message. An unlinked file beside the bag holds them until the
+        // summary is written, and a crash leaves nothing of it behind.
+        let spill = tempfile::tempfile_in(&self.dir)
+            .map_err(|e| BagError::Io { path: self.dir.display().to_string(), cause: e })?;
+        writer.spill_chunk_indexes(spill).map_err(mcap_err(&path))?;
         self.writer = Some(writer);
         self.files.push(FileStats { path: file_name, ..Default::default() });
         self.bytes_in_file = 0;
