@@ -1,0 +1,85 @@
+//! What `echo` and `hz` share: an AERIS topic named as the user named it, subscribed with its message
+//! type, each message handed to the subcommand's [`Sink`] until a count, a timeout or Ctrl-C.
+
+use aeris_msgs::contract::{Topic, TopicVisitor};
+use aeris_msgs::RosMessage;
+use aeris_ros::{qos, RosNode, Shutdown};
+use anyhow::Result;
+use futures::StreamExt;
+use std::time::{Duration, Instant};
+
+/// What a subcommand does with each message of the topic.
+pub trait Sink {
+    fn take<M: serde::Serialize>(&mut self, msg: &M) -> Result<()>;
+}
+
+/// The contract topic `topic` names in any fleet namespace (`/fleet_a/uav0/action`), or relative to this
+/// node's namespace (`uav0/action`), for its message type.
+pub fn known_topic(topic: &str) -> Result<Topic> {
+    let absolute = if topic.starts_with('/') { topic.to_string() } else { format!("/{topic}") };
+    Topic::parse_namespaced(&absolute)
+        .map(|(_, t)| t)
+        .ok_or_else(|| anyhow::anyhow!("`{topic}` is not an AERIS topic (known: {})", aeris_msgs::contract::KNOWN))
+}
+
+/// Subscribes to one AERIS topic with its message type and hands each message to a [`Sink`].
+pub struct Receive<'a, S> {
+    pub node: &'a mut RosNode,
+    /// The topic as the user named it (resolved in this node's namespace).
+    pub name: &'a str,
+    pub count: Option<usize>,
+    pub timeout: Option<Duration>,
+    pub sink: S,
+}
+
+impl<S: Sink> TopicVisitor for Receive<'_, S> {
+    type Output = Result<()>;
+    fn visit<M: RosMessage + 'static>(self, _: Topic) -> Result<()> {
+        receive::<M, S>(self.node, self.name, self.count, self.timeout, self.sink)
+    }
+}
+
+fn receive<M: RosMessage + 'static, S: Sink>(
+    node: &mut RosNode,
+    topic: &str,
+    count: Option<usize>,
+    timeout: Option<Duration>,
+    mut sink: S,
+) -> Result<()> {
+    // A volatile reader matches both volatile and latched writers.
+    let sub = node.subscription::<M>(topic, qos::reliable_volatile())?;
+    let spinner = node.spinner()?;
+    let executor = smol::Executor::new();
+    executor.spawn(spinner).detach();
+    let started = Instant::now();
+    smol::block_on(executor.run(async {
+        let mut stream = std::pin::pin!(sub.async_stream());
+        let mut seen = 0;
+        // `echo` may watch a fleet for hours.
+        let mut release_memory = aeris_ros::memory::ReleaseEvery::new(Duration::from_secs(1));
+        loop {
+            release_memory.tick();
+            if count.is_some_and(|c| seen >= c) || Shutdown::requested() {
+                return Ok(());
+            }
+            let left = timeout.map(|t| t.saturating_sub(started.elapsed()));
+            if left == Some(Duration::ZERO) {
+                return Ok(());
+            }
+            let wait = left.unwrap_or(Duration::from_millis(200)).min(Duration::from_millis(200));
+            let next = smol::future::or(async { Some(stream.next().await) }, async {
+                smol::Timer::after(wait).await;
+                None
+            });
+            match next.await {
+                None => continue,
+                Some(None) => return Ok(()),
+                Some(Some(Ok((msg, _)))) => {
+                    sink.take(&msg)?;
+                    seen += 1;
+                }
+                Some(Some(Err(e))) => eprintln!("undecodable {}: {e:?}", M::type_name()),
+            }
+        }
+    }))
+}
