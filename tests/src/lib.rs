@@ -168,7 +168,10 @@ impl Drop for ChildGuard {
 
 /// Runs a binary to completion with a deadline, returning its stdout; fails on a non-zero exit.
 pub fn run_to_end(name: &str, args: &[&str], deadline: Duration) -> Result<String> {
-    let out_path = std::env::temp_dir().join(format!("aeris-{}-{}.out", name, std::process::id()));
+    // One file per call: tests of one binary run in parallel, and may run the same program at once.
+    static CALLS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let call = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let out_path = std::env::temp_dir().join(format!("aeris-{}-{}-{call}.out", name, std::process::id()));
     let out_file = std::fs::File::create(&out_path)?;
     let mut guard =
         ChildGuard::spawn(name, Command::new(binary(name)).args(args).stdout(out_file).stderr(Stdio::inherit()))?;

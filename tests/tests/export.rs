@@ -105,3 +105,28 @@ fn exporting_with_the_wrong_fleet_size_names_both() {
     assert!(stderr.contains("4 UAVs") && stderr.contains("flown by 3"), "{stderr}");
     assert!(!out.exists(), "nothing written");
 }
+
+#[test]
+fn a_bag_cut_by_a_crash_exports_its_complete_episodes_with_salvage() {
+    let dir = TempDir::new("export_cut").unwrap();
+    let sample = workspace_root().join("bags/sample_heuristic_m3");
+    let file = std::fs::read_dir(&sample)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.extension().is_some_and(|x| x == "mcap"))
+        .unwrap();
+    let bytes = std::fs::read(&file).unwrap();
+    // Two thirds of the file, as a recorder killed mid-run leaves it (no summary, no metadata.yaml).
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
+    let out = dir.path().join("log.h5");
+    let args = ["export", "--bag", cut.to_str().unwrap(), "--out", out.to_str().unwrap(), "--uavs", "3"];
+    let strict = Command::new(binary("trainer")).args(args).output().unwrap();
+    assert_eq!(strict.status.code(), Some(1), "a cut bag is refused without --salvage");
+    assert!(!out.exists(), "nothing written");
+    let said = run_to_end("trainer", &[&args[..], &["--salvage"]].concat(), Duration::from_secs(120)).unwrap();
+    let ds = load_dataset(&Bag::open(&cut).unwrap(), ReadMode::Salvage, false).unwrap();
+    assert!(!ds.episodes.is_empty() && ds.episodes.len() < 3, "{} complete episodes in the cut", ds.episodes.len());
+    let expected = format!("{} transitions of {} episodes", ds.transitions(), ds.episodes.len());
+    assert!(said.contains(&expected) && said.contains(&ds.digest()), "{said}");
+}

@@ -32,6 +32,10 @@ pub struct Args {
     /// The world the log was flown in, stored as the `world_config` attribute.
     #[command(flatten)]
     world: WorldArgs,
+    /// Read a damaged bag (one cut by a crash) as far as it goes instead of refusing it, as `train
+    /// --salvage` does: its complete episodes are exported.
+    #[arg(long)]
+    salvage: bool,
 }
 
 pub fn run(args: Args) -> Result<()> {
@@ -40,7 +44,11 @@ pub fn run(args: Args) -> Result<()> {
     if !folder.is_dir() {
         bail!("--out {}: the folder {} does not exist", args.out.display(), folder.display());
     }
-    let ds = load_dataset(&Bag::open(&args.bag)?, ReadMode::Strict, false)?;
+    let mode = if args.salvage { ReadMode::Salvage } else { ReadMode::Strict };
+    let ds = load_dataset(&Bag::open(&args.bag)?, mode, false)?;
+    if !ds.report.incomplete.is_empty() {
+        eprintln!("trainer: {} incomplete episode(s) in the bag left out", ds.report.incomplete.len());
+    }
     if ds.episodes.is_empty() {
         bail!("{} holds no complete episode to export", args.bag.display());
     }
