@@ -467,3 +467,25 @@ fn sigint_stops_every_node_cleanly() {
     let reports = read_reports(&metrics).unwrap();
     assert!(!reports.is_empty() && reports.len() < 50, "{} episodes", reports.len());
 }
+
+/// A fleet missing an actor says how many actors it heard as they come, starts when its start-up timeout
+/// fires, and names the UAV it never heard, which then falls back in every slot.
+#[test]
+fn the_start_up_timeout_names_the_actors_it_never_heard() {
+    let _lock = fleet_lock();
+    let dir = TempDir::new("startup").unwrap();
+    let domain = unique_domain();
+    let _actors = spawn_actors(domain, 0..2, &[], dir.path());
+    let metrics = dir.path().join("metrics.jsonl");
+    let mut args = world_args(3, 1, 5, 3, 200, &metrics);
+    args.extend(["--startup-timeout-s".to_string(), "10".to_string()]);
+    let log = dir.path().join("world.log");
+    let mut world = spawn_world(domain, &args, &log).unwrap();
+    let status = world.wait_for(Duration::from_secs(120)).unwrap();
+    let text = std::fs::read_to_string(&log).unwrap_or_default();
+    assert!(status.success(), "{text}");
+    assert!(text.contains("2 of 3 actors discovered"), "{text}");
+    assert!(text.contains("1 of 3 actors never discovered within 10 s: UAV 2 "), "{text}");
+    let reports = read_reports(&metrics).unwrap();
+    assert!(reports[0].fallback_timeout >= 3, "UAV 2 falls back in each of the 3 slots: {:?}", reports[0]);
+}

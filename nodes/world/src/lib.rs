@@ -217,22 +217,38 @@ pub fn run(params: WorldNodeParams, ros: &RosArgs, mut on_episode: impl FnMut(&E
     done
 }
 
-/// Waits until every actor's observation reader and action writer matched ours, or the startup timeout.
-async fn wait_for_actors(node: &RosNode, io: &Io, timeout: Duration, recorder: bool) -> bool {
+/// Waits until every actor's observation reader and action writer matched ours (and, with a recorder,
+/// the recorder's readers), or the startup timeout; says "k of M actors discovered" as that count grows
+/// (at most once a second), so a large fleet's start-up is not silent. Returns the UAVs never heard.
+async fn wait_for_actors(node: &RosNode, io: &Io, timeout: Duration, recorder: bool) -> Vec<usize> {
     let start = Instant::now();
     let readers = if recorder { 2 } else { 1 };
+    let m = io.observations.len();
+    let (mut said, mut said_at) = (0, Instant::now());
     loop {
-        let matched = io.observations.iter().all(|p| p.get_subscription_count(node) >= readers)
-            && io.actions.iter().all(|s| s.get_publisher_count(&node.node) > 0)
-            && (!recorder
-                || (io.state.get_subscription_count(node) > 0
-                    && io.episode.get_subscription_count(node) > 0
-                    && io.clock.get_subscription_count(node) > 0));
-        if matched {
-            return true;
+        let missing: Vec<usize> = (0..m)
+            .filter(|&u| {
+                io.observations[u].get_subscription_count(node) < readers
+                    || io.actions[u].get_publisher_count(&node.node) == 0
+            })
+            .collect();
+        let recorder_matched = !recorder
+            || (io.state.get_subscription_count(node) > 0
+                && io.episode.get_subscription_count(node) > 0
+                && io.clock.get_subscription_count(node) > 0);
+        if missing.is_empty() && recorder_matched {
+            return missing;
         }
         if start.elapsed() >= timeout || Shutdown::requested() {
-            return false;
+            if !recorder_matched {
+                tracing::warn!("no recorder matched /world/state, /world/episode and /clock within {timeout:?}");
+            }
+            return missing;
+        }
+        let heard = m - missing.len();
+        if heard > said && said_at.elapsed() >= Duration::from_secs(1) {
+            tracing::info!("{heard} of {m} actors discovered");
+            (said, said_at) = (heard, Instant::now());
         }
         smol::Timer::after(Duration::from_millis(10)).await;
     }
@@ -265,10 +281,16 @@ async fn lockstep(
         None => None,
     };
     let last_episode = params.first_episode + params.episodes;
-    if !wait_for_actors(node, io, Duration::from_secs_f64(params.startup_timeout_s), params.wait_for_recorder).await {
+    let startup = Duration::from_secs_f64(params.startup_timeout_s);
+    let never_heard = wait_for_actors(node, io, startup, params.wait_for_recorder).await;
+    if !never_heard.is_empty() {
+        let uavs: Vec<String> = never_heard.iter().map(usize::to_string).collect();
         tracing::warn!(
-            "not every actor was discovered within {} s: starting anyway, missing UAVs get the fallback",
-            params.startup_timeout_s
+            "{} of {m} actors never discovered within {} s: UAV {} (no observation reader or action writer \
+             of theirs matched); starting anyway, they get the fallback",
+            never_heard.len(),
+            params.startup_timeout_s,
+            uavs.join(", ")
         );
     }
     tracing::info!("running episodes {first_episode}..{last_episode}");
