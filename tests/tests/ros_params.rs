@@ -42,7 +42,7 @@ fn a_running_world_and_actor_answer_the_parameter_services() {
     };
     assert_eq!(get("/world", "world.num_uavs"), "Integer value is: 1");
     assert_eq!(get("/world", "world.reward.collision"), "Double value is: 7.5", "the -p override, as resolved");
-    assert_eq!(get("/world", "real_time_factor"), "Double value is: 10");
+    assert_eq!(get("/world", "real_time_factor"), "Double value is: 10.0", "as ros2 param get prints a double");
 
     let (ok, names, err) = aeris_topic(domain, &["param", "list", "/uav0/actor"]);
     assert!(ok, "{err}");
