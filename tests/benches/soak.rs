@@ -3,7 +3,8 @@
 //! and the run's logs under --out) and exits 1 if a target was missed (docs/benchmarks.md "Soak").
 //!
 //! Run: `cargo bench -p aeris-sitl --bench soak -- --episodes 5000 --out results/soak/DATE` (over an hour
-//! here); `--uavs M`, `--horizon T`, `--split-mb MB` (or `--no-split`: one file), `--window-slots N`, `--sample-s S`.
+//! here); `--uavs M`, `--horizon T`, `--split-mb MB` (or `--no-split`: one file), `--window-slots N`,
+//! `--sample-s S`.
 
 use aeris_sitl::soak::{run, SoakConfig, SoakTargets};
 

@@ -33,6 +33,17 @@ pub enum ReadMode {
     Salvage,
 }
 
+impl ReadMode {
+    /// The mode a command's `--salvage` flag asks for.
+    pub fn salvaging(salvage: bool) -> ReadMode {
+        if salvage {
+            ReadMode::Salvage
+        } else {
+            ReadMode::Strict
+        }
+    }
+}
+
 /// What reading one storage file gave.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FileReport {

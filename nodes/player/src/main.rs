@@ -145,7 +145,7 @@ fn run() -> Result<()> {
     let filter = flags.regex.as_deref().map(regex::Regex::new).transpose().context("bad --regex")?;
     Shutdown::install()?;
     let bag = Bag::open(&flags.bag).with_context(|| format!("opening {}", flags.bag.display()))?;
-    let mode = if flags.salvage { ReadMode::Salvage } else { ReadMode::Strict };
+    let mode = ReadMode::salvaging(flags.salvage);
     let (mut messages, report) = bag.read_all(mode).with_context(|| format!("reading {}", flags.bag.display()))?;
     if !report.is_complete() {
         eprintln!("player: {}", report.describe());

@@ -44,11 +44,8 @@ pub fn run(args: Args) -> Result<()> {
     if !folder.is_dir() {
         bail!("--out {}: the folder {} does not exist", args.out.display(), folder.display());
     }
-    let mode = if args.salvage { ReadMode::Salvage } else { ReadMode::Strict };
-    let ds = load_dataset(&Bag::open(&args.bag)?, mode, false)?;
-    if !ds.report.incomplete.is_empty() {
-        eprintln!("trainer: {} incomplete episode(s) in the bag left out", ds.report.incomplete.len());
-    }
+    let ds = load_dataset(&Bag::open(&args.bag)?, ReadMode::salvaging(args.salvage), false)?;
+    crate::train_cmd::say_incomplete(&ds, false);
     if ds.episodes.is_empty() {
         bail!("{} holds no complete episode to export", args.bag.display());
     }

@@ -120,7 +120,7 @@ pub fn run(args: Args) -> Result<()> {
     let world = args.world.load()?;
     let opened =
         aeris_bag::reader::Bag::open(&args.bag).with_context(|| format!("opening bag {}", args.bag.display()))?;
-    let mode = if args.salvage { aeris_bag::reader::ReadMode::Salvage } else { aeris_bag::reader::ReadMode::Strict };
+    let mode = aeris_bag::reader::ReadMode::salvaging(args.salvage);
     let dataset = aeris_bag::dataset::load_dataset(&opened, mode, false)
         .with_context(|| format!("reading {}", args.bag.display()))?;
     let mut data = OfflineData::new(&dataset, cfg.validation_fraction, 1)?;

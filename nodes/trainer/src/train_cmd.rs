@@ -106,17 +106,22 @@ impl ProgressTopic {
     }
 }
 
-pub fn load_data(bag: &Path, salvage: bool, keep_incomplete: bool, cfg: &OfflineConfig) -> Result<OfflineData> {
-    let opened = Bag::open(bag).with_context(|| format!("opening bag {}", bag.display()))?;
-    let mode = if salvage { ReadMode::Salvage } else { ReadMode::Strict };
-    let dataset = load_dataset(&opened, mode, keep_incomplete).with_context(|| format!("reading {}", bag.display()))?;
+/// Says on stderr how many incomplete episodes the bag held, and whether the dataset `kept` them.
+pub fn say_incomplete(dataset: &aeris_bag::Dataset, kept: bool) {
     if !dataset.report.incomplete.is_empty() {
         eprintln!(
             "trainer: {} incomplete episode(s) in the bag {}",
             dataset.report.incomplete.len(),
-            if keep_incomplete { "kept" } else { "dropped" }
+            if kept { "kept" } else { "dropped" }
         );
     }
+}
+
+pub fn load_data(bag: &Path, salvage: bool, keep_incomplete: bool, cfg: &OfflineConfig) -> Result<OfflineData> {
+    let opened = Bag::open(bag).with_context(|| format!("opening bag {}", bag.display()))?;
+    let dataset = load_dataset(&opened, ReadMode::salvaging(salvage), keep_incomplete)
+        .with_context(|| format!("reading {}", bag.display()))?;
+    say_incomplete(&dataset, keep_incomplete);
     OfflineData::new(&dataset, cfg.validation_fraction, cfg.seed)
         .with_context(|| format!("building the dataset of {}", bag.display()))
 }
