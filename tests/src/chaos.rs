@@ -7,6 +7,7 @@
 //! every episode and every recorded slot, and checks that no process is left.
 //! The same seed draws the same schedule (printed, and written beside the table), so a failure replays.
 
+use crate::accounting::{Accounting, Ledgers};
 use crate::linkemu::{Burst, Impairment};
 use crate::netns::HostFleet;
 use crate::{binary, read_reports, rogue, ChildGuard};
@@ -182,8 +183,13 @@ pub struct ChaosReport {
     pub world_slots: usize,
     pub bag_slots: usize,
     pub fallbacks: u64,
+    /// Actions rejected in the episodes the world committed (its metrics).
     pub rejected: u64,
-    pub impostor_sent: usize,
+    /// Every sample the impostors wrote, every action sample of the actors a world judged or the link
+    /// carried towards it, every state a world published: each with its fate ([`crate::accounting`]).
+    pub impostor_messages: Accounting,
+    pub action_messages: Accounting,
+    pub state_messages: Accounting,
     /// (episode, slot) states of completed episodes missing from the bag, plus missing episode summaries.
     pub messages_lost: usize,
     /// Completed episodes whose per-slot rewards in the bag do not sum to the world's return.
@@ -207,9 +213,11 @@ struct Fleet {
     out: PathBuf,
     config: ChaosConfig,
     world_starts: usize,
+    /// When each world process ran: from its start to its kill or exit.
+    worlds_up: Vec<(Instant, Option<Instant>)>,
     restarts: usize,
     /// Per planned index: the impostor's stop flag and thread.
-    impostors: Vec<(usize, Arc<AtomicBool>, std::thread::JoinHandle<Result<usize>>)>,
+    impostors: Vec<(usize, Arc<AtomicBool>, std::thread::JoinHandle<Result<rogue::Sent>>)>,
 }
 
 impl Fleet {
@@ -225,7 +233,8 @@ impl Fleet {
         cmd.args(["--uavs", &c.uavs.to_string(), "--episodes", &c.episodes.to_string()])
             .args(["--horizon", &c.horizon.to_string(), "--seed", &c.seed.to_string()])
             .args(["--timeout-ms", &c.timeout_ms.to_string(), "--real-time-factor", &c.slots_per_s.to_string()])
-            .args(["--metrics", &self.out.join("metrics.jsonl").display().to_string()]);
+            .args(["--metrics", &self.out.join("metrics.jsonl").display().to_string()])
+            .args(["--ledger", &self.out.join(format!("ledger{n}.jsonl")).display().to_string()]);
         if n > 0 {
             cmd.arg("--resume");
         }
@@ -234,8 +243,16 @@ impl Fleet {
             .stdout(log.try_clone()?)
             .stderr(log);
         self.world = Some(ChildGuard::spawn("world", &mut cmd)?);
+        self.worlds_up.push((Instant::now(), None));
         self.world_starts += 1;
         Ok(())
+    }
+
+    /// Notes that the running world process is gone (killed, or exited).
+    fn world_ended(&mut self) {
+        if let Some((_, end @ None)) = self.worlds_up.last_mut() {
+            *end = Some(Instant::now());
+        }
     }
 
     fn begin(&mut self, index: usize, fault: &Fault, lasting: Duration) -> Result<()> {
@@ -247,6 +264,7 @@ impl Fleet {
             Fault::KillWorld => {
                 if let Some(mut world) = self.world.take() {
                     world.kill();
+                    self.world_ended();
                 }
             }
             Fault::LossBurst { host } => {
@@ -306,6 +324,7 @@ pub fn run(config: ChaosConfig) -> Result<ChaosReport> {
     let planned = schedule(&config);
     let domain = crate::unique_domain();
     let hosts = HostFleet::start_emulated("c", config.uavs, domain, config.seed, true);
+    hosts.emulator().track_samples();
     let out = config.out.clone().unwrap_or_else(|| hosts.dir.path().to_path_buf());
     std::fs::create_dir_all(&out)?;
     let bag = out.join("bag");
@@ -329,6 +348,7 @@ pub fn run(config: ChaosConfig) -> Result<ChaosReport> {
         out: out.clone(),
         config: config.clone(),
         world_starts: 0,
+        worlds_up: Vec::new(),
         restarts: 0,
         impostors: Vec::new(),
     };
@@ -355,6 +375,7 @@ pub fn run(config: ChaosConfig) -> Result<ChaosReport> {
                     bail!("the world failed ({status}): see {}", out.join(format!("world{n}.log")).display());
                 }
                 fleet.world = None;
+                fleet.world_ended();
                 if !active.iter().any(|&i| planned[i].fault == Fault::KillWorld) {
                     break;
                 }
@@ -385,10 +406,10 @@ pub fn run(config: ChaosConfig) -> Result<ChaosReport> {
             ref fault => fleet.end(i, fault)?,
         }
     }
-    let mut impostor_sent = 0;
+    let mut impostor_log = Vec::new();
     for (_, stop, thread) in std::mem::take(&mut fleet.impostors) {
         stop.store(true, Ordering::SeqCst);
-        impostor_sent += thread.join().map_err(|_| anyhow::anyhow!("an impostor thread panicked"))??;
+        impostor_log.push(thread.join().map_err(|_| anyhow::anyhow!("an impostor thread panicked"))??);
     }
     fleet.recorder.interrupt_and_wait(Duration::from_secs(60)).context("finishing the bag")?;
     let link_frames_dropped = (0..config.uavs + 2)
@@ -416,11 +437,26 @@ pub fn run(config: ChaosConfig) -> Result<ChaosReport> {
     let completed: BTreeMap<u64, &isac::EpisodeReport> = reports.iter().map(|r| (r.episode, r)).collect();
     let (raw, _) = Bag::open(&bag)?.read_all(ReadMode::Salvage)?;
     let mut states: BTreeSet<(u32, u32)> = BTreeSet::new();
+    let mut recorded: BTreeSet<(u64, u64, u64)> = BTreeSet::new();
     for m in raw.iter().filter(|m| m.topic == "/world/state") {
         if let Ok(s) = aeris_msgs::from_cdr::<aeris_msgs::WorldState>(&m.data) {
             states.insert((s.episode, s.slot));
+            recorded.insert((s.attempt, s.episode.into(), s.slot.into()));
         }
     }
+    // A world killed before it opened its ledger judged and published nothing.
+    let ledgers = (0..fleet.world_starts)
+        .map(|n| out.join(format!("ledger{n}.jsonl")))
+        .map(|path| if path.exists() { aeris_world::ledger::read(&path) } else { Ok(Vec::new()) })
+        .collect::<Result<Vec<_>>>()?;
+    let ledgers = Ledgers::new(&ledgers);
+    let emulator = fleet.hosts.emulator();
+    let (to_world, to_recorder) = (emulator.sample_fates(0), emulator.sample_fates(recorder_host));
+    let impostor_writers: BTreeSet<String> =
+        impostor_log.iter().flat_map(|s| s.writers.iter().map(|(w, _)| w.clone())).collect();
+    // The world's reader and the recorder's: fewer means no world was matched when the impostor wrote.
+    let to_world = (&to_world, fleet.worlds_up.as_slice());
+    let impostor_messages = crate::accounting::impostor(&impostor_log, &ledgers, to_world, 2);
     let summaries: BTreeSet<u32> = dataset.report.summaries.iter().map(|s| s.episode).collect();
     let missing_states = completed
         .values()
@@ -447,7 +483,9 @@ pub fn run(config: ChaosConfig) -> Result<ChaosReport> {
         bag_slots: dataset.episodes.iter().map(|e| e.len()).sum(),
         fallbacks: reports.iter().map(|r| r.fallback_timeout + r.fallback_malformed + r.fallback_non_finite).sum(),
         rejected,
-        impostor_sent,
+        action_messages: crate::accounting::actions(&impostor_writers, &ledgers, to_world),
+        state_messages: crate::accounting::states(&ledgers, &recorded, &to_recorder),
+        impostor_messages,
         messages_lost: missing_states + missing_summaries,
         return_mismatches,
         restarted_episodes: dataset.report.restarted_episodes,
@@ -500,15 +538,32 @@ impl ChaosReport {
                 self.return_mismatches
             ));
         }
+        for (what, acc) in self.accountings() {
+            if !acc.closes() {
+                failed.push(format!(
+                    "{what} do not close: {} of {} with no fate on the evidence, {} with contradicting evidence",
+                    acc.unaccounted, acc.total, acc.contradictions
+                ));
+            }
+        }
         if self.processes_left != 0 {
             failed.push(format!("{} processes left in the fleet's hosts", self.processes_left));
         }
         failed
     }
 
+    /// The messages accounted for one by one, each kind with its name.
+    pub fn accountings(&self) -> [(&'static str, &Accounting); 3] {
+        [
+            ("the impostor's messages", &self.impostor_messages),
+            ("the actors' action messages", &self.action_messages),
+            ("the worlds' states", &self.state_messages),
+        ]
+    }
+
     /// The header of a seed sweep's table ([`ChaosReport::sweep_row`]).
     pub const SWEEP_HEADER: &'static str = "| seed | faults (most at once) | world starts | episodes (world / bag) | \
-        UAV-slots on fallback | rejected / impostor sent | messages lost | bag returns unequal | episodes \
+        UAV-slots on fallback | impostor / action / state messages (unaccounted) | messages lost | bag returns unequal | episodes \
         flown again | processes left | wall s | checks |\n|---|---|---|---|---|---|---|---|---|---|---|---|";
 
     /// A seed sweep's table: the header, one [`ChaosReport::sweep_row`] per run, and the totals.
@@ -536,7 +591,7 @@ impl ChaosReport {
     pub fn sweep_row(&self) -> String {
         let failures = self.failures();
         format!(
-            "| {} | {} ({}) | {} | {} / {} | {} | {} / {} | {} | {} | {} | {} | {:.0} | {} |",
+            "| {} | {} ({}) | {} | {} / {} | {} | {} | {} | {} | {} | {} | {:.0} | {} |",
             self.config.seed,
             self.injected.iter().sum::<usize>(),
             self.max_at_once,
@@ -544,8 +599,7 @@ impl ChaosReport {
             self.metrics_episodes.len(),
             self.bag_episodes.len(),
             self.fallbacks,
-            self.rejected,
-            self.impostor_sent,
+            self.accountings().map(|(_, a)| format!("{} ({})", a.total, a.unaccounted + a.contradictions)).join(" / "),
             self.messages_lost,
             self.return_mismatches,
             self.restarted_episodes,
@@ -578,8 +632,8 @@ impl ChaosReport {
             ("episodes in the bag, complete", format!("{}", self.bag_episodes.len())),
             ("world starts (1 + standbys)", format!("{}", self.world_starts)),
             ("UAV-slots decided by fallback", format!("{} of {slots}", self.fallbacks)),
-            ("actions rejected (malformed, non-finite, impostor)", format!("{}", self.rejected)),
-            ("impostor messages sent", format!("{}", self.impostor_sent)),
+            ("actions rejected in committed episodes (world metrics)", format!("{}", self.rejected)),
+            ("impostor messages sent", format!("{}", self.impostor_messages.total)),
             ("link frames dropped (all hosts)", format!("{}", self.link_frames_dropped)),
             ("bag slots / world slots (complete episodes)", format!("{} / {}", self.bag_slots, self.world_slots)),
             ("messages lost (states, summaries)", format!("{}", self.messages_lost)),
@@ -593,6 +647,15 @@ impl ChaosReport {
         let _ = writeln!(s, "| outcome | |\n|---|---|");
         for (name, value) in rows {
             let _ = writeln!(s, "| {name} | {value} |");
+        }
+        for (what, acc) in self.accountings() {
+            let _ = writeln!(s, "\n| {what}: fate | messages |\n|---|---|");
+            for (fate, n) in &acc.fates {
+                let _ = writeln!(s, "| {fate} | {n} |");
+            }
+            let _ = writeln!(s, "| no fate on the evidence | {} |", acc.unaccounted);
+            let _ = writeln!(s, "| contradicting evidence | {} |", acc.contradictions);
+            let _ = writeln!(s, "| all | {} |", acc.total);
         }
         let failed = self.failures();
         if failed.is_empty() {

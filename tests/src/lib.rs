@@ -1,6 +1,7 @@
 //! Harness for tests that run the real binaries: they are built once per test process (release, as the
 //! test command builds everything), every child has a deadline and is killed when its guard drops.
 
+pub mod accounting;
 pub mod chaos;
 pub mod foxglove;
 pub mod launch;
@@ -8,6 +9,7 @@ pub mod linkemu;
 pub mod netns;
 pub mod record;
 pub mod rogue;
+pub mod rtps;
 pub mod soak;
 pub mod stall;
 use anyhow::{bail, Context, Result};

@@ -187,18 +187,33 @@ struct Outbox {
     ready: Condvar,
 }
 
+/// What the link did with the frames that carried one DDS sample towards one host.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct SampleFate {
+    /// When the first copy reached the host, if one did.
+    pub delivered: Option<Instant>,
+    /// At least one copy was dropped on the way (a reliable writer may have resent it).
+    pub dropped: bool,
+}
+
+/// The fate of every user-data sample sent towards each host, per (writer, sequence number).
+pub type SampleFates = HashMap<(crate::rtps::Guid, i64), SampleFate>;
+
 struct Port {
     egress: Mutex<Direction>,
     ingress: Mutex<Direction>,
     egress_counters: Counters,
     ingress_counters: Counters,
     outbox: Outbox,
+    /// Filled only after [`LinkEmulator::track_samples`].
+    fates: Mutex<SampleFates>,
 }
 
 /// The relay: a TAP in each host namespace, switched and impaired here. Stops (and removes its TAPs) on drop.
 pub struct LinkEmulator {
     ports: Arc<Vec<Port>>,
     stop: Arc<AtomicBool>,
+    tracking: Arc<AtomicBool>,
     threads: Vec<std::thread::JoinHandle<()>>,
     pub addresses: Vec<String>,
 }
@@ -216,6 +231,22 @@ pub fn in_netns<T: Send + 'static>(ns: &str, f: impl FnOnce() -> T + Send + 'sta
     })
     .join()
     .map_err(|_| anyhow::anyhow!("the thread in {ns} panicked"))?
+}
+
+/// Notes that the frame carrying `samples` reached `port` (at `delivered`) or was dropped on the way.
+fn record_fates(port: &Port, samples: &[(crate::rtps::Guid, i64)], delivered: Option<Instant>) {
+    if samples.is_empty() {
+        return;
+    }
+    let mut fates = port.fates.lock().unwrap_or_else(|e| e.into_inner());
+    for &sample in samples {
+        let fate = fates.entry(sample).or_default();
+        fate.delivered = match (fate.delivered, delivered) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        };
+        fate.dropped |= delivered.is_none();
+    }
 }
 
 /// `ip -n NS ARGS`.
@@ -252,16 +283,19 @@ impl LinkEmulator {
                     egress_counters: Counters::default(),
                     ingress_counters: Counters::default(),
                     outbox: Outbox::default(),
+                    fates: Mutex::default(),
                 })
                 .collect(),
         );
         let stop = Arc::new(AtomicBool::new(false));
+        let tracking = Arc::new(AtomicBool::new(false));
         let table: Arc<Mutex<HashMap<[u8; 6], usize>>> = Arc::default();
         let seq = Arc::new(AtomicU64::new(0));
         let mut threads = Vec::new();
         for (i, tap) in taps.into_iter().enumerate() {
             let (mut reader, mut writer) = tap.split();
             let (ports_r, stop_r, table_r, seq_r) = (ports.clone(), stop.clone(), table.clone(), seq.clone());
+            let tracking_r = tracking.clone();
             threads.push(std::thread::spawn(move || {
                 let mut buf = vec![0u8; 65_536];
                 while !stop_r.load(Ordering::SeqCst) {
@@ -285,12 +319,18 @@ impl LinkEmulator {
                         let mut e = ports_r[i].egress.lock().unwrap_or_else(|e| e.into_inner());
                         e.schedule(n, now, &ports_r[i].egress_counters)
                     };
+                    let samples =
+                        if tracking_r.load(Ordering::Relaxed) { crate::rtps::samples(frame) } else { Vec::new() };
                     for &p in &targets {
+                        if out_times.is_empty() {
+                            record_fates(&ports_r[p], &samples, None);
+                        }
                         for &leave in &out_times {
                             let arrive = {
                                 let mut d = ports_r[p].ingress.lock().unwrap_or_else(|e| e.into_inner());
                                 d.schedule(n, leave, &ports_r[p].ingress_counters)
                             };
+                            record_fates(&ports_r[p], &samples, arrive.first().copied());
                             let outbox = &ports_r[p].outbox;
                             let mut heap = outbox.heap.lock().unwrap_or_else(|e| e.into_inner());
                             for due in arrive {
@@ -332,7 +372,7 @@ impl LinkEmulator {
                 }
             }));
         }
-        Ok(LinkEmulator { ports, stop, threads, addresses })
+        Ok(LinkEmulator { ports, stop, tracking, threads, addresses })
     }
 
     /// Sets what frames leaving host `h` (egress) or reaching it (ingress) go through, from now on;
@@ -345,6 +385,17 @@ impl LinkEmulator {
                 d.set_at = Instant::now();
             }
         }
+    }
+
+    /// From now on, reads the DDS samples of every frame and keeps, per host, what became of each sample
+    /// sent towards it ([`LinkEmulator::sample_fates`]); a few tens of bytes per sample and host.
+    pub fn track_samples(&self) {
+        self.tracking.store(true, Ordering::SeqCst);
+    }
+
+    /// What the link did with each sample sent towards host `h` since [`LinkEmulator::track_samples`].
+    pub fn sample_fates(&self, h: usize) -> SampleFates {
+        self.ports[h].fates.lock().unwrap_or_else(|e| e.into_inner()).clone()
     }
 
     /// Counters of host `h`'s (egress, ingress).

@@ -27,13 +27,26 @@ pub enum Mode {
     Blind { horizon: u32 },
 }
 
-/// Answers `/uav0/observation` as `mode` says until `stop` is set; returns how many messages it sent.
-pub fn run(domain: u16, stop: std::sync::Arc<std::sync::atomic::AtomicBool>, mode: Mode) -> usize {
-    run_as(domain, 0, stop, mode)
+/// What the rogue sent, per writer: its GUID (as the nodes print a gid) and, for each of its samples in
+/// order (sequence numbers 1, 2, …), how many readers were matched when it was written.
+#[derive(Debug, Clone, Default)]
+pub struct Sent {
+    pub writers: Vec<(String, Vec<usize>)>,
 }
 
-/// The same for UAV `uav`'s topics (the modes' "UAV 0" read as this one).
-pub fn run_as(domain: u16, uav: u32, stop: std::sync::Arc<std::sync::atomic::AtomicBool>, mode: Mode) -> usize {
+impl Sent {
+    pub fn total(&self) -> usize {
+        self.writers.iter().map(|(_, samples)| samples.len()).sum()
+    }
+}
+
+/// Answers `/uav0/observation` as `mode` says until `stop` is set; returns how many messages it sent.
+pub fn run(domain: u16, stop: std::sync::Arc<std::sync::atomic::AtomicBool>, mode: Mode) -> usize {
+    run_as(domain, 0, stop, mode).total()
+}
+
+/// The same for UAV `uav`'s topics (the modes' "UAV 0" read as this one), saying what it sent per writer.
+pub fn run_as(domain: u16, uav: u32, stop: std::sync::Arc<std::sync::atomic::AtomicBool>, mode: Mode) -> Sent {
     std::env::set_var("ROS_DOMAIN_ID", domain.to_string());
     let mut node = RosNode::new("/", "rogue", &RosArgs::default()).unwrap();
     let obs = node.subscription::<UavObservation>(&format!("/uav{uav}/observation"), qos::OBSERVATION).unwrap();
@@ -51,20 +64,32 @@ pub fn run_as(domain: u16, uav: u32, stop: std::sync::Arc<std::sync::atomic::Ato
     let spinner = node.spinner().unwrap();
     let ex = smol::Executor::new();
     ex.spawn(spinner).detach();
-    let mut sent = 0;
+    let mut sent = Sent {
+        writers: vec![
+            (aeris_ros::tap::gid_hex(actions.gid()), Vec::new()),
+            (aeris_ros::tap::gid_hex(garbage.gid()), Vec::new()),
+        ],
+    };
+    // A sample is counted once its writer took it, with the readers it had then.
+    let mut count = |writer: usize, published: bool, readers: usize| {
+        if published {
+            sent.writers[writer].1.push(readers);
+        }
+    };
     smol::block_on(ex.run(async {
         if let Mode::Blind { horizon } = mode {
             let mut slot = 0;
             while !stop.load(std::sync::atomic::Ordering::SeqCst) {
                 let header = Header::default();
-                let _ = actions.publish(UavAction {
+                let readers = actions.get_subscription_count(&node.node);
+                let published = actions.publish(UavAction {
                     header,
                     episode: 0,
                     slot,
                     uav_id: uav,
                     action: vec![1.0, 1.0, 1.0, 0.5, -0.5, 0.9],
                 });
-                sent += 1;
+                count(0, published.is_ok(), readers);
                 slot = (slot + 1) % horizon;
                 smol::Timer::after(Duration::from_millis(5)).await;
             }
@@ -91,8 +116,9 @@ pub fn run_as(domain: u16, uav: u32, stop: std::sync::Arc<std::sync::atomic::Ato
             };
             if let Mode::ValidBetween { first, last } = mode {
                 if (first..=last).contains(&o.slot) {
-                    let _ = actions.publish(UavAction { action: vec![1.0, 1.0, 1.0, 0.5, -0.5, 0.9], ..base });
-                    sent += 1;
+                    let readers = actions.get_subscription_count(&node.node);
+                    let published = actions.publish(UavAction { action: vec![1.0, 1.0, 1.0, 0.5, -0.5, 0.9], ..base });
+                    count(0, published.is_ok(), readers);
                 }
                 continue;
             }
@@ -101,13 +127,13 @@ pub fn run_as(domain: u16, uav: u32, stop: std::sync::Arc<std::sync::atomic::Ato
                 1 => UavAction { action: vec![0.0; 3], ..base },
                 2 => UavAction { uav_id: uav + 7, ..base },
                 _ => {
-                    let _ = garbage.publish(Garbage { junk: vec![0xff; 3] });
-                    sent += 1;
+                    let readers = garbage.get_subscription_count(&node.node);
+                    count(1, garbage.publish(Garbage { junk: vec![0xff; 3] }).is_ok(), readers);
                     continue;
                 }
             };
-            let _ = actions.publish(bad);
-            sent += 1;
+            let readers = actions.get_subscription_count(&node.node);
+            count(0, actions.publish(bad).is_ok(), readers);
         }
     }));
     sent

@@ -88,6 +88,39 @@ fn every_algorithm_lowers_its_losses_and_writes_a_checkpoint_the_actor_loads() {
 }
 
 #[test]
+fn the_same_data_seed_and_threads_give_byte_identical_checkpoints_for_every_algorithm() {
+    aeris_learn::set_threads(1);
+    let data = labelled_data(&sample_bag(), 0.3, 1);
+    let cfg = config(100);
+    let mut differ = Vec::new();
+    for name in ALGORITHMS {
+        let runs: Vec<_> = (0..2)
+            .map(|i| {
+                let out = temp_dir(&format!("{name}-twice{i}"));
+                let outcome = offline::train(&data, name, &cfg, &out, Device::Cpu, &mut |_| {}).unwrap();
+                let bytes = [&outcome.best, &outcome.last].map(|c| std::fs::read(c).unwrap());
+                let _ = std::fs::remove_dir_all(&out);
+                bytes
+            })
+            .collect();
+        if runs[0] != runs[1] {
+            differ.push(name);
+        }
+    }
+    assert!(differ.is_empty(), "checkpoints differ between two identical runs of {differ:?}");
+    // Another seed gives other checkpoints, or the comparison above proves nothing.
+    let other = |seed| {
+        let out = temp_dir(&format!("seed{seed}"));
+        let cfg = OfflineConfig { seed, ..cfg.clone() };
+        let last = offline::train(&data, "star_crdt", &cfg, &out, Device::Cpu, &mut |_| {}).unwrap().last;
+        let bytes = std::fs::read(last).unwrap();
+        let _ = std::fs::remove_dir_all(&out);
+        bytes
+    };
+    assert_ne!(other(cfg.seed), other(cfg.seed + 1));
+}
+
+#[test]
 fn an_interrupted_run_resumes_from_its_last_state_and_a_finished_one_is_not_redone() {
     aeris_learn::set_threads(1);
     let data = labelled_data(&sample_bag(), 0.3, 1);

@@ -49,6 +49,40 @@ fn td3_smoke_run_writes_checkpoints_that_act() {
 }
 
 #[test]
+fn the_same_seed_and_threads_give_byte_identical_td3_checkpoints() {
+    aeris_learn::set_threads(1);
+    let world = WorldConfig { horizon: 20, ..Default::default() };
+    let cfg = Td3Config {
+        total_slots: 480,
+        warmup_slots: 160,
+        checkpoint_every: 160,
+        parallel_episodes: 4,
+        batch_size: 32,
+        hidden: vec![32, 32],
+        eval_episodes: 1,
+        confirm_episodes: 1,
+        ..Td3Config::preset("smoke").unwrap()
+    };
+    // Two runs with the seed, then one with another seed (which must differ, or the test proves nothing).
+    let runs: Vec<Vec<Vec<u8>>> = [cfg.seed, cfg.seed, cfg.seed + 1]
+        .iter()
+        .enumerate()
+        .map(|(i, &seed)| {
+            let dir = std::env::temp_dir().join(format!("aeris-td3-twice{i}-{}", std::process::id()));
+            let _ = std::fs::remove_dir_all(&dir);
+            let cfg = Td3Config { seed, ..cfg.clone() };
+            let out = train(&world, &cfg, &dir, tch::Device::Cpu, &mut |_| {}).unwrap();
+            let bytes = out.checkpoints.iter().map(|(_, path)| std::fs::read(path).unwrap()).collect();
+            std::fs::remove_dir_all(dir).unwrap();
+            bytes
+        })
+        .collect();
+    assert_eq!(runs[0].len(), 3);
+    assert!(runs[0] == runs[1], "two TD3 runs with one seed wrote different checkpoints");
+    assert!(runs[0] != runs[2], "another seed wrote the same checkpoints");
+}
+
+#[test]
 fn bad_td3_configs_are_clear_errors() {
     let world = WorldConfig::default();
     let dir = std::env::temp_dir().join(format!("aeris-td3-bad-{}", std::process::id()));

@@ -276,6 +276,18 @@ impl RosNode {
         self.node.create_subscription(&t, Some(qos)).map_err(|e| RosError::Dds(format!("subscription {topic}: {e:?}")))
     }
 
+    /// A subscription on `M`'s topic that yields a message that does not decode as [`Decoded::Undecodable`]
+    /// with its sample info, instead of an error without it: a node that must say who sent what (the
+    /// world's ledger) can name the publisher and sample of every message it got, garbage included.
+    pub fn lenient_subscription<M: RosMessage + 'static>(
+        &mut self,
+        topic: &str,
+        qos: QosProfile,
+    ) -> Result<Subscription<Decoded<M>>, RosError> {
+        let t = self.topic::<M>(topic, &qos)?;
+        self.node.create_subscription(&t, Some(qos)).map_err(|e| RosError::Dds(format!("subscription {topic}: {e:?}")))
+    }
+
     /// The spinner future; it must run (for discovery) while the node is used.
     pub fn spinner(&mut self) -> Result<impl std::future::Future<Output = ()> + Send + use<>, RosError> {
         let spinner = self.node.spinner().map_err(|e| RosError::Dds(format!("spinner: {e:?}")))?;
@@ -291,6 +303,23 @@ impl Drop for RosNode {
     fn drop(&mut self) {
         // The rosout writer must not outlive the participant it belongs to.
         logging::stop_rosout();
+    }
+}
+
+/// A message as it came off the wire: decoded, or the reason its payload is not an `M`.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Decoded<M> {
+    Message(M),
+    Undecodable(String),
+}
+
+impl<'de, M: serde::Deserialize<'de>> serde::Deserialize<'de> for Decoded<M> {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        // The failure becomes a value, so the reader still hands over the sample's info (its publisher).
+        Ok(match M::deserialize(deserializer) {
+            Ok(message) => Decoded::Message(message),
+            Err(e) => Decoded::Undecodable(e.to_string()),
+        })
     }
 }
 
@@ -367,6 +396,20 @@ impl RateLimitedLog {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_payload_that_does_not_decode_is_a_value_naming_why() {
+        use ros2_client::dds::rustdds::cdr_encoding;
+        let action =
+            aeris_msgs::UavAction { episode: 2, slot: 9, uav_id: 1, action: vec![0.5; 6], ..Default::default() };
+        let body = &aeris_msgs::to_cdr(&action).unwrap()[4..];
+        let decoded: Decoded<aeris_msgs::UavAction> =
+            cdr_encoding::from_bytes::<_, byteorder::LittleEndian>(body).unwrap().0;
+        assert_eq!(decoded, Decoded::Message(action));
+        let garbage: Decoded<aeris_msgs::UavAction> =
+            cdr_encoding::from_bytes::<_, byteorder::LittleEndian>(&[3, 0, 0, 0, 0xff, 0xff, 0xff]).unwrap().0;
+        assert!(matches!(garbage, Decoded::Undecodable(ref why) if !why.is_empty()), "{garbage:?}");
+    }
 
     #[test]
     fn uav_index_from_namespace() {

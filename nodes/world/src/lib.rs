@@ -10,12 +10,14 @@ use aeris_msgs::contract::Topic;
 use aeris_msgs::{
     Clock, EpisodeCommit, EpisodeSummary, MarkerArray, RecorderStatus, UavAction, UavObservation, WorldState,
 };
+use aeris_ros::ros2_client::MessageInfo;
 use aeris_ros::ros2_client::{Publisher, Subscription};
-use aeris_ros::{qos, tap, RateLimitedLog, RosArgs, RosNode, Shutdown};
+use aeris_ros::{qos, tap, Decoded, RateLimitedLog, RosArgs, RosNode, Shutdown};
 use anyhow::{Context as _, Result};
 use futures::{FutureExt, StreamExt};
 use isac::messages::{commit_message, observation_message, road_markers, scene_markers, stamp, state_message};
 use isac::{EpisodeReport, EpisodeRun, Mobility, World, WorldConfig};
+use ledger::{Ledger, LedgerEntry};
 use serde::{Deserialize, Serialize};
 use slot::{ClosedSlot, PublisherRegistry, SlotCollector, Verdict};
 use std::collections::BTreeMap;
@@ -23,6 +25,7 @@ use std::io::Write as _;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
+pub mod ledger;
 pub mod slot;
 
 /// Every setting of the world node; each is a ROS parameter (`-p episodes:=5`, `-p world.num_uavs:=6`).
@@ -61,6 +64,10 @@ pub struct WorldNodeParams {
     /// Control-slot latency of every slot in microseconds (observations out → all actions in → state
     /// out), one per line, for the latency benchmark and the soak; streamed, flushed at every episode's end.
     pub latency_out: Option<String>,
+    /// Append to this file, as it happens, one JSON line per action message taken off the wire (UAV,
+    /// publisher, sequence number, slot, verdict) and per state published ([`ledger`]): what a SIGKILLed
+    /// world judged survives it, so every message can be accounted for.
+    pub ledger_out: Option<String>,
     /// Publish the scene as `visualization_msgs/MarkerArray` on `/world/markers` every slot (RViz2, Foxglove).
     pub publish_markers: bool,
     /// A UAV's action is only taken from the publisher registered for it (the first whose valid action
@@ -86,6 +93,7 @@ impl Default for WorldNodeParams {
             real_time_factor: 0.0,
             metrics_out: None,
             latency_out: None,
+            ledger_out: None,
             wait_for_recorder: false,
             recorder_timeout_s: 30.0,
             publish_markers: true,
@@ -123,7 +131,8 @@ impl WorldNodeParams {
 
 struct Io {
     observations: Vec<Out<UavObservation>>,
-    actions: Vec<Subscription<UavAction>>,
+    /// Lenient: an undecodable message still comes with its publisher and sequence number (the ledger).
+    actions: Vec<Subscription<Decoded<UavAction>>>,
     /// The fully qualified name of each UAV's action topic, for log lines.
     action_topics: Vec<String>,
     state: Out<WorldState>,
@@ -159,10 +168,19 @@ impl<M: aeris_msgs::RosMessage> Out<M> {
 struct Sent(BTreeMap<(String, String), u64>);
 
 impl Sent {
-    fn publish<M: aeris_msgs::RosMessage>(&mut self, out: &Out<M>, msg: M) {
+    /// Publishes `msg`; returns how many samples this writer has now sent (its sequence number), `None`
+    /// when it failed.
+    fn publish<M: aeris_msgs::RosMessage>(&mut self, out: &Out<M>, msg: M) -> Option<u64> {
         match out.publisher.publish(msg) {
-            Ok(()) => *self.0.entry((out.topic.clone(), tap::gid_hex(out.publisher.gid()))).or_default() += 1,
-            Err(e) => tracing::warn!("publishing on {} failed: {e:?}", out.topic),
+            Ok(()) => {
+                let sent = self.0.entry((out.topic.clone(), tap::gid_hex(out.publisher.gid()))).or_default();
+                *sent += 1;
+                Some(*sent)
+            }
+            Err(e) => {
+                tracing::warn!("publishing on {} failed: {e:?}", out.topic);
+                None
+            }
         }
     }
 
@@ -189,7 +207,10 @@ pub fn run(params: WorldNodeParams, ros: &RosArgs, mut on_episode: impl FnMut(&E
     let action_topics: Vec<String> = (0..m).map(|u| node.topic_name(Topic::Action(u))).collect();
     let io = Io {
         observations: (0..m).map(|u| Out::new(&mut node, Topic::Observation(u))).collect::<Result<_, _>>()?,
-        actions: action_topics.iter().map(|t| node.subscription(t, qos::ACTION)).collect::<Result<_, _>>()?,
+        actions: action_topics
+            .iter()
+            .map(|t| node.lenient_subscription::<UavAction>(t, qos::ACTION))
+            .collect::<Result<_, _>>()?,
         action_topics,
         state: Out::new(&mut node, Topic::State)?,
         episode: Out::new(&mut node, Topic::Episode)?,
@@ -254,71 +275,34 @@ async fn wait_for_actors(node: &RosNode, io: &Io, timeout: Duration, recorder: b
     }
 }
 
+/// Incoming action messages of every UAV, tagged with the UAV whose topic they came on.
+type Incoming<'a> = futures::stream::SelectAll<
+    futures::stream::BoxStream<'a, (usize, aeris_ros::ros2_client::ReadResult<(Decoded<UavAction>, MessageInfo)>)>,
+>;
+
 async fn lockstep(
     node: &RosNode,
     io: &Io,
     params: &WorldNodeParams,
     on_episode: &mut dyn FnMut(&EpisodeReport),
 ) -> Result<()> {
-    let cfg = &params.world;
-    let m = cfg.num_uavs;
-    let mut world = World::new(cfg.clone())?;
-    let mut first_episode = params.first_episode;
-    let mut metrics_file = match &params.metrics_out {
-        Some(path) if params.resume => {
-            let done = completed_episodes(Path::new(path), params.first_episode)?;
-            first_episode = params.first_episode + done;
-            tracing::info!("resuming at episode {first_episode}: {done} episodes already completed in {path}");
-            Some(
-                std::fs::OpenOptions::new()
-                    .append(true)
-                    .create(true)
-                    .open(path)
-                    .with_context(|| format!("opening {path}"))?,
-            )
-        }
-        Some(path) => Some(std::fs::File::create(path).with_context(|| format!("creating {path}"))?),
-        None => None,
-    };
+    let mut world = World::new(params.world.clone())?;
+    let (first_episode, mut metrics_file) = open_metrics(params)?;
     let last_episode = params.first_episode + params.episodes;
-    let startup = Duration::from_secs_f64(params.startup_timeout_s);
-    let never_heard = wait_for_actors(node, io, startup, params.wait_for_recorder).await;
-    if !never_heard.is_empty() {
-        let uavs: Vec<String> = never_heard.iter().map(usize::to_string).collect();
-        tracing::warn!(
-            "{} of {m} actors never discovered within {} s: UAV {} (no observation reader or action writer \
-             of theirs matched); starting anyway, they get the fallback",
-            never_heard.len(),
-            params.startup_timeout_s,
-            uavs.join(", ")
-        );
-    }
-    tracing::info!("running episodes {first_episode}..{last_episode}");
-    let mut incoming = futures::stream::select_all(
-        io.actions.iter().enumerate().map(|(uav, s)| s.async_stream().map(move |r| (uav, r)).boxed()),
-    );
-    let mut bad_input_log = RateLimitedLog::new(Duration::from_secs(2));
-    let mut registry = PublisherRegistry::new(m, params.rebind_after_slots);
-    let started = Instant::now();
-    let mut slots_done: u64 = 0;
-    // Streamed, not kept: a world that flies for hours must not grow by a number per slot.
-    let mut latency_file = match &params.latency_out {
-        Some(path) => {
-            Some(std::io::BufWriter::new(std::fs::File::create(path).with_context(|| format!("creating {path}"))?))
-        }
-        None => None,
-    };
-    let mut sent = Sent::default();
     // This start of the world: every state it publishes and every commit names it, so a reader keeps the
-    // attempt that counts when a resumed world flies an unfinished episode again.
+    // attempt that counts when a resumed world flies an unfinished episode again. The ledger says so first,
+    // before the wait for the actors (a world can be killed while it waits).
     let attempt = attempt_id();
     tracing::info!("attempt {attempt}");
-    let mut recorders = io.recorder_status.as_ref().map(RecorderWatch::new);
-    let recorder_timeout = Duration::from_secs_f64(params.recorder_timeout_s);
+    let mut ledger = Ledger::open(params.ledger_out.as_deref())
+        .with_context(|| format!("opening the ledger {}", params.ledger_out.as_deref().unwrap_or_default()))?;
+    ledger.write(&LedgerEntry::Start { attempt, state_writer: tap::gid_hex(io.state.publisher.gid()) })?;
+    warn_never_heard(params, &wait_for_actors(node, io, startup_timeout(params), params.wait_for_recorder).await);
+    tracing::info!("running episodes {first_episode}..{last_episode}");
+    let mut step = Lockstep::new(io, params, attempt, ledger)?;
     if let (Some(out), Some(roads)) = (&io.roads, world.roads()) {
-        sent.publish(out, road_markers(cfg, roads));
+        step.sent.publish(out, road_markers(&params.world, roads));
     }
-
     for episode in first_episode..last_episode {
         let mut run = EpisodeRun::start(&mut world, params.seed, episode);
         while !run.is_done() {
@@ -326,82 +310,207 @@ async fn lockstep(
                 tracing::info!("shutdown requested: stopping in episode {episode} at slot {}", run.world().slot());
                 return Ok(());
             }
-            let slot = run.world().slot();
-            let slot_started = Instant::now();
-            let messages: Vec<UavObservation> =
-                (0..m).map(|uav| observation_message(run.world(), uav, episode)).collect();
-            for (uav, msg) in messages.iter().enumerate() {
-                sent.publish(&io.observations[uav], msg.clone());
-            }
-
-            let mut collector = SlotCollector::new(&mut registry, episode, slot as u64);
-            let deadline = Instant::now() + Duration::from_millis(params.action_timeout_ms);
-            let retry = Duration::from_millis(params.retry_ms);
-            let mut next_retry = Instant::now() + retry;
-            while !collector.is_complete() {
-                let now = Instant::now();
-                if now >= deadline {
-                    break;
-                }
-                if now >= next_retry {
-                    for uav in collector.missing() {
-                        sent.publish(&io.observations[uav], messages[uav].clone());
-                    }
-                    next_retry = now + retry;
-                }
-                let wake = FutureExt::map(smol::Timer::at(deadline.min(next_retry)), |_| None);
-                let Some((uav, received)) = smol::future::or(incoming.next(), wake).await else { continue };
-                let topic = &io.action_topics[uav];
-                let verdict = match &received {
-                    Ok((msg, info)) => collector.offer(uav, info.publisher_gid(), msg),
-                    Err(e) => {
-                        bad_input_log.warn(|| format!("undecodable action on {topic}: {e:?}"));
-                        collector.offer_undecodable(uav)
-                    }
-                };
-                verdict.count_into(run.accumulator());
-                if let Ok((msg, info)) = &received {
-                    log_verdict(&mut bad_input_log, &verdict, topic, msg, info.publisher_gid(), (episode, slot));
-                }
-            }
-            let ClosedSlot { joint, status } = collector.close();
-            for (uav, s) in status.iter().enumerate().filter(|(_, s)| s.is_fallback()) {
-                bad_input_log.warn(|| format!("UAV {uav} falls back in episode {episode} slot {slot}: {s:?}"));
-            }
-            let global_state = run.world().global_state();
-            let (world, outcome) = run.step(&joint, Some(&status))?;
-            sent.publish(&io.state, state_message(world, (episode, attempt), global_state, outcome, &status));
-            sent.publish(&io.clock, Clock { clock: stamp(cfg, episode, slot + 1).stamp });
-            if let Some(markers) = &io.markers {
-                sent.publish(markers, scene_markers(world, episode));
-            }
-            if let Some(file) = latency_file.as_mut() {
-                writeln!(file, "{}", slot_started.elapsed().as_micros())?;
-            }
-            slots_done += 1;
-            if params.real_time_factor > 0.0 {
-                let due =
-                    started + Duration::from_secs_f64(slots_done as f64 * cfg.slot_seconds / params.real_time_factor);
-                smol::Timer::at(due).await;
-            }
+            step.fly_slot(&mut run, episode).await?;
         }
         let report = run.finish();
-        if let Some(file) = latency_file.as_mut() {
+        step.end_episode(&report, episode, metrics_file.as_mut()).await?;
+        on_episode(&report);
+    }
+    step.finish().await
+}
+
+fn startup_timeout(params: &WorldNodeParams) -> Duration {
+    Duration::from_secs_f64(params.startup_timeout_s)
+}
+
+/// The episodes file and the first episode to fly: `first_episode`, or with `resume` the one after those
+/// the file records as completed (appending to it).
+fn open_metrics(params: &WorldNodeParams) -> Result<(u64, Option<std::fs::File>)> {
+    match &params.metrics_out {
+        Some(path) if params.resume => {
+            let done = completed_episodes(Path::new(path), params.first_episode)?;
+            let first = params.first_episode + done;
+            tracing::info!("resuming at episode {first}: {done} episodes already completed in {path}");
+            let file = std::fs::OpenOptions::new().append(true).create(true).open(path);
+            Ok((first, Some(file.with_context(|| format!("opening {path}"))?)))
+        }
+        Some(path) => {
+            let file = std::fs::File::create(path).with_context(|| format!("creating {path}"))?;
+            Ok((params.first_episode, Some(file)))
+        }
+        None => Ok((params.first_episode, None)),
+    }
+}
+
+fn warn_never_heard(params: &WorldNodeParams, never_heard: &[usize]) {
+    if never_heard.is_empty() {
+        return;
+    }
+    let uavs: Vec<String> = never_heard.iter().map(usize::to_string).collect();
+    tracing::warn!(
+        "{} of {} actors never discovered within {} s: UAV {} (no observation reader or action writer of \
+         theirs matched); starting anyway, they get the fallback",
+        never_heard.len(),
+        params.world.num_uavs,
+        params.startup_timeout_s,
+        uavs.join(", ")
+    );
+}
+
+/// What the lockstep carries from slot to slot of one world start.
+struct Lockstep<'a> {
+    io: &'a Io,
+    params: &'a WorldNodeParams,
+    attempt: u64,
+    ledger: Ledger,
+    incoming: Incoming<'a>,
+    bad_input_log: RateLimitedLog,
+    registry: PublisherRegistry<aeris_ros::ros2_client::Gid>,
+    sent: Sent,
+    recorders: Option<RecorderWatch<'a>>,
+    /// Streamed, not kept: a world that flies for hours must not grow by a number per slot.
+    latency_file: Option<std::io::BufWriter<std::fs::File>>,
+    started: Instant,
+    slots_done: u64,
+}
+
+impl<'a> Lockstep<'a> {
+    fn new(io: &'a Io, params: &'a WorldNodeParams, attempt: u64, ledger: Ledger) -> Result<Self> {
+        let latency_file = match &params.latency_out {
+            Some(path) => {
+                Some(std::io::BufWriter::new(std::fs::File::create(path).with_context(|| format!("creating {path}"))?))
+            }
+            None => None,
+        };
+        Ok(Lockstep {
+            io,
+            params,
+            attempt,
+            ledger,
+            incoming: futures::stream::select_all(
+                io.actions.iter().enumerate().map(|(uav, s)| s.async_stream().map(move |r| (uav, r)).boxed()),
+            ),
+            bad_input_log: RateLimitedLog::new(Duration::from_secs(2)),
+            registry: PublisherRegistry::new(params.world.num_uavs, params.rebind_after_slots),
+            sent: Sent::default(),
+            recorders: io.recorder_status.as_ref().map(RecorderWatch::new),
+            latency_file,
+            started: Instant::now(),
+            slots_done: 0,
+        })
+    }
+
+    /// One slot: observations out, the actions in (or the deadline), the step, the state out; then waits
+    /// for the slot's due time when paced.
+    async fn fly_slot(&mut self, run: &mut EpisodeRun<'_>, episode: u64) -> Result<()> {
+        let (cfg, slot) = (&self.params.world, run.world().slot());
+        let slot_started = Instant::now();
+        let messages: Vec<UavObservation> =
+            (0..cfg.num_uavs).map(|uav| observation_message(run.world(), uav, episode)).collect();
+        for (uav, msg) in messages.iter().enumerate() {
+            self.sent.publish(&self.io.observations[uav], msg.clone());
+        }
+        let ClosedSlot { joint, status } = self.collect_actions(run, episode, &messages).await?;
+        for (uav, s) in status.iter().enumerate().filter(|(_, s)| s.is_fallback()) {
+            self.bad_input_log.warn(|| format!("UAV {uav} falls back in episode {episode} slot {slot}: {s:?}"));
+        }
+        let global_state = run.world().global_state();
+        let (world, outcome) = run.step(&joint, Some(&status))?;
+        let state = state_message(world, (episode, self.attempt), global_state, outcome, &status);
+        if let Some(sequence) = self.sent.publish(&self.io.state, state) {
+            self.ledger.write(&LedgerEntry::State { episode, slot: slot as u64, sequence })?;
+        }
+        self.sent.publish(&self.io.clock, Clock { clock: stamp(cfg, episode, slot + 1).stamp });
+        if let Some(markers) = &self.io.markers {
+            self.sent.publish(markers, scene_markers(world, episode));
+        }
+        if let Some(file) = self.latency_file.as_mut() {
+            writeln!(file, "{}", slot_started.elapsed().as_micros())?;
+        }
+        self.slots_done += 1;
+        if self.params.real_time_factor > 0.0 {
+            let pace = cfg.slot_seconds / self.params.real_time_factor;
+            smol::Timer::at(self.started + Duration::from_secs_f64(self.slots_done as f64 * pace)).await;
+        }
+        Ok(())
+    }
+
+    /// Takes the slot's action messages until every UAV has one or the deadline passes, re-sending the
+    /// observation to the UAVs still missing every `retry_ms`.
+    async fn collect_actions(
+        &mut self,
+        run: &mut EpisodeRun<'_>,
+        episode: u64,
+        messages: &[UavObservation],
+    ) -> Result<ClosedSlot> {
+        let slot = run.world().slot() as u64;
+        let mut collector = SlotCollector::new(&mut self.registry, episode, slot);
+        let deadline = Instant::now() + Duration::from_millis(self.params.action_timeout_ms);
+        let retry = Duration::from_millis(self.params.retry_ms);
+        let mut next_retry = Instant::now() + retry;
+        while !collector.is_complete() {
+            let now = Instant::now();
+            if now >= deadline {
+                break;
+            }
+            if now >= next_retry {
+                for uav in collector.missing() {
+                    self.sent.publish(&self.io.observations[uav], messages[uav].clone());
+                }
+                next_retry = now + retry;
+            }
+            let wake = FutureExt::map(smol::Timer::at(deadline.min(next_retry)), |_| None);
+            let Some((uav, received)) = smol::future::or(self.incoming.next(), wake).await else { continue };
+            let topic = &self.io.action_topics[uav];
+            let (verdict, info) = match received {
+                Ok((Decoded::Message(msg), info)) => {
+                    let verdict = collector.offer(uav, info.publisher_gid(), &msg);
+                    let publisher = info.publisher_gid();
+                    log_verdict(&mut self.bad_input_log, &verdict, topic, &msg, publisher, (episode, slot));
+                    let name = verdict.name();
+                    (verdict, Some((info, name)))
+                }
+                Ok((Decoded::Undecodable(why), info)) => {
+                    self.bad_input_log.warn(|| format!("undecodable action on {topic}: {why}"));
+                    (collector.offer_undecodable(uav), Some((info, "undecodable")))
+                }
+                Err(e) => {
+                    self.bad_input_log.warn(|| format!("unreadable action on {topic}: {e:?}"));
+                    (collector.offer_undecodable(uav), None)
+                }
+            };
+            verdict.count_into(run.accumulator());
+            if let Some((info, name)) = info {
+                self.ledger.write(&action_entry(uav, &info, (episode, slot), name))?;
+            }
+        }
+        Ok(collector.close())
+    }
+
+    /// The episode's summary out; its commit once the recorders hold it; its metrics line once they hold
+    /// the commit too (what a resumed world trusts as done).
+    async fn end_episode(
+        &mut self,
+        report: &EpisodeReport,
+        episode: u64,
+        metrics_file: Option<&mut std::fs::File>,
+    ) -> Result<()> {
+        let cfg = &self.params.world;
+        if let Some(file) = self.latency_file.as_mut() {
             // Whole episodes on disk: the file can be watched, and a killed world loses at most one.
             file.flush()?;
         }
-        sent.publish(&io.episode, report.to_msg(stamp(cfg, episode + 1, 0)));
-        // The commit follows once the recorders hold the episode, and the episode counts as done (its
-        // metrics line, which a resumed world trusts) once they hold the commit too.
-        if let Some(watch) = recorders.as_mut() {
-            watch.commit(&sent, recorder_timeout).await;
+        let recorder_timeout = Duration::from_secs_f64(self.params.recorder_timeout_s);
+        self.sent.publish(&self.io.episode, report.to_msg(stamp(cfg, episode + 1, 0)));
+        if let Some(watch) = self.recorders.as_mut() {
+            watch.commit(&self.sent, recorder_timeout).await;
         }
-        sent.publish(&io.commit, commit_message(cfg, &report, attempt));
-        if let Some(watch) = recorders.as_mut() {
-            watch.commit(&sent, recorder_timeout).await;
+        self.sent.publish(&self.io.commit, commit_message(cfg, report, self.attempt));
+        if let Some(watch) = self.recorders.as_mut() {
+            watch.commit(&self.sent, recorder_timeout).await;
         }
-        if let Some(file) = metrics_file.as_mut() {
-            writeln!(file, "{}", serde_json::to_string(&report)?)?;
+        if let Some(file) = metrics_file {
+            writeln!(file, "{}", serde_json::to_string(report)?)?;
             file.flush()?;
         }
         // Between episodes, outside any slot's latency: a world that flies for hours keeps its RSS flat.
@@ -418,21 +527,37 @@ async fn lockstep(
             report.sensing_pass_rate,
             report.fallback_timeout + report.fallback_malformed + report.fallback_non_finite
         );
-        on_episode(&report);
+        Ok(())
     }
-    if let Some(mut file) = latency_file {
-        file.flush()?;
-    }
-    if let Some(watch) = recorders.as_mut() {
-        if !watch.wait(&sent, recorder_timeout).await {
-            tracing::warn!("leaving without knowing the bags are complete");
+
+    /// After the last episode: the latency file flushed, the recorders caught up, then the linger.
+    async fn finish(mut self) -> Result<()> {
+        if let Some(mut file) = self.latency_file.take() {
+            file.flush()?;
         }
+        if let Some(watch) = self.recorders.as_mut() {
+            if !watch.wait(&self.sent, Duration::from_secs_f64(self.params.recorder_timeout_s)).await {
+                tracing::warn!("leaving without knowing the bags are complete");
+            }
+        }
+        let linger = async {
+            smol::Timer::after(Duration::from_secs_f64(self.params.linger_s)).await;
+        };
+        smol::future::or(linger, Shutdown::wait()).await;
+        Ok(())
     }
-    let linger = async {
-        smol::Timer::after(Duration::from_secs_f64(params.linger_s)).await;
-    };
-    smol::future::or(linger, Shutdown::wait()).await;
-    Ok(())
+}
+
+/// The ledger's line for an action message judged in slot (`episode`, `slot`).
+fn action_entry(uav: usize, info: &MessageInfo, (episode, slot): (u64, u64), verdict: &str) -> LedgerEntry {
+    LedgerEntry::Action {
+        uav,
+        publisher: tap::gid_hex(info.publisher_gid()),
+        sequence: info.sequence_number(),
+        episode,
+        slot,
+        verdict: verdict.to_string(),
+    }
 }
 
 /// An id for this start of the world: its start time in nanoseconds since the Unix epoch, so a later start
@@ -508,7 +633,7 @@ fn log_verdict<G: std::fmt::Debug>(
     topic: &str,
     msg: &UavAction,
     publisher: G,
-    (episode, slot): (u64, usize),
+    (episode, slot): (u64, u64),
 ) {
     match verdict {
         Verdict::Accepted { replaced: Some(previous) } => {

@@ -38,6 +38,9 @@ struct Flags {
     /// Write one JSON line per episode here (`metrics_out`).
     #[arg(long)]
     metrics: Option<PathBuf>,
+    /// Append every action message judged and every state published here, as it happens (`ledger_out`).
+    #[arg(long)]
+    ledger: Option<PathBuf>,
     /// Seconds to wait for the actors before the first slot.
     #[arg(long)]
     startup_timeout_s: Option<f64>,
@@ -69,6 +72,7 @@ fn run() -> Result<()> {
     flag("real_time_factor", flags.real_time_factor.map(Value::from));
     flag("startup_timeout_s", flags.startup_timeout_s.map(Value::from));
     flag("metrics_out", flags.metrics.map(|p| Value::from(p.display().to_string())));
+    flag("ledger_out", flags.ledger.map(|p| Value::from(p.display().to_string())));
     flag("resume", flags.resume.then_some(Value::from(true)));
     let fqn = ros.fully_qualified_name("/", "world");
     let params: aeris_world::WorldNodeParams = resolve(base, &ros, &fqn, &overrides)?;

@@ -62,6 +62,20 @@ pub enum Verdict<G> {
 }
 
 impl<G> Verdict<G> {
+    /// The verdict's name in the world's ledger.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Verdict::Accepted { .. } => "accepted",
+            Verdict::Repeat => "repeat",
+            Verdict::Stale => "stale",
+            Verdict::Future { .. } => "future",
+            Verdict::Impostor => "impostor",
+            Verdict::WrongUav { .. } => "wrong_uav",
+            Verdict::Rejected(ActionStatus::NonFinite) => "non_finite",
+            Verdict::Rejected(_) => "malformed",
+        }
+    }
+
     /// Adds this verdict to the episode's counts of dropped and rejected messages.
     pub fn count_into(&self, acc: &mut EpisodeAccumulator) {
         match self {
