@@ -111,7 +111,8 @@ fn hand_made_xml_plain_and_bz2() {
     assert!((centre.density_km_per_km2 - 4.0).abs() < 0.01);
 
     // The same file bz2-compressed reads the same.
-    let dir = tempdir();
+    let scratch = tempdir();
+    let dir = scratch.path();
     let bz2 = dir.join("crossing.osm.bz2");
     let mut encoder = bzip2::write::BzEncoder::new(std::fs::File::create(&bz2).unwrap(), bzip2::Compression::best());
     std::io::copy(&mut std::fs::File::open(&path).unwrap(), &mut encoder).unwrap();
@@ -152,19 +153,15 @@ fn shipped_scenes_rebuild_from_their_extracts() {
     }
 }
 
-fn tempdir() -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("aeris-osm-test-{}-{}", std::process::id(), rand_suffix()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn rand_suffix() -> u128 {
-    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_nanos()
+/// A scratch folder, removed when the returned guard drops (also when the test fails).
+fn tempdir() -> tempfile::TempDir {
+    tempfile::Builder::new().prefix("aeris-osm-test-").tempdir().unwrap()
 }
 
 #[test]
 fn bad_inputs_are_named() {
-    let dir = tempdir();
+    let scratch = tempdir();
+    let dir = scratch.path();
     let filter = RoadFilter::default();
     let empty = dir.join("empty.osm.pbf");
     std::fs::write(&empty, b"").unwrap();
