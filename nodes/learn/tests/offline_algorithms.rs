@@ -22,6 +22,15 @@ fn labelled_data(dataset: &Dataset, validation_fraction: f64, seed: u64) -> Offl
     data
 }
 
+/// libtorch's thread count is the process's (MKL's is global), and a test that compares two runs bit for
+/// bit needs both at the count it set: the tests that set one run one at a time.
+fn threads(n: usize) -> std::sync::MutexGuard<'static, ()> {
+    static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    aeris_learn::set_threads(n);
+    guard
+}
+
 fn temp_dir(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("aeris-offline-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
@@ -42,7 +51,7 @@ fn config(steps: usize) -> OfflineConfig {
 
 #[test]
 fn every_algorithm_lowers_its_losses_and_writes_a_checkpoint_the_actor_loads() {
-    aeris_learn::set_threads(2);
+    let _threads = threads(2);
     let dataset = sample_bag();
     let data = labelled_data(&dataset, 0.3, 1);
     assert_eq!((data.train_episodes, data.validation_episodes), (2, 1));
@@ -89,7 +98,7 @@ fn every_algorithm_lowers_its_losses_and_writes_a_checkpoint_the_actor_loads() {
 
 #[test]
 fn the_same_data_seed_and_threads_give_byte_identical_checkpoints_for_every_algorithm() {
-    aeris_learn::set_threads(1);
+    let _threads = threads(1);
     let data = labelled_data(&sample_bag(), 0.3, 1);
     let cfg = config(100);
     let mut differ = Vec::new();
@@ -122,7 +131,7 @@ fn the_same_data_seed_and_threads_give_byte_identical_checkpoints_for_every_algo
 
 #[test]
 fn an_interrupted_run_resumes_from_its_last_state_and_a_finished_one_is_not_redone() {
-    aeris_learn::set_threads(1);
+    let _threads = threads(1);
     let data = labelled_data(&sample_bag(), 0.3, 1);
     let out = temp_dir("resume");
     // "Interrupt" after 100 steps: a run whose budget ends there leaves the state of step 100.
@@ -189,7 +198,7 @@ fn planted_log(a_opt: [f32; 6], episodes: u32, seed: u64) -> Dataset {
 
 #[test]
 fn star_crdt_moves_toward_the_known_best_action_while_bc_stays_at_the_behavior_mean() {
-    aeris_learn::set_threads(2);
+    let _threads = threads(2);
     let a_opt = [0.45f32, -0.35, 0.3, -0.25, 0.4, 0.2];
     let data = OfflineData::new(&planted_log(a_opt, 500, 7), 0.1, 3).unwrap();
     let cfg = OfflineConfig {
