@@ -36,10 +36,6 @@ impl Ledger {
         Ok(Ledger { file })
     }
 
-    pub fn is_open(&self) -> bool {
-        self.file.is_some()
-    }
-
     /// Writes `entry` as one line in one write: unbuffered, so nothing waits in this process to be lost.
     pub fn write(&mut self, entry: &LedgerEntry) -> std::io::Result<()> {
         let Some(file) = self.file.as_mut() else { return Ok(()) };
