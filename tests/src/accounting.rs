@@ -79,7 +79,10 @@ impl Ledgers {
 }
 
 /// The fates the link recorded towards one host, keyed as the ledgers key samples (gid hex, sequence).
-pub fn by_hex(fates: &SampleFates) -> HashMap<(String, i64), crate::linkemu::SampleFate> {
+pub type LinkFates = HashMap<(String, i64), crate::linkemu::SampleFate>;
+
+/// The link's record towards one host as [`LinkFates`].
+pub fn by_hex(fates: &SampleFates) -> LinkFates {
     fates.iter().map(|((guid, sn), fate)| ((guid_hex(guid), *sn), *fate)).collect()
 }
 
@@ -152,10 +155,9 @@ fn action_fate(
 pub fn impostor(
     sent: &[crate::rogue::Sent],
     ledgers: &Ledgers,
-    (to_world, worlds): (&SampleFates, &WorldsUp),
+    (link, worlds): (&LinkFates, &WorldsUp),
     fleet_readers: usize,
 ) -> Accounting {
-    let link = by_hex(to_world);
     let mut acc = Accounting::default();
     for (writer, readers) in sent.iter().flat_map(|s| &s.writers) {
         for (i, &matched) in readers.iter().enumerate() {
@@ -175,12 +177,7 @@ pub fn impostor(
 /// the actors' writers are those the ledgers name that are not an impostor's; a sequence number below a
 /// writer's highest that neither knows is unaccounted (an actor writes only in answer to a world, so a
 /// sample it wrote before its last seen one went towards a world).
-pub fn actions(
-    impostors: &BTreeSet<String>,
-    ledgers: &Ledgers,
-    (to_world, worlds): (&SampleFates, &WorldsUp),
-) -> Accounting {
-    let link = by_hex(to_world);
+pub fn actions(impostors: &BTreeSet<String>, ledgers: &Ledgers, (link, worlds): (&LinkFates, &WorldsUp)) -> Accounting {
     let mut highest: BTreeMap<&str, i64> = BTreeMap::new();
     for (writer, sn) in ledgers.verdicts.keys().filter(|(w, _)| !impostors.contains(w)) {
         let h = highest.entry(writer.as_str()).or_default();
@@ -204,8 +201,7 @@ pub fn actions(
 /// Every state a world start published (its ledger) against the bag's states (attempt, episode, slot) and
 /// the link's record towards the recorder's host. Only a world that was killed (every start but the last)
 /// may have published a state the bag lacks; a recorded state that no ledger lists contradicts them.
-pub fn states(ledgers: &Ledgers, recorded: &BTreeSet<(u64, u64, u64)>, to_recorder: &SampleFates) -> Accounting {
-    let link = by_hex(to_recorder);
+pub fn states(ledgers: &Ledgers, recorded: &BTreeSet<(u64, u64, u64)>, link: &LinkFates) -> Accounting {
     let mut acc = Accounting::default();
     let mut published = BTreeSet::new();
     let last = ledgers.starts.len().saturating_sub(1);
@@ -274,7 +270,7 @@ mod tests {
         fates.insert((imp, 3), SampleFate { delivered: None, dropped: true });
         fates.insert((imp, 4), SampleFate { delivered: Some(at(15)), dropped: false });
         let sent = crate::rogue::Sent { writers: vec![(guid_hex(&imp), vec![2, 2, 2, 2, 2, 1, 2])] };
-        let acc = impostor(std::slice::from_ref(&sent), &ledgers, (&fates, &worlds), 2);
+        let acc = impostor(std::slice::from_ref(&sent), &ledgers, (&by_hex(&fates), &worlds), 2);
         assert_eq!((acc.total, acc.unaccounted, acc.contradictions), (7, 1, 0));
         assert_eq!(acc.fates["lost on the emulated link"], 1);
         assert_eq!(acc.fates["arrived while no world was up"], 1);
@@ -282,11 +278,11 @@ mod tests {
         assert!(!acc.closes());
         // Evidence for sample 7 closes the account; a sample judged by two worlds contradicts it.
         fates.insert((imp, 7), SampleFate { delivered: Some(at(25)), dropped: true });
-        let acc = impostor(std::slice::from_ref(&sent), &ledgers, (&fates, &worlds), 2);
+        let acc = impostor(std::slice::from_ref(&sent), &ledgers, (&by_hex(&fates), &worlds), 2);
         assert!(acc.closes(), "{acc:?}");
         assert_eq!(acc.fates["reached a running world that did not judge it (starting, killed or leaving)"], 1);
         let twice = Ledgers::new(&[vec![action(&imp, 1, "impostor"), action(&imp, 1, "impostor")]]);
-        assert_eq!(impostor(&[sent], &twice, (&fates, &worlds), 2).contradictions, 1);
+        assert_eq!(impostor(&[sent], &twice, (&by_hex(&fates), &worlds), 2).contradictions, 1);
     }
 
     #[test]
@@ -296,12 +292,12 @@ mod tests {
         let worlds = [(Instant::now(), None)];
         let mut fates = SampleFates::new();
         fates.insert((actor, 2), SampleFate { delivered: None, dropped: true });
-        let acc = actions(&BTreeSet::new(), &ledgers, (&fates, &worlds));
+        let acc = actions(&BTreeSet::new(), &ledgers, (&by_hex(&fates), &worlds));
         assert_eq!((acc.total, acc.unaccounted), (4, 1), "{acc:?}");
         fates.insert((actor, 3), SampleFate { delivered: Some(Instant::now()), dropped: false });
-        assert!(actions(&BTreeSet::new(), &ledgers, (&fates, &worlds)).closes());
+        assert!(actions(&BTreeSet::new(), &ledgers, (&by_hex(&fates), &worlds)).closes());
         // An impostor's writer is not an actor's.
-        assert_eq!(actions(&[guid_hex(&actor)].into(), &ledgers, (&fates, &worlds)).total, 0);
+        assert_eq!(actions(&[guid_hex(&actor)].into(), &ledgers, (&by_hex(&fates), &worlds)).total, 0);
     }
 
     #[test]
@@ -320,14 +316,14 @@ mod tests {
         let mut fates = SampleFates::new();
         fates.insert((w1, 2), SampleFate { delivered: None, dropped: true });
         let recorded: BTreeSet<_> = [(10, 0, 0), (20, 0, 0)].into();
-        let acc = states(&ledgers, &recorded, &fates);
+        let acc = states(&ledgers, &recorded, &by_hex(&fates));
         // World 1's slot 1 was lost on the link, its slot 2 never left; the last world's slot 1 must be in
         // the bag (that world waited for the recorder before it left).
         assert_eq!((acc.total, acc.unaccounted, acc.contradictions), (5, 1, 0), "{acc:?}");
         let all: BTreeSet<_> = [(10, 0, 0), (20, 0, 0), (20, 0, 1)].into();
-        assert!(states(&ledgers, &all, &fates).closes());
+        assert!(states(&ledgers, &all, &by_hex(&fates)).closes());
         // A recorded state no ledger lists contradicts the ledgers.
         let extra: BTreeSet<_> = [(10, 0, 0), (20, 0, 0), (20, 0, 1), (30, 0, 0)].into();
-        assert_eq!(states(&ledgers, &extra, &fates).contradictions, 1);
+        assert_eq!(states(&ledgers, &extra, &by_hex(&fates)).contradictions, 1);
     }
 }

@@ -7,7 +7,7 @@
 //! every episode and every recorded slot, and checks that no process is left.
 //! The same seed draws the same schedule (printed, and written beside the table), so a failure replays.
 
-use crate::accounting::{Accounting, Ledgers};
+use crate::accounting::{by_hex, Accounting, Ledgers};
 use crate::linkemu::{Burst, Impairment};
 use crate::netns::HostFleet;
 use crate::{binary, read_reports, rogue, ChildGuard};
@@ -451,7 +451,7 @@ pub fn run(config: ChaosConfig) -> Result<ChaosReport> {
         .collect::<Result<Vec<_>>>()?;
     let ledgers = Ledgers::new(&ledgers);
     let emulator = fleet.hosts.emulator();
-    let (to_world, to_recorder) = (emulator.sample_fates(0), emulator.sample_fates(recorder_host));
+    let (to_world, to_recorder) = (by_hex(&emulator.sample_fates(0)), by_hex(&emulator.sample_fates(recorder_host)));
     let impostor_writers: BTreeSet<String> =
         impostor_log.iter().flat_map(|s| s.writers.iter().map(|(w, _)| w.clone())).collect();
     // The world's reader and the recorder's: fewer means no world was matched when the impostor wrote.

@@ -36,7 +36,7 @@ pub fn record_in_process(
         while !run.is_done() {
             let mut joint = Vec::with_capacity(m);
             for (uav, p) in policies.iter_mut().enumerate() {
-                let obs = isac::messages::observation_message(run.world(), uav, episode);
+                let obs = aeris_world::messages::observation_message(run.world(), uav, episode);
                 let t = obs.header.stamp.as_nanos() as u64;
                 writer.write(obs_topics[uav], t, t, &to_cdr(&obs)?)?;
                 let action = p.act(&obs.features)?;
@@ -53,15 +53,15 @@ pub fn record_in_process(
             let global_state = run.world().global_state();
             let (world, outcome) = run.step(&joint, None)?;
             let state =
-                isac::messages::state_message(world, (episode, ATTEMPT), global_state, outcome, &outcome.status);
+                aeris_world::messages::state_message(world, (episode, ATTEMPT), global_state, outcome, &outcome.status);
             let t = state.header.stamp.as_nanos() as u64;
             writer.write(state_topic, t, t, &to_cdr(&state)?)?;
         }
         let report = run.finish();
-        let header = isac::messages::stamp(world.config(), episode + 1, 0);
+        let header = aeris_world::messages::stamp(world.config(), episode + 1, 0);
         let t = header.stamp.as_nanos() as u64;
         writer.write(episode_topic, t, t, &to_cdr(&report.to_msg(header))?)?;
-        let commit = isac::messages::commit_message(world.config(), &report, ATTEMPT);
+        let commit = aeris_world::messages::commit_message(world.config(), &report, ATTEMPT);
         writer.write(commit_topic, t, t, &to_cdr(&commit)?)?;
         reports.push(report);
     }

@@ -72,10 +72,7 @@ fn sequence_number(bytes: &[u8], little: bool) -> i64 {
     (i64::from(high) << 32) | i64::from(low)
 }
 
-/// A GUID as the ROS gid hex the nodes print and the world's ledger writes (`aeris_ros::tap::gid_hex`).
-pub fn guid_hex(guid: &Guid) -> String {
-    guid.iter().map(|b| format!("{b:02x}")).collect()
-}
+pub use aeris_ros::tap::guid_hex;
 
 #[cfg(test)]
 mod tests {

@@ -59,7 +59,7 @@ fn record_play_record_gives_the_same_messages_and_rosbags_reads_the_markers() {
     std::thread::sleep(Duration::from_millis(500));
     recorder.interrupt_and_wait(Duration::from_secs(20)).unwrap();
     let recorded = by_topic(&first);
-    let markers_per_slot = isac::messages::markers_per_slot(3, 6, 3);
+    let markers_per_slot = aeris_world::messages::markers_per_slot(3, 6, 3);
     assert_eq!(recorded["/world/markers"].len(), episodes * horizon, "one MarkerArray per slot");
 
     // 2. Play it into namespace /replayed on a fresh domain while a second recorder listens there.

@@ -79,23 +79,7 @@ impl SlotMemory {
 
 pub fn run(params: ActorNodeParams, ros: &RosArgs) -> Result<()> {
     let mut node = RosNode::with_parameters("/uav0", "actor", ros, &params)?;
-    let uav_id = match params.uav_id {
-        Some(id) => id,
-        None => match aeris_ros::topics::uav_of_namespace(&node.namespace) {
-            Some(id) => id as u32,
-            None => bail!("namespace `{}` does not name a UAV (`/uavN`): set parameter `uav_id`", node.namespace),
-        },
-    };
-    // One libtorch thread: every actor node of a fleet shares the machine's cores.
-    aeris_policy::set_threads(1);
-    let mut policy = aeris_policy::policy_from_spec(&params.policy, &params.world)?;
-    if params.action_noise_std > 0.0 {
-        policy = Box::new(isac::NoisyPolicy::new(
-            policy,
-            params.action_noise_std,
-            params.noise_seed.wrapping_add(uav_id as u64),
-        ));
-    }
+    let uav_id = uav_id_of(&params, &node.namespace)?;
     let actions = node.publisher::<UavAction>("action", qos::ACTION)?;
     let spinner = node.spinner()?;
     let executor = smol::Executor::new();
@@ -118,10 +102,8 @@ pub fn run(params: ActorNodeParams, ros: &RosArgs) -> Result<()> {
         }
     }
     let observations = node.subscription::<UavObservation>("observation", qos::OBSERVATION)?;
-    tracing::info!("{} acting for UAV {uav_id} with policy {}", node.fully_qualified_name(), policy.name());
-    let mut log = RateLimitedLog::new(Duration::from_secs(2));
-    let mut memory = SlotMemory::default();
-    let mut world_publisher = None;
+    let mut acting = Acting::new(&params, uav_id)?;
+    tracing::info!("{} acting for UAV {uav_id} with policy {}", node.fully_qualified_name(), acting.policy.name());
     smol::block_on(executor.run(async {
         let mut stream = std::pin::pin!(observations.async_stream());
         loop {
@@ -133,7 +115,7 @@ pub fn run(params: ActorNodeParams, ros: &RosArgs) -> Result<()> {
             let (mut obs, mut publisher) = match received {
                 Ok((obs, info)) => (obs, info.publisher_gid()),
                 Err(e) => {
-                    log.warn(|| format!("undecodable observation: {e:?}"));
+                    acting.log.warn(|| format!("undecodable observation: {e:?}"));
                     continue;
                 }
             };
@@ -142,56 +124,9 @@ pub fn run(params: ActorNodeParams, ros: &RosArgs) -> Result<()> {
                 obs = newer;
                 publisher = info.publisher_gid();
             }
-            // A new world publisher is a restarted world (failover): it replays its interrupted episode
-            // from slot 0, which must not read as stale.
-            if world_publisher.replace(publisher).is_some_and(|previous| previous != publisher) {
-                tracing::info!(
-                    "UAV {uav_id}: observations from a new world publisher (restarted world): starting over"
-                );
-                memory = SlotMemory::default();
-            }
-            if obs.uav_id != uav_id {
-                log.warn(|| format!("observation for UAV {} on UAV {uav_id}'s topic: ignored", obs.uav_id));
-                continue;
-            }
-            if obs.layout_version != UavObservation::LAYOUT_VERSION {
-                log.warn(|| {
-                    format!(
-                        "observation layout {} but this actor reads layout {}: ignored",
-                        obs.layout_version,
-                        UavObservation::LAYOUT_VERSION
-                    )
-                });
-                continue;
-            }
-            let action = match memory.decide(obs.episode, obs.slot) {
-                Decision::Stale => continue,
-                Decision::Repeat(action) => action,
-                Decision::Act { reset } => {
-                    if reset {
-                        policy.reset();
-                    }
-                    match policy.act(&obs.features) {
-                        Ok(action) => {
-                            memory.remember(obs.episode, obs.slot, action);
-                            action
-                        }
-                        Err(e) => {
-                            log.warn(|| format!("policy failed on episode {} slot {}: {e}", obs.episode, obs.slot));
-                            continue;
-                        }
-                    }
-                }
-            };
-            let msg = UavAction {
-                header: Header { ..obs.header.clone() },
-                episode: obs.episode,
-                slot: obs.slot,
-                uav_id,
-                action: action.to_vec(),
-            };
+            let Some(msg) = acting.answer(&obs, publisher) else { continue };
             if let Err(e) = actions.publish(msg) {
-                log.warn(|| format!("publishing action failed: {e:?}"));
+                acting.log.warn(|| format!("publishing action failed: {e:?}"));
             }
         }
     }));
@@ -199,4 +134,82 @@ pub fn run(params: ActorNodeParams, ros: &RosArgs) -> Result<()> {
     drop(observations);
     drop(node);
     Ok(())
+}
+
+/// The UAV this node acts for: parameter `uav_id`, else the one its namespace (`/uavN`) names.
+fn uav_id_of(params: &ActorNodeParams, namespace: &str) -> Result<u32> {
+    match params.uav_id {
+        Some(id) => Ok(id),
+        None => match aeris_ros::topics::uav_of_namespace(namespace) {
+            Some(id) => Ok(id as u32),
+            None => bail!("namespace `{namespace}` does not name a UAV (`/uavN`): set parameter `uav_id`"),
+        },
+    }
+}
+
+/// One UAV's policy and what it remembers between observations: its last answer (a repeated slot is
+/// answered again, not recomputed) and the world publisher it hears.
+struct Acting {
+    uav_id: u32,
+    policy: Box<dyn isac::Policy>,
+    memory: SlotMemory,
+    world_publisher: Option<aeris_ros::ros2_client::Gid>,
+    log: RateLimitedLog,
+}
+
+impl Acting {
+    fn new(params: &ActorNodeParams, uav_id: u32) -> Result<Self> {
+        // One libtorch thread: every actor node of a fleet shares the machine's cores.
+        aeris_policy::set_threads(1);
+        let mut policy = aeris_policy::policy_from_spec(&params.policy, &params.world)?;
+        if params.action_noise_std > 0.0 {
+            let seed = params.noise_seed.wrapping_add(uav_id as u64);
+            policy = Box::new(isac::NoisyPolicy::new(policy, params.action_noise_std, seed));
+        }
+        let log = RateLimitedLog::new(Duration::from_secs(2));
+        Ok(Acting { uav_id, policy, memory: SlotMemory::default(), world_publisher: None, log })
+    }
+
+    /// The action message answering `obs` from `publisher`, or none for an observation that is stale,
+    /// not this UAV's, of another layout, or one the policy fails on (each warned of, rate-limited).
+    fn answer(&mut self, obs: &UavObservation, publisher: aeris_ros::ros2_client::Gid) -> Option<UavAction> {
+        let uav_id = self.uav_id;
+        // A new world publisher is a restarted world (failover): it replays its interrupted episode from
+        // slot 0, which must not read as stale.
+        if self.world_publisher.replace(publisher).is_some_and(|previous| previous != publisher) {
+            tracing::info!("UAV {uav_id}: observations from a new world publisher (restarted world): starting over");
+            self.memory = SlotMemory::default();
+        }
+        if obs.uav_id != uav_id {
+            self.log.warn(|| format!("observation for UAV {} on UAV {uav_id}'s topic: ignored", obs.uav_id));
+            return None;
+        }
+        if obs.layout_version != UavObservation::LAYOUT_VERSION {
+            let (got, reads) = (obs.layout_version, UavObservation::LAYOUT_VERSION);
+            self.log.warn(|| format!("observation layout {got} but this actor reads layout {reads}: ignored"));
+            return None;
+        }
+        let action = match self.memory.decide(obs.episode, obs.slot) {
+            Decision::Stale => return None,
+            Decision::Repeat(action) => action,
+            Decision::Act { reset } => {
+                if reset {
+                    self.policy.reset();
+                }
+                match self.policy.act(&obs.features) {
+                    Ok(action) => {
+                        self.memory.remember(obs.episode, obs.slot, action);
+                        action
+                    }
+                    Err(e) => {
+                        let (episode, slot) = (obs.episode, obs.slot);
+                        self.log.warn(|| format!("policy failed on episode {episode} slot {slot}: {e}"));
+                        return None;
+                    }
+                }
+            }
+        };
+        let (episode, slot, header) = (obs.episode, obs.slot, Header { ..obs.header.clone() });
+        Some(UavAction { header, episode, slot, uav_id, action: action.to_vec() })
+    }
 }

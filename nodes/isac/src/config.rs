@@ -228,9 +228,13 @@ impl WorldConfig {
 
     /// Checks every constant; the error names the offending key.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        fn invalid(key: &'static str, reason: impl Into<String>) -> Result<(), ConfigError> {
-            Err(ConfigError::Invalid { key, reason: reason.into() })
-        }
+        self.validate_reals()?;
+        self.validate_counts()?;
+        self.validate_memory()
+    }
+
+    /// Every length, power and weight finite and in its range.
+    fn validate_reals(&self) -> Result<(), ConfigError> {
         let positive = [
             ("area_x", self.area_x),
             ("area_y", self.area_y),
@@ -243,10 +247,8 @@ impl WorldConfig {
             ("margin_epsilon", self.margin_epsilon),
             ("memory_limit_mb", self.memory_limit_mb),
         ];
-        for (key, value) in positive {
-            if !(value.is_finite() && value > 0.0) {
-                return invalid(key, format!("must be a positive finite number, got {value}"));
-            }
+        if let Some((key, value)) = positive.into_iter().find(|(_, v)| !(v.is_finite() && *v > 0.0)) {
+            return invalid(key, format!("must be a positive finite number, got {value}"));
         }
         let non_negative = [
             ("ground_max_speed", self.ground_max_speed),
@@ -263,79 +265,79 @@ impl WorldConfig {
             ("reward.violation", self.reward.violation),
             ("reward.collision", self.reward.collision),
         ];
-        for (key, value) in non_negative {
-            if !(value.is_finite() && value >= 0.0) {
-                return invalid(key, format!("must be a non-negative finite number, got {value}"));
-            }
+        if let Some((key, value)) = non_negative.into_iter().find(|(_, v)| !(v.is_finite() && *v >= 0.0)) {
+            return invalid(key, format!("must be a non-negative finite number, got {value}"));
         }
         if !self.reference_gain_db.is_finite() {
             return invalid("reference_gain_db", "must be finite");
         }
-        if let Some(k) = self.rician_k_db {
-            if !k.is_finite() {
-                return invalid("rician_k_db", "must be finite or null");
-            }
+        if self.rician_k_db.is_some_and(|k| !k.is_finite()) {
+            return invalid("rician_k_db", "must be finite or null");
         }
         if !(self.altitude_min.is_finite() && self.altitude_min > 0.0) {
             return invalid("altitude_min", format!("must be a positive height in metres, got {}", self.altitude_min));
         }
         if !(self.altitude_max.is_finite() && self.altitude_max > self.altitude_min) {
-            return invalid(
-                "altitude_max",
-                format!("must be above altitude_min ({}), got {}", self.altitude_min, self.altitude_max),
-            );
+            let (min, max) = (self.altitude_min, self.altitude_max);
+            return invalid("altitude_max", format!("must be above altitude_min ({min}), got {max}"));
         }
-        if self.horizon == 0 {
-            return invalid("horizon", "must be at least 1 slot");
+        Ok(())
+    }
+
+    /// The counts at least 1, users and targets shared evenly between the UAVs, a road scene for road
+    /// mobility.
+    fn validate_counts(&self) -> Result<(), ConfigError> {
+        let counts = [
+            ("horizon", self.horizon, "must be at least 1 slot"),
+            ("num_uavs", self.num_uavs, "must be at least 1"),
+            ("antennas", self.antennas, "must be at least 1"),
+        ];
+        if let Some((key, _, reason)) = counts.into_iter().find(|(_, n, _)| *n == 0) {
+            return invalid(key, reason);
         }
-        if self.num_uavs == 0 {
-            return invalid("num_uavs", "must be at least 1");
-        }
-        if self.antennas == 0 {
-            return invalid("antennas", "must be at least 1");
-        }
-        if !self.num_users().is_multiple_of(self.num_uavs) {
+        let (users, targets, m) = (self.num_users(), self.num_targets(), self.num_uavs);
+        if !users.is_multiple_of(m) {
             return invalid(
                 "num_users",
-                format!(
-                    "({}) must be a multiple of num_uavs ({}): each UAV serves num_users / num_uavs users",
-                    self.num_users(),
-                    self.num_uavs
-                ),
+                format!("({users}) must be a multiple of num_uavs ({m}): each UAV serves num_users / num_uavs users"),
             );
         }
         if self.mobility == Mobility::Road && self.road_scene.is_none() {
             return invalid("road_scene", "must name a road scene file when mobility is road");
         }
-        if !self.num_targets().is_multiple_of(self.num_uavs) || self.num_targets() == 0 {
+        if !targets.is_multiple_of(m) || targets == 0 {
             return invalid(
                 "num_targets",
                 format!(
-                    "({}) must be a positive multiple of num_uavs ({}): each UAV senses num_targets / num_uavs targets",
-                    self.num_targets(),
-                    self.num_uavs
-                ),
-            );
-        }
-        let (bytes, key) = self.estimated_bytes();
-        let limit = self.memory_limit_bytes();
-        if bytes as f64 > limit {
-            return invalid(
-                key,
-                format!(
-                    "sizes one world at about {:.1} GiB (M = {} UAVs, K = {} users, L = {} targets, {} antennas), \
-                     above memory_limit_mb = {} ({:.1} GiB); raise memory_limit_mb if that is meant",
-                    bytes as f64 / (1024.0 * MIB),
-                    self.num_uavs,
-                    self.num_users(),
-                    self.num_targets(),
-                    self.antennas,
-                    self.memory_limit_mb,
-                    limit / (1024.0 * MIB)
+                    "({targets}) must be a positive multiple of num_uavs ({m}): each UAV senses num_targets / \
+                     num_uavs targets"
                 ),
             );
         }
         Ok(())
+    }
+
+    /// One world's estimated memory within `memory_limit_mb`.
+    fn validate_memory(&self) -> Result<(), ConfigError> {
+        let (bytes, key) = self.estimated_bytes();
+        let limit = self.memory_limit_bytes();
+        if bytes as f64 <= limit {
+            return Ok(());
+        }
+        invalid(
+            key,
+            format!(
+                "sizes one world at about {:.1} GiB (M = {} UAVs, K = {} users, L = {} targets, {} antennas), \
+                 above memory_limit_mb = {} ({:.1} GiB); raise memory_limit_mb if that is meant",
+                bytes as f64 / (1024.0 * MIB),
+                self.num_uavs,
+                self.num_users(),
+                self.num_targets(),
+                self.antennas,
+                self.memory_limit_mb,
+                limit / (1024.0 * MIB)
+            ),
+        )
     }
 }
 
@@ -346,6 +348,10 @@ impl WorldConfig {
     pub fn memory_limit_bytes(&self) -> f64 {
         self.memory_limit_mb * MIB
     }
+}
+
+fn invalid(key: &'static str, reason: impl Into<String>) -> Result<(), ConfigError> {
+    Err(ConfigError::Invalid { key, reason: reason.into() })
 }
 
 #[cfg(test)]

@@ -7,7 +7,7 @@
 //! A slot whose end-of-slot geometry the log lacks (an episode's last slot) has no label: its logged beams
 //! stand in, and `labelled` says so.
 
-use crate::offline::data::OfflineData;
+use crate::offline::data::{AttachedLabels, OfflineData};
 use crate::LearnError;
 use aeris_msgs::layout::ACTION_SIZE;
 use isac::{Action, BeamSearch, World, WorldConfig};
@@ -113,6 +113,35 @@ impl BeamLabels {
         std::fs::create_dir_all(cache_dir).map_err(|cause| LearnError::Io { path: cache_dir.into(), cause })?;
         labels.write(&path, &key)?;
         Ok((labels, path))
+    }
+
+    /// Makes these labels (computed for `data`'s log) its training data: its windows and label actions
+    /// carry them from now on. Labels of another log are refused.
+    pub fn attach_to(&self, data: &mut OfflineData) -> Result<(), LearnError> {
+        if self.digest != data.digest || self.slot_count() != data.slot_count() || self.num_uavs != data.num_uavs {
+            return Err(LearnError::Data(format!(
+                "beam labels of dataset {} ({} slots, M = {}) do not belong to this log ({}, {} slots, M = {})",
+                self.digest,
+                self.slot_count(),
+                self.num_uavs,
+                data.digest,
+                data.slot_count(),
+                data.num_uavs
+            )));
+        }
+        let slots = data.slot_count();
+        let mut attached = AttachedLabels {
+            actions: Vec::with_capacity(slots * data.num_uavs * ACTION_SIZE),
+            labelled: self.labelled.clone(),
+            gain: Vec::with_capacity(slots),
+        };
+        for t in 0..slots {
+            attached.actions.extend(self.joint_action(t, data.joint_action(t)).iter().map(|v| v.clamp(-1.0, 1.0)));
+            let gain = (self.label_reward[t] - self.logged_reward[t]).max(0.0) * data.reward_scale;
+            attached.gain.push(gain as f32);
+        }
+        data.set_labels(attached);
+        Ok(())
     }
 
     /// The label of slot `t`: the logged joint action with each UAV's beams replaced (`[M·6]`).
@@ -254,7 +283,7 @@ fn label_range(
 /// tests and benches that train label-reading methods on a small log need.
 pub fn attach_computed(data: &mut OfflineData, threads: usize) -> Result<(), LearnError> {
     let labels = BeamLabels::compute(data, &data.world, &BeamSearch::default(), threads)?;
-    data.attach_labels(&labels)
+    labels.attach_to(data)
 }
 
 /// SHA-256 of what the labels depend on: the dataset, the world config, the search and this code's

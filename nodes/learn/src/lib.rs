@@ -57,12 +57,50 @@ pub fn target_of<T>(
     Ok((vs, net))
 }
 
-/// `base` with the keys of a YAML (or JSON) document laid over it ([`isac::overlay::overlay`], the one
+/// `base` with the keys of a YAML (or JSON) document laid over it ([`aeris_overlay::overlay`], the one
 /// layering rule); unknown keys are errors naming them (the config structs deny them).
 pub fn overlay<T: serde::Serialize + serde::de::DeserializeOwned>(
     base: &T,
     text: &str,
     what: &str,
 ) -> Result<T, LearnError> {
-    Ok(isac::overlay::overlay(base, text, what)?)
+    Ok(aeris_overlay::overlay(base, text, what)?)
+}
+
+/// Saves each named store as `DIR/{prefix}{name}.safetensors` (a run's resumable networks).
+pub(crate) fn save_stores(
+    dir: &std::path::Path,
+    prefix: &str,
+    stores: Vec<(&'static str, &tch::nn::VarStore)>,
+) -> Result<(), LearnError> {
+    for (name, vs) in stores {
+        let path = dir.join(format!("{prefix}{name}.safetensors"));
+        vs.save(&path)
+            .map_err(|e| LearnError::Checkpoint { path: path.display().to_string(), reason: e.to_string() })?;
+    }
+    Ok(())
+}
+
+/// Loads what [`save_stores`] wrote into the stores of the same names.
+pub(crate) fn load_stores(
+    dir: &std::path::Path,
+    prefix: &str,
+    stores: Vec<(&'static str, &mut tch::nn::VarStore)>,
+) -> Result<(), LearnError> {
+    for (name, vs) in stores {
+        let path = dir.join(format!("{prefix}{name}.safetensors"));
+        vs.load(&path).map_err(|e| LearnError::Checkpoint {
+            path: path.display().to_string(),
+            reason: format!("cannot resume: {e}"),
+        })?;
+    }
+    Ok(())
+}
+
+/// Writes `text` to `path` through a temporary file and a rename: a reader sees the old or the new file.
+pub(crate) fn write_atomically(path: &std::path::Path, text: &str) -> Result<(), LearnError> {
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, text)
+        .and_then(|_| std::fs::rename(&tmp, path))
+        .map_err(|e| LearnError::Checkpoint { path: path.display().to_string(), reason: e.to_string() })
 }

@@ -1,6 +1,10 @@
 //! A uniform replay buffer of centralized transitions (s, a_joint, r, s', done) in flat f32 storage.
 
+use crate::LearnError;
 use rand::Rng;
+use safetensors::tensor::{Dtype, SafeTensors, TensorView};
+use std::collections::HashMap;
+use std::path::Path;
 use tch::Tensor;
 
 pub struct Replay {
@@ -89,5 +93,96 @@ impl Replay {
             next_state: Tensor::from_slice(&bn).view([b, s as i64]),
             done: Tensor::from_slice(&bd),
         }
+    }
+
+    /// Writes the filled part of the buffer and its write position to `path` (safetensors, atomically):
+    /// what a resumed TD3 run samples from.
+    pub fn save(&self, path: &Path) -> Result<(), LearnError> {
+        let bad = |reason: String| LearnError::Checkpoint { path: path.display().to_string(), reason };
+        let (n, s, a) = (self.len, self.state_len, self.action_len);
+        let bytes = |v: &[f32]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
+        let columns = [
+            ("states", bytes(&self.states[..n * s]), vec![n, s]),
+            ("next_states", bytes(&self.next_states[..n * s]), vec![n, s]),
+            ("actions", bytes(&self.actions[..n * a]), vec![n, a]),
+            ("rewards", bytes(&self.rewards[..n]), vec![n]),
+            ("dones", bytes(&self.dones[..n]), vec![n]),
+        ];
+        let mut tensors = Vec::new();
+        for (name, data, shape) in &columns {
+            tensors.push((*name, TensorView::new(Dtype::F32, shape.clone(), data).map_err(|e| bad(format!("{e:?}")))?));
+        }
+        let metadata = HashMap::from([("next".to_string(), self.next.to_string())]);
+        let tmp = path.with_extension("tmp");
+        safetensors::tensor::serialize_to_file(tensors, &Some(metadata), &tmp).map_err(|e| bad(format!("{e:?}")))?;
+        std::fs::rename(&tmp, path).map_err(|cause| LearnError::Io { path: path.into(), cause })
+    }
+
+    /// The buffer [`Replay::save`] wrote, into a new buffer of `capacity` transitions of these sizes; a file
+    /// of other sizes is an error naming it.
+    pub fn load(path: &Path, capacity: usize, state_len: usize, action_len: usize) -> Result<Self, LearnError> {
+        let bad = |reason: String| LearnError::Checkpoint { path: path.display().to_string(), reason };
+        let buffer = std::fs::read(path).map_err(|cause| LearnError::Io { path: path.into(), cause })?;
+        let (_, metadata) = SafeTensors::read_metadata(&buffer).map_err(|e| bad(format!("unreadable: {e:?}")))?;
+        let file = SafeTensors::deserialize(&buffer).map_err(|e| bad(format!("unreadable: {e:?}")))?;
+        let next: Option<usize> = metadata.metadata().as_ref().and_then(|m| m.get("next")?.parse().ok());
+        let mut replay = Replay::new(capacity, state_len, action_len);
+        let n = file.tensor("rewards").map_err(|e| bad(format!("{e:?}")))?.shape()[0];
+        if n > capacity || next.is_none_or(|next| next >= capacity.max(1) || (n < capacity && next != n)) {
+            return Err(bad(format!("a replay of {n} transitions does not fit a buffer of {capacity}")));
+        }
+        replay.len = n;
+        replay.next = next.unwrap_or_default();
+        let columns: [(&str, &mut Vec<f32>, usize); 5] = [
+            ("states", &mut replay.states, state_len),
+            ("next_states", &mut replay.next_states, state_len),
+            ("actions", &mut replay.actions, action_len),
+            ("rewards", &mut replay.rewards, 1),
+            ("dones", &mut replay.dones, 1),
+        ];
+        for (name, column, width) in columns {
+            let view = file.tensor(name).map_err(|e| bad(format!("{name}: {e:?}")))?;
+            if view.dtype() != Dtype::F32 || view.data().len() != n * width * 4 {
+                return Err(bad(format!(
+                    "`{name}` holds {:?} of shape {:?}, not {n} × {width} f32",
+                    view.dtype(),
+                    view.shape()
+                )));
+            }
+            for (out, b) in column.iter_mut().zip(view.data().chunks_exact(4)) {
+                *out = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
+            }
+        }
+        Ok(replay)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn a_saved_replay_loads_back_equal_and_other_sizes_are_refused() {
+        let mut replay = Replay::new(5, 3, 2);
+        for i in 0..7 {
+            let v = i as f32;
+            replay.push(&[v, v + 0.5, -v], &[0.1 * v, -0.2], v * 2.0, &[v + 1.0; 3], i % 3 == 0);
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("replay.safetensors");
+        replay.save(&path).unwrap();
+        let back = Replay::load(&path, 5, 3, 2).unwrap();
+        assert_eq!((back.len, back.next), (replay.len, replay.next));
+        assert_eq!(
+            (&back.states, &back.next_states, &back.actions),
+            (&replay.states, &replay.next_states, &replay.actions)
+        );
+        assert_eq!((&back.rewards, &back.dones), (&replay.rewards, &replay.dones));
+        let draw = |r: &Replay| r.sample(&mut rand_chacha::ChaCha8Rng::seed_from_u64(3), 4).reward;
+        assert!(draw(&back).equal(&draw(&replay)));
+        let err = Replay::load(&path, 5, 4, 2).err().unwrap().to_string();
+        assert!(err.contains("replay.safetensors") && err.contains("`states`"), "{err}");
+        assert!(Replay::load(&path, 4, 3, 2).is_err(), "a smaller buffer");
     }
 }

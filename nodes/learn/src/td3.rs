@@ -208,6 +208,8 @@ pub struct Td3Outcome {
     pub last: PathBuf,
     /// The pick and its confirmation on validation episodes the pick did not see.
     pub validation: Td3Validation,
+    /// The slots an interrupted run resumed from (none for a run trained in one go or already finished).
+    pub resumed_from: Option<usize>,
 }
 
 /// What TD3's validation episodes said about the kept checkpoint: the pick (the best checkpoint and the
@@ -345,6 +347,79 @@ impl Agent {
     }
 }
 
+impl Agent {
+    /// One critic update on a replay batch, and every `policy_delay` updates one actor update (after the
+    /// critic's warm-up) and the targets' Polyak step. `(m, n)`: the fleet size and observation length.
+    fn update(
+        &mut self,
+        b: &crate::replay::Batch,
+        cfg: &Td3Config,
+        base: Option<&HeuristicPolicy>,
+        (m, n): (usize, usize),
+        losses: &mut Td3Losses,
+        device: Device,
+    ) -> Result<(), LearnError> {
+        let (s, a, r, s2) = (
+            b.state.to_device(device),
+            b.action.to_device(device),
+            b.reward.to_device(device),
+            b.next_state.to_device(device),
+        );
+        let d = b.done.to_device(device);
+        let bsz = cfg.batch_size as i64;
+        let target = tch::no_grad(|| -> Result<Tensor, LearnError> {
+            let o2 = local_observations(&s2, m as i64, n as i64);
+            let a2 =
+                crate::smoothed_target_action(&act(&self.actor_target, base, &o2)?, cfg.target_noise, cfg.noise_clip)
+                    .reshape([bsz, -1]);
+            let q2 = self.critic.target_min_q(&s2, &a2);
+            Ok(&r + (1.0 - &d) * cfg.gamma * q2)
+        })?;
+        let (loss, q1) = self.critic.td_loss(&s, &a, &target);
+        self.critic.step(&loss);
+        losses.critic = loss.double_value(&[]);
+        losses.q_mean = q1.mean(Kind::Float).double_value(&[]);
+        losses.gradient_steps += 1;
+        if losses.gradient_steps.is_multiple_of(cfg.policy_delay) {
+            if losses.gradient_steps > cfg.critic_warmup_updates {
+                let o = local_observations(&s, m as i64, n as i64);
+                let pi = act(&self.actor, base, &o)?.reshape([bsz, -1]);
+                let loss = -self.critic.net.q1(&s, &pi).mean(Kind::Float);
+                self.actor_opt.backward_step(&loss);
+                losses.actor = loss.double_value(&[]);
+                soft_update(&mut self.actor_target_vs, &self.actor_vs, cfg.tau);
+            }
+            self.critic.update_target();
+        }
+        Ok(())
+    }
+}
+
+/// What [`Flights::restore`] needs of the parallel episodes.
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FlightsState {
+    next_episode: u64,
+    episode_seeds: Vec<u64>,
+    flown: Vec<Vec<Action>>,
+    running: Vec<f64>,
+    finished: Vec<f64>,
+    /// The global states the restored worlds must reproduce.
+    states: Vec<Vec<f32>>,
+}
+
+impl Agent {
+    fn stores(&self) -> Vec<(&'static str, &nn::VarStore)> {
+        let critic = self.critic.stores();
+        [("actor", &self.actor_vs), ("actor_target", &self.actor_target_vs)].into_iter().chain(critic).collect()
+    }
+
+    fn stores_mut(&mut self) -> Vec<(&'static str, &mut nn::VarStore)> {
+        let critic = self.critic.stores_mut();
+        [("actor", &mut self.actor_vs), ("actor_target", &mut self.actor_target_vs)].into_iter().chain(critic).collect()
+    }
+}
+
 /// Sidecar of a TD3 actor checkpoint.
 fn sidecar(cfg: &Td3Config, obs_len: usize, base: Option<&HeuristicPolicy>) -> Sidecar {
     let plain = Sidecar::new(
@@ -393,7 +468,10 @@ pub fn mean_return(reports: &[isac::EpisodeReport]) -> f64 {
     reports.iter().map(|r| r.episode_return).sum::<f64>() / reports.len().max(1) as f64
 }
 
-/// Trains TD3; `progress` is called after every batched step with the latest curve point.
+/// Trains TD3 into `out_dir` (`checkpoints/`, and `state/` to resume); `progress` is called after every
+/// batched step with the latest curve point. A folder holding an unfinished run of the same world and
+/// config resumes from its last checkpoint; a finished one is returned as it is; another config is
+/// refused.
 pub fn train(
     world_cfg: &WorldConfig,
     cfg: &Td3Config,
@@ -403,16 +481,230 @@ pub fn train(
 ) -> Result<Td3Outcome, LearnError> {
     cfg.validate()?;
     crate::seed_torch(cfg.seed);
-    let m = world_cfg.num_uavs;
-    let e = cfg.parallel_episodes.max(1);
-    let mut batch = BatchedWorld::new(world_cfg.clone(), e)?;
-    let obs_len = batch.worlds()[0].observation_len();
-    let state_len = batch.worlds()[0].global_state_len();
+    let state_dir = out_dir.join("state");
+    let previous = Td3State::read(&state_dir, world_cfg, cfg)?;
     let heuristic = HeuristicPolicy::new(world_cfg);
     let base = cfg.residual_on_heuristic.then_some(&heuristic);
+    let mut flights = Flights::new(world_cfg, cfg)?;
+    let (m, obs_len, state_len) = (world_cfg.num_uavs, flights.obs_len, flights.state_len);
     let mut agent = Agent::new(cfg, obs_len, state_len, m, device)?;
+    let saved_files = previous.as_ref().map(|state| state_dir.join(&state.files));
+    let mut replay = replay_for(world_cfg, cfg, state_len, saved_files.as_deref())?;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(cfg.seed);
+    let mut losses = Td3Losses::default();
+    let mut kept = KeptCheckpoints::new(out_dir);
+    let (mut seconds_before, mut resumed_from) = (0.0, None);
+    if let Some(state) = previous {
+        crate::load_stores(&state_dir.join(&state.files), "", agent.stores_mut())?;
+        rng.set_word_pos(state.rng_word_pos.parse().map_err(|_| state_error(&state_dir, "rng_word_pos"))?);
+        flights.restore(state.flights, state.slots, cfg.seed)?;
+        (losses, seconds_before) = (state.losses, state.seconds);
+        kept.restore(state.curve, &state.checkpoints, state.best);
+        resumed_from = (state.slots < cfg.total_slots).then_some(state.slots);
+        // libtorch's stream (the target smoothing noise) cannot be saved: it restarts from a seed of the
+        // point resumed at, as Adam's moments restart (tch cannot save them either).
+        crate::seed_torch(cfg.seed ^ (state.slots as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+    }
+    let started = std::time::Instant::now();
+    while flights.slots < cfg.total_slots {
+        if flights.slots < cfg.warmup_slots {
+            flights.heuristic_actions_with_noise(&heuristic, &mut rng)?;
+        } else {
+            flights.actor_actions_with_noise(&agent.actor, base, cfg.exploration_noise, &mut rng, device)?;
+        }
+        flights.step(&mut replay, cfg.seed)?;
+        if flights.slots >= cfg.warmup_slots && replay.len() >= cfg.batch_size {
+            for _ in 0..cfg.updates_per_step {
+                let b = replay.sample(&mut rng, cfg.batch_size);
+                agent.update(&b, cfg, base, (m, obs_len), &mut losses, device)?;
+            }
+        }
+        let slots = flights.slots;
+        let mut point = CurvePoint {
+            slots,
+            gradient_steps: losses.gradient_steps,
+            train_return: flights.recent_return(),
+            eval_return: None,
+            critic_loss: losses.critic,
+            actor_loss: losses.actor,
+            q_mean: losses.q_mean,
+            seconds: seconds_before + started.elapsed().as_secs_f64(),
+        };
+        let at_checkpoint = slots % cfg.checkpoint_every < flights.parallel || slots >= cfg.total_slots;
+        if at_checkpoint && slots >= cfg.warmup_slots {
+            let weights = checkpoint::save(&agent.actor_vs, &sidecar(cfg, obs_len, base), &kept.path_at(slots))?;
+            let policy =
+                || -> Result<Box<dyn Policy>, LearnError> { Ok(Box::new(LearnedPolicy::load(&weights, obs_len)?)) };
+            let eval = mean_return(&validate(world_cfg, &policy, 0..cfg.eval_episodes as u64)?);
+            point.eval_return = Some(eval);
+            kept.keep(slots, weights, eval, point.clone());
+            let state = Td3State::new(world_cfg, cfg, &flights, &losses, &kept, rng.get_word_pos(), point.seconds);
+            state.write(&state_dir, &agent, &replay)?;
+        }
+        progress(&point);
+    }
+    let mut outcome = kept.finish(world_cfg, cfg)?;
+    outcome.resumed_from = resumed_from;
+    Ok(outcome)
+}
+
+/// The replay buffer's file in a run's `state/`.
+const REPLAY_FILE: &str = "replay.safetensors";
+
+fn state_error(state_dir: &Path, what: &str) -> LearnError {
+    let path = state_dir.join(Td3State::FILE).display().to_string();
+    LearnError::Checkpoint { path, reason: format!("cannot resume: unreadable `{what}`") }
+}
+
+/// The resumable part of a TD3 run, written at every checkpoint into `OUT/state/` beside the networks and
+/// the replay buffer. The worlds are restored from their episode seeds and the actions flown in them (a
+/// world is a function of both), the Rust stream from its word position; what cannot be saved (Adam's
+/// moments, libtorch's stream) restarts, so a resumed run is not bit-identical to an uninterrupted one.
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Td3State {
+    config: Td3Config,
+    world: WorldConfig,
+    slots: usize,
+    seconds: f64,
+    losses: Td3Losses,
+    /// The ChaCha8 stream's position (exploration noise, replay sampling), as a decimal u128.
+    rng_word_pos: String,
+    /// The folder of `state/` holding this checkpoint's networks and replay buffer.
+    files: String,
+    flights: FlightsState,
+    curve: Vec<CurvePoint>,
+    /// The slots of every checkpoint so far, and the best one's (score, slots).
+    checkpoints: Vec<usize>,
+    best: Option<(f64, usize)>,
+}
+
+impl Td3State {
+    const FILE: &'static str = "td3_state.json";
+
+    fn new(
+        world: &WorldConfig,
+        cfg: &Td3Config,
+        flights: &Flights,
+        losses: &Td3Losses,
+        kept: &KeptCheckpoints,
+        rng_word_pos: u128,
+        seconds: f64,
+    ) -> Self {
+        Td3State {
+            config: cfg.clone(),
+            world: world.clone(),
+            slots: flights.slots,
+            seconds,
+            losses: losses.clone(),
+            rng_word_pos: rng_word_pos.to_string(),
+            files: format!("slot{:08}", flights.slots),
+            flights: flights.snapshot(),
+            curve: kept.curve.clone(),
+            checkpoints: kept.checkpoints.iter().map(|(slots, _)| *slots).collect(),
+            best: kept.best,
+        }
+    }
+
+    /// The state in `state_dir`, if any; one of another world or config is refused.
+    fn read(state_dir: &Path, world: &WorldConfig, cfg: &Td3Config) -> Result<Option<Self>, LearnError> {
+        let path = state_dir.join(Self::FILE);
+        let Ok(text) = std::fs::read_to_string(&path) else { return Ok(None) };
+        let state: Td3State = serde_json::from_str(&text).map_err(|e| LearnError::Checkpoint {
+            path: path.display().to_string(),
+            reason: format!("unreadable TD3 run state: {e}"),
+        })?;
+        if state.config != *cfg || state.world != *world {
+            let out = state_dir.parent().unwrap_or(state_dir).display().to_string();
+            return Err(LearnError::Resume(format!(
+                "{out} holds a TD3 run with another world or config; pick a new --out (or delete it) to start over"
+            )));
+        }
+        Ok(Some(state))
+    }
+
+    /// Writes the networks and the replay buffer into a folder of their own (`slotN/`), then this state
+    /// naming it (atomically), then removes the older folders: a run killed at any point resumes from a
+    /// complete checkpoint, this one or the one before.
+    fn write(&self, state_dir: &Path, agent: &Agent, replay: &Replay) -> Result<(), LearnError> {
+        let io = |e: std::io::Error, p: &Path| LearnError::Checkpoint {
+            path: p.display().to_string(),
+            reason: e.to_string(),
+        };
+        let files = state_dir.join(&self.files);
+        std::fs::create_dir_all(&files).map_err(|e| io(e, &files))?;
+        crate::save_stores(&files, "", agent.stores())?;
+        replay.save(&files.join(REPLAY_FILE))?;
+        crate::write_atomically(
+            &state_dir.join(Self::FILE),
+            &serde_json::to_string(self).expect("TD3 state serializes"),
+        )?;
+        let older = std::fs::read_dir(state_dir).map_err(|e| io(e, state_dir))?.flatten().map(|entry| entry.path());
+        for dir in older.filter(|p| p.is_dir() && *p != files) {
+            std::fs::remove_dir_all(&dir).map_err(|e| io(e, &dir))?;
+        }
+        Ok(())
+    }
+}
+
+/// The TD3 checkpoints of a run, each with its curve row, and the one that scored best.
+struct KeptCheckpoints {
+    dir: PathBuf,
+    curve: Vec<CurvePoint>,
+    checkpoints: Vec<(usize, PathBuf)>,
+    /// (validation score, slots) of the best checkpoint.
+    best: Option<(f64, usize)>,
+}
+
+impl KeptCheckpoints {
+    fn new(out_dir: &Path) -> Self {
+        KeptCheckpoints { dir: out_dir.join("checkpoints"), curve: Vec::new(), checkpoints: Vec::new(), best: None }
+    }
+
+    fn path_at(&self, slots: usize) -> PathBuf {
+        self.dir.join(format!("td3_slot{slots:08}"))
+    }
+
+    fn keep(&mut self, slots: usize, weights: PathBuf, eval: f64, point: CurvePoint) {
+        if self.best.is_none_or(|(b, _)| eval > b) {
+            self.best = Some((eval, slots));
+        }
+        self.checkpoints.push((slots, weights));
+        self.curve.push(point);
+    }
+
+    /// The checkpoints of a resumed run, as its state names them.
+    fn restore(&mut self, curve: Vec<CurvePoint>, checkpoints: &[usize], best: Option<(f64, usize)>) {
+        let weights = |slots: usize| checkpoint::checkpoint_paths(&self.path_at(slots)).0;
+        self.checkpoints = checkpoints.iter().map(|&slots| (slots, weights(slots))).collect();
+        (self.curve, self.best) = (curve, best);
+    }
+
+    /// The outcome: the last and the best checkpoint, and the validation episodes' word on the pick.
+    fn finish(self, world_cfg: &WorldConfig, cfg: &Td3Config) -> Result<Td3Outcome, LearnError> {
+        let last = self.checkpoints.last().map(|(_, p)| p.clone()).ok_or_else(|| {
+            LearnError::InvalidConfig(
+                "training ended before the first checkpoint (total_slots <= warmup_slots?)".into(),
+            )
+        })?;
+        let best_slots = self.best.map(|(_, slots)| slots);
+        let best =
+            self.checkpoints.iter().find(|(s, _)| Some(*s) == best_slots).map_or(last.clone(), |(_, p)| p.clone());
+        let validation = Td3Validation::measure(world_cfg, cfg, &self.checkpoints, &best, &self.curve)?;
+        Ok(Td3Outcome { curve: self.curve, checkpoints: self.checkpoints, best, last, validation, resumed_from: None })
+    }
+}
+
+/// The replay buffer (empty, or the one saved in `saved`), refused before it is allocated when the world's
+/// memory limit cannot hold it (it grows with the fleet).
+fn replay_for(
+    world_cfg: &WorldConfig,
+    cfg: &Td3Config,
+    state_len: usize,
+    saved: Option<&Path>,
+) -> Result<Replay, LearnError> {
+    let m = world_cfg.num_uavs;
     let replay_bytes = Replay::estimated_bytes(cfg.replay_capacity, state_len, m * ACTION_SIZE);
-    // The buffer sizes with the fleet: the world's memory limit bounds it too, before it is allocated.
     if replay_bytes as f64 > world_cfg.memory_limit_bytes() {
         return Err(LearnError::InvalidConfig(format!(
             "TD3 config: `replay_capacity` ({}) of {state_len}-value states at M = {m} needs about {:.1} GiB, above \
@@ -422,148 +714,191 @@ pub fn train(
             world_cfg.memory_limit_mb
         )));
     }
-    let mut replay = Replay::new(cfg.replay_capacity, state_len, m * ACTION_SIZE);
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(cfg.seed);
-    let explore = Normal::new(0.0, cfg.exploration_noise.max(1e-9)).expect("σ > 0");
-    let warm_noise = Normal::new(0.0, 0.3).expect("σ > 0");
+    match saved {
+        Some(dir) => Replay::load(&dir.join(REPLAY_FILE), cfg.replay_capacity, state_len, m * ACTION_SIZE),
+        None => Ok(Replay::new(cfg.replay_capacity, state_len, m * ACTION_SIZE)),
+    }
+}
 
-    let mut next_episode: u64 = 0;
-    let seeds: Vec<u64> = (0..e as u64).map(|i| episode_seed(cfg.seed, i)).collect();
-    next_episode += e as u64;
-    batch.reset(&seeds);
-    let mut running = vec![0.0f64; e];
-    let mut finished: std::collections::VecDeque<f64> = std::collections::VecDeque::new();
-    let mut obs = vec![0.0f32; e * m * obs_len];
-    let mut states: Vec<Vec<f32>> = batch.worlds().iter().map(World::global_state).collect();
-    let mut joint: Vec<Action> = vec![[0.0; ACTION_SIZE]; e * m];
-    let (mut critic_loss, mut actor_loss, mut q_mean) = (0.0, 0.0, 0.0);
-    let mut gradient_steps = 0usize;
-    let mut slots = 0usize;
-    let started = std::time::Instant::now();
-    let mut curve = Vec::new();
-    let mut checkpoints = Vec::new();
-    let mut best: Option<(f64, PathBuf)> = None;
-    let ckpt_dir = out_dir.join("checkpoints");
+/// The latest losses of TD3's updates and how many critic updates ran.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+struct Td3Losses {
+    critic: f64,
+    actor: f64,
+    q_mean: f64,
+    gradient_steps: usize,
+}
 
-    while slots < cfg.total_slots {
-        batch.observations_into(&mut obs);
-        if slots < cfg.warmup_slots {
-            for (i, a) in joint.iter_mut().enumerate() {
-                *a = heuristic.action(&obs[i * obs_len..(i + 1) * obs_len])?;
-                for v in a.iter_mut() {
-                    *v = (*v + warm_noise.sample(&mut rng) as f32).clamp(-1.0, 1.0);
-                }
-            }
-        } else {
-            let o = Tensor::from_slice(&obs).view([(e * m) as i64, obs_len as i64]).to_device(device);
-            let a = tch::no_grad(|| act(&agent.actor, base, &o))?.to_device(Device::Cpu).to_kind(Kind::Float);
-            let values = Vec::<f32>::try_from(a.view([-1]))?;
-            for (i, act) in joint.iter_mut().enumerate() {
-                for (j, v) in act.iter_mut().enumerate() {
-                    *v = (values[i * ACTION_SIZE + j] + explore.sample(&mut rng) as f32).clamp(-1.0, 1.0);
-                }
+/// The parallel training episodes: their worlds, the joint action each flies next, what each has earned
+/// so far, and the returns of the last finished ones.
+struct Flights {
+    batch: BatchedWorld,
+    parallel: usize,
+    obs_len: usize,
+    state_len: usize,
+    /// Environment slots flown, over all parallel episodes.
+    slots: usize,
+    next_episode: u64,
+    /// Each parallel episode's seed and the joint actions flown in it so far (M per slot): what restores it.
+    episode_seeds: Vec<u64>,
+    flown: Vec<Vec<Action>>,
+    running: Vec<f64>,
+    finished: std::collections::VecDeque<f64>,
+    obs: Vec<f32>,
+    states: Vec<Vec<f32>>,
+    joint: Vec<Action>,
+}
+
+impl Flights {
+    /// Returns over which [`Flights::recent_return`] averages.
+    const RECENT: usize = 20;
+
+    fn new(world_cfg: &WorldConfig, cfg: &Td3Config) -> Result<Self, LearnError> {
+        let (m, parallel) = (world_cfg.num_uavs, cfg.parallel_episodes.max(1));
+        let mut batch = BatchedWorld::new(world_cfg.clone(), parallel)?;
+        let (obs_len, state_len) = (batch.worlds()[0].observation_len(), batch.worlds()[0].global_state_len());
+        let seeds: Vec<u64> = (0..parallel as u64).map(|i| episode_seed(cfg.seed, i)).collect();
+        batch.reset(&seeds);
+        let states = batch.worlds().iter().map(World::global_state).collect();
+        Ok(Flights {
+            batch,
+            parallel,
+            obs_len,
+            state_len,
+            slots: 0,
+            next_episode: parallel as u64,
+            episode_seeds: seeds,
+            flown: vec![Vec::new(); parallel],
+            running: vec![0.0; parallel],
+            finished: std::collections::VecDeque::new(),
+            obs: vec![0.0; parallel * m * obs_len],
+            states,
+            joint: vec![[0.0; ACTION_SIZE]; parallel * m],
+        })
+    }
+
+    /// The warm-up's actions: the heuristic's, with noise of σ = 0.3.
+    fn heuristic_actions_with_noise(
+        &mut self,
+        heuristic: &HeuristicPolicy,
+        rng: &mut impl rand::Rng,
+    ) -> Result<(), LearnError> {
+        let warm_noise = Normal::new(0.0, 0.3).expect("σ > 0");
+        self.batch.observations_into(&mut self.obs);
+        let n = self.obs_len;
+        for (i, a) in self.joint.iter_mut().enumerate() {
+            *a = heuristic.action(&self.obs[i * n..(i + 1) * n])?;
+            for v in a.iter_mut() {
+                *v = (*v + warm_noise.sample(rng) as f32).clamp(-1.0, 1.0);
             }
         }
-        let outcomes = batch.step(&joint)?.to_vec();
+        Ok(())
+    }
+
+    /// The actor's actions with Gaussian exploration noise.
+    fn actor_actions_with_noise(
+        &mut self,
+        actor: &MlpActor,
+        base: Option<&HeuristicPolicy>,
+        sigma: f64,
+        rng: &mut impl rand::Rng,
+        device: Device,
+    ) -> Result<(), LearnError> {
+        let explore = Normal::new(0.0, sigma.max(1e-9)).expect("σ > 0");
+        self.batch.observations_into(&mut self.obs);
+        let rows = self.joint.len() as i64;
+        let o = Tensor::from_slice(&self.obs).view([rows, self.obs_len as i64]).to_device(device);
+        let a = tch::no_grad(|| act(actor, base, &o))?.to_device(Device::Cpu).to_kind(Kind::Float);
+        let values = Vec::<f32>::try_from(a.view([-1]))?;
+        for (i, action) in self.joint.iter_mut().enumerate() {
+            for (j, v) in action.iter_mut().enumerate() {
+                *v = (values[i * ACTION_SIZE + j] + explore.sample(rng) as f32).clamp(-1.0, 1.0);
+            }
+        }
+        Ok(())
+    }
+
+    /// Flies one slot of every episode, stores the transitions and starts the next episode where one ends.
+    fn step(&mut self, replay: &mut Replay, seed: u64) -> Result<(), LearnError> {
+        let m = self.joint.len() / self.parallel;
+        for (flown, joint) in self.flown.iter_mut().zip(self.joint.chunks(m)) {
+            flown.extend_from_slice(joint);
+        }
+        let outcomes = self.batch.step(&self.joint)?.to_vec();
         for (i, out) in outcomes.iter().enumerate() {
-            let next_state = batch.worlds()[i].global_state();
+            let next_state = self.batch.worlds()[i].global_state();
             let flat: Vec<f32> = out.applied.iter().flatten().copied().collect();
             // The horizon is a time limit, not a terminal state: bootstrap through it.
-            replay.push(&states[i], &flat, out.reward as f32, &next_state, false);
-            running[i] += out.reward;
-            states[i] = next_state;
+            replay.push(&self.states[i], &flat, out.reward as f32, &next_state, false);
+            self.running[i] += out.reward;
+            self.states[i] = next_state;
             if out.done {
-                finished.push_back(running[i]);
-                if finished.len() > 20 {
-                    finished.pop_front();
+                self.finished.push_back(std::mem::take(&mut self.running[i]));
+                if self.finished.len() > Self::RECENT {
+                    self.finished.pop_front();
                 }
-                running[i] = 0.0;
-                batch.reset_one(i, episode_seed(cfg.seed, next_episode));
-                next_episode += 1;
-                states[i] = batch.worlds()[i].global_state();
+                self.episode_seeds[i] = episode_seed(seed, self.next_episode);
+                self.flown[i].clear();
+                self.batch.reset_one(i, self.episode_seeds[i]);
+                self.next_episode += 1;
+                self.states[i] = self.batch.worlds()[i].global_state();
             }
         }
-        slots += e;
-
-        if slots >= cfg.warmup_slots && replay.len() >= cfg.batch_size {
-            for _ in 0..cfg.updates_per_step {
-                let b = replay.sample(&mut rng, cfg.batch_size);
-                let (s, a, r, s2) = (
-                    b.state.to_device(device),
-                    b.action.to_device(device),
-                    b.reward.to_device(device),
-                    b.next_state.to_device(device),
-                );
-                let d = b.done.to_device(device);
-                let bsz = cfg.batch_size as i64;
-                let target = tch::no_grad(|| -> Result<Tensor, LearnError> {
-                    let o2 = local_observations(&s2, m as i64, obs_len as i64);
-                    let a2 = crate::smoothed_target_action(
-                        &act(&agent.actor_target, base, &o2)?,
-                        cfg.target_noise,
-                        cfg.noise_clip,
-                    )
-                    .reshape([bsz, -1]);
-                    let q2 = agent.critic.target_min_q(&s2, &a2);
-                    Ok(&r + (1.0 - &d) * cfg.gamma * q2)
-                })?;
-                let (loss, q1) = agent.critic.td_loss(&s, &a, &target);
-                agent.critic.step(&loss);
-                critic_loss = loss.double_value(&[]);
-                q_mean = q1.mean(Kind::Float).double_value(&[]);
-                gradient_steps += 1;
-                if gradient_steps.is_multiple_of(cfg.policy_delay) {
-                    if gradient_steps > cfg.critic_warmup_updates {
-                        let o = local_observations(&s, m as i64, obs_len as i64);
-                        let pi = act(&agent.actor, base, &o)?.reshape([bsz, -1]);
-                        let qa = agent.critic.net.q1(&s, &pi);
-                        let loss = -qa.mean(Kind::Float);
-                        agent.actor_opt.backward_step(&loss);
-                        actor_loss = loss.double_value(&[]);
-                        soft_update(&mut agent.actor_target_vs, &agent.actor_vs, cfg.tau);
-                    }
-                    agent.critic.update_target();
-                }
-            }
-        }
-
-        let at_checkpoint = slots % cfg.checkpoint_every < e || slots >= cfg.total_slots;
-        let mut point = CurvePoint {
-            slots,
-            gradient_steps,
-            train_return: if finished.is_empty() {
-                f64::NAN
-            } else {
-                finished.iter().sum::<f64>() / finished.len() as f64
-            },
-            eval_return: None,
-            critic_loss,
-            actor_loss,
-            q_mean,
-            seconds: started.elapsed().as_secs_f64(),
-        };
-        if at_checkpoint && slots >= cfg.warmup_slots {
-            let path = ckpt_dir.join(format!("td3_slot{slots:08}"));
-            let weights = checkpoint::save(&agent.actor_vs, &sidecar(cfg, obs_len, base), &path)?;
-            let reports = validate(
-                world_cfg,
-                &|| Ok(Box::new(LearnedPolicy::load(&weights, obs_len)?)),
-                0..cfg.eval_episodes as u64,
-            )?;
-            let eval = mean_return(&reports);
-            point.eval_return = Some(eval);
-            if best.as_ref().is_none_or(|(b, _)| eval > *b) {
-                best = Some((eval, weights.clone()));
-            }
-            checkpoints.push((slots, weights));
-            curve.push(point.clone());
-        }
-        progress(&point);
+        self.slots += self.parallel;
+        Ok(())
     }
-    let last = checkpoints.last().map(|(_, p)| p.clone()).ok_or_else(|| {
-        LearnError::InvalidConfig("training ended before the first checkpoint (total_slots <= warmup_slots?)".into())
-    })?;
-    let best = best.map(|(_, p)| p).unwrap_or_else(|| last.clone());
-    let validation = Td3Validation::measure(world_cfg, cfg, &checkpoints, &best, &curve)?;
-    Ok(Td3Outcome { curve, checkpoints, best, last, validation })
+
+    fn snapshot(&self) -> FlightsState {
+        FlightsState {
+            next_episode: self.next_episode,
+            episode_seeds: self.episode_seeds.clone(),
+            flown: self.flown.clone(),
+            running: self.running.clone(),
+            finished: self.finished.iter().copied().collect(),
+            states: self.states.clone(),
+        }
+    }
+
+    /// Puts the episodes back where `saved` left them after `slots` slots: each world reset with its
+    /// episode's seed and flown through the actions it took (the parallel episodes start together and end
+    /// at the horizon, so they are at one slot); worlds that do not reproduce the saved states are refused.
+    fn restore(&mut self, saved: FlightsState, slots: usize, seed: u64) -> Result<(), LearnError> {
+        let m = self.joint.len() / self.parallel;
+        let steps = saved.flown.first().map_or(0, |f| f.len() / m);
+        let sizes_fit = [saved.episode_seeds.len(), saved.flown.len(), saved.running.len(), saved.states.len()]
+            .iter()
+            .all(|&n| n == self.parallel);
+        if !sizes_fit || saved.flown.iter().any(|f| f.len() != steps * m) {
+            return Err(LearnError::Resume(format!(
+                "the saved TD3 state does not hold {} parallel episodes flown to one slot",
+                self.parallel
+            )));
+        }
+        for (i, &episode) in saved.episode_seeds.iter().enumerate() {
+            self.batch.reset_one(i, episode);
+        }
+        for t in 0..steps {
+            let joint: Vec<Action> = saved.flown.iter().flat_map(|f| f[t * m..(t + 1) * m].iter().copied()).collect();
+            self.batch.step(&joint)?;
+        }
+        let states: Vec<Vec<f32>> = self.batch.worlds().iter().map(World::global_state).collect();
+        if states != saved.states {
+            return Err(LearnError::Resume(format!(
+                "the worlds restored from their seeds and {steps} slots of actions do not reproduce the saved \
+                 states (seed {seed}): the world model changed since the run was saved"
+            )));
+        }
+        self.slots = slots;
+        (self.next_episode, self.episode_seeds, self.flown) = (saved.next_episode, saved.episode_seeds, saved.flown);
+        (self.running, self.finished, self.states) = (saved.running, saved.finished.into(), states);
+        Ok(())
+    }
+
+    /// Mean return of the last finished training episodes (NaN before the first ends).
+    fn recent_return(&self) -> f64 {
+        if self.finished.is_empty() {
+            return f64::NAN;
+        }
+        self.finished.iter().sum::<f64>() / self.finished.len() as f64
+    }
 }

@@ -81,7 +81,7 @@ fn labels_of_another_log_are_refused() {
     let labels = BeamLabels::compute(&data, &data.world, &BeamSearch::default(), 1).unwrap();
     let shorter = Dataset { episodes: dataset.episodes[..2].to_vec(), ..dataset.clone() };
     let mut other = OfflineData::new(&shorter, 0.3, 1).unwrap();
-    let err = other.attach_labels(&labels).unwrap_err().to_string();
+    let err = labels.attach_to(&mut other).unwrap_err().to_string();
     assert!(err.contains("do not belong to this log"), "{err}");
     // A method that reads labels says what it misses.
     let cfg = OfflineConfig::preset("smoke").unwrap();

@@ -51,18 +51,7 @@ fn td3_smoke_run_writes_checkpoints_that_act() {
 #[test]
 fn the_same_seed_and_threads_give_byte_identical_td3_checkpoints() {
     aeris_learn::set_threads(1);
-    let world = WorldConfig { horizon: 20, ..Default::default() };
-    let cfg = Td3Config {
-        total_slots: 480,
-        warmup_slots: 160,
-        checkpoint_every: 160,
-        parallel_episodes: 4,
-        batch_size: 32,
-        hidden: vec![32, 32],
-        eval_episodes: 1,
-        confirm_episodes: 1,
-        ..Td3Config::preset("smoke").unwrap()
-    };
+    let (world, cfg) = tiny_run(480);
     // Two runs with the seed, then one with another seed (which must differ, or the test proves nothing).
     let runs: Vec<Vec<Vec<u8>>> = [cfg.seed, cfg.seed, cfg.seed + 1]
         .iter()
@@ -96,4 +85,54 @@ fn bad_td3_configs_are_clear_errors() {
         assert!(err.to_string().contains(&format!("`{key}`")), "{err}");
     }
     assert!(Td3Config::preset("huge").is_err());
+}
+
+#[test]
+fn an_interrupted_td3_run_resumes_from_its_last_checkpoint_and_a_finished_one_is_not_redone() {
+    let (world, cfg) = tiny_run(640);
+    let (whole, cut) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let uninterrupted = train(&world, &cfg, whole.path(), tch::Device::Cpu, &mut |_| {}).unwrap();
+    // A run that dies just after its second checkpoint, as a killed process would.
+    let died = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        train(&world, &cfg, cut.path(), tch::Device::Cpu, &mut |p| assert!(p.slots < 324, "killed"))
+    }));
+    assert!(died.is_err());
+    let mut calls = 0;
+    let resumed = train(&world, &cfg, cut.path(), tch::Device::Cpu, &mut |_| calls += 1).unwrap();
+    assert_eq!(resumed.resumed_from, Some(320));
+    assert_eq!(calls, (640 - 320) / 4, "only the slots after the saved state are flown again");
+    let slots = |o: &aeris_learn::td3::Td3Outcome| o.checkpoints.iter().map(|(s, _)| *s).collect::<Vec<_>>();
+    assert_eq!(slots(&resumed), [160, 320, 480, 640]);
+    assert_eq!(slots(&resumed), slots(&uninterrupted));
+    // The saved part of the curve is kept; the counts go on where they stopped.
+    let steps = |o: &aeris_learn::td3::Td3Outcome| o.curve.iter().map(|p| p.gradient_steps).collect::<Vec<_>>();
+    assert_eq!(steps(&resumed), steps(&uninterrupted));
+    assert!(resumed.curve.iter().all(|p| p.eval_return.is_some_and(f64::is_finite)));
+    // Finished: returned as it is, nothing flown.
+    let mut again = 0;
+    let finished = train(&world, &cfg, cut.path(), tch::Device::Cpu, &mut |_| again += 1).unwrap();
+    assert_eq!((again, finished.resumed_from, &finished.best), (0, None, &resumed.best));
+    // Another config in the folder is refused; a damaged state names its file.
+    let other = Td3Config { batch_size: 16, ..cfg.clone() };
+    let err = train(&world, &other, cut.path(), tch::Device::Cpu, &mut |_| {}).err().unwrap().to_string();
+    assert!(err.contains("another world or config"), "{err}");
+    std::fs::write(cut.path().join("state/td3_state.json"), "{ not json").unwrap();
+    let err = train(&world, &cfg, cut.path(), tch::Device::Cpu, &mut |_| {}).err().unwrap().to_string();
+    assert!(err.contains("td3_state.json"), "{err}");
+}
+
+/// A run of `total_slots` on 20-slot episodes, four at a time, a checkpoint every 160 slots.
+fn tiny_run(total_slots: usize) -> (WorldConfig, Td3Config) {
+    let cfg = Td3Config {
+        total_slots,
+        warmup_slots: 160,
+        checkpoint_every: 160,
+        parallel_episodes: 4,
+        batch_size: 32,
+        hidden: vec![32, 32],
+        eval_episodes: 1,
+        confirm_episodes: 1,
+        ..Td3Config::preset("smoke").unwrap()
+    };
+    (WorldConfig { horizon: 20, ..Default::default() }, cfg)
 }

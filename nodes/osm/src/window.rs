@@ -95,6 +95,30 @@ enum Vertex {
 /// window crossing and every OSM node shared by two ways (or met twice by one), and an edge for each piece
 /// of way between nodes, its polyline in window metres.
 pub fn cut(data: &OsmData, window: &Window) -> Result<Cut, OsmError> {
+    check_window(data, window)?;
+    let size = window.size_m;
+    let clipped = Clipped::of(data, window);
+    if clipped.runs.is_empty() {
+        return Err(OsmError::Window(format!(
+            "no road inside the {size} m window at lat {}, lon {} (the extract has roads elsewhere)",
+            window.lat, window.lon
+        )));
+    }
+    let graph = RoadGraph::new(clipped.graph()).map_err(|e| OsmError::Window(e.to_string()))?;
+    let components = graph.components();
+    let total = graph.total_length();
+    let largest: f64 = components[0].iter().map(|&e| graph.edge_length(e)).sum();
+    Ok(Cut {
+        density_km_per_km2: graph.density_km_per_km2(size, size),
+        ways: clipped.ways,
+        components: components.len(),
+        largest_component_share: largest / total,
+        graph,
+    })
+}
+
+/// A window of positive size centred inside the extract.
+fn check_window(data: &OsmData, window: &Window) -> Result<(), OsmError> {
     let [min_lat, min_lon, max_lat, max_lon] = data.bounds;
     if !(window.size_m.is_finite() && window.size_m > 0.0) {
         return Err(OsmError::Window(format!(
@@ -109,112 +133,120 @@ pub fn cut(data: &OsmData, window: &Window) -> Result<Cut, OsmError> {
             window.lat, window.lon
         )));
     }
-    let size = window.size_m;
-    let mut boundary_points: Vec<[f64; 2]> = Vec::new();
-    let mut osm_points: HashMap<i64, [f64; 2]> = HashMap::new();
-    // Runs of consecutive vertices inside the window, one per stretch of a way.
-    let mut runs: Vec<Vec<Vertex>> = Vec::new();
-    let mut ways = 0;
-    for way in &data.ways {
+    Ok(())
+}
+
+/// The ways clipped to the window: runs of consecutive vertices inside it (one per stretch of a way), the
+/// local position of every vertex, and how many ways keep a stretch.
+struct Clipped {
+    runs: Vec<Vec<Vertex>>,
+    osm_points: HashMap<i64, [f64; 2]>,
+    boundary_points: Vec<[f64; 2]>,
+    ways: usize,
+}
+
+impl Clipped {
+    fn of(data: &OsmData, window: &Window) -> Self {
+        let mut clipped =
+            Clipped { runs: Vec::new(), osm_points: HashMap::new(), boundary_points: Vec::new(), ways: 0 };
+        for way in &data.ways {
+            let before = clipped.runs.len();
+            clipped.clip_way(data, window, &way.refs);
+            if clipped.runs.len() > before {
+                clipped.ways += 1;
+            }
+        }
+        clipped
+    }
+
+    /// Adds the stretches of one way (its node ids) that lie inside the window; a node missing from the
+    /// extract ends a stretch.
+    fn clip_way(&mut self, data: &OsmData, window: &Window, refs: &[i64]) {
         let mut run: Vec<Vertex> = Vec::new();
-        let before = runs.len();
         let close = |run: &mut Vec<Vertex>, runs: &mut Vec<Vec<Vertex>>| {
             if run.len() >= 2 {
                 runs.push(std::mem::take(run));
             }
             run.clear();
         };
-        for pair in way.refs.windows(2) {
+        for pair in refs.windows(2) {
             let (Some(&ga), Some(&gb)) = (data.nodes.get(&pair[0]), data.nodes.get(&pair[1])) else {
-                close(&mut run, &mut runs);
+                close(&mut run, &mut self.runs);
                 continue;
             };
             let (a, b) = (window.to_local(ga), window.to_local(gb));
-            let Some((t0, t1)) = clip(a, b, size) else {
-                close(&mut run, &mut runs);
+            let Some((t0, t1)) = clip(a, b, window.size_m) else {
+                close(&mut run, &mut self.runs);
                 continue;
             };
             let start = if t0 > 0.0 {
-                close(&mut run, &mut runs);
-                boundary_points.push(lerp(a, b, t0));
-                Vertex::Boundary(boundary_points.len() - 1)
+                close(&mut run, &mut self.runs);
+                self.boundary_points.push(lerp(a, b, t0));
+                Vertex::Boundary(self.boundary_points.len() - 1)
             } else {
-                osm_points.insert(pair[0], a);
+                self.osm_points.insert(pair[0], a);
                 Vertex::Osm(pair[0])
             };
             if run.last() != Some(&start) {
                 run.push(start);
             }
             if t1 < 1.0 {
-                boundary_points.push(lerp(a, b, t1));
-                run.push(Vertex::Boundary(boundary_points.len() - 1));
-                close(&mut run, &mut runs);
+                self.boundary_points.push(lerp(a, b, t1));
+                run.push(Vertex::Boundary(self.boundary_points.len() - 1));
+                close(&mut run, &mut self.runs);
             } else {
-                osm_points.insert(pair[1], b);
+                self.osm_points.insert(pair[1], b);
                 run.push(Vertex::Osm(pair[1]));
             }
         }
-        close(&mut run, &mut runs);
-        if runs.len() > before {
-            ways += 1;
+        close(&mut run, &mut self.runs);
+    }
+
+    fn position(&self, v: Vertex) -> [f64; 2] {
+        match v {
+            Vertex::Osm(id) => self.osm_points[&id],
+            Vertex::Boundary(i) => self.boundary_points[i],
         }
     }
-    if runs.is_empty() {
-        return Err(OsmError::Window(format!(
-            "no road inside the {size} m window at lat {}, lon {} (the extract has roads elsewhere)",
-            window.lat, window.lon
-        )));
-    }
-    let position = |v: Vertex| match v {
-        Vertex::Osm(id) => osm_points[&id],
-        Vertex::Boundary(i) => boundary_points[i],
-    };
-    let mut uses: HashMap<Vertex, usize> = HashMap::new();
-    for run in &runs {
-        for v in run {
+
+    /// The road graph: a node at every run's ends and every vertex used twice, an edge for each piece
+    /// of a run between two nodes (pieces of zero length dropped).
+    fn graph(&self) -> RoadGraphData {
+        let mut uses: HashMap<Vertex, usize> = HashMap::new();
+        for v in self.runs.iter().flatten() {
             *uses.entry(*v).or_default() += 1;
         }
-    }
-    let mut index: HashMap<Vertex, usize> = HashMap::new();
-    let mut nodes: Vec<[f64; 2]> = Vec::new();
-    let mut node_of = |v: Vertex, nodes: &mut Vec<[f64; 2]>| -> usize {
-        *index.entry(v).or_insert_with(|| {
-            nodes.push(position(v));
-            nodes.len() - 1
-        })
-    };
-    let mut edges = Vec::new();
-    for run in &runs {
-        let mut from = node_of(run[0], &mut nodes);
-        let mut points = vec![position(run[0])];
-        for (i, &v) in run.iter().enumerate().skip(1) {
-            let p = position(v);
-            if points.last().is_some_and(|q| q[0] == p[0] && q[1] == p[1]) && i + 1 < run.len() {
-                continue;
-            }
-            points.push(p);
-            if i + 1 == run.len() || uses[&v] > 1 {
-                let to = node_of(v, &mut nodes);
-                let length: f64 = points.windows(2).map(|s| (s[0][0] - s[1][0]).hypot(s[0][1] - s[1][1])).sum();
-                if length > 0.0 {
-                    edges.push(RoadEdge { from, to, points: std::mem::take(&mut points) });
+        let mut index: HashMap<Vertex, usize> = HashMap::new();
+        let mut nodes: Vec<[f64; 2]> = Vec::new();
+        let mut node_of = |v: Vertex, nodes: &mut Vec<[f64; 2]>| -> usize {
+            *index.entry(v).or_insert_with(|| {
+                nodes.push(self.position(v));
+                nodes.len() - 1
+            })
+        };
+        let mut edges = Vec::new();
+        for run in &self.runs {
+            let mut from = node_of(run[0], &mut nodes);
+            let mut points = vec![self.position(run[0])];
+            for (i, &v) in run.iter().enumerate().skip(1) {
+                let p = self.position(v);
+                if points.last().is_some_and(|q| q[0] == p[0] && q[1] == p[1]) && i + 1 < run.len() {
+                    continue;
                 }
-                points = vec![p];
-                from = to;
+                points.push(p);
+                if i + 1 == run.len() || uses[&v] > 1 {
+                    let to = node_of(v, &mut nodes);
+                    let length: f64 = points.windows(2).map(|s| (s[0][0] - s[1][0]).hypot(s[0][1] - s[1][1])).sum();
+                    if length > 0.0 {
+                        edges.push(RoadEdge { from, to, points: std::mem::take(&mut points) });
+                    }
+                    points = vec![p];
+                    from = to;
+                }
             }
         }
+        RoadGraphData { nodes, edges }
     }
-    let graph = RoadGraph::new(RoadGraphData { nodes, edges }).map_err(|e| OsmError::Window(e.to_string()))?;
-    let components = graph.components();
-    let total = graph.total_length();
-    let largest: f64 = components[0].iter().map(|&e| graph.edge_length(e)).sum();
-    Ok(Cut {
-        density_km_per_km2: graph.density_km_per_km2(size, size),
-        ways,
-        components: components.len(),
-        largest_component_share: largest / total,
-        graph,
-    })
 }
 
 #[cfg(test)]

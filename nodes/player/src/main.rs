@@ -145,29 +145,66 @@ fn run() -> Result<()> {
     let filter = flags.regex.as_deref().map(regex::Regex::new).transpose().context("bad --regex")?;
     Shutdown::install()?;
     let bag = Bag::open(&flags.bag).with_context(|| format!("opening {}", flags.bag.display()))?;
+    let messages = selected_messages(&flags, &bag, filter.as_ref())?;
+    let mut node = RosNode::new("/", "player", &ros)?;
+    let publishers = publishers_for(&mut node, &bag, &messages)?;
+    let clock = match flags.clock {
+        true => Some(node.publisher::<Clock>(&Topic::Clock.relative_name(), qos::CLOCK)?),
+        false => None,
+    };
+    let spinner = node.spinner()?;
+    std::thread::spawn(move || smol::block_on(spinner));
+    let paused = Arc::new(AtomicBool::new(flags.start_paused));
+    toggle_pause_on_enter(paused.clone());
+    std::thread::sleep(Duration::from_secs_f64(flags.delay_s.max(0.0)));
+
+    let playable: Vec<&RawMessage> = messages.iter().filter(|m| publishers.contains_key(&m.topic)).collect();
+    let played = play(&flags, &playable, &publishers, clock.as_ref(), &paused)?;
+    // Let reliable readers fetch the last samples before the participant leaves.
+    std::thread::sleep(Duration::from_millis(500));
+    let t0 = playable.first().map_or(0, |m| m.log_time);
+    let bag_span = playable.last().map_or(0, |m| m.log_time - t0) as f64 / 1e9;
+    let wall_span = played.wall_span_s();
+    eprintln!(
+        "player: published {} messages of {} topics; bag span {bag_span:.3} s played in {wall_span:.3} s \
+            (rate {:.4}, asked {})",
+        played.published,
+        publishers.len(),
+        if wall_span > 0.0 { bag_span / wall_span } else { f64::NAN },
+        flags.rate
+    );
+    Ok(())
+}
+
+/// The bag's messages on the selected topics, in log-time order (a damaged bag is read as far as
+/// `--salvage` allows, and what was lost is said).
+fn selected_messages(flags: &Flags, bag: &Bag, filter: Option<&regex::Regex>) -> Result<Vec<RawMessage>> {
     let mode = ReadMode::salvaging(flags.salvage);
     let (mut messages, report) = bag.read_all(mode).with_context(|| format!("reading {}", flags.bag.display()))?;
     if !report.is_complete() {
         eprintln!("player: {}", report.describe());
     }
     messages.retain(|m| {
-        (flags.topics.is_empty() || flags.topics.contains(&m.topic))
-            && filter.as_ref().is_none_or(|r| r.is_match(&m.topic))
+        (flags.topics.is_empty() || flags.topics.contains(&m.topic)) && filter.is_none_or(|r| r.is_match(&m.topic))
     });
     messages.sort_by_key(|m| m.log_time);
     if messages.is_empty() {
         bail!("{}: no messages to play (check --topics / --regex)", flags.bag.display());
     }
+    Ok(messages)
+}
 
-    let mut node = RosNode::new("/", "player", &ros)?;
+/// A publisher per recorded topic with the recorded QoS; topics of a type this player does not know are
+/// skipped, each said once.
+fn publishers_for(node: &mut RosNode, bag: &Bag, messages: &[RawMessage]) -> Result<BTreeMap<String, Box<dyn Replay>>> {
     let mut publishers: BTreeMap<String, Box<dyn Replay>> = BTreeMap::new();
     let mut skipped: BTreeMap<String, String> = BTreeMap::new();
-    for m in &messages {
+    for m in messages {
         if publishers.contains_key(&m.topic) || skipped.contains_key(&m.topic) {
             continue;
         }
-        let target = played_name(&node, &m.topic);
-        match publisher_for(&mut node, &target, &m.type_name, recorded_qos(&bag, &m.topic))? {
+        let target = played_name(node, &m.topic);
+        match publisher_for(node, &target, &m.type_name, recorded_qos(bag, &m.topic))? {
             Some(p) => {
                 publishers.insert(m.topic.clone(), p);
             }
@@ -179,42 +216,59 @@ fn run() -> Result<()> {
     for (topic, ty) in &skipped {
         eprintln!("player: skipping {topic}: type `{ty}` is not one this player knows");
     }
-    let clock = match flags.clock {
-        true => Some(node.publisher::<Clock>(&Topic::Clock.relative_name(), qos::CLOCK)?),
-        false => None,
-    };
-    let spinner = node.spinner()?;
-    std::thread::spawn(move || smol::block_on(spinner));
+    Ok(publishers)
+}
 
-    let paused = Arc::new(AtomicBool::new(flags.start_paused));
-    {
-        let paused = paused.clone();
-        std::thread::spawn(move || {
-            let mut line = String::new();
-            while std::io::stdin().read_line(&mut line).is_ok_and(|n| n > 0) {
-                let now = !paused.load(Ordering::SeqCst);
-                paused.store(now, Ordering::SeqCst);
-                eprintln!("player: {}", if now { "paused (Enter resumes)" } else { "playing" });
-                line.clear();
-            }
-        });
+/// Each line on stdin (Enter) pauses or resumes the playback.
+fn toggle_pause_on_enter(paused: Arc<AtomicBool>) {
+    std::thread::spawn(move || {
+        let mut line = String::new();
+        while std::io::stdin().read_line(&mut line).is_ok_and(|n| n > 0) {
+            let now = !paused.load(Ordering::SeqCst);
+            paused.store(now, Ordering::SeqCst);
+            eprintln!("player: {}", if now { "paused (Enter resumes)" } else { "playing" });
+            line.clear();
+        }
+    });
+}
+
+/// What a playback sent, and when its first and last message left.
+#[derive(Default)]
+struct Played {
+    published: u64,
+    first_sent: Option<Instant>,
+    last_sent: Option<Instant>,
+}
+
+impl Played {
+    fn wall_span_s(&self) -> f64 {
+        match (self.first_sent, self.last_sent) {
+            (Some(a), Some(b)) => (b - a).as_secs_f64(),
+            _ => 0.0,
+        }
     }
-    std::thread::sleep(Duration::from_secs_f64(flags.delay_s.max(0.0)));
+}
 
-    let playable: Vec<&RawMessage> = messages.iter().filter(|m| publishers.contains_key(&m.topic)).collect();
+/// Publishes `playable` on the bag's time line scaled by `-r` (with `/clock` at each message's log time
+/// when asked), once or with `--loop` until shutdown; a pause shifts the time line by its length.
+fn play(
+    flags: &Flags,
+    playable: &[&RawMessage],
+    publishers: &BTreeMap<String, Box<dyn Replay>>,
+    clock: Option<&Publisher<Clock>>,
+    paused: &AtomicBool,
+) -> Result<Played> {
     let bar = ProgressBar::new(playable.len() as u64);
     bar.set_style(
         ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} messages {msg}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     let t0 = playable.first().map_or(0, |m| m.log_time);
-    let mut published = 0u64;
-    let (mut first_sent, mut last_sent) = (None, None);
+    let mut played = Played::default();
     'outer: loop {
         bar.set_position(0);
         let mut start = Instant::now();
-        for m in &playable {
-            // Pausing shifts the time line by the pause.
+        for m in playable {
             while paused.load(Ordering::SeqCst) {
                 if Shutdown::requested() {
                     break 'outer;
@@ -230,39 +284,22 @@ fn run() -> Result<()> {
             if let Some(wait) = due.checked_sub(start.elapsed()) {
                 std::thread::sleep(wait);
             }
-            if let Some(c) = &clock {
-                let stamp = aeris_msgs::Time {
-                    sec: (m.log_time / 1_000_000_000) as i32,
-                    nanosec: (m.log_time % 1_000_000_000) as u32,
-                };
-                if let Err(e) = c.publish(Clock { clock: stamp }) {
+            if let Some(c) = clock {
+                let (sec, nanosec) = ((m.log_time / 1_000_000_000) as i32, (m.log_time % 1_000_000_000) as u32);
+                if let Err(e) = c.publish(Clock { clock: aeris_msgs::Time { sec, nanosec } }) {
                     tracing::warn!("publishing /clock failed: {e:?}");
                 }
             }
             publishers[&m.topic].publish(&m.data)?;
-            first_sent.get_or_insert_with(Instant::now);
-            last_sent = Some(Instant::now());
-            published += 1;
+            played.first_sent.get_or_insert_with(Instant::now);
+            played.last_sent = Some(Instant::now());
+            played.published += 1;
             bar.inc(1);
         }
         if !flags.looping {
             break;
         }
     }
-    bar.finish_with_message(format!("{published} published"));
-    // Let reliable readers fetch the last samples before the participant leaves.
-    std::thread::sleep(Duration::from_millis(500));
-    let bag_span = playable.last().map_or(0, |m| m.log_time - t0) as f64 / 1e9;
-    let wall_span = match (first_sent, last_sent) {
-        (Some(a), Some(b)) => (b - a).as_secs_f64(),
-        _ => 0.0,
-    };
-    eprintln!(
-        "player: published {published} messages of {} topics; bag span {bag_span:.3} s played in {wall_span:.3} s \
-            (rate {:.4}, asked {})",
-        publishers.len(),
-        if wall_span > 0.0 { bag_span / wall_span } else { f64::NAN },
-        flags.rate
-    );
-    Ok(())
+    bar.finish_with_message(format!("{} published", played.published));
+    Ok(played)
 }

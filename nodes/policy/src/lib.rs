@@ -32,7 +32,7 @@ pub enum LearnError {
     #[error(transparent)]
     Policy(#[from] isac::PolicyError),
     #[error(transparent)]
-    Overlay(#[from] isac::overlay::OverlayError),
+    Overlay(#[from] aeris_overlay::OverlayError),
     /// A hyperparameter out of its range, or a combination that cannot train.
     #[error("{0}")]
     InvalidConfig(String),

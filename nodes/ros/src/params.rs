@@ -38,7 +38,7 @@ pub fn set_param(tree: &mut Value, name: &str, value: Value) {
     }
 }
 
-pub use isac::overlay::merge;
+pub use aeris_overlay::merge;
 
 /// The `ros__parameters` that a params file gives the node `fqn` (e.g. `/uav0/actor`).
 pub fn params_from_file(path: &Path, fqn: &str) -> Result<Value, ParamsError> {

@@ -105,7 +105,12 @@ fn now_ns() -> u64 {
 
 /// A publisher's GID as `/recorder/status` writes it: its 16 bytes in hex.
 pub fn gid_hex(gid: Gid) -> String {
-    gid.to_bytes16().iter().map(|b| format!("{b:02x}")).collect()
+    guid_hex(&gid.to_bytes16())
+}
+
+/// A DDS GUID's 16 bytes (prefix and entity id) as 32 lowercase hex digits, as [`gid_hex`] writes them.
+pub fn guid_hex(guid: &[u8; 16]) -> String {
+    guid.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 /// Counts what a recording node wrote, per (topic, publisher), and publishes it on `/recorder/status`

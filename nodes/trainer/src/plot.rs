@@ -212,23 +212,35 @@ pub fn trajectory_plot(path: &Path, title: &str, t: &Trajectory) -> Result<()> {
     root.fill(&WHITE).map_err(err)?;
     let root = root.titled(title, ("sans-serif", 22)).map_err(err)?;
     let (left, right) = root.split_horizontally(720);
-    let road_style = RGBColor(170, 170, 170).stroke_width(1);
-    let user_color = RGBColor(30, 110, 220);
-    let target_color = RGBColor(220, 60, 40);
-    // UAV colours kept apart from the users' blue and the targets' red.
-    const UAV_COLORS: [RGBColor; 8] = [
-        RGBColor(255, 150, 0),
-        RGBColor(0, 160, 80),
-        RGBColor(140, 60, 200),
-        RGBColor(120, 80, 30),
-        RGBColor(230, 0, 160),
-        RGBColor(0, 170, 170),
-        RGBColor(90, 90, 90),
-        RGBColor(180, 180, 0),
-    ];
-    let uav_color = |i: usize| UAV_COLORS[i % UAV_COLORS.len()].to_rgba();
+    top_down_view(&left, t)?;
+    three_d_view(&right, t)?;
+    root.present().map_err(err)?;
+    Ok(())
+}
 
-    let mut top = ChartBuilder::on(&left)
+const ROAD_COLOR: RGBColor = RGBColor(170, 170, 170);
+const USER_COLOR: RGBColor = RGBColor(30, 110, 220);
+const TARGET_COLOR: RGBColor = RGBColor(220, 60, 40);
+/// UAV colours kept apart from the users' blue and the targets' red.
+const UAV_COLORS: [RGBColor; 8] = [
+    RGBColor(255, 150, 0),
+    RGBColor(0, 160, 80),
+    RGBColor(140, 60, 200),
+    RGBColor(120, 80, 30),
+    RGBColor(230, 0, 160),
+    RGBColor(0, 170, 170),
+    RGBColor(90, 90, 90),
+    RGBColor(180, 180, 0),
+];
+
+fn uav_color(i: usize) -> RGBAColor {
+    UAV_COLORS[i % UAV_COLORS.len()].to_rgba()
+}
+
+/// The roads, every user's and target's walk (a dot at its start) and every UAV's flight (a triangle at
+/// its start, a black one at its end), seen from above, with a legend.
+fn top_down_view<DB: DrawingBackend>(area: &DrawingArea<DB, plotters::coord::Shift>, t: &Trajectory) -> Result<()> {
+    let mut top = ChartBuilder::on(area)
         .caption("top-down", ("sans-serif", 16))
         .margin(10)
         .x_label_area_size(35)
@@ -237,13 +249,10 @@ pub fn trajectory_plot(path: &Path, title: &str, t: &Trajectory) -> Result<()> {
         .map_err(err)?;
     top.configure_mesh().x_desc("x (m)").y_desc("y (m)").disable_mesh().draw().map_err(err)?;
     for road in &t.roads {
-        top.draw_series(std::iter::once(PathElement::new(
-            road.iter().map(|p| (p[0], p[1])).collect::<Vec<_>>(),
-            road_style,
-        )))
-        .map_err(err)?;
+        let points = road.iter().map(|p| (p[0], p[1])).collect::<Vec<_>>();
+        top.draw_series(std::iter::once(PathElement::new(points, ROAD_COLOR.stroke_width(1)))).map_err(err)?;
     }
-    let mut ground = |paths: &[Vec<[f64; 2]>], color: RGBColor, name: &str| -> Result<()> {
+    for (paths, color, name) in [(&t.users, USER_COLOR, "users"), (&t.targets, TARGET_COLOR, "targets")] {
         for (i, p) in paths.iter().enumerate() {
             let pts: Vec<(f64, f64)> = p.iter().map(|q| (q[0], q[1])).collect();
             let drawn = top.draw_series(LineSeries::new(pts.clone(), color.stroke_width(3))).map_err(err)?;
@@ -256,10 +265,7 @@ pub fn trajectory_plot(path: &Path, title: &str, t: &Trajectory) -> Result<()> {
                 top.draw_series(std::iter::once(Circle::new(start, 4, color.filled()))).map_err(err)?;
             }
         }
-        Ok(())
-    };
-    ground(&t.users, user_color, "users")?;
-    ground(&t.targets, target_color, "targets")?;
+    }
     for (i, p) in t.uavs.iter().enumerate() {
         let color = uav_color(i);
         let pts: Vec<(f64, f64)> = p.iter().map(|q| (q[0], q[1])).collect();
@@ -281,9 +287,13 @@ pub fn trajectory_plot(path: &Path, title: &str, t: &Trajectory) -> Result<()> {
         .border_style(BLACK)
         .draw()
         .map_err(err)?;
+    Ok(())
+}
 
-    // 3-D: plotters' y axis is the vertical one, so world (x, y, z) is drawn as (x, z, y).
-    let mut chart = ChartBuilder::on(&right)
+/// The same in 3-D, with drop lines from each UAV's start and end to the ground to show its altitude.
+fn three_d_view<DB: DrawingBackend>(area: &DrawingArea<DB, plotters::coord::Shift>, t: &Trajectory) -> Result<()> {
+    // plotters' y axis is the vertical one, so world (x, y, z) is drawn as (x, z, y).
+    let mut chart = ChartBuilder::on(area)
         .caption("3-D", ("sans-serif", 16))
         .margin(10)
         .build_cartesian_3d(0.0..t.area.0, 0.0..t.altitude.1, 0.0..t.area.1)
@@ -296,14 +306,10 @@ pub fn trajectory_plot(path: &Path, title: &str, t: &Trajectory) -> Result<()> {
     });
     chart.configure_axes().light_grid_style(WHITE.mix(0.0)).max_light_lines(3).draw().map_err(err)?;
     for road in &t.roads {
-        chart
-            .draw_series(std::iter::once(PathElement::new(
-                road.iter().map(|p| (p[0], 0.0, p[1])).collect::<Vec<_>>(),
-                road_style,
-            )))
-            .map_err(err)?;
+        let points = road.iter().map(|p| (p[0], 0.0, p[1])).collect::<Vec<_>>();
+        chart.draw_series(std::iter::once(PathElement::new(points, ROAD_COLOR.stroke_width(1)))).map_err(err)?;
     }
-    for (paths, color) in [(&t.users, user_color), (&t.targets, target_color)] {
+    for (paths, color) in [(&t.users, USER_COLOR), (&t.targets, TARGET_COLOR)] {
         for p in paths.iter() {
             chart
                 .draw_series(LineSeries::new(p.iter().map(|q| (q[0], 0.0, q[1])), color.stroke_width(3)))
@@ -313,7 +319,6 @@ pub fn trajectory_plot(path: &Path, title: &str, t: &Trajectory) -> Result<()> {
     for (i, p) in t.uavs.iter().enumerate() {
         let color = uav_color(i);
         chart.draw_series(LineSeries::new(p.iter().map(|q| (q[0], q[2], q[1])), color.stroke_width(2))).map_err(err)?;
-        // Drop lines from start and end to the ground show the altitude.
         for q in [p.first(), p.last()].into_iter().flatten() {
             chart
                 .draw_series(std::iter::once(PathElement::new(
@@ -323,6 +328,5 @@ pub fn trajectory_plot(path: &Path, title: &str, t: &Trajectory) -> Result<()> {
                 .map_err(err)?;
         }
     }
-    root.present().map_err(err)?;
     Ok(())
 }

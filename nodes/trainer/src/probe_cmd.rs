@@ -139,118 +139,148 @@ fn short_name(run: &Path) -> String {
 fn probe(args: ProbeArgs) -> Result<String> {
     let bag = Bag::open(args.bag).with_context(|| format!("opening {}", args.bag.display()))?;
     let dataset = load_dataset(&bag, ReadMode::Salvage, false)?;
-    let device = tch::Device::Cpu;
-    let mut rows = Vec::new();
-    let mut fit_curve = Vec::new();
-    let mut exactness = Vec::new();
+    let mut findings = Findings::default();
     let mut cache = None;
+    probe_runs(&args, &dataset, &mut cache, &mut findings)?;
+    if !args.fit.is_empty() {
+        probe_fitted(&args, &dataset, &mut cache, &mut findings)?;
+    }
+    if findings.rows.is_empty() {
+        anyhow::bail!("nothing to probe: give --run RUN (a `trainer train` folder) or --fit STEPS");
+    }
+    if let Some(path) = args.out {
+        std::fs::write(path, serde_json::to_string_pretty(&findings.to_json())?)
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    findings.markdown(&args)
+}
+
+/// What the probe found: a row per critic (or ranker and budget), the fitted critic's curve, and how
+/// exactly each split's ground truth reproduced the logged rewards.
+#[derive(Default)]
+struct Findings {
+    rows: Vec<Row>,
+    fit_curve: Vec<FitPoint>,
+    exactness: Vec<f64>,
+}
+
+/// The critics of every `--run`, each scored on its own split's held-out slots; the runs of one
+/// training seed share their validation critic, which gets one row unless a run's differs.
+fn probe_runs(
+    args: &ProbeArgs,
+    dataset: &Dataset,
+    cache: &mut Option<Split<CriticProbe>>,
+    findings: &mut Findings,
+) -> Result<()> {
+    let device = tch::Device::Cpu;
     let mut shared_validation: Vec<(u64, Vec<ProbeReport>)> = Vec::new();
     for run in args.runs {
         let (_, cfg) = offline::read_run(run)?;
         // The run's own split: its critics never trained on these held-out slots.
-        let Split { data, probe, .. } =
-            split_for(&mut cache, &dataset, &cfg, |d| critic_probe(&dataset, d, &args, cfg.seed))?;
-        exactness.push(probe.reward_error);
+        let Split { data, probe, .. } = split_for(cache, dataset, &cfg, |d| critic_probe(dataset, d, args, cfg.seed))?;
+        findings.exactness.push(probe.reward_error);
         for (label, critic) in offline::run_critics(run, data, device)? {
             let reports = probe.score(&|q| critic.twins(q.state, q.joint), data.reward_scale, args.kappas, device);
-            if label == offline::VALIDATION_CRITIC {
-                // The runs of one training seed share their validation critic: one row for it, unless a
-                // run's differs.
-                let shared = shared_validation.iter().any(|(s, r)| *s == cfg.seed && *r == reports);
-                if !shared {
-                    shared_validation.push((cfg.seed, reports.clone()));
-                    rows.push(Row { name: format!("seed{}, {label} (shared)", cfg.seed), reports });
+            let name = if label == offline::VALIDATION_CRITIC {
+                if shared_validation.iter().any(|(s, r)| *s == cfg.seed && *r == reports) {
+                    continue;
                 }
-                continue;
-            }
-            rows.push(Row { name: format!("{}, {label}", short_name(run)), reports });
+                shared_validation.push((cfg.seed, reports.clone()));
+                format!("seed{}, {label} (shared)", cfg.seed)
+            } else {
+                format!("{}, {label}", short_name(run))
+            };
+            findings.rows.push(Row { name, reports });
         }
     }
-    if !args.fit.is_empty() {
-        let cfg = &args.config;
-        let Split { data, probe, .. } =
-            split_for(&mut cache, &dataset, cfg, |d| critic_probe(&dataset, d, &args, cfg.seed))?;
-        exactness.push(probe.reward_error);
-        aeris_learn::seed_torch(cfg.seed);
-        let mut critic = IqlCritic::new(data, cfg, device)?;
-        // Beside the IQL critic, every other ranker: one reward model, an ensemble, the world model's slot
-        // reward (each learned one fitted on the same stream of training transitions).
-        let kinds: Vec<RankerKind> = if args.rankers { RankerKind::ALL.to_vec() } else { vec![RankerKind::Iql] };
-        let ensemble = cfg.star_crdt.ensemble;
-        let mut models: Vec<(RankerKind, RankerModels)> = Vec::new();
-        for &kind in &kinds {
-            models.push((kind, RankerModels::new(kind, ensemble, data, cfg, device)?));
-        }
-        let slot_reward =
-            if kinds.contains(&RankerKind::SlotReward) { Some(SlotRewardModel::new(data, args.world)?) } else { None };
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x0960_BF17);
-        let mut done = 0;
-        let mut steps: Vec<usize> = args.fit.to_vec();
-        steps.sort_unstable();
-        let held_out = data.transitions(&data.validation_transitions, device);
+    Ok(())
+}
+
+/// An IQL critic fitted here on the log (and with `--rankers` every other ranker beside it, each learned
+/// one on the same stream of training transitions), scored at each budget of `--fit`.
+fn probe_fitted(
+    args: &ProbeArgs,
+    dataset: &Dataset,
+    cache: &mut Option<Split<CriticProbe>>,
+    findings: &mut Findings,
+) -> Result<()> {
+    let (cfg, device) = (&args.config, tch::Device::Cpu);
+    let Split { data, probe, .. } = split_for(cache, dataset, cfg, |d| critic_probe(dataset, d, args, cfg.seed))?;
+    findings.exactness.push(probe.reward_error);
+    aeris_learn::seed_torch(cfg.seed);
+    let mut critic = IqlCritic::new(data, cfg, device)?;
+    let kinds: Vec<RankerKind> = if args.rankers { RankerKind::ALL.to_vec() } else { vec![RankerKind::Iql] };
+    let mut models: Vec<(RankerKind, RankerModels)> = Vec::new();
+    for &kind in &kinds {
+        models.push((kind, RankerModels::new(kind, cfg.star_crdt.ensemble, data, cfg, device)?));
+    }
+    let slot_reward =
+        if kinds.contains(&RankerKind::SlotReward) { Some(SlotRewardModel::new(data, args.world)?) } else { None };
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x0960_BF17);
+    let mut batch = || data.transitions(&data.sample_transition_slots(&mut rng, cfg.batch_size), device);
+    let mut steps: Vec<usize> = args.fit.to_vec();
+    steps.sort_unstable();
+    let held_out = data.transitions(&data.validation_transitions, device);
+    let mut done = 0;
+    for target in steps {
         let mut train_loss = (0.0, 0usize);
-        for target in steps {
-            while done < target {
-                let b = data.transitions(&data.sample_transition_slots(&mut rng, cfg.batch_size), device);
-                let step = critic.update(&b);
-                train_loss = (train_loss.0 + step.q_loss, train_loss.1 + 1);
-                for (_, m) in &mut models {
-                    m.update(&mut || data.transitions(&data.sample_transition_slots(&mut rng, cfg.batch_size), device));
-                }
-                done += 1;
+        while done < target {
+            let step = critic.update(&batch());
+            train_loss = (train_loss.0 + step.q_loss, train_loss.1 + 1);
+            for (_, m) in &mut models {
+                m.update(&mut batch);
             }
-            fit_curve.push(FitPoint::measure(&critic, &held_out, data.reward_scale, done, train_loss));
-            train_loss = (0.0, 0);
-            for (kind, m) in &models {
-                let ranker = Ranker {
-                    kind: *kind,
-                    critic: &critic,
-                    models: m,
-                    slot_reward: slot_reward.as_ref(),
-                    gamma: cfg.gamma,
-                };
-                let reports = probe.score(&|q| ranker.twin_scores(q), data.reward_scale, args.kappas, device);
-                rows.push(Row { name: format!("{}, {done} steps", kind.label()), reports });
+            done += 1;
+        }
+        findings.fit_curve.push(FitPoint::measure(&critic, &held_out, data.reward_scale, done, train_loss));
+        for (kind, m) in &models {
+            let (critic, slot_reward) = (&critic, slot_reward.as_ref());
+            let ranker = Ranker { kind: *kind, critic, models: m, slot_reward, gamma: cfg.gamma };
+            let reports = probe.score(&|q| ranker.twin_scores(q), data.reward_scale, args.kappas, device);
+            findings.rows.push(Row { name: format!("{}, {done} steps", kind.label()), reports });
+        }
+    }
+    Ok(())
+}
+
+impl Findings {
+    /// The fit curve (if any), then one table per uncertainty gate κ with a row per critic.
+    fn markdown(&self, args: &ProbeArgs) -> Result<String> {
+        let mut md = String::new();
+        if !self.fit_curve.is_empty() {
+            writeln!(md, "{}", FitPoint::TABLE_HEADER)?;
+            for p in &self.fit_curve {
+                writeln!(md, "{}", p.table_row())?;
             }
+            md.push('\n');
         }
-    }
-    if rows.is_empty() {
-        anyhow::bail!("nothing to probe: give --run RUN (a `trainer train` folder) or --fit STEPS");
-    }
-    let mut md = String::new();
-    if !fit_curve.is_empty() {
-        writeln!(md, "{}", FitPoint::TABLE_HEADER)?;
-        for p in &fit_curve {
-            writeln!(md, "{}", p.table_row())?;
+        let first = &self.rows[0].reports[0];
+        writeln!(
+            md,
+            "Critic probe on {}: {} held-out (slot, UAV) cases × {} beam variants; ground truth recomputed \
+            within {:.2e} of the logged reward.\n",
+            args.bag.display(),
+            first.cases,
+            first.variants,
+            self.exactness.iter().copied().fold(0.0, f64::max)
+        )?;
+        for (i, kappa) in args.kappas.iter().enumerate() {
+            writeln!(md, "Uncertainty gate κ = {kappa}:\n\n{}", ProbeReport::TABLE_HEADER)?;
+            for row in &self.rows {
+                writeln!(md, "{}", row.reports[i].table_row(&row.name))?;
+            }
+            md.push('\n');
         }
-        md.push('\n');
+        Ok(md)
     }
-    let first = &rows[0].reports[0];
-    writeln!(
-        md,
-        "Critic probe on {}: {} held-out (slot, UAV) cases × {} beam variants; ground truth recomputed \
-        within {:.2e} of the logged reward.\n",
-        args.bag.display(),
-        first.cases,
-        first.variants,
-        exactness.iter().copied().fold(0.0, f64::max)
-    )?;
-    for (i, kappa) in args.kappas.iter().enumerate() {
-        writeln!(md, "Uncertainty gate κ = {kappa}:\n\n{}", ProbeReport::TABLE_HEADER)?;
-        for row in &rows {
-            writeln!(md, "{}", row.reports[i].table_row(&row.name))?;
-        }
-        md.push('\n');
-    }
-    if let Some(path) = args.out {
-        let json: Vec<_> = rows.iter().map(|r| serde_json::json!({ "critic": r.name, "reports": r.reports })).collect();
-        let json = if fit_curve.is_empty() {
-            serde_json::json!(json)
+
+    fn to_json(&self) -> serde_json::Value {
+        let critics: Vec<_> =
+            self.rows.iter().map(|r| serde_json::json!({ "critic": r.name, "reports": r.reports })).collect();
+        if self.fit_curve.is_empty() {
+            serde_json::json!(critics)
         } else {
-            serde_json::json!({ "fit_curve": fit_curve, "critics": json })
-        };
-        std::fs::write(path, serde_json::to_string_pretty(&json)?)
-            .with_context(|| format!("writing {}", path.display()))?;
+            serde_json::json!({ "fit_curve": self.fit_curve, "critics": critics })
+        }
     }
-    Ok(md)
 }

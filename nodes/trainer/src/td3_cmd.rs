@@ -68,6 +68,9 @@ fn td3(world: &WorldConfig, cfg: &Td3Config, out: &Path, device: tch::Device) ->
         ));
     })?;
     bar.finish();
+    if let Some(slots) = outcome.resumed_from {
+        eprintln!("resumed from the state saved at slot {slots} (Adam's moments and libtorch's noise restart)");
+    }
     let mut csv = std::fs::File::create(out.join("curve.csv"))?;
     writeln!(csv, "slots,gradient_steps,train_return,eval_return,critic_loss,actor_loss,q_mean,seconds")?;
     for p in &outcome.curve {

@@ -135,7 +135,7 @@ pub fn run(args: Args, ros: &RosArgs) -> Result<()> {
     let mut data = load_data(bag, salvage, keep_incomplete, &cfg)?;
     data.world = isac::WorldConfig { num_uavs: data.num_uavs, ..world };
     if offline::needs_labels(algorithm, &cfg) {
-        data.attach_labels(&labels.labels(&data)?)?;
+        labels.labels(&data)?.attach_to(&mut data)?;
     }
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     std::fs::write(

@@ -15,9 +15,9 @@ use aeris_ros::ros2_client::{Publisher, Subscription};
 use aeris_ros::{qos, tap, Decoded, RateLimitedLog, RosArgs, RosNode, Shutdown};
 use anyhow::{Context as _, Result};
 use futures::{FutureExt, StreamExt};
-use isac::messages::{commit_message, observation_message, road_markers, scene_markers, stamp, state_message};
 use isac::{EpisodeReport, EpisodeRun, Mobility, World, WorldConfig};
 use ledger::{Ledger, LedgerEntry};
+use messages::{commit_message, observation_message, road_markers, scene_markers, stamp, state_message};
 use serde::{Deserialize, Serialize};
 use slot::{ClosedSlot, PublisherRegistry, SlotCollector, Verdict};
 use std::collections::BTreeMap;
@@ -26,6 +26,7 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 pub mod ledger;
+pub mod messages;
 pub mod slot;
 
 /// Every setting of the world node; each is a ROS parameter (`-p episodes:=5`, `-p world.num_uavs:=6`).
@@ -464,8 +465,8 @@ impl<'a> Lockstep<'a> {
             let topic = &self.io.action_topics[uav];
             let (verdict, info) = match received {
                 Ok((Decoded::Message(msg), info)) => {
-                    let verdict = collector.offer(uav, info.publisher_gid(), &msg);
                     let publisher = info.publisher_gid();
+                    let verdict = collector.offer(uav, publisher, &msg);
                     log_verdict(&mut self.bad_input_log, &verdict, topic, &msg, publisher, (episode, slot));
                     let name = verdict.name();
                     (verdict, Some((info, name)))

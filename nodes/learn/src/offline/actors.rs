@@ -3,9 +3,8 @@
 //! shared MLP on the current local observation (BC, TD3+BC, CRR, OMIGA, OMAR) — the latter optionally
 //! with a learned state-independent log-std for the algorithms that need log π(a|o).
 
-use super::config::{TransformerSize, WindowTargets};
+use super::config::{OfflineConfig, TransformerSize, WindowTargets};
 use super::data::{OfflineData, ReturnToGo, WindowBatch};
-use super::OfflineConfig;
 use crate::checkpoint::{self, Architecture, Sidecar};
 use crate::nets::{MlpActor, MlpConfig, TransformerActor, TransformerConfig};
 use crate::{soft_update, target_of, LearnError};

@@ -4,8 +4,9 @@
 //! the labels alone give, without a Transformer, a local history, critics or a trust gate.
 
 use super::actors::MlpPolicy;
+use super::algorithm::{Losses, OfflineAlgorithm};
+use super::config::OfflineConfig;
 use super::data::OfflineData;
-use super::{Losses, OfflineAlgorithm, OfflineConfig};
 use crate::LearnError;
 use aeris_msgs::layout::ACTION_SIZE;
 use rand_chacha::ChaCha8Rng;

@@ -1,7 +1,6 @@
 //! Every offline hyperparameter in one struct, with the paper's (Table I, docs/learning.md "Learning") names and
 //! values, and the three presets. A YAML or JSON file overrides any subset (`trainer train --algo-config FILE`).
 
-use super::ranker::RankerKind;
 use crate::nets::TimestepInput;
 use crate::LearnError;
 use serde::{Deserialize, Serialize};
@@ -108,6 +107,40 @@ impl Default for IqlConfig {
     }
 }
 
+/// Which ranker STAR-CRDT's candidate search uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RankerKind {
+    /// The centralized IQL critic (the paper's).
+    #[default]
+    Iql,
+    /// r̂(s, a) + γ·V(s′), one learned reward model with twin heads.
+    RewardModel,
+    /// r̂(s, a) + γ·V(s′), an ensemble of reward models scored as a lower confidence bound.
+    RewardEnsemble,
+    /// The world model's exact slot reward at the logged end-of-slot positions + γ·V(s′).
+    SlotReward,
+}
+
+impl RankerKind {
+    pub const ALL: [RankerKind; 4] =
+        [RankerKind::Iql, RankerKind::RewardModel, RankerKind::RewardEnsemble, RankerKind::SlotReward];
+
+    /// Whether the ranker prices movement (its score can see where a UAV ends up).
+    pub fn ranks_movement(self) -> bool {
+        self == RankerKind::Iql
+    }
+
+    pub fn label(self) -> &'static str {
+        match self {
+            RankerKind::Iql => "IQL critic Q̄(s, a)",
+            RankerKind::RewardModel => "reward model r̂(s, a) + γV(s')",
+            RankerKind::RewardEnsemble => "reward ensemble LCB r̂(s, a) + γV(s')",
+            RankerKind::SlotReward => "world-model slot reward r(s', a) + γV(s')",
+        }
+    }
+}
+
 /// Where STAR-CRDT's teacher takes a_i* from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -210,6 +243,45 @@ impl StarCrdtConfig {
             anchor_trust: false,
             ..StarCrdtConfig::default()
         }
+    }
+}
+
+impl StarCrdtConfig {
+    /// The trust schedule stays in [0, 1], the gate's scales are positive, and the ranker can do what is
+    /// asked of it.
+    fn validate(&self) -> Result<(), LearnError> {
+        if ![self.tau_max_start, self.tau_max_end].iter().all(|tau| (0.0..=1.0).contains(tau)) {
+            return Err(invalid(
+                "star_crdt.tau_max_start/end must be in [0, 1] (the teacher lies on the segment)".into(),
+            ));
+        }
+        let scales = [("star_crdt.sigma_tau", self.sigma_tau), ("star_crdt.noise_floor", self.noise_floor)];
+        check_reals(&scales, |v| v > 0.0, "positive and finite")?;
+        check_reals(&[("star_crdt.trust_margin", self.trust_margin)], |v| v >= 0.0, "finite and ≥ 0 (noise units)")?;
+        if self.correct_movement && !self.ranker.ranks_movement() {
+            let ranker = serde_json::to_value(self.ranker).ok().and_then(|v| v.as_str().map(String::from));
+            return Err(invalid(format!(
+                "`star_crdt.correct_movement` needs a ranker that prices movement; `{}` holds the next state as \
+                 logged and ranks beams only",
+                ranker.unwrap_or_default()
+            )));
+        }
+        if self.ranker == RankerKind::RewardEnsemble && self.ensemble < 2 {
+            return Err(invalid("`star_crdt.ensemble` must be at least 2".into()));
+        }
+        Ok(())
+    }
+}
+
+fn invalid(reason: String) -> LearnError {
+    LearnError::InvalidConfig(format!("offline config: {reason}"))
+}
+
+/// The first of `rows` (key, value) that is not finite or fails `holds`, as an error saying it must be `what`.
+fn check_reals(rows: &[(&str, f64)], holds: impl Fn(f64) -> bool, what: &str) -> Result<(), LearnError> {
+    match rows.iter().find(|(_, v)| !(v.is_finite() && holds(*v))) {
+        Some((key, v)) => Err(invalid(format!("`{key}` must be {what}, got {v}"))),
+        None => Ok(()),
     }
 }
 
@@ -468,126 +540,97 @@ impl OfflineConfig {
 
     /// Rejects settings a run divides or samples by, naming the key.
     pub fn validate(&self) -> Result<(), LearnError> {
-        let positive = [
+        self.validate_ranges()?;
+        self.validate_shapes()?;
+        self.star_crdt.validate()?;
+        if self.omar.elites > self.omar.samples {
+            return Err(invalid("omar.elites must not exceed omar.samples".into()));
+        }
+        if !(0.0..1.0).contains(&self.validation_fraction) {
+            let got = self.validation_fraction;
+            return Err(invalid(format!("`validation_fraction` must be in [0, 1), got {got}")));
+        }
+        Ok(())
+    }
+
+    /// Every count at least 1, every rate and weight in its range.
+    fn validate_ranges(&self) -> Result<(), LearnError> {
+        let (t, omar) = (&self.transformer, &self.omar);
+        let counts = [
             ("gradient_steps", self.gradient_steps),
             ("batch_size", self.batch_size),
             ("validate_every", self.validate_every),
             ("checkpoint_every", self.checkpoint_every),
             ("validation_slots", self.validation_slots),
-            ("transformer.context", self.transformer.context),
-            ("transformer.d_model", self.transformer.d_model),
-            ("transformer.heads", self.transformer.heads),
+            ("transformer.context", t.context),
+            ("transformer.d_model", t.d_model),
+            ("transformer.heads", t.heads),
             ("td3_bc.policy_delay", self.td3_bc.policy_delay),
             ("crr.samples", self.crr.samples),
-            ("omar.cql_samples", self.omar.cql_samples),
-            ("omar.samples", self.omar.samples),
-            ("omar.elites", self.omar.elites),
+            ("omar.cql_samples", omar.cql_samples),
+            ("omar.samples", omar.samples),
+            ("omar.elites", omar.elites),
         ];
-        for (key, v) in positive {
-            if v == 0 {
-                return Err(LearnError::InvalidConfig(format!("offline config: `{key}` must be at least 1")));
-            }
+        if let Some((key, _)) = counts.iter().find(|(_, v)| *v == 0) {
+            return Err(invalid(format!("`{key}` must be at least 1")));
         }
-        if self.critic_action_std_floor.is_nan() || self.critic_action_std_floor <= 0.0 {
-            return Err(LearnError::InvalidConfig(format!(
-                "offline config: `critic_action_std_floor` must be positive (got {})",
-                self.critic_action_std_floor
+        check_reals(
+            &[
+                ("gamma", self.gamma),
+                ("polyak_tau", self.polyak_tau),
+                ("iql.expectile", self.iql.expectile),
+                ("star_crdt.awbc_mix", self.star_crdt.awbc_mix),
+                ("omar.coef", omar.coef),
+                ("transformer.history_dropout", t.history_dropout),
+                ("transformer.dropout", t.dropout),
+            ],
+            |v| (0.0..=1.0).contains(&v),
+            "in [0, 1]",
+        )?;
+        check_reals(
+            &[
+                ("critic_action_std_floor", self.critic_action_std_floor),
+                ("critic_learning_rate", self.critic_learning_rate),
+                ("actor_learning_rate", self.actor_learning_rate),
+                ("dt.learning_rate", self.dt.learning_rate),
+                ("dt.grad_clip", self.dt.grad_clip),
+                ("iql.beta", self.iql.beta),
+                ("iql.w_max", self.iql.w_max),
+                ("crr.beta", self.crr.beta),
+                ("omiga.alpha", self.omiga.alpha),
+                ("omar.init_std", omar.init_std),
+            ],
+            |v| v > 0.0,
+            "positive and finite",
+        )?;
+        check_reals(
+            &[
+                ("transformer.history_noise", t.history_noise),
+                ("td3_bc.q_floor_fraction", self.td3_bc.q_floor_fraction),
+                ("td3_bc.target_noise", self.td3_bc.target_noise),
+                ("omar.target_noise", omar.target_noise),
+            ],
+            |v| v >= 0.0,
+            "finite and ≥ 0",
+        )
+    }
+
+    /// The Transformer's heads divide its width, and a batch is whole windows.
+    fn validate_shapes(&self) -> Result<(), LearnError> {
+        let t = &self.transformer;
+        if !t.d_model.is_multiple_of(t.heads) {
+            let (d_model, heads) = (t.d_model, t.heads);
+            return Err(invalid(format!(
+                "transformer.d_model ({d_model}) must be a multiple of transformer.heads ({heads})"
             )));
         }
-        if !self.transformer.d_model.is_multiple_of(self.transformer.heads) {
-            return Err(LearnError::InvalidConfig(format!(
-                "offline config: transformer.d_model ({}) must be a multiple of transformer.heads ({})",
-                self.transformer.d_model, self.transformer.heads
-            )));
-        }
-        let per_window = self.transformer.targets_per_window();
+        let per_window = t.targets_per_window();
         if !self.batch_size.is_multiple_of(per_window) {
-            return Err(LearnError::InvalidConfig(format!(
-                "offline config: batch_size ({}) must be a multiple of the action targets per Transformer window \
+            return Err(invalid(format!(
+                "batch_size ({}) must be a multiple of the action targets per Transformer window \
                 ({per_window}: transformer.context with targets `all`, 1 with `last`), so every actor regresses \
                 batch_size slots per UAV and step",
                 self.batch_size
-            )));
-        }
-        if self.omar.elites > self.omar.samples {
-            return Err(LearnError::InvalidConfig("offline config: omar.elites must not exceed omar.samples".into()));
-        }
-        let unit = [
-            ("gamma", self.gamma),
-            ("polyak_tau", self.polyak_tau),
-            ("iql.expectile", self.iql.expectile),
-            ("star_crdt.awbc_mix", self.star_crdt.awbc_mix),
-            ("omar.coef", self.omar.coef),
-        ];
-        let unit = unit.into_iter().chain([
-            ("transformer.history_dropout", self.transformer.history_dropout),
-            ("transformer.dropout", self.transformer.dropout),
-        ]);
-        for (key, v) in unit {
-            if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
-                return Err(LearnError::InvalidConfig(format!("offline config: `{key}` must be in [0, 1], got {v}")));
-            }
-        }
-        let s = &self.star_crdt;
-        if !(0.0 <= s.tau_max_start && s.tau_max_start <= 1.0 && 0.0 <= s.tau_max_end && s.tau_max_end <= 1.0) {
-            return Err(LearnError::InvalidConfig(
-                "offline config: star_crdt.tau_max_start/end must be in [0, 1] (the teacher lies on the segment)"
-                    .into(),
-            ));
-        }
-        let positive_reals = [
-            ("critic_learning_rate", self.critic_learning_rate),
-            ("actor_learning_rate", self.actor_learning_rate),
-            ("dt.learning_rate", self.dt.learning_rate),
-            ("dt.grad_clip", self.dt.grad_clip),
-            ("iql.beta", self.iql.beta),
-            ("iql.w_max", self.iql.w_max),
-            ("star_crdt.sigma_tau", s.sigma_tau),
-            ("star_crdt.noise_floor", s.noise_floor),
-            ("crr.beta", self.crr.beta),
-            ("omiga.alpha", self.omiga.alpha),
-            ("omar.init_std", self.omar.init_std),
-        ];
-        let non_negative = [
-            ("transformer.history_noise", self.transformer.history_noise),
-            ("td3_bc.q_floor_fraction", self.td3_bc.q_floor_fraction),
-            ("td3_bc.target_noise", self.td3_bc.target_noise),
-            ("omar.target_noise", self.omar.target_noise),
-        ];
-        for (key, v) in non_negative {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(LearnError::InvalidConfig(format!(
-                    "offline config: `{key}` must be finite and ≥ 0, got {v}"
-                )));
-            }
-        }
-        for (key, v) in positive_reals {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(LearnError::InvalidConfig(format!(
-                    "offline config: `{key}` must be positive and finite, got {v}"
-                )));
-            }
-        }
-        if !(s.trust_margin.is_finite() && s.trust_margin >= 0.0) {
-            return Err(LearnError::InvalidConfig(format!(
-                "offline config: `star_crdt.trust_margin` must be finite and ≥ 0 (noise units), got {}",
-                s.trust_margin
-            )));
-        }
-        if s.correct_movement && !s.ranker.ranks_movement() {
-            return Err(LearnError::InvalidConfig(format!(
-                "offline config: `star_crdt.correct_movement` needs a ranker that prices movement; `{}` holds the \
-                 next state as logged and ranks beams only",
-                serde_json::to_value(s.ranker).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default()
-            )));
-        }
-        if s.ranker == RankerKind::RewardEnsemble && s.ensemble < 2 {
-            return Err(LearnError::InvalidConfig("offline config: `star_crdt.ensemble` must be at least 2".into()));
-        }
-        if !(0.0..1.0).contains(&self.validation_fraction) {
-            return Err(LearnError::InvalidConfig(format!(
-                "offline config: `validation_fraction` must be in [0, 1), got {}",
-                self.validation_fraction
             )));
         }
         Ok(())

@@ -4,9 +4,9 @@
 //! with no candidate search, no trust gate and no teacher. Comparing it with STAR-CRDT isolates what
 //! trust-gated local rectification adds; the shared code lives in [`super::star_crdt`].
 
+use super::config::OfflineConfig;
 use super::data::OfflineData;
 use super::star_crdt::{StarCrdt, Variant};
-use super::OfflineConfig;
 use crate::LearnError;
 use tch::Device;
 

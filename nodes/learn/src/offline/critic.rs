@@ -4,8 +4,8 @@
 //! min_j Q̄ (target critics, Polyak τ); STAR-CRDT, CRDT and the log-only validation criterion use it.
 //! Every critic standardizes its action input with the log's statistics (the state arrives standardized).
 
+use super::config::OfflineConfig;
 use super::data::{OfflineData, TransitionBatch};
-use super::OfflineConfig;
 use crate::nets::{TwinCritic, ValueNet};
 use crate::{soft_update, target_of, LearnError};
 use aeris_msgs::layout::ACTION_SIZE;

@@ -6,10 +6,10 @@
 //! of the log's own policy (a' the logged next action).
 
 use super::actors::MlpPolicy;
-use super::config::CrrAdvantage;
+use super::algorithm::{Losses, OfflineAlgorithm};
+use super::config::{CrrAdvantage, OfflineConfig};
 use super::critic::{CriticInput, TwinQ};
 use super::data::{OfflineData, TransitionBatch};
-use super::{Losses, OfflineAlgorithm, OfflineConfig};
 use crate::LearnError;
 use aeris_msgs::layout::ACTION_SIZE;
 use rand_chacha::ChaCha8Rng;

@@ -66,18 +66,18 @@ pub struct OfflineData {
     pub world: isac::WorldConfig,
     /// The dataset's digest (`aeris_dataset::Dataset::digest`): what beam labels are cached under.
     pub digest: String,
-    /// Beam labels, once attached ([`OfflineData::attach_labels`]).
+    /// Beam labels, once attached ([`OfflineData::set_labels`]).
     labels: Option<AttachedLabels>,
 }
 
 /// Beam labels as training data, in the flat slot numbering.
-struct AttachedLabels {
+pub(crate) struct AttachedLabels {
     /// Every slot's joint action with the labels' beams and the logged movement (the logged action where
     /// unlabelled), clipped to the box.
-    actions: Vec<f32>,
-    labelled: Vec<bool>,
+    pub actions: Vec<f32>,
+    pub labelled: Vec<bool>,
     /// The label's slot reward over the logged beams', scaled like the rewards (≥ 0).
-    gain: Vec<f32>,
+    pub gain: Vec<f32>,
 }
 
 /// Centralized transitions: s `[B,S]`, a `[B,M·6]`, r `[B]`, s' `[B,S]`, o `[B,M,n]`, o' `[B,M,n]`, and the
@@ -143,57 +143,43 @@ impl OfflineData {
     /// there are two or more) and normalizes it from the training episodes only.
     pub fn new(dataset: &Dataset, validation_fraction: f64, seed: u64) -> Result<OfflineData, LearnError> {
         let episodes: Vec<_> = dataset.episodes.iter().filter(|e| !e.is_empty()).collect();
-        if episodes.is_empty() {
-            return Err(LearnError::Data("the log holds no complete episode to train on".into()));
-        }
-        let (m, n, s) = (dataset.num_uavs, dataset.observation_len, dataset.state_len);
-        if m == 0 || n == 0 || s == 0 {
-            return Err(LearnError::Data(format!(
-                "the log's sizes are degenerate: {m} UAVs, {n} observation features, state of {s}"
-            )));
-        }
-        for e in &episodes {
-            if e.num_uavs != m || e.observations.len() != m {
-                return Err(LearnError::Data(format!(
-                    "episode {} has {} UAVs, the log {m}: train on logs of one fleet size",
-                    e.episode, e.num_uavs
-                )));
-            }
-            let bad_action = e.joint_actions.iter().find(|a| a.len() != m * A || a.iter().any(|v| !v.is_finite()));
-            if let Some(a) = bad_action {
-                return Err(LearnError::Data(format!(
-                    "episode {}: a joint action of {} values (expected {}) or with non-finite values",
-                    e.episode,
-                    a.len(),
-                    m * A
-                )));
-            }
-            if e.global_states.iter().any(|g| g.len() != s) || e.observations.iter().flatten().any(|o| o.len() != n) {
-                return Err(LearnError::Data(format!(
-                    "episode {}: a state or observation of the wrong length",
-                    e.episode
-                )));
-            }
-            if e.rewards.iter().any(|r| !r.is_finite()) {
-                return Err(LearnError::Data(format!("episode {}: non-finite reward", e.episode)));
-            }
-        }
+        check_log(dataset, &episodes)?;
         if !(0.0..1.0).contains(&validation_fraction) {
             return Err(LearnError::InvalidConfig(format!(
                 "validation_fraction must be in [0, 1), got {validation_fraction}"
             )));
         }
-        let mut order: Vec<usize> = (0..episodes.len()).collect();
-        order.shuffle(&mut rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_5011));
-        let held_out = if episodes.len() < 2 {
-            0
-        } else {
-            ((episodes.len() as f64 * validation_fraction).ceil() as usize).clamp(1, episodes.len() - 1)
-        };
-        let validation_ids: std::collections::BTreeSet<usize> = order[..held_out].iter().copied().collect();
+        let validation_ids = held_out_episodes(episodes.len(), validation_fraction, seed);
+        // Statistics come from the training episodes (all of them when nothing is held out).
+        let is_train = |i: usize| validation_ids.is_empty() || !validation_ids.contains(&i);
+        let mut d = OfflineData::empty(dataset, &episodes, validation_ids.len());
+        let train_eps: Vec<_> = episodes.iter().enumerate().filter(|(i, _)| is_train(*i)).map(|(_, e)| *e).collect();
+        d.fit_scales(&train_eps);
+        for (i, e) in episodes.iter().enumerate() {
+            d.push_episode(e, is_train(i));
+        }
+        if d.train_transitions.is_empty() {
+            return Err(LearnError::Data(
+                "the log's training episodes hold no transition with a next state (episodes of one slot)".into(),
+            ));
+        }
+        if d.validation.is_empty() {
+            // One episode only: validate on what was trained on (said in the run's summary).
+            d.validation = d.train.clone();
+            d.validation_transitions = d.train_transitions.clone();
+        }
+        Ok(d)
+    }
 
+    /// The dataset's sizes with room for its slots, no slot yet, and identity statistics.
+    fn empty(dataset: &Dataset, episodes: &[&aeris_dataset::Episode], held_out: usize) -> OfflineData {
+        let (m, n, s) = (dataset.num_uavs, dataset.observation_len, dataset.state_len);
         let total: usize = episodes.iter().map(|e| e.len()).sum();
-        let mut d = OfflineData {
+        // Every position of a global state precedes its association and observations; the count follows
+        // from the state's length, the fleet and the observation length (isac::World::global_state_len).
+        let ground = s.saturating_sub(m * n + 3 * m) / (m + 2);
+        let end_positions_len = (3 * m + 2 * ground).min(s);
+        OfflineData {
             num_uavs: m,
             observation_len: n,
             state_len: s,
@@ -208,8 +194,8 @@ impl OfflineData {
             deployed_rtg: Vec::with_capacity(total * m),
             slot: Vec::with_capacity(total),
             episode_start: Vec::with_capacity(total),
-            end_positions: Vec::new(),
-            end_positions_len: 0,
+            end_positions: Vec::with_capacity(total * end_positions_len),
+            end_positions_len,
             train: Vec::new(),
             validation: Vec::new(),
             train_transitions: Vec::new(),
@@ -225,87 +211,76 @@ impl OfflineData {
             world: isac::WorldConfig { num_uavs: m, ..Default::default() },
             digest: dataset.digest(),
             labels: None,
-        };
-        // Statistics come from the training episodes (all of them when nothing is held out).
-        let is_train = |i: usize| held_out == 0 || !validation_ids.contains(&i);
-        let train_eps: Vec<_> = episodes.iter().enumerate().filter(|(i, _)| is_train(*i)).map(|(_, e)| *e).collect();
-        d.observation_norm =
+        }
+    }
+
+    /// The normalizations, the reward scale (IQL's horizon / return range), the return-to-go scale and the
+    /// deployed actor's starting return, all from the training episodes.
+    fn fit_scales(&mut self, train_eps: &[&aeris_dataset::Episode]) {
+        let (m, n, s) = (self.num_uavs, self.observation_len, self.state_len);
+        self.observation_norm =
             Normalization::fit(train_eps.iter().flat_map(|e| e.observations.iter().flatten().map(Vec::as_slice)), n);
-        d.state_norm = Normalization::fit(train_eps.iter().flat_map(|e| e.global_states.iter().map(Vec::as_slice)), s);
+        self.state_norm =
+            Normalization::fit(train_eps.iter().flat_map(|e| e.global_states.iter().map(Vec::as_slice)), s);
         let clipped: Vec<Vec<f32>> = train_eps
             .iter()
             .flat_map(|e| e.joint_actions.iter().map(|a| a.iter().map(|v| v.clamp(-1.0, 1.0)).collect()))
             .collect();
-        d.action_norm = Normalization::fit(clipped.iter().map(Vec::as_slice), m * A);
+        self.action_norm = Normalization::fit(clipped.iter().map(Vec::as_slice), m * A);
         let returns: Vec<f64> = train_eps.iter().map(|e| e.episode_return()).collect();
         let (lo, hi) = returns.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), r| (a.min(*r), b.max(*r)));
         let horizon = train_eps.iter().map(|e| e.len()).max().unwrap_or(1) as f64;
-        d.reward_scale = if hi - lo > 1e-6 { horizon / (hi - lo) } else { 1.0 };
+        self.reward_scale = if hi - lo > 1e-6 { horizon / (hi - lo) } else { 1.0 };
         let local_returns: Vec<f64> = train_eps
             .iter()
             .flat_map(|e| {
                 (0..m).map(move |u| e.local_rewards.iter().map(|r| r.get(u).copied().unwrap_or(0.0)).sum::<f64>())
             })
             .collect();
-        d.return_scale = local_returns.iter().fold(1.0f64, |a, r| a.max(r.abs()));
-        d.target_return = local_returns.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        self.return_scale = local_returns.iter().fold(1.0f64, |a, r| a.max(r.abs()));
+        self.target_return = local_returns.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    }
 
+    /// Appends every slot of episode `e`, normalized, with its returns-to-go, to the training or the
+    /// validation part.
+    fn push_episode(&mut self, e: &aeris_dataset::Episode, train: bool) {
+        let (m, start, len) = (self.num_uavs, self.rewards.len(), e.len());
         let normalize = |x: &[f32], norm: &Normalization, out: &mut Vec<f32>| {
             out.extend(x.iter().zip(norm.mean.iter().zip(&norm.std)).map(|(v, (mu, sd))| (v - mu) / (sd + 1e-3)))
         };
-        // Every position of a global state precedes its association and observations; the count follows
-        // from the state's length, the fleet and the observation length (isac::World::global_state_len).
-        let ground = s.saturating_sub(m * n + 3 * m) / (m + 2);
-        d.end_positions_len = (3 * m + 2 * ground).min(s);
-        d.end_positions.reserve(total * d.end_positions_len);
-        for (i, e) in episodes.iter().enumerate() {
-            let start = d.rewards.len();
-            let len = e.len();
-            let local = |t: usize, u: usize| e.local_rewards.get(t).and_then(|r| r.get(u)).copied().unwrap_or(0.0);
-            // future[t][u] = Σ_{t' ≥ t} local reward of UAV u.
-            let mut future = vec![vec![0.0f64; m]; len + 1];
-            for t in (0..len).rev() {
-                future[t] = (0..m).map(|u| future[t + 1][u] + local(t, u)).collect();
+        let local = |t: usize, u: usize| e.local_rewards.get(t).and_then(|r| r.get(u)).copied().unwrap_or(0.0);
+        // future[t][u] = Σ_{t' ≥ t} local reward of UAV u.
+        let mut future = vec![vec![0.0f64; m]; len + 1];
+        for t in (0..len).rev() {
+            future[t] = (0..m).map(|u| future[t + 1][u] + local(t, u)).collect();
+        }
+        let mut spent = vec![0.0f64; m];
+        for (t, rtg) in future.iter().take(len).enumerate() {
+            normalize(&e.global_states[t], &self.state_norm, &mut self.states);
+            normalize(e.next_state(t), &self.state_norm, &mut self.next_states);
+            self.end_positions.extend_from_slice(&e.next_state(t)[..self.end_positions_len]);
+            self.actions.extend(e.joint_actions[t].iter().map(|v| v.clamp(-1.0, 1.0)));
+            self.rewards.push((e.rewards[t] * self.reward_scale) as f32);
+            let next = (t + 1).min(len - 1);
+            for u in 0..m {
+                normalize(&e.observations[u][t], &self.observation_norm, &mut self.obs);
+                normalize(&e.observations[u][next], &self.observation_norm, &mut self.next_obs);
+                self.rtg.push(rtg[u] as f32);
+                self.deployed_rtg.push((self.target_return - spent[u]) as f32);
+                spent[u] += local(t, u);
             }
-            let mut spent = vec![0.0f64; m];
-            for (t, rtg) in future.iter().take(len).enumerate() {
-                normalize(&e.global_states[t], &d.state_norm, &mut d.states);
-                normalize(e.next_state(t), &d.state_norm, &mut d.next_states);
-                d.end_positions.extend_from_slice(&e.next_state(t)[..d.end_positions_len]);
-                d.actions.extend(e.joint_actions[t].iter().map(|v| v.clamp(-1.0, 1.0)));
-                d.rewards.push((e.rewards[t] * d.reward_scale) as f32);
-                let next = (t + 1).min(len - 1);
-                for u in 0..m {
-                    normalize(&e.observations[u][t], &d.observation_norm, &mut d.obs);
-                    normalize(&e.observations[u][next], &d.observation_norm, &mut d.next_obs);
-                    d.rtg.push(rtg[u] as f32);
-                    d.deployed_rtg.push((d.target_return - spent[u]) as f32);
-                    spent[u] += local(t, u);
-                }
-                d.slot.push(t);
-                d.episode_start.push(start);
-                let (slots, transitions) = if is_train(i) {
-                    (&mut d.train, &mut d.train_transitions)
-                } else {
-                    (&mut d.validation, &mut d.validation_transitions)
-                };
-                slots.push(start + t);
-                if t + 1 < len {
-                    transitions.push(start + t);
-                }
+            self.slot.push(t);
+            self.episode_start.push(start);
+            let (slots, transitions) = if train {
+                (&mut self.train, &mut self.train_transitions)
+            } else {
+                (&mut self.validation, &mut self.validation_transitions)
+            };
+            slots.push(start + t);
+            if t + 1 < len {
+                transitions.push(start + t);
             }
         }
-        if d.train_transitions.is_empty() {
-            return Err(LearnError::Data(
-                "the log's training episodes hold no transition with a next state (episodes of one slot)".into(),
-            ));
-        }
-        if d.validation.is_empty() {
-            // One episode only: validate on what was trained on (said in the run's summary).
-            d.validation = d.train.clone();
-            d.validation_transitions = d.train_transitions.clone();
-        }
-        Ok(d)
     }
 
     /// Slots of the log (train and validation), the range of every flat slot index.
@@ -332,33 +307,10 @@ impl OfflineData {
         self.episode_ranges().iter().enumerate().filter(|(_, r)| held_out.contains(&r.start)).map(|(i, _)| i).collect()
     }
 
-    /// Makes `labels` (computed for this dataset) training data: windows and [`Self::label_actions`]
-    /// carry them from now on.
-    pub fn attach_labels(&mut self, labels: &crate::labels::BeamLabels) -> Result<(), LearnError> {
-        if labels.digest != self.digest || labels.slot_count() != self.slot_count() || labels.num_uavs != self.num_uavs
-        {
-            return Err(LearnError::Data(format!(
-                "beam labels of dataset {} ({} slots, M = {}) do not belong to this log ({}, {} slots, M = {})",
-                labels.digest,
-                labels.slot_count(),
-                labels.num_uavs,
-                self.digest,
-                self.slot_count(),
-                self.num_uavs
-            )));
-        }
-        let mut attached = AttachedLabels {
-            actions: Vec::with_capacity(self.actions.len()),
-            labelled: labels.labelled.clone(),
-            gain: Vec::with_capacity(self.slot_count()),
-        };
-        for t in 0..self.slot_count() {
-            attached.actions.extend(labels.joint_action(t, self.joint_action(t)).iter().map(|v| v.clamp(-1.0, 1.0)));
-            let gain = (labels.label_reward[t] - labels.logged_reward[t]).max(0.0) * self.reward_scale;
-            attached.gain.push(gain as f32);
-        }
-        self.labels = Some(attached);
-        Ok(())
+    /// Makes beam labels training data: windows and [`Self::label_actions`] carry them from now on
+    /// (`aeris_learn::labels::BeamLabels::attach_to` builds them for this log).
+    pub(crate) fn set_labels(&mut self, labels: AttachedLabels) {
+        self.labels = Some(labels);
     }
 
     pub fn has_labels(&self) -> bool {
@@ -590,4 +542,51 @@ pub fn masked_mean(x: &Tensor, mask: &Tensor) -> Tensor {
     let m = mask.to_kind(Kind::Float);
     let m = if m.dim() < x.dim() { m.unsqueeze(-1).expand_as(x) } else { m };
     (x * &m).sum(Kind::Float) / m.sum(Kind::Float).clamp_min(1.0)
+}
+
+/// Refuses a log with no complete episode, degenerate sizes, or an episode whose fleet, vectors or values
+/// do not fit the log's.
+fn check_log(dataset: &Dataset, episodes: &[&aeris_dataset::Episode]) -> Result<(), LearnError> {
+    if episodes.is_empty() {
+        return Err(LearnError::Data("the log holds no complete episode to train on".into()));
+    }
+    let (m, n, s) = (dataset.num_uavs, dataset.observation_len, dataset.state_len);
+    if m == 0 || n == 0 || s == 0 {
+        return Err(LearnError::Data(format!(
+            "the log's sizes are degenerate: {m} UAVs, {n} observation features, state of {s}"
+        )));
+    }
+    for e in episodes {
+        let episode = e.episode;
+        if e.num_uavs != m || e.observations.len() != m {
+            return Err(LearnError::Data(format!(
+                "episode {episode} has {} UAVs, the log {m}: train on logs of one fleet size",
+                e.num_uavs
+            )));
+        }
+        let bad_action = e.joint_actions.iter().find(|a| a.len() != m * A || a.iter().any(|v| !v.is_finite()));
+        if let Some(a) = bad_action {
+            return Err(LearnError::Data(format!(
+                "episode {episode}: a joint action of {} values (expected {}) or with non-finite values",
+                a.len(),
+                m * A
+            )));
+        }
+        if e.global_states.iter().any(|g| g.len() != s) || e.observations.iter().flatten().any(|o| o.len() != n) {
+            return Err(LearnError::Data(format!("episode {episode}: a state or observation of the wrong length")));
+        }
+        if e.rewards.iter().any(|r| !r.is_finite()) {
+            return Err(LearnError::Data(format!("episode {episode}: non-finite reward")));
+        }
+    }
+    Ok(())
+}
+
+/// The indices of the episodes held out for validation: a seeded `fraction` of `count`, at least one and
+/// never all (none of a single episode).
+fn held_out_episodes(count: usize, fraction: f64, seed: u64) -> std::collections::BTreeSet<usize> {
+    let mut order: Vec<usize> = (0..count).collect();
+    order.shuffle(&mut rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_5011));
+    let held_out = if count < 2 { 0 } else { ((count as f64 * fraction).ceil() as usize).clamp(1, count - 1) };
+    order[..held_out].iter().copied().collect()
 }

@@ -4,8 +4,9 @@
 //! log's best local return and each observed reward is subtracted. Same size as STAR-CRDT's actor.
 
 use super::actors::{action_error, SequenceActor};
+use super::algorithm::{Losses, OfflineAlgorithm};
+use super::config::OfflineConfig;
 use super::data::{masked_mean, OfflineData, ReturnToGo};
-use super::{Losses, OfflineAlgorithm, OfflineConfig};
 use crate::LearnError;
 use rand_chacha::ChaCha8Rng;
 use std::path::{Path, PathBuf};

@@ -7,9 +7,10 @@
 //! the targets.
 
 use super::actors::{MlpPolicy, TargetedMlpPolicy};
+use super::algorithm::{Losses, OfflineAlgorithm};
+use super::config::OfflineConfig;
 use super::critic::{CriticInput, TwinQ};
 use super::data::{OfflineData, TransitionBatch};
-use super::{Losses, OfflineAlgorithm, OfflineConfig};
 use crate::{smoothed_target_action, LearnError};
 use aeris_msgs::layout::ACTION_SIZE;
 use rand_chacha::ChaCha8Rng;

@@ -7,9 +7,10 @@
 //! Neither value regression involves the actor, so the critics' pre-fit is the same two updates.
 
 use super::actors::MlpPolicy;
+use super::algorithm::{Losses, OfflineAlgorithm};
+use super::config::OfflineConfig;
 use super::critic::CriticInput;
 use super::data::{OfflineData, TransitionBatch};
-use super::{Losses, OfflineAlgorithm, OfflineConfig};
 use crate::nets::{Mlp, TwinCritic, ValueNet};
 
 use crate::{soft_update, target_of, LearnError};

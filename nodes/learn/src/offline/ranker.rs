@@ -15,49 +15,15 @@
 //! The slot-reward forms (every ranker but IQL) hold the next state as logged, so they rank what a beam
 //! change does (δ₁, δ₂, ρ move no UAV) and nothing about movement: [`RankerKind::ranks_movement`] says so.
 
+use super::config::OfflineConfig;
+pub use super::config::RankerKind;
 use super::critic::{IqlCritic, RewardModel};
 use super::data::{OfflineData, TransitionBatch};
-use super::OfflineConfig;
 use crate::LearnError;
 use aeris_msgs::layout::ACTION_SIZE;
 use isac::{Action, SlotPositions, World};
-use serde::{Deserialize, Serialize};
 use std::cell::RefCell;
 use tch::{Device, Kind, Tensor};
-
-/// Which ranker STAR-CRDT's candidate search uses.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum RankerKind {
-    /// The centralized IQL critic (the paper's).
-    #[default]
-    Iql,
-    /// r̂(s, a) + γ·V(s′), one learned reward model with twin heads.
-    RewardModel,
-    /// r̂(s, a) + γ·V(s′), an ensemble of reward models scored as a lower confidence bound.
-    RewardEnsemble,
-    /// The world model's exact slot reward at the logged end-of-slot positions + γ·V(s′).
-    SlotReward,
-}
-
-impl RankerKind {
-    pub const ALL: [RankerKind; 4] =
-        [RankerKind::Iql, RankerKind::RewardModel, RankerKind::RewardEnsemble, RankerKind::SlotReward];
-
-    /// Whether the ranker prices movement (its score can see where a UAV ends up).
-    pub fn ranks_movement(self) -> bool {
-        self == RankerKind::Iql
-    }
-
-    pub fn label(self) -> &'static str {
-        match self {
-            RankerKind::Iql => "IQL critic Q̄(s, a)",
-            RankerKind::RewardModel => "reward model r̂(s, a) + γV(s')",
-            RankerKind::RewardEnsemble => "reward ensemble LCB r̂(s, a) + γV(s')",
-            RankerKind::SlotReward => "world-model slot reward r(s', a) + γV(s')",
-        }
-    }
-}
 
 /// Rows to rank: the flat slot index of each row (`OfflineData` numbering), its normalized state and
 /// logged next state `[N,S]`, and the joint action `[N,M·6]` to score there.

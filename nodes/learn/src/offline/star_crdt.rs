@@ -10,7 +10,7 @@
 //! R_Q = mean[Q(s, â) − Q(s, a^β)]₊ / mean|Q(s, a^β)| rewards predicted joint actions only where they beat
 //! the logged ones.
 //!
-//! Choices the paper leaves open (exposed in [`StarCrdtConfig`](super::config::StarCrdtConfig)): the anchor
+//! Choices the paper leaves open (exposed in [`StarCrdtConfig`]): the anchor
 //! is the logged action a_i^β (corrections start from support; with τ = 0 the teacher is plain BC);
 //! Q_floor is the anchor's score in the context a_i* was found in, so ΔQ_i is the paper's Δ_i(s) (eq. gain)
 //! and is never negative (Lemma 1); what scores the candidates is a [`Ranker`](super::ranker) — the
@@ -22,11 +22,11 @@
 //! no trust gate, no teacher.
 
 use super::actors::{action_error, SequenceActor};
-use super::config::TeacherSource;
+use super::algorithm::{Losses, OfflineAlgorithm};
+use super::config::{OfflineConfig, StarCrdtConfig, TeacherSource};
 use super::critic::IqlCritic;
 use super::data::{masked_mean, OfflineData, ReturnToGo, WindowBatch, WindowLabels};
 use super::ranker::{RankQuery, Ranker, RankerKind, RankerModels, SlotRewardModel};
-use super::{Losses, OfflineAlgorithm, OfflineConfig};
 use crate::LearnError;
 use aeris_msgs::layout::ACTION_SIZE;
 use rand_chacha::ChaCha8Rng;
@@ -160,10 +160,29 @@ pub fn cloning_error_without_labelled_beams(pred: &Tensor, logged: &Tensor, labe
 pub enum Variant {
     StarCrdt,
     /// STAR-CRDT named as its ablation `star_crdt_iql`, built from a config whose ranker is the IQL critic
-    /// (`offline::algorithm_config`).
+    /// ([`iql_ablation_config`]).
     StarCrdtIql,
     /// No candidate search, no trust gate, no teacher.
     Crdt,
+}
+
+/// The config of the `star_crdt_iql` ablation: the paper's STAR-CRDT whatever the preset chose — the
+/// candidate search ranked by the IQL critic, Table I's trust 0.35 → 0.45 anchored at the logged action.
+pub fn iql_ablation_config(cfg: &OfflineConfig) -> OfflineConfig {
+    let mut cfg = cfg.clone();
+    let paper = StarCrdtConfig::default();
+    let star = &mut cfg.star_crdt;
+    star.ranker = RankerKind::Iql;
+    star.teacher = paper.teacher;
+    star.tau_max_start = paper.tau_max_start;
+    star.tau_max_end = paper.tau_max_end;
+    star.anchor_trust = paper.anchor_trust;
+    cfg
+}
+
+/// Whether STAR-CRDT with `cfg` teaches with the log's beam labels.
+pub fn reads_labels(cfg: &OfflineConfig) -> bool {
+    cfg.star_crdt.teacher == TeacherSource::Labels
 }
 
 /// Names of the reward-model stores (an ensemble has at most this many members).
@@ -182,6 +201,104 @@ pub struct StarCrdt {
 }
 
 impl StarCrdt {
+    /// L_base: BC mixed with advantage-weighted BC at every target position (with labels, the labelled
+    /// beam dimensions leave the cloning term: the teacher owns them). Returns it and the per-position
+    /// action error.
+    fn backbone_loss(
+        &self,
+        w: &WindowBatch,
+        pred: &Tensor,
+        targets: &Tensor,
+        labels: Option<&WindowLabels>,
+    ) -> (Tensor, Tensor) {
+        let cfg = &self.cfg;
+        let (b, k, m) = (w.len() as i64, self.actor.context() as i64, w.action.size()[1]);
+        let weight = tch::no_grad(|| {
+            let s = w.pos_state.size()[2];
+            let adv = self
+                .critic
+                .advantage(&w.pos_state.view([b * k, s]), &w.pos_action.view([b * k, m * A]))
+                .view([b, 1, k]);
+            let awbc = (adv.relu() * cfg.iql.beta).exp().clamp_max(cfg.iql.w_max);
+            let mix = cfg.star_crdt.awbc_mix;
+            (awbc * mix + (1.0 - mix)).expand([b, m, k], false).reshape([b * m, k])
+        });
+        let error = action_error(pred, &w.act);
+        let cloned = match labels {
+            Some(l) => cloning_error_without_labelled_beams(pred, &w.act, l),
+            None => error.shallow_clone(),
+        };
+        (masked_mean(&(&cloned * &weight), targets), error)
+    }
+
+    /// R_Q, the centralized Q-regularizer on the joint action predicted for each window's last slot, and
+    /// that joint action `[B, M, 6]`.
+    fn q_regularizer(&self, w: &WindowBatch, pred: &Tensor) -> (Tensor, Tensor) {
+        let (b, k, m) = (w.len() as i64, self.actor.context() as i64, w.action.size()[1]);
+        let a_hat = pred.select(1, k - 1).reshape([b, m, A]);
+        let q_beta = tch::no_grad(|| self.critic.score(&w.state, &w.action.reshape([b, m * A])));
+        let q_scale = q_beta.abs().mean(Kind::Float).clamp_min(1e-6);
+        let r_q =
+            (self.critic.score(&w.state, &a_hat.reshape([b, m * A])) - &q_beta).relu().mean(Kind::Float) / &q_scale;
+        (r_q, a_hat)
+    }
+
+    /// The teacher ã of the candidate search at each window's last slot: candidates around the actor's and
+    /// the logged action, ranked, and the pick trusted by the gate. Returns ã `[B, M, 6]` and the trust's
+    /// statistics (mean τ, claimed gain and ranker noise in reward units, the share of open gates).
+    fn search_teacher(
+        &self,
+        data: &OfflineData,
+        slots: &[usize],
+        w: &WindowBatch,
+        a_hat: &Tensor,
+        progress: f64,
+    ) -> (Tensor, Losses) {
+        let star = &self.cfg.star_crdt;
+        let a_beta = &w.action;
+        let next_state = data.next_states(slots, self.device);
+        let ranker = self.ranker();
+        let query = |rows: &Tensor, joint: &Tensor| {
+            let index: Vec<i64> = Vec::try_from(rows.to_device(Device::Cpu)).unwrap_or_default();
+            let row_slots: Vec<usize> = index.iter().map(|&i| slots[i as usize]).collect();
+            let (state, next) = (w.state.index_select(0, rows), next_state.index_select(0, rows));
+            ranker.twin_scores(&RankQuery { slots: &row_slots, state: &state, next_state: &next, joint })
+        };
+        // The search reads the actor as it acts: without dropout.
+        let a_pi =
+            if self.actor.dropout() > 0.0 { self.actor.last_joint(w, data.num_uavs, false) } else { a_hat.detach() };
+        let mut candidates = candidate_set(&a_pi, a_beta, star.n_r, star.sigma_pi, star.sigma_beta);
+        // Beam-only corrections keep the logged movement, in the candidates and in the actor's context
+        // alike (a slot-reward ranker prices a slot whose UAVs end where the log says).
+        let context_pi = if star.correct_movement { a_pi.shallow_clone() } else { with_movement_of(&a_pi, a_beta) };
+        if !star.correct_movement {
+            candidates = with_movement_of(&candidates, &a_beta.unsqueeze(2));
+        }
+        let score = |rows: &Tensor, joint: &Tensor| {
+            let (q1, q2) = query(rows, joint);
+            q1.minimum(&q2)
+        };
+        let r = rectify(&score, a_beta, &context_pi, &candidates);
+        let delta_q = &r.score - &r.anchor_score;
+        let gap = twin_gap(&query, a_beta, &context_pi, &r);
+        let distance_sq = if star.anchor_trust {
+            (&r.action - a_beta).square().sum_dim_intlist(-1, false, Kind::Float)
+        } else {
+            delta_q.zeros_like()
+        };
+        let tau_max = star.tau_max_start + (star.tau_max_end - star.tau_max_start) * progress;
+        let (margin, floor) = (star.trust_margin, star.noise_floor);
+        let tau = trust_coefficient(&delta_q, &gap, &distance_sq, tau_max, margin, floor, star.sigma_tau);
+        let mean = |t: &Tensor| t.mean(Kind::Float).double_value(&[]);
+        let trust = vec![
+            ("trust", mean(&tau)),
+            ("claimed_gain", mean(&delta_q) / data.reward_scale),
+            ("ranker_noise", mean(&gap) / data.reward_scale),
+            ("trust_open", mean(&tau.gt(0.0).to_kind(Kind::Float))),
+        ];
+        (teacher(a_beta, &r.action, &tau), trust)
+    }
+
     pub fn new(cfg: &OfflineConfig, data: &OfflineData, device: Device, variant: Variant) -> Result<Self, LearnError> {
         let star = &cfg.star_crdt;
         // CRDT has no search, and a teacher of labels none either: their ranker is never read.
@@ -295,43 +412,15 @@ impl OfflineAlgorithm for StarCrdt {
 
     fn train_step(&mut self, data: &OfflineData, rng: &mut ChaCha8Rng, progress: f64) -> Result<Losses, LearnError> {
         let mut losses = self.critic_update(data, rng);
-        let cfg = &self.cfg;
-        let star = &cfg.star_crdt;
-        let m = data.num_uavs as i64;
-        let slots = data.sample_slots(rng, cfg.window_slots());
+        let star = &self.cfg.star_crdt;
+        let slots = data.sample_slots(rng, self.cfg.window_slots());
         let w = data.windows(&slots, self.actor.context(), ReturnToGo::Logged, self.device);
-        let (b, k) = (w.len() as i64, self.actor.context() as i64);
         let pred = self.actor.forward(&w, true);
         let targets = self.actor.target_mask(&w);
-
-        // Backbone: BC mixed with advantage-weighted BC at every target position.
-        let weight = tch::no_grad(|| {
-            let s = w.pos_state.size()[2];
-            let adv = self
-                .critic
-                .advantage(&w.pos_state.view([b * k, s]), &w.pos_action.view([b * k, m * A]))
-                .view([b, 1, k]);
-            let awbc = (adv.relu() * cfg.iql.beta).exp().clamp_max(cfg.iql.w_max);
-            (awbc * star.awbc_mix + (1.0 - star.awbc_mix)).expand([b, m, k], false).reshape([b * m, k])
-        });
-        let error = action_error(&pred, &w.act);
         let labels =
             w.labels.as_ref().filter(|_| self.variant != Variant::Crdt && star.teacher == TeacherSource::Labels);
-        // With labels the labelled beam dimensions leave the cloning term: the teacher owns them.
-        let cloned = match labels {
-            Some(l) => cloning_error_without_labelled_beams(&pred, &w.act, l),
-            None => error.shallow_clone(),
-        };
-        let base_loss = masked_mean(&(&cloned * &weight), &targets);
-
-        // Centralized Q-regularizer on the joint action predicted for each window's last slot.
-        let a_hat = pred.select(1, k - 1).reshape([b, m, A]);
-        let a_beta = &w.action;
-        let q_beta = tch::no_grad(|| self.critic.score(&w.state, &a_beta.reshape([b, m * A])));
-        let q_scale = q_beta.abs().mean(Kind::Float).clamp_min(1e-6);
-        let r_q =
-            (self.critic.score(&w.state, &a_hat.reshape([b, m * A])) - &q_beta).relu().mean(Kind::Float) / &q_scale;
-
+        let (base_loss, error) = self.backbone_loss(&w, &pred, &targets, labels);
+        let (r_q, a_hat) = self.q_regularizer(&w, &pred);
         let ramp = (progress / star.lambda_warmup.max(1e-9)).min(1.0);
         let mut loss = &base_loss - r_q.shallow_clone() * (star.lambda_q * ramp);
         losses.extend([
@@ -339,7 +428,6 @@ impl OfflineAlgorithm for StarCrdt {
             ("action_mse", tch::no_grad(|| masked_mean(&error, &targets)).double_value(&[])),
             ("r_q", r_q.double_value(&[])),
         ]);
-
         if let Some(l) = labels {
             let (teacher_loss, trust) = self.label_teacher(&pred, &w, l, &targets, progress, data.reward_scale);
             // Exact labels need no warm-up: λ_T applies from the first step.
@@ -347,66 +435,11 @@ impl OfflineAlgorithm for StarCrdt {
             losses.push(("teacher_loss", teacher_loss.double_value(&[])));
             losses.extend(trust);
         } else if self.variant != Variant::Crdt {
-            let next_state = data.next_states(&slots, self.device);
-            let ranker = self.ranker();
-            let query = |rows: &Tensor, joint: &Tensor| {
-                let index: Vec<i64> = Vec::try_from(rows.to_device(Device::Cpu)).unwrap_or_default();
-                let row_slots: Vec<usize> = index.iter().map(|&i| slots[i as usize]).collect();
-                let (state, next) = (w.state.index_select(0, rows), next_state.index_select(0, rows));
-                ranker.twin_scores(&RankQuery { slots: &row_slots, state: &state, next_state: &next, joint })
-            };
-            let (teacher_action, tau, (gain, noise, opened)) = tch::no_grad(|| {
-                // The search reads the actor as it acts: without dropout.
-                let a_pi = if self.actor.dropout() > 0.0 {
-                    self.actor.last_joint(&w, data.num_uavs, false)
-                } else {
-                    a_hat.detach()
-                };
-                let mut candidates = candidate_set(&a_pi, a_beta, star.n_r, star.sigma_pi, star.sigma_beta);
-                // Beam-only corrections keep the logged movement, in the candidates and in the actor's context
-                // alike (a slot-reward ranker prices a slot whose UAVs end where the log says).
-                let context_pi =
-                    if star.correct_movement { a_pi.shallow_clone() } else { with_movement_of(&a_pi, a_beta) };
-                if !star.correct_movement {
-                    candidates = with_movement_of(&candidates, &a_beta.unsqueeze(2));
-                }
-                let score = |rows: &Tensor, joint: &Tensor| {
-                    let (q1, q2) = query(rows, joint);
-                    q1.minimum(&q2)
-                };
-                let r = rectify(&score, a_beta, &context_pi, &candidates);
-                let delta_q = &r.score - &r.anchor_score;
-                let gap = twin_gap(&query, a_beta, &context_pi, &r);
-                let distance_sq = if star.anchor_trust {
-                    (&r.action - a_beta).square().sum_dim_intlist(-1, false, Kind::Float)
-                } else {
-                    delta_q.zeros_like()
-                };
-                let tau_max = star.tau_max_start + (star.tau_max_end - star.tau_max_start) * progress;
-                let tau = trust_coefficient(
-                    &delta_q,
-                    &gap,
-                    &distance_sq,
-                    tau_max,
-                    star.trust_margin,
-                    star.noise_floor,
-                    star.sigma_tau,
-                );
-                let mean = |t: &Tensor| t.mean(Kind::Float).double_value(&[]);
-                let opened = mean(&tau.gt(0.0).to_kind(Kind::Float));
-                (
-                    teacher(a_beta, &r.action, &tau),
-                    tau,
-                    (mean(&delta_q) / data.reward_scale, mean(&gap) / data.reward_scale, opened),
-                )
-            });
+            let (teacher_action, trust) = tch::no_grad(|| self.search_teacher(data, &slots, &w, &a_hat, progress));
             let teacher_loss = (&a_hat - &teacher_action).square().mean(Kind::Float);
             loss += &teacher_loss * (star.lambda_t * ramp);
             losses.push(("teacher_loss", teacher_loss.double_value(&[])));
-            losses.push(("trust", tau.mean(Kind::Float).double_value(&[])));
-            losses.push(("claimed_gain", gain));
-            losses.push(("ranker_noise", noise));
-            losses.push(("trust_open", opened));
+            losses.extend(trust);
         }
         self.actor.step(&loss);
         losses.push(("actor_loss", loss.double_value(&[])));

@@ -1,6 +1,7 @@
 //! Configuration layering, one rule for every layer: a YAML (or JSON) tree laid over another merges
-//! mappings key by key and replaces anything else. ROS params files and `-p` values (aeris-ros), world
-//! files and algorithm config files (the trainer) all go through [`merge`].
+//! mappings key by key and replaces anything else. ROS params files and `-p` values (aeris-ros, which
+//! reads every node's parameters), world files and the trainer's algorithm config files (aeris-learn) all
+//! go through [`merge`]; the world model itself reads no layers.
 
 use serde::{de::DeserializeOwned, Serialize};
 use serde_yaml::Value;

@@ -1,14 +1,13 @@
 //! The AERIS messages of a slot, built from the world model: the world node publishes exactly these, and
-//! in-process runs can log the same messages without DDS.
+//! in-process runs (the SITL tests' bag writer) can log the same messages without DDS. They live with the
+//! node, not in the world model, which knows nothing of ROS messages.
 
-use crate::action::ActionStatus;
-use crate::config::WorldConfig;
-use crate::roads::RoadGraph;
-use crate::world::{StepOutcome, World};
 use aeris_msgs::{
     ColorRGBA, EpisodeCommit, Header, Marker, MarkerArray, Point, Pose, Quaternion, Time, UavObservation, Vector3,
     WorldState,
 };
+use isac::roads::RoadGraph;
+use isac::{ActionStatus, StepOutcome, World, WorldConfig};
 
 /// Simulation time of slot `slot` of episode `episode`: episodes follow each other on one time line.
 pub fn stamp(cfg: &WorldConfig, episode: u64, slot: usize) -> Header {
@@ -63,7 +62,7 @@ pub fn state_message(
 }
 
 /// The `/world/commit` of a finished episode flown by `attempt`: sent once the recorders hold it.
-pub fn commit_message(cfg: &WorldConfig, report: &crate::EpisodeReport, attempt: u64) -> EpisodeCommit {
+pub fn commit_message(cfg: &WorldConfig, report: &isac::EpisodeReport, attempt: u64) -> EpisodeCommit {
     EpisodeCommit {
         header: stamp(cfg, report.episode + 1, 0),
         episode: report.episode.min(u32::MAX as u64) as u32,
