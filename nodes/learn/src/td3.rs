@@ -191,14 +191,25 @@ impl Td3Config {
 pub struct CurvePoint {
     pub slots: usize,
     pub gradient_steps: usize,
-    /// Mean return of the last 20 finished training episodes (with exploration noise).
+    /// Mean return of the last 20 finished training episodes (with exploration noise); NaN before the
+    /// first ends.
+    #[serde(deserialize_with = "nan_from_null")]
     pub train_return: f64,
     /// Mean return of the deterministic actor on the evaluation episodes, at checkpoints.
     pub eval_return: Option<f64>,
+    #[serde(deserialize_with = "nan_from_null")]
     pub critic_loss: f64,
+    #[serde(deserialize_with = "nan_from_null")]
     pub actor_loss: f64,
+    #[serde(deserialize_with = "nan_from_null")]
     pub q_mean: f64,
     pub seconds: f64,
+}
+
+/// JSON has no NaN (serde_json writes it as `null`): reads `null` back as NaN, so a saved curve whose
+/// first checkpoint came before any episode ended loads again.
+fn nan_from_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
 pub struct Td3Outcome {
@@ -723,8 +734,11 @@ fn replay_for(
 /// The latest losses of TD3's updates and how many critic updates ran.
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
 struct Td3Losses {
+    #[serde(deserialize_with = "nan_from_null")]
     critic: f64,
+    #[serde(deserialize_with = "nan_from_null")]
     actor: f64,
+    #[serde(deserialize_with = "nan_from_null")]
     q_mean: f64,
     gradient_steps: usize,
 }

@@ -90,6 +90,9 @@ fn bad_td3_configs_are_clear_errors() {
 #[test]
 fn an_interrupted_td3_run_resumes_from_its_last_checkpoint_and_a_finished_one_is_not_redone() {
     let (world, cfg) = tiny_run(640);
+    // 50-slot episodes: none has ended at the first checkpoint (160 slots of four), whose curve row holds
+    // a NaN training return that the saved state must carry (JSON has no NaN).
+    let world = WorldConfig { horizon: 50, ..world };
     let (whole, cut) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
     let uninterrupted = train(&world, &cfg, whole.path(), tch::Device::Cpu, &mut |_| {}).unwrap();
     // A run that dies just after its second checkpoint, as a killed process would.
@@ -108,6 +111,7 @@ fn an_interrupted_td3_run_resumes_from_its_last_checkpoint_and_a_finished_one_is
     let steps = |o: &aeris_learn::td3::Td3Outcome| o.curve.iter().map(|p| p.gradient_steps).collect::<Vec<_>>();
     assert_eq!(steps(&resumed), steps(&uninterrupted));
     assert!(resumed.curve.iter().all(|p| p.eval_return.is_some_and(f64::is_finite)));
+    assert!(resumed.curve[0].train_return.is_nan() && resumed.curve[1].train_return.is_finite());
     // Finished: returned as it is, nothing flown.
     let mut again = 0;
     let finished = train(&world, &cfg, cut.path(), tch::Device::Cpu, &mut |_| again += 1).unwrap();
