@@ -28,6 +28,13 @@ fn a_running_world_and_actor_answer_the_parameter_services() {
         .chain(["--ros-args", "-p", "world.reward.collision:=7.5"].map(String::from))
         .collect();
     let _world = spawn_world(domain, &args, &dir.path().join("world.log")).unwrap();
+    // Started at once: the nodes' rosout records live 10 s (ros2-client's lifespan), the world logs as it
+    // starts, and the reader gets the latest one of each node when it matches.
+    let (rosout_yaml, rosout_log) = (dir.path().join("rosout.yaml"), dir.path().join("rosout.log"));
+    let mut echo = Command::new(binary("aeris-topic"));
+    echo.args(["echo", "/rosout", "--once", "--timeout-s", "60"]).env("ROS_DOMAIN_ID", domain.to_string());
+    echo.stdout(std::fs::File::create(&rosout_yaml).unwrap()).stderr(std::fs::File::create(&rosout_log).unwrap());
+    let mut rosout = ChildGuard::spawn("rosout echo", &mut echo).unwrap();
 
     let (ok, names, err) = aeris_topic(domain, &["param", "list", "/world"]);
     assert!(ok, "{err}");
@@ -69,6 +76,17 @@ fn a_running_world_and_actor_answer_the_parameter_services() {
         }
     }
     assert_eq!(nodes, ["/uav0/actor", "/world"], "node list");
+
+    // `/rosout`, as `ros2 topic echo /rosout` reads it: a node's log record (the writers are
+    // transient-local, so the latest one arrives on matching) as rcl_interfaces/msg/Log YAML.
+    let status = rosout.wait_for(std::time::Duration::from_secs(90)).unwrap();
+    let (stdout, stderr) = (std::fs::read_to_string(&rosout_yaml).unwrap(), std::fs::read_to_string(&rosout_log));
+    assert!(status.success(), "{stderr:?}");
+    let record = stdout.strip_suffix("---\n").unwrap_or_else(|| panic!("one YAML document: {stdout}"));
+    let record: serde_yaml::Value = serde_yaml::from_str(record).unwrap();
+    let fields: Vec<&str> = record.as_mapping().unwrap().keys().filter_map(|k| k.as_str()).collect();
+    assert_eq!(fields, ["stamp", "level", "name", "msg", "file", "function", "line"], "{stdout}");
+    assert!(["world", "uav0.actor"].contains(&record["name"].as_str().unwrap()), "{stdout}");
 
     // A node that is not there is a clear error, not a hang.
     let out = Command::new(binary("aeris-topic"))

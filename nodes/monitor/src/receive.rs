@@ -44,10 +44,36 @@ fn receive<M: RosMessage + 'static, S: Sink>(
     topic: &str,
     count: Option<usize>,
     timeout: Option<Duration>,
-    mut sink: S,
+    sink: S,
 ) -> Result<()> {
     // A volatile reader matches both volatile and latched writers.
     let sub = node.subscription::<M>(topic, qos::reliable_volatile())?;
+    drain(node, sub, &M::type_name(), count, timeout, sink)
+}
+
+/// `/rosout` (`rcl_interfaces/msg/Log`, which every node with rosout on publishes): read transient-local,
+/// as `ros2 topic echo` matches the writers' durability, so each node's latest record arrives too.
+pub fn receive_rosout<S: Sink>(
+    node: &mut RosNode,
+    count: Option<usize>,
+    timeout: Option<Duration>,
+    sink: S,
+) -> Result<()> {
+    let topic = node.context.get_rosout_topic();
+    let qos = qos::profile(aeris_msgs::contract::TopicQos::latched());
+    let sub = node.node.create_subscription::<aeris_ros::ros2_client::Log>(&topic, Some(qos))?;
+    drain(node, sub, "rcl_interfaces/msg/Log", count, timeout, sink)
+}
+
+/// Hands each message of `sub` to `sink` until a count, a timeout or Ctrl-C.
+fn drain<M: serde::Serialize + serde::de::DeserializeOwned + 'static, S: Sink>(
+    node: &mut RosNode,
+    sub: aeris_ros::ros2_client::Subscription<M>,
+    type_name: &str,
+    count: Option<usize>,
+    timeout: Option<Duration>,
+    mut sink: S,
+) -> Result<()> {
     let spinner = node.spinner()?;
     let executor = smol::Executor::new();
     executor.spawn(spinner).detach();
@@ -78,7 +104,7 @@ fn receive<M: RosMessage + 'static, S: Sink>(
                     sink.take(&msg)?;
                     seen += 1;
                 }
-                Some(Some(Err(e))) => eprintln!("undecodable {}: {e:?}", M::type_name()),
+                Some(Some(Err(e))) => eprintln!("undecodable {type_name}: {e:?}"),
             }
         }
     }))
