@@ -3,7 +3,7 @@
 //! live, which checkpoint every method deploys and which seed's becomes the embedded default. The shell
 //! executors (`pipeline.sh`, `collect.sh`) read it from `trainer plan`; the report reads the same layout.
 
-use crate::offline::registry::{ALGORITHMS, REGISTRY};
+use crate::offline::registry::{self, ALGORITHMS};
 use crate::seeds::{EVALUATION_RUN_SEED, LOG_RUN_SEED, TD3_TRAINING_RUN_SEED};
 use crate::LearnError;
 use std::fmt::Write as _;
@@ -107,7 +107,7 @@ pub fn is_reference(method: &str) -> bool {
 
 /// The name a table gives a method (an offline algorithm, `td3`, a beam reference or `heuristic`).
 pub fn display_name(method: &str) -> &str {
-    if let Some(algorithm) = REGISTRY.iter().find(|a| a.name == method) {
+    if let Ok(algorithm) = registry::algorithm(method) {
         return algorithm.display_name;
     }
     match method {

@@ -356,9 +356,7 @@ impl Agent {
         let actor_opt = nn::Adam::default().build(&actor_vs, cfg.actor_learning_rate.unwrap_or(cfg.learning_rate))?;
         Ok(Agent { actor_vs, actor, actor_target_vs, actor_target, critic, actor_opt })
     }
-}
 
-impl Agent {
     /// One critic update on a replay batch, and every `policy_delay` updates one actor update (after the
     /// critic's warm-up) and the targets' Polyak step. `(m, n)`: the fleet size and observation length.
     fn update(
@@ -404,6 +402,16 @@ impl Agent {
         }
         Ok(())
     }
+
+    fn stores(&self) -> Vec<(&'static str, &nn::VarStore)> {
+        let critic = self.critic.stores();
+        [("actor", &self.actor_vs), ("actor_target", &self.actor_target_vs)].into_iter().chain(critic).collect()
+    }
+
+    fn stores_mut(&mut self) -> Vec<(&'static str, &mut nn::VarStore)> {
+        let critic = self.critic.stores_mut();
+        [("actor", &mut self.actor_vs), ("actor_target", &mut self.actor_target_vs)].into_iter().chain(critic).collect()
+    }
 }
 
 /// What [`Flights::restore`] needs of the parallel episodes.
@@ -417,18 +425,6 @@ struct FlightsState {
     finished: Vec<f64>,
     /// The global states the restored worlds must reproduce.
     states: Vec<Vec<f32>>,
-}
-
-impl Agent {
-    fn stores(&self) -> Vec<(&'static str, &nn::VarStore)> {
-        let critic = self.critic.stores();
-        [("actor", &self.actor_vs), ("actor_target", &self.actor_target_vs)].into_iter().chain(critic).collect()
-    }
-
-    fn stores_mut(&mut self) -> Vec<(&'static str, &mut nn::VarStore)> {
-        let critic = self.critic.stores_mut();
-        [("actor", &mut self.actor_vs), ("actor_target", &mut self.actor_target_vs)].into_iter().chain(critic).collect()
-    }
 }
 
 /// Sidecar of a TD3 actor checkpoint.

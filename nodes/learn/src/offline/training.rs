@@ -134,7 +134,7 @@ impl Validator {
 
 /// The algorithm and config of a run folder (`trainer train --out`), from its resumable state.
 pub fn read_run(run: &Path) -> Result<(String, OfflineConfig), LearnError> {
-    let path = run.join("state").join("run.json");
+    let path = RunFolder::at(run).state_file();
     let bad = |reason: String| LearnError::Checkpoint { path: path.display().to_string(), reason };
     let text = std::fs::read_to_string(&path).map_err(|e| bad(format!("not a training run: {e}")))?;
     let state: RunState = serde_json::from_str(&text).map_err(|e| bad(format!("unreadable run state: {e}")))?;
@@ -152,7 +152,7 @@ pub fn run_critics(
     device: Device,
 ) -> Result<Vec<(&'static str, IqlCritic)>, LearnError> {
     let (algorithm, cfg) = read_run(run)?;
-    let state = run.join("state");
+    let state = RunFolder::at(run).state;
     let mut critics = Vec::new();
     for (label, prefix, owned) in [
         (VALIDATION_CRITIC, "validation_", true),
@@ -343,11 +343,18 @@ struct RunFolder {
 }
 
 impl RunFolder {
+    /// The paths of the run folder `out`, as they are.
+    fn at(out: &Path) -> Self {
+        let (state, best, last) = (out.join("state"), out.join("best"), out.join("last"));
+        RunFolder { out: out.to_path_buf(), state, best, last }
+    }
+
+    /// The run folder `out`, its `state/` created.
     fn open(out: &Path) -> Result<Self, LearnError> {
-        let state = out.join("state");
-        std::fs::create_dir_all(&state)
-            .map_err(|e| LearnError::Checkpoint { path: state.display().to_string(), reason: e.to_string() })?;
-        Ok(RunFolder { out: out.to_path_buf(), state, best: out.join("best"), last: out.join("last") })
+        let folder = Self::at(out);
+        std::fs::create_dir_all(&folder.state)
+            .map_err(|e| LearnError::Checkpoint { path: folder.state.display().to_string(), reason: e.to_string() })?;
+        Ok(folder)
     }
 
     fn state_file(&self) -> PathBuf {
