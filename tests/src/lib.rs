@@ -28,7 +28,16 @@ pub fn binary(name: &str) -> PathBuf {
     static BUILT: OnceLock<Result<(), String>> = OnceLock::new();
     let built = BUILT.get_or_init(|| {
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let status = Command::new(cargo)
+        let mut build = Command::new(cargo);
+        // The variables cargo sets for this test process would reach the build scripts that track them
+        // (ring's reads CARGO_MANIFEST_DIR): every crate above ring would then be rebuilt here and again
+        // by the next outer `cargo test`, about 3 minutes each way on 2 cores.
+        for (key, _) in std::env::vars_os() {
+            if key.to_str().is_some_and(set_by_cargo_for_this_test) {
+                build.env_remove(key);
+            }
+        }
+        let status = build
             .args(["build", "--release", "--bins", "--workspace"])
             .current_dir(workspace_root())
             .status()
@@ -43,6 +52,14 @@ pub fn binary(name: &str) -> PathBuf {
         panic!("{e}");
     }
     workspace_root().join("target/release").join(name)
+}
+
+/// The environment cargo gives a test process about its own package (not the user's cargo settings).
+fn set_by_cargo_for_this_test(key: &str) -> bool {
+    const PREFIXES: [&str; 3] = ["CARGO_PKG_", "CARGO_BIN_EXE_", "CARGO_MANIFEST_"];
+    const NAMES: [&str; 5] =
+        ["CARGO_CRATE_NAME", "CARGO_PRIMARY_PACKAGE", "CARGO_TARGET_TMPDIR", "CARGO_RUSTC_CURRENT_DIR", "OUT_DIR"];
+    PREFIXES.iter().any(|p| key.starts_with(p)) || NAMES.contains(&key)
 }
 
 /// A child process that is killed (and reaped) when dropped, so a failing test leaves nothing behind.

@@ -85,8 +85,11 @@ fn flight(reports: &[isac::EpisodeReport]) -> Vec<isac::EpisodeReport> {
 /// re-sent ones until the heartbeat/ACKNACK round repairs it. Measured over 1,000 slots (M = 3, the
 /// `loss_tail` example), idle and beside two busy loops: P(slot > 100/200/300/400/500 ms) = 0.45 / 0.16 / 0.05
 /// / 0.018 / 0.005, longest 666 ms and 860 ms; the tail shrinks about 3× per 100 ms. A 1 s deadline was hit
-/// once in a 100-slot CI run (stop 23); 3 s leaves about 20 more factors of 3.
-const LOSSY_DEADLINE_MS: u64 = 3000;
+/// once in a 100-slot CI run (stop 23), and 3 s once (stop 48) on the noisy CI machine. 22 runs here after
+/// that: each run's longest slot 280–1,109 ms, over 1 s once, at slot 0 (an actor that had not yet matched
+/// the world's writers under loss; the world now waits for each actor's first answer up to its start-up
+/// deadline), the longest mid-run 983 ms. 10 s is still a deadline: an action lost for good would hit it.
+const LOSSY_DEADLINE_MS: u64 = 10_000;
 
 fn heuristic_reference(horizon: usize, episodes: u64) -> Vec<isac::EpisodeReport> {
     let cfg = isac::WorldConfig { horizon, ..Default::default() };
@@ -107,11 +110,13 @@ fn ten_percent_loss_on_every_link_keeps_the_lockstep() {
     let slots: usize = reports.iter().map(|r| r.slots).sum();
     let fallbacks = timeout_fallbacks(&reports);
     let (dropped, _, _) = link_totals(&f, 4);
-    let longest_ms = read_latencies_us(&latency).expect("latency file").into_iter().max().unwrap_or(0) as f64 / 1000.0;
+    let latencies = read_latencies_us(&latency).expect("latency file");
+    let (longest_slot, longest_us) = latencies.iter().copied().enumerate().max_by_key(|&(_, us)| us).unwrap_or((0, 0));
     println!(
         "10% loss on all 4 links (both directions): {slots} slots in {seconds:.1} s ({:.1} slots/s), longest \
-        slot {longest_ms:.0} ms, {dropped} frames dropped, {fallbacks} timeout fallbacks",
-        slots as f64 / seconds
+        slot {:.0} ms (slot {longest_slot} of the run), {dropped} frames dropped, {fallbacks} timeout fallbacks",
+        slots as f64 / seconds,
+        longest_us as f64 / 1000.0
     );
     assert_eq!(slots, 100, "every slot completed");
     assert!(dropped > 100, "the links did lose frames: {dropped}");

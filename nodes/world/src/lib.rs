@@ -298,9 +298,12 @@ async fn lockstep(
     let mut ledger = Ledger::open(params.ledger_out.as_deref())
         .with_context(|| format!("opening the ledger {}", params.ledger_out.as_deref().unwrap_or_default()))?;
     ledger.write(&LedgerEntry::Start { attempt, state_writer: tap::gid_hex(io.state.publisher.gid()) })?;
-    warn_never_heard(params, &wait_for_actors(node, io, startup_timeout(params), params.wait_for_recorder).await);
+    let startup_deadline = Instant::now() + startup_timeout(params);
+    let never_heard = wait_for_actors(node, io, startup_timeout(params), params.wait_for_recorder).await;
+    warn_never_heard(params, &never_heard);
     tracing::info!("running episodes {first_episode}..{last_episode}");
-    let mut step = Lockstep::new(io, params, attempt, ledger)?;
+    let joining = Joining::new(params.world.num_uavs, &never_heard, startup_deadline);
+    let mut step = Lockstep::new(io, params, attempt, ledger, joining)?;
     if let (Some(out), Some(roads)) = (&io.roads, world.roads()) {
         step.sent.publish(out, road_markers(&params.world, roads));
     }
@@ -358,6 +361,36 @@ fn warn_never_heard(params: &WorldNodeParams, never_heard: &[usize]) {
     );
 }
 
+/// The actors discovered at start-up that have not sent an action yet. Discovery is seen from the world's
+/// side only: the world has matched an actor's reader and writer, but under loss the actor may not have
+/// matched the world's writer and reader yet (its participant announcement can be lost, and SPDP repeats
+/// every 10 s), so its first answer can come seconds late. Until an actor's first message, a slot waits for
+/// it up to the start-up deadline instead of falling back after `action_timeout_ms`.
+struct Joining {
+    pending: Vec<bool>,
+    deadline: Instant,
+}
+
+impl Joining {
+    fn new(uavs: usize, never_heard: &[usize], deadline: Instant) -> Self {
+        Joining { pending: (0..uavs).map(|uav| !never_heard.contains(&uav)).collect(), deadline }
+    }
+
+    /// The slot's deadline: the action deadline, or the start-up deadline while a UAV still missing in
+    /// this slot has not been heard from.
+    fn deadline(&self, action_deadline: Instant, mut missing: impl Iterator<Item = usize>) -> Instant {
+        if missing.any(|uav| self.pending[uav]) {
+            action_deadline.max(self.deadline)
+        } else {
+            action_deadline
+        }
+    }
+
+    fn heard(&mut self, uav: usize) {
+        self.pending[uav] = false;
+    }
+}
+
 /// What the lockstep carries from slot to slot of one world start.
 struct Lockstep<'a> {
     io: &'a Io,
@@ -369,6 +402,7 @@ struct Lockstep<'a> {
     registry: PublisherRegistry<aeris_ros::ros2_client::Gid>,
     sent: Sent,
     recorders: Option<RecorderWatch<'a>>,
+    joining: Joining,
     /// Streamed, not kept: a world that flies for hours must not grow by a number per slot.
     latency_file: Option<std::io::BufWriter<std::fs::File>>,
     started: Instant,
@@ -376,7 +410,7 @@ struct Lockstep<'a> {
 }
 
 impl<'a> Lockstep<'a> {
-    fn new(io: &'a Io, params: &'a WorldNodeParams, attempt: u64, ledger: Ledger) -> Result<Self> {
+    fn new(io: &'a Io, params: &'a WorldNodeParams, attempt: u64, ledger: Ledger, joining: Joining) -> Result<Self> {
         let latency_file = match &params.latency_out {
             Some(path) => {
                 Some(std::io::BufWriter::new(std::fs::File::create(path).with_context(|| format!("creating {path}"))?))
@@ -395,6 +429,7 @@ impl<'a> Lockstep<'a> {
             registry: PublisherRegistry::new(params.world.num_uavs, params.rebind_after_slots),
             sent: Sent::default(),
             recorders: io.recorder_status.as_ref().map(RecorderWatch::new),
+            joining,
             latency_file,
             started: Instant::now(),
             slots_done: 0,
@@ -446,11 +481,12 @@ impl<'a> Lockstep<'a> {
     ) -> Result<ClosedSlot> {
         let slot = run.world().slot() as u64;
         let mut collector = SlotCollector::new(&mut self.registry, episode, slot);
-        let deadline = Instant::now() + Duration::from_millis(self.params.action_timeout_ms);
+        let action_deadline = Instant::now() + Duration::from_millis(self.params.action_timeout_ms);
         let retry = Duration::from_millis(self.params.retry_ms);
         let mut next_retry = Instant::now() + retry;
         while !collector.is_complete() {
             let now = Instant::now();
+            let deadline = self.joining.deadline(action_deadline, collector.missing());
             if now >= deadline {
                 break;
             }
@@ -462,6 +498,7 @@ impl<'a> Lockstep<'a> {
             }
             let wake = FutureExt::map(smol::Timer::at(deadline.min(next_retry)), |_| None);
             let Some((uav, received)) = smol::future::or(self.incoming.next(), wake).await else { continue };
+            self.joining.heard(uav);
             let topic = &self.io.action_topics[uav];
             let (verdict, info) = match received {
                 Ok((Decoded::Message(msg), info)) => {
@@ -718,5 +755,26 @@ mod recorder_wait_tests {
         assert!(!sent.all_recorded_by(&other));
         // A recorder that does not record a topic at all is not waited on for it.
         assert!(sent.all_recorded_by(&status(&[("/world/state", "aa", 600)])));
+    }
+}
+
+#[cfg(test)]
+mod joining_tests {
+    use super::*;
+
+    #[test]
+    fn a_slot_waits_to_the_start_up_deadline_only_for_actors_not_yet_heard() {
+        let now = Instant::now();
+        let (action, startup) = (now + Duration::from_millis(200), now + Duration::from_secs(30));
+        // UAV 2 was never discovered: it falls back at the action deadline like any silent actor.
+        let mut joining = Joining::new(3, &[2], startup);
+        assert_eq!(joining.deadline(action, [0, 2].into_iter()), startup, "UAV 0 is discovered but unheard");
+        assert_eq!(joining.deadline(action, [2].into_iter()), action);
+        joining.heard(0);
+        assert_eq!(joining.deadline(action, [0, 2].into_iter()), action, "UAV 0 has answered once");
+        assert_eq!(joining.deadline(action, [1].into_iter()), startup);
+        // A start-up deadline already past never shortens the action deadline.
+        let late = Joining::new(3, &[], now);
+        assert_eq!(late.deadline(action, [1].into_iter()), action);
     }
 }
