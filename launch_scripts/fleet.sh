@@ -1,13 +1,16 @@
 #!/usr/bin/env bash
-# Starts a fleet as separate processes over ROS 2 (DDS): one world node and one actor node per UAV,
-# waits for the world to finish its episodes, prints the per-episode metrics table and stops every child
+# Starts a fleet as separate processes over ROS 2 (DDS): one world node and one actor node per UAV (once
+# the world has admitted the fleet: it refuses one larger than this machine holds, naming the limit), waits
+# for the world to finish its episodes, prints the per-episode metrics table and stops every child
 # it started (also on Ctrl-C, TERM or when a node dies; a recording's bag is finished first). Exits
-# non-zero if a node failed, 130 on Ctrl-C, 143 on TERM.
+# 2 when the world refuses the fleet (--no-admission skips that check), non-zero if a node failed, 130 on
+# Ctrl-C, 143 on TERM.
 #
 #   fleet.sh --uavs 3 --episodes 3 --seed 1 [--policy heuristic] [--out DIR] [--domain ID]
 #            [--config world.yaml] [--params-file fleet.yaml] [--horizon T] [--timeout-ms MS]
 #            [--real-time-factor F] [--overlay-dir DIR] [--record BAG_DIR [--compress]]
-#            [--noise SIGMA [--noise-seed N]] [--namespace /NS] [--foxglove [PORT]] [--no-build]
+#            [--noise SIGMA [--noise-seed N]] [--namespace /NS] [--foxglove [PORT]] [--no-admission]
+#            [--no-build]
 #
 # DIR gets metrics.jsonl (one line per episode: the five paper metrics and fallback counts) and one log
 # per node. With --params-file every node reads the same ROS 2 params YAML (a `/**` base plus one section
@@ -22,8 +25,8 @@ set -uo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 
 uavs=3 episodes=3 seed=1 policy=heuristic out="" domain="${ROS_DOMAIN_ID:-0}" config="" params_file=""
-horizon="" timeout_ms="" rtf="" build=1 overlay_dir="" record="" compress="" noise="" noise_seed=0 ns="" foxglove=""
-usage() { sed -n '2,20p' "$0" | sed 's/^# \{0,1\}//'; exit "${1:-0}"; }
+horizon="" timeout_ms="" rtf="" build=1 admission=true overlay_dir="" record="" compress="" noise="" noise_seed=0 ns="" foxglove=""
+usage() { sed -n '2,23p' "$0" | sed 's/^# \{0,1\}//'; exit "${1:-0}"; }
 while (($#)); do
     case "$1" in
         --uavs) uavs=$2; shift 2 ;;
@@ -47,6 +50,7 @@ while (($#)); do
         --foxglove)
             if [[ "${2:-}" =~ ^[0-9]+$ ]]; then foxglove=$2; shift 2; else foxglove=8765; shift; fi ;;
         --no-build) build=0; shift ;;
+        --no-admission) admission=false; shift ;;
         -h|--help) usage 0 ;;
         *) echo "fleet.sh: unknown option $1" >&2; usage 2 ;;
     esac
@@ -77,6 +81,12 @@ params_of() {
     local f
     for f in "${files[@]}"; do printf '%s\n' "$f"; done
 }
+
+# Admission first, before any node exists: the world says whether this machine holds the fleet (its own
+# memory, the actors' memory and cores), or names the limit and the largest fleet that fits.
+mapfile -t own_params < <(params_of world)
+"$bin/world" "${common[@]}" --uavs "$uavs" --check-admission --ros-args "${own_params[@]}" -p "admission:=$admission" ||
+    exit 2
 
 pids=()
 names=()
@@ -148,6 +158,7 @@ recorder_params=()
 [ -n "$record" ] && recorder_params=(-p wait_for_recorder:=true)
 mapfile -t own_params < <(params_of world)
 "$bin/world" "${common[@]}" "${world_args[@]}" --ros-args -r "__ns:=${ns:-/}" "${own_params[@]}" "${recorder_params[@]}" \
+    -p "admission:=$admission" \
     >"$out/world.out" 2>"$out/world.log" &
 world_pid=$!
 pids+=("$world_pid")

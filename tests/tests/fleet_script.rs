@@ -137,3 +137,86 @@ fn a_recording_fleet_stopped_with_term_leaves_no_process_and_a_finished_bag() {
     assert!(out.status.success(), "{text}{}", String::from_utf8_lossy(&out.stderr));
     assert!(text.contains(&format!("episodes: {finished} complete")), "{finished} episodes finished:\n{text}");
 }
+
+/// Processes still running with `ROS_DOMAIN_ID=domain` in their environment (what a fleet started there).
+fn processes_on_domain(domain: &str) -> Vec<u32> {
+    let wanted = format!("ROS_DOMAIN_ID={domain}");
+    let pids = std::fs::read_dir("/proc").unwrap().filter_map(|e| e.ok()?.file_name().to_str()?.parse::<u32>().ok());
+    pids.filter(|pid| {
+        std::fs::read(format!("/proc/{pid}/environ"))
+            .is_ok_and(|env| env.split(|&b| b == 0).any(|kv| kv == wanted.as_bytes()))
+    })
+    .collect()
+}
+
+/// A hundred UAVs on this machine: the fleet flies its episode, or is refused in one line naming the limit
+/// and the largest fleet that fits, within 3 minutes either way, and leaves nothing running.
+#[test]
+fn a_fleet_larger_than_the_machine_flies_or_is_refused_in_one_line() {
+    let _lock = fleet_lock();
+    binary("world");
+    let dir = TempDir::new("fleetsh-admission").unwrap();
+    let domain = unique_domain().to_string();
+    let args = ["--uavs", "100", "--episodes", "1", "--horizon", "5", "--domain", &domain, "--no-build", "--out"];
+    let mut cmd = Command::new(workspace_root().join("launch_scripts/fleet.sh"));
+    cmd.args(args).arg(dir.path()).stdout(Stdio::null()).stderr(std::fs::File::create(dir.path().join("err")).unwrap());
+    let started = std::time::Instant::now();
+    let mut fleet = ChildGuard::spawn("fleet.sh", &mut cmd).unwrap();
+    let status = fleet.wait_for(std::time::Duration::from_secs(180)).expect("fleet.sh within 3 minutes");
+    let stderr = std::fs::read_to_string(dir.path().join("err")).unwrap();
+    println!("fleet.sh --uavs 100 ended in {:.1} s with {status}: {stderr}", started.elapsed().as_secs_f64());
+    if status.success() {
+        let reports = read_reports(&dir.path().join("metrics.jsonl")).unwrap();
+        assert_eq!((reports.len(), reports[0].slots), (1, 5), "{stderr}");
+    } else {
+        assert_eq!(status.code(), Some(2), "{stderr}");
+        let lines: Vec<&str> = stderr.lines().collect();
+        assert_eq!(lines.len(), 1, "one line: {stderr}");
+        assert!(lines[0].contains("a fleet of 100 UAVs does not fit this machine"), "{stderr}");
+        assert!(lines[0].contains("the largest fleet that fits is"), "{stderr}");
+        assert!(!dir.path().join("actor0.log").exists(), "refused before any node started");
+    }
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    assert_eq!(processes_on_domain(&domain), Vec::<u32>::new(), "nothing left running");
+}
+
+/// The world applies the same admission by itself, and counts only its own memory when the actors fly on
+/// their own computers.
+#[test]
+fn the_world_refuses_a_fleet_this_machine_cannot_hold_unless_the_actors_fly_elsewhere() {
+    let machine = aeris_world::admission::Machine::this().unwrap();
+    let too_many = (aeris_world::admission::UAVS_PER_CORE * machine.cores + 1).to_string();
+    let world = |extra: &[&str]| {
+        Command::new(binary("world")).args(["--uavs", &too_many, "--check-admission"]).args(extra).output().unwrap()
+    };
+    let refused = world(&[]);
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert_eq!(refused.status.code(), Some(1), "{stderr}");
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+    let expected = format!(
+        "{} cores keep at most {} actors",
+        machine.cores,
+        aeris_world::admission::UAVS_PER_CORE * machine.cores
+    );
+    assert!(stderr.contains(&expected), "{stderr}");
+    let elsewhere = world(&["--ros-args", "-p", "actors_on_this_machine:=false"]);
+    assert!(elsewhere.status.success(), "{}", String::from_utf8_lossy(&elsewhere.stderr));
+}
+
+/// The start-up timeout also covers the creation of the world's endpoints (what a machine swamped by
+/// discovery spends minutes on): past it the world exits with one line naming the UAVs it never heard.
+#[test]
+fn the_start_up_timeout_covers_the_creation_of_the_endpoints() {
+    let out = Command::new(binary("world"))
+        .args(["--uavs", "3", "--episodes", "1", "--startup-timeout-s", "0.0001"])
+        .env("ROS_DOMAIN_ID", unique_domain().to_string())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("start-up timeout: the world's DDS endpoints for 3 UAVs were not all created within 0.0001 s"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("never heard any of UAV 0..2"), "{stderr}");
+}

@@ -25,6 +25,7 @@ use std::io::Write as _;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
+pub mod admission;
 pub mod ledger;
 pub mod messages;
 pub mod slot;
@@ -43,7 +44,8 @@ pub struct WorldNodeParams {
     pub action_timeout_ms: u64,
     /// How often a slot's observation is re-sent to UAVs that have not answered.
     pub retry_ms: u64,
-    /// How long to wait for every actor to be discovered before the first slot.
+    /// The longest start-up may take, from the node's creation to the first slot: creating the world's DDS
+    /// endpoints, then waiting for every actor to be discovered (and each discovered one to answer once).
     pub startup_timeout_s: f64,
     /// How long the participant stays after the last episode, so a reliable reader that lost one of the
     /// last samples (a lossy link) gets it resent: RustDDS repeats its heartbeat every 100 ms while a
@@ -78,6 +80,11 @@ pub struct WorldNodeParams {
     /// Failover: continue after the last episode `metrics_out` records as completed (a half-written last
     /// line, from a crash mid-write, is dropped), appending to it, instead of starting at `first_episode`.
     pub resume: bool,
+    /// Refuse, before creating any DDS entity, a fleet larger than this machine holds ([`admission`]).
+    pub admission: bool,
+    /// The actors run on this machine too, so admission counts their memory and cores (false when they
+    /// fly on their own computers).
+    pub actors_on_this_machine: bool,
 }
 
 impl Default for WorldNodeParams {
@@ -100,6 +107,8 @@ impl Default for WorldNodeParams {
             publish_markers: true,
             rebind_after_slots: 3,
             resume: false,
+            admission: true,
+            actors_on_this_machine: true,
         }
     }
 }
@@ -114,8 +123,9 @@ impl WorldNodeParams {
             "parameter `real_time_factor` must be 0 (as fast as possible) or positive"
         );
         anyhow::ensure!(
-            self.startup_timeout_s.is_finite() && self.startup_timeout_s >= 0.0,
-            "parameter `startup_timeout_s` must be >= 0"
+            self.startup_timeout_s.is_finite() && self.startup_timeout_s > 0.0,
+            "parameter `startup_timeout_s` must be positive: it bounds the creation of the world's endpoints \
+             and the wait for the actors"
         );
         anyhow::ensure!(self.linger_s.is_finite() && self.linger_s >= 0.0, "parameter `linger_s` must be >= 0");
         anyhow::ensure!(
@@ -203,15 +213,75 @@ impl Sent {
 /// episode's report to `on_episode` as it ends (none is kept: a world that flies for hours stays flat).
 pub fn run(params: WorldNodeParams, ros: &RosArgs, mut on_episode: impl FnMut(&EpisodeReport)) -> Result<()> {
     params.validate()?;
+    admit(&params)?;
+    // The start-up clock runs from here: creating the endpoints is part of start-up, and under a heavy
+    // discovery load it is the part that takes longest.
+    let startup_deadline = Instant::now() + startup_timeout(&params);
+    let (mut node, io) = open_endpoints_before(startup_deadline, &params, ros)?;
+    let spinner = node.spinner()?;
+    let executor = smol::Executor::new();
+    executor.spawn(spinner).detach();
+    let done = smol::block_on(executor.run(lockstep(&node, &io, &params, startup_deadline, &mut on_episode)));
+    // Dropping the node and its context here tells the peers the participant left.
+    drop(io);
+    drop(node);
+    done
+}
+
+/// Refuses a fleet this machine cannot hold ([`admission::admit`]), unless `admission` is off.
+pub fn admit(params: &WorldNodeParams) -> Result<()> {
+    if !params.admission {
+        return Ok(());
+    }
+    let machine = admission::Machine::this().map_err(|e| anyhow::anyhow!("admission: {e}"))?;
+    let fleet = admission::Fleet {
+        uavs: params.world.num_uavs,
+        actors_here: params.actors_on_this_machine,
+        model_bytes: u64::try_from(params.world.estimated_bytes().0).unwrap_or(u64::MAX),
+    };
+    admission::admit(&fleet, &machine).map_err(|refusal| anyhow::anyhow!("{refusal}"))
+}
+
+/// The node and its endpoints, created on a thread of their own so that the start-up deadline holds even
+/// while DDS is too busy to create them (100 participants on 2 cores took minutes): past the deadline the
+/// world gives up with one line, and its process exit ends the stuck thread.
+fn open_endpoints_before(deadline: Instant, params: &WorldNodeParams, ros: &RosArgs) -> Result<(RosNode, Io)> {
+    let (sent, received) = std::sync::mpsc::channel();
+    let (own_params, own_ros) = (params.clone(), ros.clone());
+    std::thread::Builder::new()
+        .name("endpoints".into())
+        // A late result has no receiver any more (start-up already gave up): it is dropped.
+        .spawn(move || drop(sent.send(open_endpoints(&own_params, &own_ros))))
+        .context("starting the thread that creates the endpoints")?;
+    match received.recv_timeout(deadline.saturating_duration_since(Instant::now())) {
+        Ok(opened) => opened,
+        Err(_) => anyhow::bail!(
+            "start-up timeout: the world's DDS endpoints for {m} UAVs were not all created within {} s (DDS is \
+             too busy, e.g. discovering too many participants on too few cores); never heard any of UAV 0..{}",
+            params.startup_timeout_s,
+            params.world.num_uavs.saturating_sub(1),
+            m = params.world.num_uavs,
+        ),
+    }
+}
+
+fn open_endpoints(params: &WorldNodeParams, ros: &RosArgs) -> Result<(RosNode, Io)> {
     let m = params.world.num_uavs;
-    let mut node = RosNode::with_parameters("/", "world", ros, &params)?;
+    let mut node = RosNode::with_parameters("/", "world", ros, params)?;
     let action_topics: Vec<String> = (0..m).map(|u| node.topic_name(Topic::Action(u))).collect();
+    let (mut observations, mut actions) = (Vec::with_capacity(m), Vec::with_capacity(m));
+    let mut said = Instant::now();
+    for (uav, topic) in action_topics.iter().enumerate() {
+        observations.push(Out::new(&mut node, Topic::Observation(uav))?);
+        actions.push(node.lenient_subscription::<UavAction>(topic, qos::ACTION)?);
+        if said.elapsed() >= Duration::from_secs(1) {
+            tracing::info!("endpoints of {} of {m} UAVs created", uav + 1);
+            said = Instant::now();
+        }
+    }
     let io = Io {
-        observations: (0..m).map(|u| Out::new(&mut node, Topic::Observation(u))).collect::<Result<_, _>>()?,
-        actions: action_topics
-            .iter()
-            .map(|t| node.lenient_subscription::<UavAction>(t, qos::ACTION))
-            .collect::<Result<_, _>>()?,
+        observations,
+        actions,
         action_topics,
         state: Out::new(&mut node, Topic::State)?,
         episode: Out::new(&mut node, Topic::Episode)?,
@@ -229,21 +299,13 @@ pub fn run(params: WorldNodeParams, ros: &RosArgs, mut on_episode: impl FnMut(&E
             None
         },
     };
-    let spinner = node.spinner()?;
-    let executor = smol::Executor::new();
-    executor.spawn(spinner).detach();
-    let done = smol::block_on(executor.run(lockstep(&node, &io, &params, &mut on_episode)));
-    // Dropping the node and its context here tells the peers the participant left.
-    drop(io);
-    drop(node);
-    done
+    Ok((node, io))
 }
 
 /// Waits until every actor's observation reader and action writer matched ours (and, with a recorder,
 /// the recorder's readers), or the startup timeout; says "k of M actors discovered" as that count grows
 /// (at most once a second), so a large fleet's start-up is not silent. Returns the UAVs never heard.
-async fn wait_for_actors(node: &RosNode, io: &Io, timeout: Duration, recorder: bool) -> Vec<usize> {
-    let start = Instant::now();
+async fn wait_for_actors(node: &RosNode, io: &Io, deadline: Instant, recorder: bool) -> Vec<usize> {
     let readers = if recorder { 2 } else { 1 };
     let m = io.observations.len();
     let (mut said, mut said_at) = (0, Instant::now());
@@ -261,9 +323,9 @@ async fn wait_for_actors(node: &RosNode, io: &Io, timeout: Duration, recorder: b
         if missing.is_empty() && recorder_matched {
             return missing;
         }
-        if start.elapsed() >= timeout || Shutdown::requested() {
+        if Instant::now() >= deadline || Shutdown::requested() {
             if !recorder_matched {
-                tracing::warn!("no recorder matched /world/state, /world/episode and /clock within {timeout:?}");
+                tracing::warn!("no recorder matched /world/state, /world/episode and /clock by the start-up deadline");
             }
             return missing;
         }
@@ -285,6 +347,7 @@ async fn lockstep(
     node: &RosNode,
     io: &Io,
     params: &WorldNodeParams,
+    startup_deadline: Instant,
     on_episode: &mut dyn FnMut(&EpisodeReport),
 ) -> Result<()> {
     let mut world = World::new(params.world.clone())?;
@@ -298,8 +361,7 @@ async fn lockstep(
     let mut ledger = Ledger::open(params.ledger_out.as_deref())
         .with_context(|| format!("opening the ledger {}", params.ledger_out.as_deref().unwrap_or_default()))?;
     ledger.write(&LedgerEntry::Start { attempt, state_writer: tap::gid_hex(io.state.publisher.gid()) })?;
-    let startup_deadline = Instant::now() + startup_timeout(params);
-    let never_heard = wait_for_actors(node, io, startup_timeout(params), params.wait_for_recorder).await;
+    let never_heard = wait_for_actors(node, io, startup_deadline, params.wait_for_recorder).await;
     warn_never_heard(params, &never_heard);
     tracing::info!("running episodes {first_episode}..{last_episode}");
     let joining = Joining::new(params.world.num_uavs, &never_heard, startup_deadline);

@@ -47,6 +47,9 @@ struct Flags {
     /// Failover: continue after the last episode the --metrics file records (`resume`).
     #[arg(long)]
     resume: bool,
+    /// Only say whether this machine holds the fleet (exit 0), or why not (exit 1), and start nothing.
+    #[arg(long)]
+    check_admission: bool,
 }
 
 fn main() {
@@ -76,6 +79,9 @@ fn run() -> Result<()> {
     flag("resume", flags.resume.then_some(Value::from(true)));
     let fqn = ros.fully_qualified_name("/", "world");
     let params: aeris_world::WorldNodeParams = resolve(base, &ros, &fqn, &overrides)?;
+    if flags.check_admission {
+        return aeris_world::admit(&params);
+    }
     Shutdown::install()?;
     // Each row as its episode ends (stdout is line-buffered): the table of a long flight is never held.
     let mut table = isac::EpisodeTable::default();
