@@ -102,7 +102,7 @@ fn exporting_with_the_wrong_fleet_size_names_both() {
     let output = Command::new(binary("trainer")).args(args).output().unwrap();
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert_eq!(output.status.code(), Some(1), "{stderr}");
-    assert!(stderr.contains("4 UAVs") && stderr.contains("flown by 3"), "{stderr}");
+    assert!(stderr.contains("--uavs 4") && stderr.contains("flown by 3"), "{stderr}");
     assert!(!out.exists(), "nothing written");
 }
 

@@ -141,29 +141,54 @@ fn each_input_error_is_one_line_that_names_the_problem_once() {
     let into_missing_folder = dir.path().join("no_such_folder/out.h5");
     let path = |p: &std::path::Path| p.to_str().unwrap().to_string();
     let bag = sample_bag();
-    let cases: [(Vec<String>, &str, &str); 4] = [
-        (vec!["inspect".into(), path(&missing)], "no_such_bag", "No such file or directory"),
+    let train_out = path(&dir.path().join("run"));
+    let strings = |args: &[&str]| args.iter().map(|a| a.to_string()).collect::<Vec<String>>();
+    // (binary, arguments, what the line names, what it says), each once.
+    let cases: Vec<(&str, Vec<String>, &str, &str)> = vec![
+        ("trainer", vec!["inspect".into(), path(&missing)], "no_such_bag", "No such file or directory"),
         (
+            "trainer",
             vec!["export".into(), "--bag".into(), path(&missing), "--out".into(), path(&not_a_bag)],
             "no_such_bag",
             "No such file",
         ),
-        (vec!["inspect".into(), path(&not_a_bag)], "neither a bag folder nor an MCAP file", "file.h5"),
+        ("trainer", vec!["inspect".into(), path(&not_a_bag)], "neither a bag folder nor an MCAP file", "file.h5"),
         (
-            vec!["export".into(), "--bag".into(), bag, "--out".into(), path(&into_missing_folder)],
+            "trainer",
+            vec!["export".into(), "--bag".into(), bag.clone(), "--out".into(), path(&into_missing_folder)],
             "the folder",
             "no_such_folder does not exist",
         ),
+        (
+            "trainer",
+            strings(&["export", "--bag", &bag, "--uavs", "4", "--out", &path(&not_a_bag)]),
+            "--uavs 4, but",
+            "was flown by 3 UAVs: give --uavs 3 or leave it out",
+        ),
+        (
+            "trainer",
+            strings(&["train", "--bag", &bag, "--uavs", "4", "--algo", "bc", "--preset", "smoke", "--no-ros"])
+                .into_iter()
+                .chain(["--out".to_string(), train_out])
+                .collect(),
+            "--uavs 4, but",
+            "was flown by 3 UAVs",
+        ),
+        ("aeris-topic", strings(&["echo", "/no/such/topic"]), "/no/such/topic", "is not an AERIS topic"),
     ];
-    for (args, names, says) in cases {
-        let out = Command::new(binary("trainer")).args(&args).output().unwrap();
+    for (program, args, names, says) in cases {
+        let out = Command::new(binary(program))
+            .args(&args)
+            .env("ROS_DOMAIN_ID", unique_domain().to_string())
+            .output()
+            .unwrap();
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(1), "{args:?}: {stderr}");
         let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
         assert_eq!(lines.len(), 1, "{args:?}: one line, not {stderr}");
         assert!(lines[0].contains(names) && lines[0].contains(says), "{args:?}: {stderr}");
         assert_eq!(lines[0].matches(says).count(), 1, "{args:?}: the cause once: {stderr}");
-        for internal in ["H5Fcreate", "o_flags", "Bad magic number", "panicked"] {
+        for internal in ["H5Fcreate", "o_flags", "Bad magic number", "panicked", "ERROR"] {
             assert!(!lines[0].contains(internal), "{args:?}: library internals: {stderr}");
         }
     }

@@ -1,5 +1,6 @@
 //! `trainer export --bag BAG --out FILE.h5`: the offline dataset the trainer builds from a bag, as HDF5
-//! with D4RL's keys, for Python offline-RL frameworks (d3rlpy, CORL, Minari).
+//! with D4RL's keys, for Python offline-RL frameworks that read D4RL files (d3rlpy, CORL); not Minari's
+//! format, which wants one group per episode.
 //!
 //! One row per (episode, slot) transition, episodes in order. `observations` is the centralized global
 //! state s_t (what the critics see), `actions` the joint action as applied (M × 6), `rewards` the team
@@ -39,7 +40,6 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let cfg = args.world.load()?;
     let folder = args.out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     if !folder.is_dir() {
         bail!("--out {}: the folder {} does not exist", args.out.display(), folder.display());
@@ -49,16 +49,7 @@ pub fn run(args: Args) -> Result<()> {
     if ds.episodes.is_empty() {
         bail!("{} holds no complete episode to export", args.bag.display());
     }
-    if cfg.num_uavs != ds.num_uavs {
-        bail!(
-            "the world config has {} UAVs but {} was flown by {}: give --uavs {} (or a --config for {} UAVs)",
-            cfg.num_uavs,
-            args.bag.display(),
-            ds.num_uavs,
-            ds.num_uavs,
-            ds.num_uavs
-        );
-    }
+    let cfg = args.world.for_bag(&args.bag, ds.num_uavs)?;
     let world_yaml = serde_yaml::to_string(&cfg)?;
     write(&ds, &world_yaml, &args.bag, &args.out).with_context(|| format!("writing {}", args.out.display()))?;
     println!(

@@ -117,14 +117,13 @@ fn checkpoint_seed(spec: &str) -> Option<u64> {
 
 pub fn run(args: Args) -> Result<()> {
     let cfg = OfflineConfig::preset(&args.preset)?;
-    let world = args.world.load()?;
     let opened =
         aeris_bag::reader::Bag::open(&args.bag).with_context(|| format!("opening bag {}", args.bag.display()))?;
     let mode = aeris_bag::reader::ReadMode::salvaging(args.salvage);
     let dataset = aeris_bag::dataset::load_dataset(&opened, mode, false)
         .with_context(|| format!("reading {}", args.bag.display()))?;
     let mut data = OfflineData::new(&dataset, cfg.validation_fraction, 1)?;
-    data.world = isac::WorldConfig { num_uavs: data.num_uavs, ..world };
+    data.world = args.world.for_bag(&args.bag, data.num_uavs)?;
     let labels = args.labels.labels(&data)?;
     let log = episode_returns(&data, &labels);
     let diff = |f: &dyn Fn(&EpisodeReturns) -> f64| Interval::of(&log.iter().map(f).collect::<Vec<_>>());

@@ -63,7 +63,7 @@ enum Command {
     /// The log's beam headroom: every slot's best beams for its logged movement (the cached beam labels),
     /// the open-loop return they give against the logged one, and the share a policy's beams capture.
     Headroom(headroom_cmd::Args),
-    /// Write the offline dataset of a bag as HDF5 with D4RL's keys (for d3rlpy, CORL, Minari).
+    /// Write the offline dataset of a bag as HDF5 with D4RL's keys (for d3rlpy and CORL).
     Export(export_cmd::Args),
     /// Write REPORT.md and its plots from a pipeline's results folder.
     Report(report::Args),

@@ -129,11 +129,10 @@ pub fn load_data(bag: &Path, salvage: bool, keep_incomplete: bool, cfg: &Offline
 pub fn run(args: Args, ros: &RosArgs) -> Result<()> {
     let cfg = offline_config(&args.preset, args.algo_config.as_deref(), args.seed)?;
     let device = args.compute.apply();
-    let world = args.world.load()?;
-    let Args { algorithm, bag, out, salvage, keep_incomplete, no_ros, labels, .. } = args;
+    let Args { algorithm, bag, out, salvage, keep_incomplete, no_ros, labels, world, .. } = args;
     let (algorithm, bag, out) = (algorithm.as_str(), bag.as_path(), out.as_path());
     let mut data = load_data(bag, salvage, keep_incomplete, &cfg)?;
-    data.world = isac::WorldConfig { num_uavs: data.num_uavs, ..world };
+    data.world = world.for_bag(bag, data.num_uavs)?;
     if offline::needs_labels(algorithm, &cfg) {
         labels.labels(&data)?.attach_to(&mut data)?;
     }

@@ -5,7 +5,7 @@ use anyhow::Result;
 use isac::WorldConfig;
 use std::path::PathBuf;
 
-#[derive(clap::Args, Debug)]
+#[derive(clap::Args, Debug, Clone)]
 pub struct WorldArgs {
     /// World config YAML (docs/world-model.md defaults for what it leaves out).
     #[arg(long)]
@@ -33,6 +33,17 @@ impl WorldArgs {
         }
         cfg.validate()?;
         Ok(cfg)
+    }
+
+    /// The world a bag was flown in: this config with the bag's fleet size, which `--uavs` may only repeat.
+    pub fn for_bag(&self, bag: &std::path::Path, flown_by: usize) -> Result<WorldConfig> {
+        if let Some(m) = self.uavs.filter(|&m| m != flown_by) {
+            anyhow::bail!(
+                "--uavs {m}, but {} was flown by {flown_by} UAVs: give --uavs {flown_by} or leave it out",
+                bag.display()
+            );
+        }
+        WorldArgs { uavs: Some(flown_by), ..self.clone() }.load()
     }
 }
 
