@@ -37,6 +37,10 @@ pub struct FoxgloveClient {
     pub channels: HashMap<u64, Channel>,
     /// Every `status` message the server sent (its JSON).
     pub statuses: Vec<Value>,
+    /// The capabilities the server's `serverInfo` offered.
+    pub capabilities: Vec<String>,
+    /// Every server time (binary opcode 0x02, u64 LE ns) the server sent, in order.
+    pub times: Vec<u64>,
 }
 
 impl FoxgloveClient {
@@ -58,7 +62,13 @@ impl FoxgloveClient {
             bail!("the server agreed to subprotocol {agreed:?}, not {SUBPROTOCOL}");
         }
         ws.get_ref().set_read_timeout(Some(Duration::from_millis(50)))?;
-        Ok(FoxgloveClient { ws, channels: HashMap::new(), statuses: Vec::new() })
+        Ok(FoxgloveClient {
+            ws,
+            channels: HashMap::new(),
+            statuses: Vec::new(),
+            capabilities: Vec::new(),
+            times: Vec::new(),
+        })
     }
 
     /// Sends a frame as it is (a test's garbage included).
@@ -110,6 +120,10 @@ impl FoxgloveClient {
             };
             match frame {
                 Message::Text(text) => self.on_json(&text)?,
+                Message::Binary(bytes) if bytes.first() == Some(&0x02) => {
+                    let time = bytes.get(1..9).context("a time frame shorter than 9 bytes")?;
+                    self.times.push(u64::from_le_bytes(time.try_into()?));
+                }
                 Message::Binary(bytes) => return parse_message_data(&bytes).map(Some),
                 _ => {}
             }
@@ -141,6 +155,10 @@ impl FoxgloveClient {
                 }
             }
             Some("status") => self.statuses.push(msg),
+            Some("serverInfo") => {
+                let offered = msg["capabilities"].as_array().into_iter().flatten().filter_map(Value::as_str);
+                self.capabilities = offered.map(String::from).collect();
+            }
             _ => {}
         }
         Ok(())

@@ -112,6 +112,15 @@ fn a_client_decodes_what_the_fleet_published_and_a_late_one_gets_the_latched_top
         let bridged_return: f64 = of_episode.map(|s| s.reward).sum();
         assert!((bridged_return - report.episode_return).abs() < 1e-9, "episode {e}: {bridged_return} vs {report:?}");
     }
+    // The server time is the fleet's /clock (1 s a slot, sent after each slot), and the states' log times
+    // are simulated times too, all but those bridged before the first /clock.
+    let total_ns = episodes * horizon as u64 * 1_000_000_000;
+    assert!(client.capabilities.iter().any(|c| c == "time"), "{:?}", client.capabilities);
+    assert!(client.times.len() >= horizon, "a server time per slot: {} of them", client.times.len());
+    assert!(client.times.windows(2).all(|w| w[0] <= w[1]), "{:?}", client.times);
+    assert!(client.times.iter().all(|&t| t % 1_000_000_000 == 0 && t <= total_ns), "{:?}", client.times);
+    let simulated = received.iter().filter(|m| m.log_time % 1_000_000_000 == 0 && m.log_time <= total_ns).count();
+    assert!(simulated + 3 >= received.len(), "{simulated} of {} states carry simulated time", received.len());
     let payloads: Vec<Vec<u8>> = received.into_iter().map(|m| m.payload).collect();
     assert!(payloads == bag_payloads(&bag, "/world/state"), "the bridge's states are the recorder's, byte for byte");
 

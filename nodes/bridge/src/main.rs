@@ -9,7 +9,11 @@
 //!   recorder status) gets its last sample at once, as a late-joining ROS 2 reader would;
 //! - the SDK gives every client its own bounded queue and drops the oldest messages when a client is too
 //!   slow, and the bridge is a process of its own, so a slow or vanished client cannot slow the lockstep;
-//! - a client sending garbage gets an error status and one log line; the others are not affected.
+//! - a client sending garbage gets an error status and one log line; the others are not affected;
+//! - the server offers the `time` capability and sends the fleet's `/clock` (simulated time, 1 s a slot)
+//!   as the server time, as `foxglove_bridge` does with `use_sim_time`: the app's timeline follows the
+//!   simulation, and every message's log time is the simulated time it was bridged at (before the first
+//!   `/clock`, its publication time).
 
 use aeris_bag::topic_spec;
 use aeris_msgs::contract::{Durability, Topic};
@@ -17,8 +21,10 @@ use aeris_ros::tap::{contract_tap_qos, tap, Tap};
 use aeris_ros::{parse_command_line, RateLimitedLog, RosNode, Shutdown};
 use anyhow::{Context as _, Result};
 use clap::Parser;
-use foxglove::websocket::{ChannelView, Client, ServerListener};
-use foxglove::{ChannelBuilder, ChannelId, Context, PartialMetadata, RawChannel, Schema, WebSocketServer};
+use foxglove::websocket::{Capability, ChannelView, Client, ServerListener};
+use foxglove::{
+    ChannelBuilder, ChannelId, Context, PartialMetadata, RawChannel, Schema, WebSocketServer, WebSocketServerHandle,
+};
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
@@ -81,11 +87,29 @@ impl ServerListener for LatchedSamples {
     }
 }
 
+/// The fleet's simulated time as `/clock` last said, sent to the clients as the server time.
+struct SimClock<'a> {
+    server: &'a WebSocketServerHandle,
+    now_ns: Option<u64>,
+}
+
+impl SimClock<'_> {
+    fn tick(&mut self, cdr: &[u8]) -> Result<(), aeris_msgs::MsgError> {
+        let clock: aeris_msgs::Clock = aeris_msgs::from_cdr(cdr)?;
+        // The world's clock starts at 0 and only grows; a negative second is a foreign publisher's garbage.
+        let ns = u64::try_from(clock.clock.sec).unwrap_or(0) * 1_000_000_000 + u64::from(clock.clock.nanosec);
+        self.now_ns = Some(ns);
+        self.server.broadcast_time(ns);
+        Ok(())
+    }
+}
+
 /// A topic being served: its DDS reader and its Foxglove channel.
 struct Bridged {
     tap: Box<dyn Tap>,
     channel: Arc<RawChannel>,
     latched: bool,
+    is_clock: bool,
 }
 
 impl Bridged {
@@ -101,21 +125,26 @@ impl Bridged {
             .context(context)
             .build_raw()
             .with_context(|| format!("a Foxglove channel for {}", tap.topic()))?;
-        Ok(Bridged { tap, channel, latched })
+        Ok(Bridged { tap, channel, latched, is_clock: topic == Topic::Clock })
     }
 
     /// Forwards every sample waiting; returns how many.
-    fn forward(&self, latched: &LatchedSamples, log: &mut RateLimitedLog) -> usize {
+    fn forward(&self, latched: &LatchedSamples, clock: &mut SimClock, log: &mut RateLimitedLog) -> usize {
         let mut n = 0;
         loop {
             match self.tap.take() {
                 Ok(Some(sample)) => {
-                    let meta = PartialMetadata { log_time: Some(sample.published_ns) };
+                    if self.is_clock {
+                        if let Err(e) = clock.tick(&sample.cdr) {
+                            log.warn(|| format!("undecodable {}: {e}", self.tap.topic()));
+                        }
+                    }
+                    let log_time = clock.now_ns.unwrap_or(sample.published_ns);
+                    let meta = PartialMetadata { log_time: Some(log_time) };
                     if self.latched {
                         let mut last = latched.lock();
                         self.channel.log_with_meta(&sample.cdr, meta);
-                        let entry =
-                            Latched { channel: self.channel.clone(), cdr: sample.cdr, log_time: sample.published_ns };
+                        let entry = Latched { channel: self.channel.clone(), cdr: sample.cdr, log_time };
                         last.insert(self.channel.id(), entry);
                     } else {
                         self.channel.log_with_meta(&sample.cdr, meta);
@@ -143,6 +172,7 @@ fn run() -> Result<()> {
         .name("aeris-bridge")
         .bind(flags.address.clone(), flags.port)
         .message_backlog_size(flags.backlog)
+        .capabilities([Capability::Time])
         .listener(latched.clone())
         .context(&context)
         .start_blocking()
@@ -159,9 +189,10 @@ fn run() -> Result<()> {
     let executor = smol::Executor::new();
     executor.spawn(spinner).detach();
     let mut last_discovery = Instant::now() - Duration::from_secs(1);
+    let mut clock = SimClock { server: &server, now_ns: None };
     smol::block_on(executor.run(async {
         while !Shutdown::requested() {
-            let n: usize = bridged.iter().map(|b| b.forward(&latched, &mut log)).sum();
+            let n: usize = bridged.iter().map(|b| b.forward(&latched, &mut clock, &mut log)).sum();
             if last_discovery.elapsed() >= Duration::from_millis(200) {
                 last_discovery = Instant::now();
                 for (name, topic) in node.discovered_contract_topics() {
