@@ -98,3 +98,43 @@ fn a_running_world_and_actor_answer_the_parameter_services() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("node `/nobody` answers no list_parameters service within 1s"), "{stderr}");
 }
+
+/// `aeris-topic echo /parameter_events` prints a node's parameter change as `ros2 topic echo` does, with
+/// rcl_interfaces' field names (`type`, `double_value`, ...), learned from a ros2-client node that sets one.
+#[test]
+fn echo_of_parameter_events_prints_a_change_with_ros2s_field_names() {
+    use aeris_ros::ros2_client::{Context, ContextOptions, NodeName, NodeOptions, ParameterValue};
+    let domain = unique_domain();
+    let dir = TempDir::new("parameter-events").unwrap();
+    let out = dir.path().join("echo.yaml");
+    let mut echo = Command::new(binary("aeris-topic"));
+    echo.args(["echo", "/parameter_events", "--once"])
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .stdout(std::fs::File::create(&out).unwrap());
+    let mut echo = ChildGuard::spawn("echo", &mut echo).unwrap();
+    let context = Context::with_options(ContextOptions::new().domain_id(domain)).unwrap();
+    let options = NodeOptions::new().enable_rosout(false).declare_parameter("gain", ParameterValue::Double(1.0));
+    let source = context.new_node(NodeName::new("/", "param_source").unwrap(), options).unwrap();
+    // Volatile: a change published before the echo matched is not seen, so it is set again until it is.
+    let started = std::time::Instant::now();
+    let mut gain = 2.5;
+    while echo.try_wait().unwrap().is_none() {
+        assert!(started.elapsed() < std::time::Duration::from_secs(30), "the echo saw no parameter event");
+        source.set_parameter("gain", ParameterValue::Double(gain)).unwrap();
+        gain += 1.0;
+        std::thread::sleep(std::time::Duration::from_millis(200));
+    }
+    let text = std::fs::read_to_string(&out).unwrap();
+    let document = text.trim_end().strip_suffix("---").expect("one document and its ---");
+    let event: serde_yaml::Value = serde_yaml::from_str(document).unwrap();
+    let fields: Vec<&str> = event.as_mapping().unwrap().keys().filter_map(|k| k.as_str()).collect();
+    assert_eq!(fields, ["stamp", "node", "new_parameters", "changed_parameters", "deleted_parameters"], "{text}");
+    assert_eq!(event["node"].as_str(), Some("/param_source"), "{text}");
+    let changed = &event["changed_parameters"][0];
+    assert_eq!(changed["name"].as_str(), Some("gain"), "{text}");
+    // rcl_interfaces/msg/ParameterType: 3 is PARAMETER_DOUBLE.
+    assert_eq!(changed["value"]["type"].as_u64(), Some(3), "{text}");
+    let value = changed["value"]["double_value"].as_f64().unwrap();
+    assert!(value >= 2.5 && value.fract() == 0.5, "{text}");
+    assert!(changed["value"]["integer_array_value"].is_sequence(), "{text}");
+}

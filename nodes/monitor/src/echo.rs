@@ -1,9 +1,10 @@
 //! `aeris-topic echo`: one AERIS topic's messages as YAML documents separated by `---`, in the style of
 //! `ros2 topic echo`: sequences and strings longer than `--truncate-length` (ros2's default 128) cut
 //! after that many elements with `'...'` (strings: `...` appended), as ros2's `message_to_yaml` does,
-//! unless `--full-length`; `--field a.b` prints one field. Besides the AERIS topics, `/rosout`.
+//! unless `--full-length`; `--field a.b` prints one field. Besides the AERIS topics, `/rosout` and
+//! `/parameter_events`.
 
-use crate::receive::{known_topic, receive_rosout, Receive, Sink};
+use crate::receive::{known_topic, receive_parameter_events, receive_rosout, Receive, Sink};
 use aeris_ros::RosNode;
 use anyhow::{bail, Result};
 use serde_yaml::Value;
@@ -39,8 +40,10 @@ pub fn run(node: &mut RosNode, args: Args) -> Result<()> {
     let timeout = args.timeout_s.map(Duration::from_secs_f64);
     let count = if args.once { Some(1) } else { args.count };
     let sink = Yaml { truncate_length: (!args.full_length).then_some(args.truncate_length), field: args.field };
-    if matches!(args.topic.as_str(), "/rosout" | "rosout") {
-        return receive_rosout(node, count, timeout, sink);
+    match args.topic.as_str() {
+        "/rosout" | "rosout" => return receive_rosout(node, count, timeout, sink),
+        "/parameter_events" | "parameter_events" => return receive_parameter_events(node, count, timeout, sink),
+        _ => {}
     }
     known_topic(&args.topic)?.visit(Receive { node, name: &args.topic, count, timeout, sink })
 }

@@ -65,6 +65,55 @@ pub fn receive_rosout<S: Sink>(
     drain(node, sub, "rcl_interfaces/msg/Log", count, timeout, sink)
 }
 
+/// `/parameter_events` as `rcl_interfaces/msg/ParameterEvent`, with ros2's field names (ros2-client's own
+/// type names the value's fields `ptype`, `int_value`, ...): the same bytes, so `ros2 topic echo`'s output.
+pub mod parameter_event {
+    use serde::{Deserialize, Serialize};
+
+    #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+    pub struct ParameterEvent {
+        pub stamp: aeris_msgs::Time,
+        pub node: String,
+        pub new_parameters: Vec<Parameter>,
+        pub changed_parameters: Vec<Parameter>,
+        pub deleted_parameters: Vec<Parameter>,
+    }
+
+    #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+    pub struct Parameter {
+        pub name: String,
+        pub value: ParameterValue,
+    }
+
+    #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+    pub struct ParameterValue {
+        #[serde(rename = "type")]
+        pub kind: u8,
+        pub bool_value: bool,
+        pub integer_value: i64,
+        pub double_value: f64,
+        pub string_value: String,
+        pub byte_array_value: Vec<u8>,
+        pub bool_array_value: Vec<bool>,
+        pub integer_array_value: Vec<i64>,
+        pub double_array_value: Vec<f64>,
+        pub string_array_value: Vec<String>,
+    }
+}
+
+/// `/parameter_events`, which a node publishes when one of its parameters is set (reliable, volatile).
+pub fn receive_parameter_events<S: Sink>(
+    node: &mut RosNode,
+    count: Option<usize>,
+    timeout: Option<Duration>,
+    sink: S,
+) -> Result<()> {
+    let topic = node.context.get_parameter_events_topic();
+    let sub =
+        node.node.create_subscription::<parameter_event::ParameterEvent>(&topic, Some(qos::reliable_volatile()))?;
+    drain(node, sub, "rcl_interfaces/msg/ParameterEvent", count, timeout, sink)
+}
+
 /// Hands each message of `sub` to `sink` until a count, a timeout or Ctrl-C.
 fn drain<M: serde::Serialize + serde::de::DeserializeOwned + 'static, S: Sink>(
     node: &mut RosNode,
