@@ -84,8 +84,8 @@ params_of() {
 
 # Admission first, before any node exists: the world says whether this machine holds the fleet (its own
 # memory, the actors' memory and cores), or names the limit and the largest fleet that fits.
-mapfile -t own_params < <(params_of world)
-"$bin/world" "${common[@]}" --uavs "$uavs" --check-admission --ros-args "${own_params[@]}" -p "admission:=$admission" ||
+mapfile -t world_params < <(params_of world)
+"$bin/world" "${common[@]}" --uavs "$uavs" --check-admission --ros-args "${world_params[@]}" -p "admission:=$admission" ||
     exit 2
 
 pids=()
@@ -156,8 +156,7 @@ world_args=(--uavs "$uavs" --episodes "$episodes" --seed "$seed" --metrics "$out
 [ -n "$rtf" ] && world_args+=(--real-time-factor "$rtf")
 recorder_params=()
 [ -n "$record" ] && recorder_params=(-p wait_for_recorder:=true)
-mapfile -t own_params < <(params_of world)
-"$bin/world" "${common[@]}" "${world_args[@]}" --ros-args -r "__ns:=${ns:-/}" "${own_params[@]}" "${recorder_params[@]}" \
+"$bin/world" "${common[@]}" "${world_args[@]}" --ros-args -r "__ns:=${ns:-/}" "${world_params[@]}" "${recorder_params[@]}" \
     -p "admission:=$admission" \
     >"$out/world.out" 2>"$out/world.log" &
 world_pid=$!

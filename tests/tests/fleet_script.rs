@@ -125,9 +125,7 @@ fn a_recording_fleet_stopped_with_term_leaves_no_process_and_a_finished_bag() {
     // SAFETY: kill(2) on the script's own pid (as systemd or a CI timeout would); no memory is shared.
     unsafe { libc::kill(group, libc::SIGTERM) };
     let status = fleet.wait_for(std::time::Duration::from_secs(60)).unwrap();
-    // SAFETY: signal 0 to the group the script led only asks whether any member is left; then clean up.
-    let left = unsafe { libc::kill(-group, 0) } == 0;
-    unsafe { libc::kill(-group, libc::SIGKILL) };
+    let left = group_outlived(group);
     assert_eq!(status.code(), Some(143), "fleet.sh's exit on TERM");
     assert!(!left, "a process fleet.sh started outlived it");
     Bag::open(&bag).unwrap().read_all(ReadMode::Strict).expect("the bag is finished (summary and footer)");
@@ -138,15 +136,14 @@ fn a_recording_fleet_stopped_with_term_leaves_no_process_and_a_finished_bag() {
     assert!(text.contains(&format!("episodes: {finished} complete")), "{finished} episodes finished:\n{text}");
 }
 
-/// Processes still running with `ROS_DOMAIN_ID=domain` in their environment (what a fleet started there).
-fn processes_on_domain(domain: &str) -> Vec<u32> {
-    let wanted = format!("ROS_DOMAIN_ID={domain}");
-    let pids = std::fs::read_dir("/proc").unwrap().filter_map(|e| e.ok()?.file_name().to_str()?.parse::<u32>().ok());
-    pids.filter(|pid| {
-        std::fs::read(format!("/proc/{pid}/environ"))
-            .is_ok_and(|env| env.split(|&b| b == 0).any(|kv| kv == wanted.as_bytes()))
-    })
-    .collect()
+/// Whether a process of the group fleet.sh led (ChildGuard starts it as a group leader, so every node it
+/// started is a member) is still running; any such member is then killed, so a failing test leaves nothing.
+fn group_outlived(group: libc::pid_t) -> bool {
+    // SAFETY: signal 0 to the group the script led only asks whether any member is left; then clean up.
+    let left = unsafe { libc::kill(-group, 0) } == 0;
+    // SAFETY: SIGKILL to that group only; no memory is shared.
+    unsafe { libc::kill(-group, libc::SIGKILL) };
+    left
 }
 
 /// A hundred UAVs on this machine: the fleet flies its episode, or is refused in one line naming the limit
@@ -162,6 +159,7 @@ fn a_fleet_larger_than_the_machine_flies_or_is_refused_in_one_line() {
     cmd.args(args).arg(dir.path()).stdout(Stdio::null()).stderr(std::fs::File::create(dir.path().join("err")).unwrap());
     let started = std::time::Instant::now();
     let mut fleet = ChildGuard::spawn("fleet.sh", &mut cmd).unwrap();
+    let group = fleet.id() as libc::pid_t;
     let status = fleet.wait_for(std::time::Duration::from_secs(180)).expect("fleet.sh within 3 minutes");
     let stderr = std::fs::read_to_string(dir.path().join("err")).unwrap();
     println!("fleet.sh --uavs 100 ended in {:.1} s with {status}: {stderr}", started.elapsed().as_secs_f64());
@@ -176,8 +174,7 @@ fn a_fleet_larger_than_the_machine_flies_or_is_refused_in_one_line() {
         assert!(lines[0].contains("the largest fleet that fits is"), "{stderr}");
         assert!(!dir.path().join("actor0.log").exists(), "refused before any node started");
     }
-    std::thread::sleep(std::time::Duration::from_millis(500));
-    assert_eq!(processes_on_domain(&domain), Vec::<u32>::new(), "nothing left running");
+    assert!(!group_outlived(group), "a process fleet.sh started outlived it");
 }
 
 /// The world applies the same admission by itself, and counts only its own memory when the actors fly on

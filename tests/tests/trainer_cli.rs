@@ -167,10 +167,10 @@ fn each_input_error_is_one_line_that_names_the_problem_once() {
         ),
         (
             "trainer",
-            strings(&["train", "--bag", &bag, "--uavs", "4", "--algo", "bc", "--preset", "smoke", "--no-ros"])
-                .into_iter()
-                .chain(["--out".to_string(), train_out])
-                .collect(),
+            strings(&[
+                "train", "--bag", &bag, "--uavs", "4", "--algo", "bc", "--preset", "smoke", "--no-ros", "--out",
+                &train_out,
+            ]),
             "--uavs 4, but",
             "was flown by 3 UAVs",
         ),

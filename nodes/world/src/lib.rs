@@ -303,7 +303,7 @@ fn open_endpoints(params: &WorldNodeParams, ros: &RosArgs) -> Result<(RosNode, I
 }
 
 /// Waits until every actor's observation reader and action writer matched ours (and, with a recorder,
-/// the recorder's readers), or the startup timeout; says "k of M actors discovered" as that count grows
+/// the recorder's readers), or the start-up deadline; says "k of M actors discovered" as that count grows
 /// (at most once a second), so a large fleet's start-up is not silent. Returns the UAVs never heard.
 async fn wait_for_actors(node: &RosNode, io: &Io, deadline: Instant, recorder: bool) -> Vec<usize> {
     let readers = if recorder { 2 } else { 1 };

@@ -80,6 +80,8 @@ fn run() -> Result<()> {
     let fqn = ros.fully_qualified_name("/", "world");
     let params: aeris_world::WorldNodeParams = resolve(base, &ros, &fqn, &overrides)?;
     if flags.check_admission {
+        // The same checks, in the same order, as a start: a setting the world would refuse is named first.
+        params.validate()?;
         return aeris_world::admit(&params);
     }
     Shutdown::install()?;
