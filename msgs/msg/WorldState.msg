@@ -25,3 +25,5 @@ uint32 collision_risk_pairs   # UAV pairs closer than d_min
 bool done                     # last slot of the episode
 uint64 attempt                # which start of the world flew this slot (its start time, ns since the epoch):
                               # a world resumed after a failure flies an unfinished episode again as a new attempt
+float32[] next_global_state   # at the episode's last slot (done): the state the episode ends in, the true next
+                              # state of that slot; empty before it (the next slot's global_state is the next state)

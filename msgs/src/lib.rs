@@ -100,20 +100,26 @@ pub fn from_cdr<M: RosMessage>(bytes: &[u8]) -> Result<M, MsgError> {
     Ok(msg)
 }
 
-/// A `/world/state` payload in any layout `WorldState` has had: today's, or the one before its `attempt`
-/// field (bags recorded until 2026-12-23), read with `attempt` 0, so older bags stay readable.
+/// A `/world/state` payload in any layout `WorldState` has had: today's; the one before its trailing
+/// `next_global_state` (bags recorded until 2026-12-25), read with it empty; or the one before its
+/// `attempt` too (until 2026-12-23), read with `attempt` 0. So older bags stay readable.
 pub fn world_state_from_cdr(bytes: &[u8]) -> Result<WorldState, MsgError> {
-    match from_cdr::<WorldState>(bytes) {
-        Err(error @ MsgError::Decode { .. }) if bytes.len() > 4 => {
-            // The old layout is today's without the trailing uint64: pad to its 8-byte alignment, then 8
-            // zero bytes for `attempt`.
-            let pad = (8 - (bytes.len() - 4) % 8) % 8;
-            let mut extended = bytes.to_vec();
-            extended.resize(bytes.len() + pad + 8, 0);
-            from_cdr::<WorldState>(&extended).map_err(|_| error)
-        }
-        other => other,
+    let error = match from_cdr::<WorldState>(bytes) {
+        Err(error @ MsgError::Decode { .. }) if bytes.len() > 4 => error,
+        other => return other,
+    };
+    // An older layout is today's without its last fields: append what they hold when unset. An empty
+    // sequence is its 4-byte length (the `attempt` before it ends 8-aligned); `attempt` comes at its
+    // 8-byte alignment.
+    let mut without_next = bytes.to_vec();
+    without_next.extend_from_slice(&[0; 4]);
+    if let Ok(state) = from_cdr::<WorldState>(&without_next) {
+        return Ok(state);
     }
+    let pad = (8 - (bytes.len() - 4) % 8) % 8;
+    let mut without_attempt = bytes.to_vec();
+    without_attempt.resize(bytes.len() + pad + 8 + 4, 0);
+    from_cdr::<WorldState>(&without_attempt).map_err(|_| error)
 }
 
 /// The parsed definition of `package/Name` from the .msg files the types were generated from.

@@ -13,7 +13,7 @@ pub mod rtps;
 pub mod soak;
 pub mod stall;
 use anyhow::{bail, Context, Result};
-pub use record::record_in_process;
+pub use record::{heuristic_bag, record_in_process};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::OnceLock;
@@ -330,4 +330,15 @@ pub fn in_process(
     let mut world = isac::World::new(cfg.clone()).expect("valid config");
     let mut policies: Vec<Box<dyn isac::Policy>> = (0..cfg.num_uavs).map(make).collect();
     isac::rollouts(&mut world, &mut policies, seed, 0..episodes).expect("rollout")
+}
+
+/// Every message of `bag`, read strictly, grouped by topic in the bag's order.
+pub fn messages_by_topic(bag: &Path) -> std::collections::BTreeMap<String, Vec<Vec<u8>>> {
+    let (msgs, report) = aeris_bag::Bag::open(bag).unwrap().read_all(aeris_bag::ReadMode::Strict).unwrap();
+    assert!(report.is_complete(), "{}", report.describe());
+    let mut out: std::collections::BTreeMap<String, Vec<Vec<u8>>> = Default::default();
+    for m in msgs {
+        out.entry(m.topic).or_default().push(m.data);
+    }
+    out
 }

@@ -67,3 +67,23 @@ pub fn record_in_process(
     }
     Ok(reports)
 }
+
+/// A bag at `dir/name` of `episodes` in-process episodes of `horizon` slots flown by the heuristic 3-UAV
+/// fleet (run seed `seed`), with today's messages: the fixture of tests that need a bag of today's layout.
+pub fn heuristic_bag(
+    dir: &std::path::Path,
+    name: &str,
+    episodes: u64,
+    horizon: usize,
+    seed: u64,
+) -> std::path::PathBuf {
+    let bag = dir.join(name);
+    let cfg = isac::WorldConfig { horizon, ..Default::default() };
+    let mut world = isac::World::new(cfg.clone()).expect("the default world");
+    let mut policies: Vec<Box<dyn isac::Policy>> =
+        (0..3).map(|_| Box::new(isac::HeuristicPolicy::new(&cfg)) as Box<dyn isac::Policy>).collect();
+    let mut writer = aeris_bag::BagWriter::create(&bag, aeris_bag::WriterOptions::default()).expect("a bag folder");
+    record_in_process(&mut writer, &mut world, &mut policies, seed, 0..episodes).expect("in-process episodes");
+    writer.finish().expect("the bag finished");
+    bag
+}

@@ -87,3 +87,22 @@ fn a_cut_bag_reports_its_incomplete_episode() {
     println!("{}", read.describe());
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn an_episodes_last_slot_holds_the_state_the_world_ended_it_in() {
+    let dir = temp("final_state");
+    let cfg = WorldConfig { horizon: 10, ..Default::default() };
+    let mut world = World::new(cfg.clone()).unwrap();
+    let mut policies: Vec<Box<dyn Policy>> =
+        (0..3).map(|_| Box::new(HeuristicPolicy::new(&cfg)) as Box<dyn Policy>).collect();
+    let mut w = BagWriter::create(&dir, WriterOptions::default()).unwrap();
+    record_in_process(&mut w, &mut world, &mut policies, 5, 0..1).unwrap();
+    w.finish().unwrap();
+    // The world after the episode's last step is where the episode ended.
+    let ended_in = world.global_state();
+    let ds = load_dataset(&Bag::open(&dir).unwrap(), ReadMode::Strict, false).unwrap();
+    let e = &ds.episodes[0];
+    assert_eq!(e.final_state.as_ref(), Some(&ended_in));
+    assert_eq!((e.next_state(9), e.next_state(8)), (&ended_in[..], &e.global_states[9][..]));
+    let _ = std::fs::remove_dir_all(&dir);
+}

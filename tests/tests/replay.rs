@@ -12,16 +12,6 @@ use std::collections::BTreeMap;
 use std::process::Command;
 use std::time::Duration;
 
-fn by_topic(bag: &std::path::Path) -> BTreeMap<String, Vec<Vec<u8>>> {
-    let (msgs, report) = Bag::open(bag).unwrap().read_all(ReadMode::Strict).unwrap();
-    assert!(report.is_complete(), "{}", report.describe());
-    let mut out: BTreeMap<String, Vec<Vec<u8>>> = BTreeMap::new();
-    for m in msgs {
-        out.entry(m.topic).or_default().push(m.data);
-    }
-    out
-}
-
 #[test]
 fn record_play_record_gives_the_same_messages_and_rosbags_reads_the_markers() {
     let _lock = fleet_lock();
@@ -58,7 +48,7 @@ fn record_play_record_gives_the_same_messages_and_rosbags_reads_the_markers() {
     );
     std::thread::sleep(Duration::from_millis(500));
     recorder.interrupt_and_wait(Duration::from_secs(20)).unwrap();
-    let recorded = by_topic(&first);
+    let recorded = messages_by_topic(&first);
     let markers_per_slot = aeris_world::messages::markers_per_slot(3, 6, 3);
     assert_eq!(recorded["/world/markers"].len(), episodes * horizon, "one MarkerArray per slot");
 
@@ -100,8 +90,10 @@ fn record_play_record_gives_the_same_messages_and_rosbags_reads_the_markers() {
         "{}",
         std::fs::read_to_string(&capture_log).unwrap_or_default()
     );
-    let replayed: BTreeMap<String, Vec<Vec<u8>>> =
-        by_topic(&second).into_iter().map(|(t, m)| (t.strip_prefix("/replayed").unwrap().to_string(), m)).collect();
+    let replayed: BTreeMap<String, Vec<Vec<u8>>> = messages_by_topic(&second)
+        .into_iter()
+        .map(|(t, m)| (t.strip_prefix("/replayed").unwrap().to_string(), m))
+        .collect();
     // The dataset built live equals the one read from the recorded file.
     let from_file = load_dataset(&Bag::open(&first).unwrap(), ReadMode::Strict, false).unwrap();
     assert_eq!(from_file.episodes.len(), episodes);

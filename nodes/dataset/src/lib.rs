@@ -25,6 +25,9 @@ pub struct Episode {
     pub action_status: Vec<Vec<u8>>,
     /// The last slot carries `done`.
     pub complete: bool,
+    /// The state the episode ends in (`WorldState.next_global_state` of its last slot): the last slot's
+    /// true next state. None in logs recorded before the world published it (until 2026-12-25).
+    pub final_state: Option<Vec<f32>>,
 }
 
 impl Episode {
@@ -40,9 +43,32 @@ impl Episode {
         self.rewards.iter().sum()
     }
 
-    /// s_{t+1}; the last slot's next state is its own (a terminal transition, masked by `done`).
+    /// s_{t+1}: at the last slot the state the episode ends in, or, in a log without it, the slot's own
+    /// state (see [`Episode::has_next_state`]).
     pub fn next_state(&self, t: usize) -> &[f32] {
-        &self.global_states[(t + 1).min(self.len() - 1)]
+        match &self.final_state {
+            Some(last) if t + 1 == self.len() => last,
+            _ => &self.global_states[(t + 1).min(self.len() - 1)],
+        }
+    }
+
+    /// Whether the log holds slot `t`'s true next state (every slot but a last one without `final_state`).
+    pub fn has_next_state(&self, t: usize) -> bool {
+        t + 1 < self.len() || self.final_state.is_some()
+    }
+
+    /// UAV `uav`'s local observation after slot `t`, as [`Episode::next_state`] holds it: at the last slot
+    /// the final state's (a global state ends with the UAVs' observations), else the next slot's.
+    pub fn next_observation(&self, uav: usize, t: usize) -> &[f32] {
+        let own = &self.observations[uav];
+        match &self.final_state {
+            Some(last) if t + 1 == self.len() => {
+                let n = own[t].len();
+                let start = last.len() - (self.num_uavs - uav) * n;
+                &last[start..start + n]
+            }
+            _ => &own[(t + 1).min(self.len() - 1)],
+        }
     }
 
     pub fn done(&self, t: usize) -> bool {
@@ -117,6 +143,11 @@ impl Dataset {
             }
             for uav in &e.observations {
                 uav.iter().for_each(|o| floats(&mut h, o));
+            }
+            // Only where present, so that the digests of logs without final states stay what they were.
+            if let Some(last) = &e.final_state {
+                h.update(b"final_state");
+                floats(&mut h, last);
             }
         }
         h.finalize().iter().map(|b| format!("{b:02x}")).collect()
@@ -305,6 +336,7 @@ impl DatasetBuilder {
                 ep.local_rewards.push(s.local_rewards.clone());
                 ep.action_status.push(s.action_status.clone());
             }
+            ep.final_state = final_state(e, &slots, state_len, complete)?;
             dataset.num_uavs = m;
             dataset.state_len = state_len;
             dataset.observation_len = obs_len;
@@ -313,6 +345,26 @@ impl DatasetBuilder {
         dataset.report = report;
         Ok(dataset)
     }
+}
+
+/// The state a complete episode ends in, from its last slot's `next_global_state`; None where the log
+/// has none (older logs) or the episode is cut.
+fn final_state(
+    episode: u32,
+    slots: &[WorldState],
+    state_len: usize,
+    complete: bool,
+) -> Result<Option<Vec<f32>>, DatasetError> {
+    let Some(last) = slots.last().filter(|s| complete && !s.next_global_state.is_empty()) else {
+        return Ok(None);
+    };
+    if last.next_global_state.len() != state_len {
+        return Err(DatasetError::Inconsistent(format!(
+            "episode {episode}: the final state has {} values, its slots' states {state_len}",
+            last.next_global_state.len()
+        )));
+    }
+    Ok(Some(last.next_global_state.clone()))
 }
 
 #[cfg(test)]
@@ -409,15 +461,44 @@ mod tests {
     }
 
     #[test]
-    fn a_state_of_the_layout_before_attempts_reads_as_attempt_zero() {
-        // Today's payload without its trailing attempt (and the padding before it) is the old layout.
+    fn the_last_slot_of_an_episode_has_the_state_it_ends_in_as_its_next_state() {
+        let mut b = DatasetBuilder::default();
+        attempt(&mut b, 0, 3, 4, 7, 1.0);
+        let mut last: WorldState = from_cdr(&state(0, 3, 4, 7, 1.0)).unwrap();
+        last.next_global_state = vec![4.0, 5.0];
+        b.push(STATE, &to_cdr(&last).unwrap());
+        // A log without final states (before 2026-12-25): the last slot has no next state.
+        attempt(&mut b, 1, 4, 4, 7, 1.0);
+        let d = b.finish(false).unwrap();
+        let (with, without) = (&d.episodes[0], &d.episodes[1]);
+        assert_eq!(with.final_state.as_deref(), Some(&[4.0, 5.0][..]));
+        assert_eq!((with.next_state(3), with.next_state(2)), (&[4.0, 5.0][..], &[3.0, 1.0][..]));
+        // The observation is the state's last value (one UAV, observations of one value).
+        assert_eq!((with.next_observation(0, 3), with.next_observation(0, 2)), (&[5.0][..], &[1.0][..]));
+        assert!(with.has_next_state(3) && !without.has_next_state(3) && without.has_next_state(2));
+        assert_eq!(without.next_state(3), without.global_states[3].as_slice());
+        last.next_global_state = vec![4.0];
+        let mut b = DatasetBuilder::default();
+        attempt(&mut b, 0, 3, 4, 7, 1.0);
+        b.push(STATE, &to_cdr(&last).unwrap());
+        assert!(matches!(b.finish(false), Err(DatasetError::Inconsistent(_))), "a final state of another length");
+    }
+
+    #[test]
+    fn states_of_the_older_layouts_read_with_their_missing_fields_unset() {
+        // Today's payload ends with `attempt` and an empty `next_global_state` (a 4-byte length).
         let bytes = state(3, 1, 2, 0, 1.5);
-        let mut old = bytes[..bytes.len() - 8].to_vec();
-        while old.last() == Some(&0) {
-            old.pop();
+        let before_next_state = bytes[..bytes.len() - 4].to_vec();
+        // Without `attempt` too (and the padding before it) is the layout of 2026-12-23.
+        let mut before_attempts = bytes[..bytes.len() - 12].to_vec();
+        while before_attempts.last() == Some(&0) {
+            before_attempts.pop();
         }
-        assert!(from_cdr::<WorldState>(&old).is_err(), "not today's layout");
-        let read = aeris_msgs::world_state_from_cdr(&old).unwrap();
-        assert_eq!((read.episode, read.slot, read.attempt, read.done, read.reward), (3, 1, 0, true, 1.5));
+        for old in [before_next_state, before_attempts] {
+            assert!(from_cdr::<WorldState>(&old).is_err(), "not today's layout");
+            let read = aeris_msgs::world_state_from_cdr(&old).unwrap();
+            assert_eq!((read.episode, read.slot, read.attempt, read.done, read.reward), (3, 1, 0, true, 1.5));
+            assert!(read.next_global_state.is_empty());
+        }
     }
 }

@@ -254,3 +254,43 @@ fn star_crdt_moves_toward_the_known_best_action_while_bc_stays_at_the_behavior_m
     // STAR-CRDT closes a clear part of that gap.
     assert!(star.0 < 0.7 * bc.0, "STAR-CRDT {star:?} vs BC {bc:?}");
 }
+
+#[test]
+fn an_episodes_last_slot_is_a_critic_sample_toward_the_state_it_ends_in_where_the_log_holds_it() {
+    let mut dataset = planted_log([0.0; 6], 4, 11);
+    let final_state = vec![9.0f32, 8.0, 7.0, 6.0];
+    for e in &mut dataset.episodes[..2] {
+        e.final_state = Some(final_state.clone());
+    }
+    let data = OfflineData::new(&dataset, 0.0, 1).unwrap();
+    let last_slots: Vec<usize> = data.episode_ranges().iter().map(|r| r.end - 1).collect();
+    let with_final = [last_slots[0], last_slots[1]];
+    let without_final = [last_slots[2], last_slots[3]];
+    // One of the four episodes is held out for validation.
+    let transitions: Vec<usize> = [&data.train_transitions[..], &data.validation_transitions[..]].concat();
+    for t in with_final {
+        assert!(transitions.contains(&t));
+        // The position prefix of the final state.
+        assert!(data.end_positions(t).is_some_and(|p| !p.is_empty() && final_state.starts_with(p)));
+        assert!(!data.train_behavior_transitions.contains(&t), "no logged next action");
+    }
+    for t in without_final {
+        assert!(!transitions.contains(&t) && data.end_positions(t).is_none());
+    }
+    assert_eq!((transitions.len(), data.train_behavior_transitions.len()), (4 * 4 - 2, data.train_episodes * 3));
+    // The next state and the next observation are the final state, normalized as every state is.
+    let norm = &data.state_norm;
+    let expected: Vec<f32> =
+        final_state.iter().zip(norm.mean.iter().zip(&norm.std)).map(|(v, (mu, sd))| (v - mu) / (sd + 1e-3)).collect();
+    assert_eq!(data.next_state(with_final[0]), &expected[..]);
+    let b = data.transitions(&with_final, Device::Cpu);
+    // One UAV whose observation is the whole state (observation_len = state_len = 4).
+    let next_obs: Vec<f32> = Vec::try_from(b.next_obs.get(0).flatten(0, -1)).unwrap();
+    let obs_norm = &data.observation_norm;
+    let expected_obs: Vec<f32> = final_state
+        .iter()
+        .zip(obs_norm.mean.iter().zip(&obs_norm.std))
+        .map(|(v, (mu, sd))| (v - mu) / (sd + 1e-3))
+        .collect();
+    assert_eq!(next_obs, expected_obs);
+}

@@ -1,12 +1,14 @@
 //! `trainer export --bag BAG --out FILE.h5`: the offline dataset the trainer builds from a bag, as HDF5
-//! with D4RL's keys, for Python offline-RL frameworks that read D4RL files (d3rlpy, CORL); not Minari's
-//! format, which wants one group per episode.
+//! with D4RL's keys, for Python offline-RL frameworks that read D4RL files (d3rlpy, CORL); with `--format
+//! minari --out ROOT/ID`, as a Minari dataset (see [`minari`]).
 //!
 //! One row per (episode, slot) transition, episodes in order. `observations` is the centralized global
 //! state s_t (what the critics see), `actions` the joint action as applied (M × 6), `rewards` the team
 //! reward. An episode of this world ends only at its horizon, a time limit: so `terminals` is false
-//! everywhere and `timeouts` marks each complete episode's last slot, as D4RL writes time-limit ends (the
-//! AERIS learners mask that slot's bootstrap, i.e. they use `terminals | timeouts`). What is per UAV or
+//! everywhere and `timeouts` marks each complete episode's last slot, as D4RL writes time-limit ends.
+//! `next_observations` at that slot is the state the episode ends in; in bags recorded before the world
+//! published it (until 2026-12-25) it is the slot's own state, and `infos/next_observation_logged` is
+//! false there, so a loader can drop those rows (the AERIS learners do). What is per UAV or
 //! per episode sits under `infos/`; the world config and the dataset's shape are file attributes.
 //! The top-level keys have D4RL's dtypes (float32 observations, actions and rewards, bool terminals and
 //! timeouts); states and actions are the dataset's own f32 values bit for bit, the team reward is the
@@ -22,14 +24,33 @@ use hdf5::types::VarLenUnicode;
 use ndarray::{Array1, Array2, Array3};
 use std::path::{Path, PathBuf};
 
+mod minari;
+
+/// The file format `export` writes.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    /// One HDF5 file with D4RL's flat keys (`--out FILE.h5`).
+    D4rl,
+    /// A Minari dataset folder (`--out ROOT/ID`, opened as `minari.load_dataset("ID")` with
+    /// `MINARI_DATASETS_PATH=ROOT`).
+    Minari,
+}
+
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// A bag folder or a lone .mcap file.
     #[arg(long)]
     bag: PathBuf,
-    /// The HDF5 file to write (replaced if it exists).
+    /// The HDF5 file to write (replaced if it exists); with `--format minari` the dataset's folder
+    /// ROOT/ID, which must not hold anything yet.
     #[arg(long)]
     out: PathBuf,
+    #[arg(long, value_enum, default_value = "d4rl")]
+    format: Format,
+    /// The Minari dataset id (`(namespace/)name-vN`; `--out` must end with it). By default `--out`'s
+    /// path under `$MINARI_DATASETS_PATH` where it lies there, else its last component.
+    #[arg(long)]
+    dataset_id: Option<String>,
     /// The world the log was flown in, stored as the `world_config` attribute.
     #[command(flatten)]
     world: WorldArgs,
@@ -41,9 +62,15 @@ pub struct Args {
 
 pub fn run(args: Args) -> Result<()> {
     let folder = args.out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    if !folder.is_dir() {
+    if args.format == Format::D4rl && !folder.is_dir() {
         bail!("--out {}: the folder {} does not exist", args.out.display(), folder.display());
     }
+    let datasets_path = std::env::var_os("MINARI_DATASETS_PATH").map(PathBuf::from);
+    let minari_id = match args.format {
+        Format::Minari => Some(minari::dataset_id(&args.out, args.dataset_id.as_deref(), datasets_path.as_deref())?),
+        Format::D4rl if args.dataset_id.is_some() => bail!("--dataset-id names a Minari dataset: add --format minari"),
+        Format::D4rl => None,
+    };
     let ds = load_dataset(&Bag::open(&args.bag)?, ReadMode::salvaging(args.salvage), false)?;
     crate::train_cmd::say_incomplete(&ds, false);
     if ds.episodes.is_empty() {
@@ -51,7 +78,15 @@ pub fn run(args: Args) -> Result<()> {
     }
     let cfg = args.world.for_bag(&args.bag, ds.num_uavs)?;
     let world_yaml = serde_yaml::to_string(&cfg)?;
-    write(&ds, &world_yaml, &args.bag, &args.out).with_context(|| format!("writing {}", args.out.display()))?;
+    match &minari_id {
+        Some(id) => {
+            let description = format!("AERIS-rs flight log {} ({} UAVs)", args.bag.display(), ds.num_uavs);
+            minari::write(&ds, id, (&description, &world_yaml), &args.out)?
+        }
+        None => {
+            write(&ds, &world_yaml, &args.bag, &args.out).with_context(|| format!("writing {}", args.out.display()))?
+        }
+    }
     println!(
         "{}: {} transitions of {} episodes (M = {}, global state {}, observation {}), dataset digest {}",
         args.out.display(),
@@ -95,6 +130,10 @@ fn write(ds: &Dataset, world_yaml: &str, bag: &Path, out: &Path) -> Result<()> {
     file.new_dataset_builder().with_data(&per_slot(ds, |e, t| e.done(t))).create("timeouts")?;
 
     let infos = file.create_group("infos")?;
+    infos
+        .new_dataset_builder()
+        .with_data(&per_slot(ds, |e, t| e.has_next_state(t)))
+        .create("next_observation_logged")?;
     infos.new_dataset_builder().with_data(&per_slot(ds, |e, _| e.episode)).create("episode")?;
     infos.new_dataset_builder().with_data(&per_slot(ds, |_, t| t as u32)).create("slot")?;
     let local: Vec<f32> = ds

@@ -32,7 +32,9 @@ pub fn observation_message(world: &World, uav: usize, episode: u64) -> UavObserv
 }
 
 /// The `/world/state` of a slot just stepped: `global_state` is the state the actions were taken in, and
-/// `attempt` the world start that flies it (its `WorldState.attempt`).
+/// `attempt` the world start that flies it (its `WorldState.attempt`). `world` is the world after the step:
+/// at the episode's last slot its state is the one the episode ends in, which no later slot carries, so
+/// that slot's message holds it as `next_global_state`.
 pub fn state_message(
     world: &World,
     (episode, attempt): (u64, u64),
@@ -58,6 +60,7 @@ pub fn state_message(
         collision_risk_pairs: outcome.collision_pairs as u32,
         done: outcome.done,
         attempt,
+        next_global_state: if outcome.done { world.global_state() } else { Vec::new() },
     }
 }
 

@@ -45,7 +45,7 @@ impl OfflineAlgorithm for Crr {
     }
 
     fn critic_pretrain_step(&mut self, data: &OfflineData, rng: &mut ChaCha8Rng) -> Result<Losses, LearnError> {
-        let b = data.transitions(&data.sample_transition_slots(rng, self.cfg.batch_size), self.device);
+        let b = data.transitions(&data.sample_behavior_transition_slots(rng, self.cfg.batch_size), self.device);
         let (loss, q_mean) = self.critic_update(&b, &b.next_action);
         Ok(vec![("critic_loss", loss), ("q_mean", q_mean)])
     }

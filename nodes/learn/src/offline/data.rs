@@ -5,8 +5,9 @@
 //!
 //! The world has no terminal state: an episode ends at the horizon, a time limit that no input of the
 //! critics (or of the deployed actors) reveals. So the critics bootstrap every transition (Pardo et al.,
-//! "Time Limits in Reinforcement Learning", 2018: partial-episode bootstrapping), and an episode's last
-//! slot, whose next state the log does not hold, is no critic sample.
+//! "Time Limits in Reinforcement Learning", 2018: partial-episode bootstrapping), an episode's last slot
+//! toward the state the episode ends in, which the world publishes with that slot. In a log recorded
+//! before it did (until 2026-12-25) the last slot has no next state and is no critic sample.
 
 use crate::checkpoint::Normalization;
 use crate::LearnError;
@@ -44,9 +45,15 @@ pub struct OfflineData {
     /// Slots of the training episodes and of the held-out validation episodes.
     pub train: Vec<usize>,
     pub validation: Vec<usize>,
-    /// The same, without each episode's last slot: the transitions whose next state the log holds.
+    /// The transitions whose next state the log holds: every slot, but an episode's last only where the
+    /// log has the state it ends in.
     pub train_transitions: Vec<usize>,
     pub validation_transitions: Vec<usize>,
+    /// The training transitions whose next slot is logged too, with the behavior's next action: the
+    /// samples that fit Q of the log's own policy (SARSA targets), which an episode's last slot has not.
+    pub train_behavior_transitions: Vec<usize>,
+    /// Per slot: whether the log holds its next state.
+    has_next_state: Vec<bool>,
     pub train_episodes: usize,
     pub validation_episodes: usize,
     pub observation_norm: Normalization,
@@ -158,9 +165,9 @@ impl OfflineData {
         for (i, e) in episodes.iter().enumerate() {
             d.push_episode(e, is_train(i));
         }
-        if d.train_transitions.is_empty() {
+        if d.train_behavior_transitions.is_empty() {
             return Err(LearnError::Data(
-                "the log's training episodes hold no transition with a next state (episodes of one slot)".into(),
+                "the log's training episodes hold no transition with a next slot (episodes of one slot)".into(),
             ));
         }
         if d.validation.is_empty() {
@@ -200,6 +207,8 @@ impl OfflineData {
             validation: Vec::new(),
             train_transitions: Vec::new(),
             validation_transitions: Vec::new(),
+            train_behavior_transitions: Vec::new(),
+            has_next_state: Vec::with_capacity(total),
             train_episodes: episodes.len() - held_out,
             validation_episodes: held_out,
             observation_norm: Normalization::identity(n),
@@ -261,10 +270,9 @@ impl OfflineData {
             self.end_positions.extend_from_slice(&e.next_state(t)[..self.end_positions_len]);
             self.actions.extend(e.joint_actions[t].iter().map(|v| v.clamp(-1.0, 1.0)));
             self.rewards.push((e.rewards[t] * self.reward_scale) as f32);
-            let next = (t + 1).min(len - 1);
             for u in 0..m {
                 normalize(&e.observations[u][t], &self.observation_norm, &mut self.obs);
-                normalize(&e.observations[u][next], &self.observation_norm, &mut self.next_obs);
+                normalize(e.next_observation(u, t), &self.observation_norm, &mut self.next_obs);
                 self.rtg.push(rtg[u] as f32);
                 self.deployed_rtg.push((self.target_return - spent[u]) as f32);
                 spent[u] += local(t, u);
@@ -277,8 +285,12 @@ impl OfflineData {
                 (&mut self.validation, &mut self.validation_transitions)
             };
             slots.push(start + t);
-            if t + 1 < len {
+            self.has_next_state.push(e.has_next_state(t));
+            if e.has_next_state(t) {
                 transitions.push(start + t);
+            }
+            if train && t + 1 < len {
+                self.train_behavior_transitions.push(start + t);
             }
         }
     }
@@ -348,12 +360,11 @@ impl OfflineData {
         &self.states[t * self.state_len..(t + 1) * self.state_len]
     }
 
-    /// The raw positions (the global state's position prefix) at the end of slot `t`, or None for an
-    /// episode's last slot, whose next state the log lacks.
+    /// The raw positions (the global state's position prefix) at the end of slot `t`, or None where the
+    /// log lacks its next state (an episode's last slot in a log without final states).
     pub fn end_positions(&self, t: usize) -> Option<&[f32]> {
-        let last = t + 1 >= self.slot.len() || self.episode_start[t + 1] != self.episode_start[t];
         let w = self.end_positions_len;
-        (!last).then(|| &self.end_positions[t * w..(t + 1) * w])
+        self.has_next_state[t].then(|| &self.end_positions[t * w..(t + 1) * w])
     }
 
     /// The logged reward of slot `t`, unscaled.
@@ -361,7 +372,7 @@ impl OfflineData {
         self.rewards[t] as f64 / self.reward_scale
     }
 
-    /// Normalized global state after slot `t` (its own for an episode's last slot).
+    /// Normalized global state after slot `t` (its own where the log lacks it, see [`Self::end_positions`]).
     pub fn next_state(&self, t: usize) -> &[f32] {
         &self.next_states[t * self.state_len..(t + 1) * self.state_len]
     }
@@ -374,6 +385,13 @@ impl OfflineData {
     /// Training transitions with a logged next state, uniformly with replacement (the critics' samples).
     pub fn sample_transition_slots<R: Rng>(&self, rng: &mut R, batch: usize) -> Vec<usize> {
         (0..batch).map(|_| self.train_transitions[rng.random_range(0..self.train_transitions.len())]).collect()
+    }
+
+    /// Training transitions with the behavior's logged next action as well, uniformly with replacement
+    /// (the samples of a critic fitted to the log's own policy, whose `TransitionBatch::next_action` counts).
+    pub fn sample_behavior_transition_slots<R: Rng>(&self, rng: &mut R, batch: usize) -> Vec<usize> {
+        let from = &self.train_behavior_transitions;
+        (0..batch).map(|_| from[rng.random_range(0..from.len())]).collect()
     }
 
     /// (mean, scale) `[M·6]` that a joint-action critic input is standardized with: the training log's

@@ -69,7 +69,7 @@ impl OfflineAlgorithm for Omar {
     }
 
     fn critic_pretrain_step(&mut self, data: &OfflineData, rng: &mut ChaCha8Rng) -> Result<Losses, LearnError> {
-        let b = data.transitions(&data.sample_transition_slots(rng, self.cfg.batch_size), self.device);
+        let b = data.transitions(&data.sample_behavior_transition_slots(rng, self.cfg.batch_size), self.device);
         let (td_loss, cql_loss) = self.critic_update(&b, &b.next_action.view([-1, A]), data.num_uavs as i64);
         self.critic.update_target();
         Ok(vec![("td_loss", td_loss), ("cql_loss", cql_loss)])

@@ -101,13 +101,13 @@ impl CriticProbe {
         super::ranker::check_slot_reward_world(data, world, "critic probe")?;
         let variants = variants.max(1);
         let m = data.num_uavs;
-        // Flat index (OfflineData's numbering) → (episode, slot) of every non-terminal held-out slot.
+        // Flat index (OfflineData's numbering) → (episode, slot) of every held-out slot with a next state.
         let held_out: std::collections::HashSet<usize> = data.validation.iter().copied().collect();
         let mut candidates = Vec::new();
         let mut flat = 0usize;
         for (e, episode) in dataset.episodes.iter().enumerate().filter(|(_, e)| !e.is_empty()) {
             for t in 0..episode.len() {
-                if t + 1 < episode.len() && held_out.contains(&(flat + t)) {
+                if episode.has_next_state(t) && held_out.contains(&(flat + t)) {
                     candidates.push((flat + t, e, t));
                 }
             }

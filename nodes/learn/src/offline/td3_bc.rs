@@ -58,7 +58,8 @@ impl OfflineAlgorithm for Td3Bc {
     }
 
     fn critic_pretrain_step(&mut self, data: &OfflineData, rng: &mut ChaCha8Rng) -> Result<Losses, LearnError> {
-        let b = self.sample(data, rng);
+        // Q of the log's own policy: its next action is logged.
+        let b = data.transitions(&data.sample_behavior_transition_slots(rng, self.cfg.batch_size), self.device);
         let (loss, q_mean) = self.critic_update(&b, &b.next_action);
         self.critic.update_target();
         Ok(vec![("critic_loss", loss), ("q_mean", q_mean)])
