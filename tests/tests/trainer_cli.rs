@@ -152,7 +152,7 @@ fn each_input_error_is_one_line_that_names_the_problem_once() {
             "no_such_bag",
             "No such file",
         ),
-        ("trainer", vec!["inspect".into(), path(&not_a_bag)], "neither a bag folder nor an MCAP file", "file.h5"),
+        ("trainer", vec!["inspect".into(), path(&not_a_bag)], "neither a bag folder nor a storage file", "file.h5"),
         (
             "trainer",
             vec!["export".into(), "--bag".into(), bag.clone(), "--out".into(), path(&into_missing_folder)],

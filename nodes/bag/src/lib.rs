@@ -5,12 +5,13 @@ pub mod dataset;
 pub mod metadata;
 pub mod reader;
 pub mod rihs;
+mod sqlite;
 pub mod writer;
 
 use aeris_msgs::contract::{Durability, Topic, TopicVisitor};
 pub use aeris_msgs::EpisodeSummary;
 pub use dataset::{load_dataset, Dataset, DatasetReport, Episode};
-pub use reader::{Bag, RawMessage, ReadMode, ReadReport};
+pub use reader::{Bag, RawMessage, ReadMode, ReadReport, Storage};
 pub use writer::{BagWriter, TopicId, TopicSpec, WriterOptions};
 
 #[derive(Debug, thiserror::Error)]

@@ -1,5 +1,6 @@
 //! Reads rosbag2 MCAP bags: ours and other writers' (rosbags' FILE and MESSAGE compression modes, a lone
-//! `.mcap` without metadata.yaml, metadata of older versions). Safe by construction: every record length
+//! `.mcap` without metadata.yaml, metadata of older versions); and bags of rosbag2's sqlite3 storage
+//! (`crate::sqlite`), uncompressed or compressed per message. Safe by construction: every record length
 //! is bounded by the file's own length and every decompression by a cap, so corrupt input ends in an error
 //! or a salvage count, never an abort. Files are scanned linearly, which also recovers everything before a
 //! cut in a file that lost its footer and summary.
@@ -97,12 +98,32 @@ enum Compression {
     Message,
 }
 
+/// rosbag2's storage plugins this reader knows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Storage {
+    Mcap,
+    Sqlite3,
+}
+
+impl Storage {
+    /// The plugin a folder's storage files or a lone file belong to, by name: `.mcap`, `.mcap.zstd`, `.db3`.
+    fn of_file(path: &Path) -> Option<Storage> {
+        let name = path.to_string_lossy();
+        if name.ends_with(".mcap") || name.ends_with(".mcap.zstd") {
+            Some(Storage::Mcap)
+        } else {
+            name.ends_with(".db3").then_some(Storage::Sqlite3)
+        }
+    }
+}
+
 /// An opened bag: its metadata (if usable) and its storage files.
 #[derive(Debug, Clone)]
 pub struct Bag {
     pub path: PathBuf,
     pub metadata: Option<Metadata>,
     pub files: Vec<PathBuf>,
+    pub storage: Storage,
     metadata_problem: Option<String>,
     compression: Compression,
 }
@@ -111,37 +132,19 @@ fn io_err(path: &Path) -> impl Fn(std::io::Error) -> BagError + '_ {
     move |cause| BagError::Io { path: path.display().to_string(), cause }
 }
 
-fn starts_with_mcap_magic(path: &Path) -> std::io::Result<bool> {
+fn starts_with(path: &Path, magic: &[u8]) -> std::io::Result<bool> {
     use std::io::Read as _;
-    let mut head = Vec::with_capacity(mcap::MAGIC.len());
-    std::fs::File::open(path)?.take(mcap::MAGIC.len() as u64).read_to_end(&mut head)?;
-    Ok(head == mcap::MAGIC)
+    let mut head = Vec::with_capacity(magic.len());
+    std::fs::File::open(path)?.take(magic.len() as u64).read_to_end(&mut head)?;
+    Ok(head == magic)
 }
 
 impl Bag {
-    /// Opens a bag folder, or a lone `.mcap` (or `.mcap.zstd`) file.
+    /// Opens a bag folder, or a lone storage file (`.mcap`, `.mcap.zstd` or `.db3`).
     pub fn open(path: &Path) -> Result<Bag, BagError> {
         let meta = std::fs::metadata(path).map_err(io_err(path))?;
         if meta.is_file() {
-            let compression =
-                if path.extension().is_some_and(|e| e == "zstd") { Compression::File } else { Compression::None };
-            // A lone file named like no MCAP storage file is judged by its first bytes: some other file
-            // (an HDF5 export, a YAML) is refused as such, not reported as a bag damaged at byte 0. A
-            // `.mcap` with a damaged start is still read and salvaged.
-            let named_mcap = path.to_string_lossy().ends_with(".mcap") || compression == Compression::File;
-            if !named_mcap && !starts_with_mcap_magic(path).map_err(io_err(path))? {
-                return Err(BagError::Unsupported(format!(
-                    "{} is neither a bag folder nor an MCAP file (it does not start with MCAP's magic bytes)",
-                    path.display()
-                )));
-            }
-            return Ok(Bag {
-                path: path.to_path_buf(),
-                metadata: None,
-                files: vec![path.to_path_buf()],
-                metadata_problem: Some("a lone storage file, no metadata.yaml".into()),
-                compression,
-            });
+            return Bag::open_file(path);
         }
         let yaml = path.join("metadata.yaml");
         let (metadata, problem) = match std::fs::read_to_string(&yaml) {
@@ -151,43 +154,84 @@ impl Bag {
                 Err(e) => (None, Some(format!("{} is not rosbag2 metadata: {e}", yaml.display()))),
             },
         };
-        let (files, compression) = match &metadata {
+        let (files, storage, compression) = match &metadata {
             Some(m) => {
                 let info = &m.rosbag2_bagfile_information;
-                if info.storage_identifier != "mcap" {
-                    return Err(BagError::Unsupported(format!(
-                        "storage `{}` (only mcap is read)",
-                        info.storage_identifier
-                    )));
-                }
+                let storage = match info.storage_identifier.as_str() {
+                    "mcap" => Storage::Mcap,
+                    "sqlite3" => Storage::Sqlite3,
+                    other => {
+                        return Err(BagError::Unsupported(format!("storage `{other}` (mcap and sqlite3 are read)")))
+                    }
+                };
                 let compression =
                     match (info.compression_format.as_str(), info.compression_mode.to_ascii_lowercase().as_str()) {
                         ("", _) | (_, "") | (_, "none") => Compression::None,
+                        ("zstd", "file") if storage == Storage::Sqlite3 => {
+                            return Err(BagError::Unsupported(
+                                "a sqlite3 bag compressed per file (zstd/file): decompress its .db3.zstd files                                  (`zstd -d`) and open the bag again"
+                                    .into(),
+                            ))
+                        }
                         ("zstd", "file") => Compression::File,
                         ("zstd", "message") => Compression::Message,
                         (f, m) => return Err(BagError::Unsupported(format!("compression {f}/{m}"))),
                     };
-                (info.relative_file_paths.iter().map(|p| path.join(p)).collect(), compression)
+                (info.relative_file_paths.iter().map(|p| path.join(p)).collect(), storage, compression)
             }
-            None => {
-                let mut files: Vec<PathBuf> = std::fs::read_dir(path)
-                    .map_err(io_err(path))?
-                    .filter_map(|e| e.ok().map(|e| e.path()))
-                    .filter(|p| p.to_string_lossy().ends_with(".mcap") || p.to_string_lossy().ends_with(".mcap.zstd"))
-                    .collect();
-                files.sort();
-                let compression = if files.iter().any(|p| p.extension().is_some_and(|e| e == "zstd")) {
-                    Compression::File
-                } else {
-                    Compression::None
-                };
-                (files, compression)
-            }
+            None => Bag::scan_folder(path)?,
         };
         if files.is_empty() {
-            return Err(BagError::Unsupported(format!("{} holds no .mcap storage file", path.display())));
+            return Err(BagError::Unsupported(format!("{} holds no .mcap or .db3 storage file", path.display())));
         }
-        Ok(Bag { path: path.to_path_buf(), metadata, files, metadata_problem: problem, compression })
+        Ok(Bag { path: path.to_path_buf(), metadata, files, storage, metadata_problem: problem, compression })
+    }
+
+    /// A lone storage file. One named like no storage file is judged by its first bytes: some other file
+    /// (an HDF5 export, a YAML) is refused as such, not reported as a bag damaged at byte 0. A `.mcap`
+    /// with a damaged start is still read and salvaged.
+    fn open_file(path: &Path) -> Result<Bag, BagError> {
+        let compression =
+            if path.extension().is_some_and(|e| e == "zstd") { Compression::File } else { Compression::None };
+        let storage = match Storage::of_file(path) {
+            Some(storage) => storage,
+            None if starts_with(path, mcap::MAGIC).map_err(io_err(path))? => Storage::Mcap,
+            None if starts_with(path, crate::sqlite::MAGIC).map_err(io_err(path))? => Storage::Sqlite3,
+            None => {
+                return Err(BagError::Unsupported(format!(
+                    "{} is neither a bag folder nor a storage file (it starts with neither MCAP's nor SQLite's magic \
+                     bytes)",
+                    path.display()
+                )))
+            }
+        };
+        Ok(Bag {
+            path: path.to_path_buf(),
+            metadata: None,
+            files: vec![path.to_path_buf()],
+            storage,
+            metadata_problem: Some("a lone storage file, no metadata.yaml".into()),
+            compression,
+        })
+    }
+
+    /// The storage files of a folder without usable metadata: its MCAP files, else its `.db3` files.
+    fn scan_folder(path: &Path) -> Result<(Vec<PathBuf>, Storage, Compression), BagError> {
+        let mut found: Vec<(PathBuf, Storage)> = std::fs::read_dir(path)
+            .map_err(io_err(path))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter_map(|p| Storage::of_file(&p).map(|s| (p, s)))
+            .collect();
+        let storage = if found.iter().any(|(_, s)| *s == Storage::Mcap) { Storage::Mcap } else { Storage::Sqlite3 };
+        found.retain(|(_, s)| *s == storage);
+        let mut files: Vec<PathBuf> = found.into_iter().map(|(p, _)| p).collect();
+        files.sort();
+        let compression = if files.iter().any(|p| p.extension().is_some_and(|e| e == "zstd")) {
+            Compression::File
+        } else {
+            Compression::None
+        };
+        Ok((files, storage, compression))
     }
 
     /// Calls `f` with every message, file by file in file order.
@@ -208,6 +252,11 @@ impl Bag {
     }
 
     fn read_file(&self, path: &Path, mode: ReadMode, f: &mut dyn FnMut(RawMessage)) -> Result<FileReport, BagError> {
+        if self.storage == Storage::Sqlite3 {
+            let per_message = self.compression == Compression::Message;
+            let decompress = |data: &[u8]| if per_message { decompress_message(data) } else { Ok(data.to_vec()) };
+            return crate::sqlite::read_file(path, mode, &decompress, f);
+        }
         let raw = match std::fs::read(path) {
             Ok(bytes) => bytes,
             Err(e) if mode == ReadMode::Salvage => {
