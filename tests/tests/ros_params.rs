@@ -99,6 +99,20 @@ fn a_running_world_and_actor_answer_the_parameter_services() {
     assert!(stderr.contains("node `/nobody` answers no list_parameters service within 1s"), "{stderr}");
 }
 
+/// `aeris-topic echo ARGS` on `domain` with its output into `out`, running.
+fn echo_into(domain: u16, args: &[&str], out: &std::path::Path) -> ChildGuard {
+    let mut echo = Command::new(binary("aeris-topic"));
+    echo.arg("echo").args(args).env("ROS_DOMAIN_ID", domain.to_string()).stdout(std::fs::File::create(out).unwrap());
+    ChildGuard::spawn("echo", &mut echo).unwrap()
+}
+
+/// The one YAML document an `echo --once` wrote to `out`, and the text.
+fn one_document(out: &std::path::Path) -> (serde_yaml::Value, String) {
+    let text = std::fs::read_to_string(out).unwrap();
+    let document = text.trim_end().strip_suffix("---").expect("one document and its ---");
+    (serde_yaml::from_str(document).unwrap(), text)
+}
+
 /// `aeris-topic echo /parameter_events` prints a node's parameter change as `ros2 topic echo` does, with
 /// rcl_interfaces' field names (`type`, `double_value`, ...), learned from a ros2-client node that sets one.
 #[test]
@@ -107,11 +121,7 @@ fn echo_of_parameter_events_prints_a_change_with_ros2s_field_names() {
     let domain = unique_domain();
     let dir = TempDir::new("parameter-events").unwrap();
     let out = dir.path().join("echo.yaml");
-    let mut echo = Command::new(binary("aeris-topic"));
-    echo.args(["echo", "/parameter_events", "--once"])
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .stdout(std::fs::File::create(&out).unwrap());
-    let mut echo = ChildGuard::spawn("echo", &mut echo).unwrap();
+    let mut echo = echo_into(domain, &["/parameter_events", "--once"], &out);
     let context = Context::with_options(ContextOptions::new().domain_id(domain)).unwrap();
     let options = NodeOptions::new().enable_rosout(false).declare_parameter("gain", ParameterValue::Double(1.0));
     let source = context.new_node(NodeName::new("/", "param_source").unwrap(), options).unwrap();
@@ -124,9 +134,7 @@ fn echo_of_parameter_events_prints_a_change_with_ros2s_field_names() {
         gain += 1.0;
         std::thread::sleep(std::time::Duration::from_millis(200));
     }
-    let text = std::fs::read_to_string(&out).unwrap();
-    let document = text.trim_end().strip_suffix("---").expect("one document and its ---");
-    let event: serde_yaml::Value = serde_yaml::from_str(document).unwrap();
+    let (event, text) = one_document(&out);
     let fields: Vec<&str> = event.as_mapping().unwrap().keys().filter_map(|k| k.as_str()).collect();
     assert_eq!(fields, ["stamp", "node", "new_parameters", "changed_parameters", "deleted_parameters"], "{text}");
     assert_eq!(event["node"].as_str(), Some("/param_source"), "{text}");
@@ -137,4 +145,40 @@ fn echo_of_parameter_events_prints_a_change_with_ros2s_field_names() {
     let value = changed["value"]["double_value"].as_f64().unwrap();
     assert!(value >= 2.5 && value.fract() == 0.5, "{text}");
     assert!(changed["value"]["integer_array_value"].is_sequence(), "{text}");
+}
+
+/// A topic of no AERIS name (a remapped or replayed one) is echoed with the type the graph advertises for
+/// it, as ros2 learns a topic's type from discovery; a type aeris-topic cannot decode is named in one line.
+#[test]
+fn echo_learns_the_type_of_a_topic_of_any_name_from_discovery() {
+    use aeris_msgs::{EpisodeCommit, RosMessage};
+    use aeris_ros::ros2_client::{Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions};
+    let domain = unique_domain();
+    let dir = TempDir::new("echo-discovered").unwrap();
+    let out = dir.path().join("echo.yaml");
+    let mut echo = echo_into(domain, &["/replayed/commits", "--once", "--wait-s", "30"], &out);
+    let context = Context::with_options(ContextOptions::new().domain_id(domain)).unwrap();
+    let mut node = context.new_node(NodeName::new("/", "commit_source").unwrap(), NodeOptions::new()).unwrap();
+    let qos = aeris_ros::qos::reliable_volatile();
+    let type_name = MessageTypeName::new(EpisodeCommit::PACKAGE, EpisodeCommit::NAME);
+    let topic = node.create_topic(&Name::new("/replayed", "commits").unwrap(), type_name, &qos).unwrap();
+    let publisher = node.create_publisher::<EpisodeCommit>(&topic, None).unwrap();
+    let commit = EpisodeCommit { episode: 7, attempt: 42, slots: 200, episode_return: 512.5, ..Default::default() };
+    let started = std::time::Instant::now();
+    while echo.try_wait().unwrap().is_none() {
+        assert!(started.elapsed() < std::time::Duration::from_secs(60), "the echo printed nothing");
+        publisher.publish(commit.clone()).unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(200));
+    }
+    let (echoed, text) = one_document(&out);
+    assert_eq!((echoed["episode"].as_u64(), echoed["attempt"].as_u64()), (Some(7), Some(42)), "{text}");
+    assert_eq!(echoed["episode_return"].as_f64(), Some(512.5), "{text}");
+
+    // A type it has no definition of: one line naming the topic and its type.
+    let other = MessageTypeName::new("geometry_msgs", "Twist");
+    let twist_topic = node.create_topic(&Name::new("/", "cmd_vel").unwrap(), other, &qos).unwrap();
+    let _twist = node.create_publisher::<aeris_msgs::Vector3>(&twist_topic, None).unwrap();
+    let (ok, _, stderr) = aeris_topic(domain, &["echo", "/cmd_vel", "--once"]);
+    assert!(!ok && stderr.contains("`/cmd_vel` carries geometry_msgs/msg/Twist"), "{stderr}");
+    assert_eq!(stderr.trim().lines().count(), 1, "one line: {stderr}");
 }

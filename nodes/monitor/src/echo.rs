@@ -2,9 +2,10 @@
 //! `ros2 topic echo`: sequences and strings longer than `--truncate-length` (ros2's default 128) cut
 //! after that many elements with `'...'` (strings: `...` appended), as ros2's `message_to_yaml` does,
 //! unless `--full-length`; `--field a.b` prints one field. Besides the AERIS topics, `/rosout` and
-//! `/parameter_events`.
+//! `/parameter_events`; and a topic of any other name whose type the graph advertises as one of the AERIS
+//! types (a remapped or replayed topic), as ros2 learns a topic's type from discovery.
 
-use crate::receive::{known_topic, receive_parameter_events, receive_rosout, Receive, Sink};
+use crate::receive::{receive_parameter_events, receive_rosout, topic_of, Receive, Sink};
 use aeris_ros::RosNode;
 use anyhow::{bail, Result};
 use serde_yaml::Value;
@@ -34,6 +35,10 @@ pub struct Args {
     /// Print only this field of each message (`.` selects sub-fields, e.g. `header.stamp`).
     #[arg(long)]
     field: Option<String>,
+    /// How long to wait for the graph to advertise a topic that is not an AERIS one (its type is learned
+    /// from discovery).
+    #[arg(long, default_value_t = 2.0)]
+    wait_s: f64,
 }
 
 pub fn run(node: &mut RosNode, args: Args) -> Result<()> {
@@ -45,7 +50,8 @@ pub fn run(node: &mut RosNode, args: Args) -> Result<()> {
         "/parameter_events" | "parameter_events" => return receive_parameter_events(node, count, timeout, sink),
         _ => {}
     }
-    known_topic(&args.topic)?.visit(Receive { node, name: &args.topic, count, timeout, sink })
+    let topic = topic_of(node, &args.topic, Duration::from_secs_f64(args.wait_s.max(0.0)))?;
+    topic.visit(Receive { node, name: &args.topic, count, timeout, sink })
 }
 
 /// Each message (or its `field`) as one YAML document, truncated as ros2 truncates.

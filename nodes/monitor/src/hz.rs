@@ -1,6 +1,6 @@
 //! `aeris-topic hz`: the rate of one topic, like `ros2 topic hz`.
 
-use crate::receive::{known_topic, Receive, Sink};
+use crate::receive::{topic_of, Receive, Sink};
 use aeris_ros::RosNode;
 use anyhow::Result;
 use std::time::{Duration, Instant};
@@ -13,12 +13,17 @@ pub struct Args {
     /// Stop after this many seconds.
     #[arg(long)]
     timeout_s: Option<f64>,
+    /// How long to wait for the graph to advertise a topic that is not an AERIS one (its type is learned
+    /// from discovery).
+    #[arg(long, default_value_t = 2.0)]
+    wait_s: f64,
 }
 
 pub fn run(node: &mut RosNode, args: Args) -> Result<()> {
     let timeout = args.timeout_s.map(Duration::from_secs_f64);
     let sink = Rate { window: args.window.max(2), arrivals: Vec::new(), last_report: Instant::now() };
-    known_topic(&args.topic)?.visit(Receive { node, name: &args.topic, count: None, timeout, sink })
+    let topic = topic_of(node, &args.topic, Duration::from_secs_f64(args.wait_s.max(0.0)))?;
+    topic.visit(Receive { node, name: &args.topic, count: None, timeout, sink })
 }
 
 /// Once a second, the mean rate and the gaps' spread over the last `window` arrivals.

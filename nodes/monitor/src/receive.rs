@@ -1,10 +1,10 @@
 //! What `echo` and `hz` share: an AERIS topic named as the user named it, subscribed with its message
 //! type, each message handed to the subcommand's [`Sink`] until a count, a timeout or Ctrl-C.
 
-use aeris_msgs::contract::{Topic, TopicVisitor};
+use aeris_msgs::contract::{Topic, TopicVisitor, KNOWN};
 use aeris_msgs::RosMessage;
 use aeris_ros::{qos, RosNode, Shutdown};
-use anyhow::Result;
+use anyhow::{bail, Result};
 use futures::StreamExt;
 use std::time::{Duration, Instant};
 
@@ -14,12 +14,32 @@ pub trait Sink {
 }
 
 /// The contract topic `topic` names in any fleet namespace (`/fleet_a/uav0/action`), or relative to this
-/// node's namespace (`uav0/action`), for its message type.
-pub fn known_topic(topic: &str) -> Result<Topic> {
+/// node's namespace (`uav0/action`); else the AERIS topic whose message type the graph advertises for that
+/// name (a remapped or replayed topic), waiting up to `wait` for discovery, as ros2 learns a topic's type.
+pub fn topic_of(node: &RosNode, topic: &str, wait: Duration) -> Result<Topic> {
     let absolute = if topic.starts_with('/') { topic.to_string() } else { format!("/{topic}") };
-    Topic::parse_namespaced(&absolute)
-        .map(|(_, t)| t)
-        .ok_or_else(|| anyhow::anyhow!("`{topic}` is not an AERIS topic (known: {})", aeris_msgs::contract::KNOWN))
+    if let Some((_, known)) = Topic::parse_namespaced(&absolute) {
+        return Ok(known);
+    }
+    let dds_name = format!("rt{absolute}");
+    let deadline = Instant::now() + wait;
+    let advertised = loop {
+        match node.context.discovered_topics().into_iter().find(|t| t.name == dds_name) {
+            Some(t) => break crate::list::ros_type_name(&t.type_name),
+            None if Instant::now() >= deadline => bail!(
+                "`{topic}` is not an AERIS topic, and the graph advertised no topic of that name within {:.0?} \
+                 (AERIS topics: {KNOWN}; /rosout, /parameter_events)",
+                wait
+            ),
+            None => std::thread::sleep(Duration::from_millis(100)),
+        }
+    };
+    Topic::of_type(&advertised).ok_or_else(|| {
+        anyhow::anyhow!(
+            "`{topic}` carries {advertised}, which aeris-topic cannot decode (it decodes the AERIS types, and \
+             rcl_interfaces' Log and ParameterEvent on /rosout and /parameter_events)"
+        )
+    })
 }
 
 /// Subscribes to one AERIS topic with its message type and hands each message to a [`Sink`].
