@@ -41,6 +41,42 @@ pub struct FoxgloveClient {
     pub capabilities: Vec<String>,
     /// Every server time (binary opcode 0x02, u64 LE ns) the server sent, in order.
     pub times: Vec<u64>,
+    /// The connection graph as the `connectionGraphUpdate` messages built it: topic → publisher ids,
+    /// topic → subscriber ids, service → provider ids.
+    pub graph: ConnectionGraph,
+}
+
+/// The connection graph a client holds (see [`FoxgloveClient::graph`]).
+#[derive(Debug, Clone, Default)]
+pub struct ConnectionGraph {
+    pub published: HashMap<String, Vec<String>>,
+    pub subscribed: HashMap<String, Vec<String>>,
+    pub services: HashMap<String, Vec<String>>,
+}
+
+impl ConnectionGraph {
+    /// Applies one `connectionGraphUpdate` (entries replace, `removed*` remove).
+    fn update(&mut self, msg: &Value) {
+        let ids = |entry: &Value, key: &str| -> Vec<String> {
+            entry[key].as_array().into_iter().flatten().filter_map(Value::as_str).map(String::from).collect()
+        };
+        for (list, key, into) in [
+            ("publishedTopics", "publisherIds", &mut self.published),
+            ("subscribedTopics", "subscriberIds", &mut self.subscribed),
+            ("advertisedServices", "providerIds", &mut self.services),
+        ] {
+            for entry in msg[list].as_array().into_iter().flatten() {
+                into.insert(entry["name"].as_str().unwrap_or_default().to_string(), ids(entry, key));
+            }
+        }
+        for name in msg["removedTopics"].as_array().into_iter().flatten().filter_map(Value::as_str) {
+            self.published.remove(name);
+            self.subscribed.remove(name);
+        }
+        for name in msg["removedServices"].as_array().into_iter().flatten().filter_map(Value::as_str) {
+            self.services.remove(name);
+        }
+    }
 }
 
 impl FoxgloveClient {
@@ -68,12 +104,18 @@ impl FoxgloveClient {
             statuses: Vec::new(),
             capabilities: Vec::new(),
             times: Vec::new(),
+            graph: ConnectionGraph::default(),
         })
     }
 
     /// Sends a frame as it is (a test's garbage included).
     pub fn send(&mut self, message: Message) -> Result<()> {
         self.ws.send(message).context("sending to the bridge")
+    }
+
+    /// Asks for the connection graph (the `connectionGraph` capability); updates land in [`Self::graph`].
+    pub fn subscribe_connection_graph(&mut self) -> Result<()> {
+        self.send(Message::text(json!({"op": "subscribeConnectionGraph"}).to_string()))
     }
 
     pub fn subscribe(&mut self, subscription: u32, channel: u64) -> Result<()> {
@@ -155,6 +197,7 @@ impl FoxgloveClient {
                 }
             }
             Some("status") => self.statuses.push(msg),
+            Some("connectionGraphUpdate") => self.graph.update(&msg),
             Some("serverInfo") => {
                 let offered = msg["capabilities"].as_array().into_iter().flatten().filter_map(Value::as_str);
                 self.capabilities = offered.map(String::from).collect();

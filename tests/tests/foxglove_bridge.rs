@@ -218,3 +218,44 @@ fn a_port_in_use_is_one_clear_line() {
     assert!(lines[0].contains(&format!("cannot serve on 127.0.0.1:{port}")), "{stderr}");
     assert!(lines[0].to_lowercase().contains("in use"), "{stderr}");
 }
+
+/// The `connectionGraph` capability: the app's topic graph names the nodes that publish and subscribe to
+/// each topic and provide each service, and drops those of a node that is gone.
+#[test]
+fn the_connection_graph_names_each_topics_nodes_and_forgets_a_node_that_left() {
+    let _lock = fleet_lock();
+    let dir = TempDir::new("bridge_graph").unwrap();
+    let domain = unique_domain();
+    let (mut bridge, port) = spawn_bridge(domain, &[], &dir.path().join("bridge.log")).unwrap();
+    let mut client = FoxgloveClient::connect(port, WAIT).unwrap();
+    client.subscribe_connection_graph().unwrap();
+    let mut actors = spawn_actors(domain, 0..2, &[], dir.path());
+    let named = |ids: Option<&Vec<String>>, node: &str| ids.is_some_and(|ids| ids.iter().any(|id| id == node));
+    let until = |client: &mut FoxgloveClient, what: &str, holds: &dyn Fn(&FoxgloveClient) -> bool| {
+        let deadline = Instant::now() + Duration::from_secs(40);
+        while !holds(client) {
+            assert!(Instant::now() < deadline, "{what}: {:?}", client.graph);
+            client.next(Duration::from_millis(100)).unwrap();
+        }
+    };
+    until(&mut client, "both actors in the graph", &|c| {
+        (0..2).all(|u| {
+            let node = format!("/uav{u}/actor");
+            named(c.graph.published.get(&format!("/uav{u}/action")), &node)
+                && named(c.graph.subscribed.get(&format!("/uav{u}/observation")), &node)
+                && named(c.graph.services.get(&format!("{node}/get_parameters")), &node)
+        })
+    });
+    assert!(client.capabilities.iter().any(|c| c == "connectionGraph"), "{:?}", client.capabilities);
+    println!("graph with both actors: {:?}", client.graph);
+    // Actor 1 stops (Ctrl-C): its topics and services leave the graph, actor 0's stay.
+    actors[1].interrupt_and_wait(Duration::from_secs(20)).unwrap();
+    until(&mut client, "actor 1 gone", &|c| {
+        // The bridge still subscribes to /uav1/action: the topic stays, without a publisher.
+        c.graph.published.get("/uav1/action").is_none_or(Vec::is_empty)
+            && !c.graph.subscribed.get("/uav1/observation").is_some_and(|ids| ids.iter().any(|id| id == "/uav1/actor"))
+            && !c.graph.services.contains_key("/uav1/actor/get_parameters")
+    });
+    assert!(named(client.graph.published.get("/uav0/action"), "/uav0/actor"), "{:?}", client.graph);
+    assert!(bridge.try_wait().unwrap().is_none(), "the bridge keeps serving");
+}

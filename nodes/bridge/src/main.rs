@@ -13,10 +13,18 @@
 //! - the server offers the `time` capability and sends the fleet's `/clock` (simulated time, 1 s a slot)
 //!   as the server time, as `foxglove_bridge` does with `use_sim_time`: the app's timeline follows the
 //!   simulation, and every message's log time is the simulated time it was bridged at (before the first
-//!   `/clock`, its publication time).
+//!   `/clock`, its publication time);
+//! - the server offers the `connectionGraph` capability: the app's topic graph shows which nodes publish
+//!   and subscribe to each topic and provide each service (see [`graph`]).
+
+mod graph;
 
 use aeris_bag::topic_spec;
 use aeris_msgs::contract::{Durability, Topic};
+use aeris_ros::ros2_client::builtin_topics::ros_discovery;
+use aeris_ros::ros2_client::dds::rustdds::TopicKind;
+use aeris_ros::ros2_client::entities_info::ParticipantEntitiesInfo;
+use aeris_ros::ros2_client::{Gid, Subscription};
 use aeris_ros::tap::{contract_tap_qos, tap, Tap};
 use aeris_ros::{parse_command_line, RateLimitedLog, RosNode, Shutdown};
 use anyhow::{Context as _, Result};
@@ -158,6 +166,44 @@ impl Bridged {
     }
 }
 
+/// A reader of `ros_discovery_info` (transient local: every participant's latest composition arrives),
+/// which names the nodes of each participant. Read here rather than from the spinner's node events, which
+/// are dropped when their small queue is full.
+fn ros_discovery_reader(node: &mut RosNode) -> Result<Subscription<ParticipantEntitiesInfo>> {
+    let qos = ros_discovery::QOS_SUB.clone();
+    let topic = node
+        .context
+        .domain_participant()
+        .create_topic(
+            ros_discovery::TOPIC_NAME.to_string(),
+            ros_discovery::TYPE_NAME.to_string(),
+            &qos,
+            TopicKind::NoKey,
+        )
+        .map_err(|e| anyhow::anyhow!("the ros_discovery_info topic: {e:?}"))?;
+    node.node.create_subscription(&topic, None).map_err(|e| anyhow::anyhow!("a ros_discovery_info reader: {e:?}"))
+}
+
+/// Sends the connection graph of what discovery knows now, when it changed.
+fn publish_graph(node: &RosNode, graph: &mut graph::Graph, server: &WebSocketServerHandle, log: &mut RateLimitedLog) {
+    let participant = node.context.domain_participant();
+    let writers: Vec<(String, Gid)> = participant
+        .discovered_writers()
+        .into_iter()
+        .map(|w| (w.publication_topic_data.topic_name().clone(), Gid::from(w.writer_proxy.remote_writer_guid)))
+        .collect();
+    let readers: Vec<(String, Gid)> = participant
+        .discovered_readers()
+        .into_iter()
+        .map(|r| (r.subscription_topic_data.topic_name().clone(), Gid::from(r.reader_proxy.remote_reader_guid)))
+        .collect();
+    if let Some(changed) = graph.changed(graph.snapshot(&writers, &readers)) {
+        if let Err(e) = server.publish_connection_graph(changed) {
+            log.warn(|| format!("connection graph: {e}"));
+        }
+    }
+}
+
 fn main() {
     aeris_ros::init_logging();
     aeris_ros::exit_on_error("aeris-bridge", run().map_err(|e| format!("{e:#}")));
@@ -172,7 +218,7 @@ fn run() -> Result<()> {
         .name("aeris-bridge")
         .bind(flags.address.clone(), flags.port)
         .message_backlog_size(flags.backlog)
-        .capabilities([Capability::Time])
+        .capabilities([Capability::Time, Capability::ConnectionGraph])
         .listener(latched.clone())
         .context(&context)
         .start_blocking()
@@ -185,6 +231,8 @@ fn run() -> Result<()> {
         bridged.push(Bridged::new(&mut node, &context, topic)?);
     }
     let mut log = RateLimitedLog::new(Duration::from_secs(2));
+    let discovery_info = ros_discovery_reader(&mut node)?;
+    let mut graph = graph::Graph::default();
     let spinner = node.spinner()?;
     let executor = smol::Executor::new();
     executor.spawn(spinner).detach();
@@ -201,6 +249,10 @@ fn run() -> Result<()> {
                         tracing::info!("serving {name}");
                     }
                 }
+                while let Ok(Some((info, _))) = discovery_info.take() {
+                    graph.on_participant(&info);
+                }
+                publish_graph(&node, &mut graph, &server, &mut log);
             }
             if n == 0 {
                 smol::Timer::after(Duration::from_millis(1)).await;
