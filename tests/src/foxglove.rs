@@ -44,6 +44,8 @@ pub struct FoxgloveClient {
     /// The connection graph as the `connectionGraphUpdate` messages built it: topic → publisher ids,
     /// topic → subscriber ids, service → provider ids.
     pub graph: ConnectionGraph,
+    /// The parameters `parameterValues` messages gave: name → value (JSON).
+    pub parameters: HashMap<String, Value>,
 }
 
 /// The connection graph a client holds (see [`FoxgloveClient::graph`]).
@@ -105,6 +107,7 @@ impl FoxgloveClient {
             capabilities: Vec::new(),
             times: Vec::new(),
             graph: ConnectionGraph::default(),
+            parameters: HashMap::new(),
         })
     }
 
@@ -116,6 +119,11 @@ impl FoxgloveClient {
     /// Asks for the connection graph (the `connectionGraph` capability); updates land in [`Self::graph`].
     pub fn subscribe_connection_graph(&mut self) -> Result<()> {
         self.send(Message::text(json!({"op": "subscribeConnectionGraph"}).to_string()))
+    }
+
+    /// Asks for every parameter (the `parameters` capability); the answer lands in [`Self::parameters`].
+    pub fn get_all_parameters(&mut self) -> Result<()> {
+        self.send(Message::text(json!({"op": "getParameters", "parameterNames": [], "id": "all"}).to_string()))
     }
 
     pub fn subscribe(&mut self, subscription: u32, channel: u64) -> Result<()> {
@@ -198,6 +206,11 @@ impl FoxgloveClient {
             }
             Some("status") => self.statuses.push(msg),
             Some("connectionGraphUpdate") => self.graph.update(&msg),
+            Some("parameterValues") => {
+                for p in msg["parameters"].as_array().into_iter().flatten() {
+                    self.parameters.insert(p["name"].as_str().unwrap_or_default().to_string(), p["value"].clone());
+                }
+            }
             Some("serverInfo") => {
                 let offered = msg["capabilities"].as_array().into_iter().flatten().filter_map(Value::as_str);
                 self.capabilities = offered.map(String::from).collect();

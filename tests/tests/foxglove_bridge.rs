@@ -220,7 +220,8 @@ fn a_port_in_use_is_one_clear_line() {
 }
 
 /// The `connectionGraph` capability: the app's topic graph names the nodes that publish and subscribe to
-/// each topic and provide each service, and drops those of a node that is gone.
+/// each topic and provide each service, and drops those of a node that is gone; and the `parameters`
+/// capability: each node's parameters, read from its parameter services.
 #[test]
 fn the_connection_graph_names_each_topics_nodes_and_forgets_a_node_that_left() {
     let _lock = fleet_lock();
@@ -248,6 +249,18 @@ fn the_connection_graph_names_each_topics_nodes_and_forgets_a_node_that_left() {
     });
     assert!(client.capabilities.iter().any(|c| c == "connectionGraph"), "{:?}", client.capabilities);
     println!("graph with both actors: {:?}", client.graph);
+    // The `parameters` capability: every node's parameters, as foxglove_bridge names them.
+    assert!(client.capabilities.iter().any(|c| c == "parameters"), "{:?}", client.capabilities);
+    let deadline = Instant::now() + Duration::from_secs(40);
+    while !(0..2).all(|u| client.parameters.contains_key(&format!("/uav{u}/actor.world.horizon"))) {
+        assert!(Instant::now() < deadline, "parameters: {:?}", client.parameters.keys().collect::<Vec<_>>());
+        client.get_all_parameters().unwrap();
+        for _ in 0..5 {
+            client.next(Duration::from_millis(100)).unwrap();
+        }
+    }
+    assert_eq!(client.parameters["/uav0/actor.policy"], "heuristic", "{:?}", client.parameters);
+    assert!(client.parameters["/uav1/actor.world.horizon"].is_u64(), "{:?}", client.parameters);
     // Actor 1 stops (Ctrl-C): its topics and services leave the graph, actor 0's stay.
     actors[1].interrupt_and_wait(Duration::from_secs(20)).unwrap();
     until(&mut client, "actor 1 gone", &|c| {

@@ -15,9 +15,11 @@
 //!   simulation, and every message's log time is the simulated time it was bridged at (before the first
 //!   `/clock`, its publication time);
 //! - the server offers the `connectionGraph` capability: the app's topic graph shows which nodes publish
-//!   and subscribe to each topic and provide each service (see [`graph`]).
+//!   and subscribe to each topic and provide each service (see [`graph`]);
+//! - and the `parameters` capability: every node's parameters, read-only (see [`parameters`]).
 
 mod graph;
+mod parameters;
 
 use aeris_bag::topic_spec;
 use aeris_msgs::contract::{Durability, Topic};
@@ -184,6 +186,15 @@ fn ros_discovery_reader(node: &mut RosNode) -> Result<Subscription<ParticipantEn
     node.node.create_subscription(&topic, None).map_err(|e| anyhow::anyhow!("a ros_discovery_info reader: {e:?}"))
 }
 
+/// Reads a node's parameters into `into`, saying how it went in one line.
+async fn read_parameters(into: Arc<parameters::NodeParameters>, client: aeris_ros::param_client::ParameterClient) {
+    let node = client.target().to_string();
+    match into.fetch(client).await {
+        Ok(count) => tracing::info!("serving {count} parameters of {node}"),
+        Err(e) => tracing::warn!("the parameters of {node} not read: {e}"),
+    }
+}
+
 /// Sends the connection graph of what discovery knows now, when it changed.
 fn publish_graph(node: &RosNode, graph: &mut graph::Graph, server: &WebSocketServerHandle, log: &mut RateLimitedLog) {
     let participant = node.context.domain_participant();
@@ -214,11 +225,13 @@ fn run() -> Result<()> {
     Shutdown::install()?;
     let context = Context::new();
     let latched = Arc::new(LatchedSamples::default());
+    let node_parameters = Arc::new(parameters::NodeParameters::default());
     let server = WebSocketServer::new()
         .name("aeris-bridge")
         .bind(flags.address.clone(), flags.port)
         .message_backlog_size(flags.backlog)
-        .capabilities([Capability::Time, Capability::ConnectionGraph])
+        .capabilities([Capability::Time, Capability::ConnectionGraph, Capability::Parameters])
+        .parameter_handler(node_parameters.clone())
         .listener(latched.clone())
         .context(&context)
         .start_blocking()
@@ -233,6 +246,7 @@ fn run() -> Result<()> {
     let mut log = RateLimitedLog::new(Duration::from_secs(2));
     let discovery_info = ros_discovery_reader(&mut node)?;
     let mut graph = graph::Graph::default();
+    let mut asked = std::collections::HashSet::from([node.fully_qualified_name()]);
     let spinner = node.spinner()?;
     let executor = smol::Executor::new();
     executor.spawn(spinner).detach();
@@ -251,6 +265,12 @@ fn run() -> Result<()> {
                 }
                 while let Ok(Some((info, _))) = discovery_info.take() {
                     graph.on_participant(&info);
+                    for name in info.nodes().iter().map(|n| n.fully_qualified_name()) {
+                        if asked.insert(name.clone()) {
+                            let client = aeris_ros::param_client::ParameterClient::new(&mut node.node, &name)?;
+                            executor.spawn(read_parameters(node_parameters.clone(), client)).detach();
+                        }
+                    }
                 }
                 publish_graph(&node, &mut graph, &server, &mut log);
             }

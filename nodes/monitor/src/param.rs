@@ -1,7 +1,8 @@
 //! `aeris-topic param list|get`: a node's parameters through its parameter services, printed as
 //! `ros2 param list|get` prints them.
 
-use aeris_ros::ros2_client::{Name, ParameterValue, ServiceMapping, ServiceTypeName};
+use aeris_ros::param_client::ParameterClient;
+use aeris_ros::ros2_client::ParameterValue;
 use aeris_ros::RosNode;
 use anyhow::{bail, Result};
 use std::time::Duration;
@@ -26,78 +27,38 @@ enum Action {
 /// Calls NODE's `list_parameters` or `get_parameters` service.
 pub fn run(node: &mut RosNode, args: Args) -> Result<()> {
     let (action, wait) = (args.action, Duration::from_secs_f64(args.wait_s));
-    use aeris_ros::ros2_client::rcl_interfaces::{
-        GetParametersRequest, GetParametersResponse, ListParametersRequest, ListParametersResponse,
+    let target = match &action {
+        Action::List { node } | Action::Get { node, .. } => node.clone(),
     };
-    let (target, service, type_name) = match &action {
-        Action::List { node, .. } => (node.clone(), "list_parameters", "ListParameters"),
-        Action::Get { node, .. } => (node.clone(), "get_parameters", "GetParameters"),
-    };
-    let name = Name::parse(&format!("{}/{service}", target.trim_end_matches('/')))
-        .map_err(|e| anyhow::anyhow!("`{target}` is not a node name: {e:?}"))?;
-    let qos = aeris_ros::ros2_client::QosProfile::publisher_default()
-        .history(aeris_ros::ros2_client::qos::History::KeepLast { depth: 1 });
-    let service_type = ServiceTypeName::new("rcl_interfaces", type_name);
+    let client = ParameterClient::new(&mut node.node, &target).map_err(|e| anyhow::anyhow!("`{target}`: {e}"))?;
     let spinner = node.spinner()?;
     let executor = smol::Executor::new();
     executor.spawn(spinner).detach();
-    macro_rules! call {
-        ($req:ty, $resp:ty, $request:expr) => {{
-            let client = node
-                .node
-                .create_client::<$req, $resp>(ServiceMapping::Enhanced, &name, &service_type, qos.clone(), qos.clone())
-                .map_err(|e| anyhow::anyhow!("parameter client for {target}: {e:?}"))?;
-            smol::block_on(executor.run(async {
-                let found = smol::future::or(
-                    async {
-                        client.wait_for_service(&node.node).await;
-                        true
-                    },
-                    async {
-                        smol::Timer::after(wait).await;
-                        false
-                    },
-                );
-                if !found.await {
-                    bail!("node `{target}` answers no {service} service within {wait:?} (is it running?)");
+    smol::block_on(executor.run(async {
+        if !client.wait_for_services(&node.node, wait).await {
+            bail!("node `{target}` answers no list_parameters service within {wait:?} (is it running?)");
+        }
+        match action {
+            Action::List { .. } => {
+                let mut names = client.names(wait).await?;
+                names.sort();
+                for n in names {
+                    out!("  {n}");
                 }
-                let call = smol::future::or(async { Some(client.async_call_service($request).await) }, async {
-                    smol::Timer::after(wait).await;
-                    None
-                });
-                match call.await {
-                    Some(Ok(response)) => Ok(response),
-                    Some(Err(e)) => bail!("{service} on {target} failed: {e:?}"),
-                    None => bail!("{service} on {target}: no answer within {wait:?}"),
-                }
-            }))?
-        }};
-    }
-    match action {
-        Action::List { .. } => {
-            let request = ListParametersRequest { prefixes: Vec::new(), depth: 0 };
-            let response: ListParametersResponse = call!(ListParametersRequest, ListParametersResponse, request);
-            let mut names = response.result.names;
-            names.sort();
-            for n in names {
-                out!("  {n}");
+            }
+            Action::Get { name: parameter, .. } => {
+                let values = client.values(vec![parameter.clone()], wait).await?;
+                let Some(value) = values.into_iter().next() else {
+                    bail!("{target} returned no value for `{parameter}`")
+                };
+                let line = ros2_param_get_line(&value).ok_or_else(|| {
+                    anyhow::anyhow!("parameter `{parameter}` of {target} is not set (or not declared)")
+                })?;
+                out!("{line}");
             }
         }
-        Action::Get { name: parameter, .. } => {
-            let request = GetParametersRequest { names: vec![parameter.clone()] };
-            let response: GetParametersResponse = call!(GetParametersRequest, GetParametersResponse, request);
-            let Some(raw) = response.values.into_iter().next() else {
-                bail!("{target} returned no value for `{parameter}`")
-            };
-            out!(
-                "{}",
-                ros2_param_get_line(&ParameterValue::from(raw)).ok_or_else(|| anyhow::anyhow!(
-                    "parameter `{parameter}` of {target} is not set (or not declared)"
-                ))?
-            );
-        }
-    }
-    Ok(())
+        Ok(())
+    }))
 }
 
 /// The line `ros2 param get` prints for `value` (`None`: not set). ros2 prints the rclpy value with

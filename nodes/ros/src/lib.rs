@@ -5,6 +5,7 @@
 pub mod args;
 pub mod logging;
 pub mod memory;
+pub mod param_client;
 pub mod params;
 pub mod tap;
 
