@@ -122,6 +122,16 @@ pub fn world_state_from_cdr(bytes: &[u8]) -> Result<WorldState, MsgError> {
     from_cdr::<WorldState>(&without_attempt).map_err(|_| error)
 }
 
+/// A payload of type `type_name` in today's layout: a `/world/state` of an older layout decoded by
+/// [`world_state_from_cdr`] and encoded again, any other payload as it is. For code that hands recorded
+/// messages on as today's type (the player).
+pub fn in_todays_layout<'a>(type_name: &str, bytes: &'a [u8]) -> Result<std::borrow::Cow<'a, [u8]>, MsgError> {
+    if type_name != WorldState::type_name() || from_cdr::<WorldState>(bytes).is_ok() {
+        return Ok(std::borrow::Cow::Borrowed(bytes));
+    }
+    Ok(std::borrow::Cow::Owned(to_cdr(&world_state_from_cdr(bytes)?)?))
+}
+
 /// The parsed definition of `package/Name` from the .msg files the types were generated from.
 pub fn definition(package: &str, name: &str) -> Option<msgdef::MsgDef> {
     DEFINITIONS

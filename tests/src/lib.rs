@@ -342,3 +342,18 @@ pub fn messages_by_topic(bag: &Path) -> std::collections::BTreeMap<String, Vec<V
     }
     out
 }
+
+/// Plays `bag` with the player (`--delay-s 2`) on a fresh domain into a recorder of a 3-UAV fleet's topics
+/// writing `dir/replayed`; the recorded bag, once the player finished and the recorder stopped.
+pub fn play_into_recorder(bag: &Path, dir: &Path) -> PathBuf {
+    let (domain, replayed) = (unique_domain(), dir.join("replayed"));
+    let mut recorder = spawn_recorder(domain, &replayed, &["--uavs", "3"], &dir.join("rec.log")).unwrap();
+    std::thread::sleep(Duration::from_secs(2));
+    let log = dir.join("player.log");
+    let mut player = spawn_node("player", "player", domain, &[bag.to_str().unwrap(), "--delay-s", "2"], &log).unwrap();
+    let played = player.wait_for(Duration::from_secs(120)).unwrap();
+    assert!(played.success(), "{}", std::fs::read_to_string(&log).unwrap_or_default());
+    std::thread::sleep(Duration::from_millis(500));
+    recorder.interrupt_and_wait(Duration::from_secs(20)).unwrap();
+    replayed
+}

@@ -147,3 +147,17 @@ fn record_play_record_gives_the_same_messages_and_rosbags_reads_the_markers() {
         "the bag's type hash is Jazzy's"
     );
 }
+
+/// The sample bag, recorded before `/world/state` had its last two fields, plays: its states go out in
+/// today's layout, and a recorder's bag of the replay gives the sample bag's dataset.
+#[test]
+fn a_bag_of_an_older_state_layout_plays_in_todays() {
+    let _lock = fleet_lock();
+    let dir = TempDir::new("replay_old").unwrap();
+    let sample = workspace_root().join("bags/sample_heuristic_m3");
+    let replayed = play_into_recorder(&sample, dir.path());
+    let original = load_dataset(&Bag::open(&sample).unwrap(), ReadMode::Strict, false).unwrap();
+    let again = load_dataset(&Bag::open(&replayed).unwrap(), ReadMode::Strict, false).unwrap();
+    assert_eq!(again.episodes, original.episodes);
+    assert_eq!(again.digest(), original.digest());
+}

@@ -76,16 +76,7 @@ fn the_player_replays_a_sqlite3_bag_as_recorded() {
     let mcap = recorded(dir.path());
     let sqlite = dir.path().join("sqlite");
     convert(&mcap, &sqlite, &[]);
-    let (domain, replayed) = (unique_domain(), dir.path().join("replayed"));
-    let mut recorder = spawn_recorder(domain, &replayed, &["--uavs", "3"], &dir.path().join("rec.log")).unwrap();
-    std::thread::sleep(Duration::from_secs(2));
-    let log = dir.path().join("player.log");
-    let mut player =
-        spawn_node("player", "player", domain, &[sqlite.to_str().unwrap(), "--delay-s", "2"], &log).unwrap();
-    let played = player.wait_for(Duration::from_secs(120)).unwrap();
-    assert!(played.success(), "{}", std::fs::read_to_string(&log).unwrap_or_default());
-    std::thread::sleep(Duration::from_millis(500));
-    recorder.interrupt_and_wait(Duration::from_secs(20)).unwrap();
+    let replayed = play_into_recorder(&sqlite, dir.path());
     let (original, got) = (messages_by_topic(&mcap), messages_by_topic(&replayed));
     for (topic, messages) in &original {
         assert!(

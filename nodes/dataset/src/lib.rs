@@ -371,7 +371,7 @@ fn final_state(
 mod tests {
     use super::*;
     use aeris_msgs::contract::{COMMIT, STATE};
-    use aeris_msgs::to_cdr;
+    use aeris_msgs::{to_cdr, RosMessage};
 
     /// A one-UAV state of `slots` slots' episode `episode`, flown by `attempt`, with reward `reward`.
     fn state(episode: u32, slot: u32, slots: u32, attempt: u64, reward: f64) -> Vec<u8> {
@@ -499,6 +499,13 @@ mod tests {
             let read = aeris_msgs::world_state_from_cdr(&old).unwrap();
             assert_eq!((read.episode, read.slot, read.attempt, read.done, read.reward), (3, 1, 0, true, 1.5));
             assert!(read.next_global_state.is_empty());
+            // Encoded again in today's layout, as the player plays it.
+            let today = aeris_msgs::in_todays_layout(&WorldState::type_name(), &old).unwrap();
+            assert_eq!(from_cdr::<WorldState>(&today).unwrap(), read);
         }
+        assert!(matches!(
+            aeris_msgs::in_todays_layout(&WorldState::type_name(), &bytes),
+            Ok(std::borrow::Cow::Borrowed(_))
+        ));
     }
 }

@@ -64,8 +64,10 @@ struct Typed<M: RosMessage> {
 
 impl<M: RosMessage> Replay for Typed<M> {
     fn publish(&self, data: &[u8]) -> Result<()> {
-        let msg: M = from_cdr(data)
-            .with_context(|| format!("{}: a message that does not decode as {}", self.topic, M::type_name()))?;
+        // A state recorded in an older layout (bags until 2026-12-25) is played in today's.
+        let decoded = aeris_msgs::in_todays_layout(&M::type_name(), data).and_then(|today| from_cdr(&today));
+        let msg: M =
+            decoded.with_context(|| format!("{}: a message that does not decode as {}", self.topic, M::type_name()))?;
         self.publisher.publish(msg).map_err(|e| anyhow::anyhow!("{}: publish failed: {e:?}", self.topic))
     }
 }
