@@ -47,7 +47,7 @@ impl Graph {
         let participant = participant_of(gid);
         match self.nodes_of.get(&participant).filter(|names| !names.is_empty()) {
             Some(names) => names.clone(),
-            None => vec![format!("participant {}", participant.iter().map(|b| format!("{b:02x}")).collect::<String>())],
+            None => vec![format!("participant {}", aeris_ros::tap::guid_hex(&participant))],
         }
     }
 

@@ -108,8 +108,9 @@ pub fn gid_hex(gid: Gid) -> String {
     guid_hex(&gid.to_bytes16())
 }
 
-/// A DDS GUID's 16 bytes (prefix and entity id) as 32 lowercase hex digits, as [`gid_hex`] writes them.
-pub fn guid_hex(guid: &[u8; 16]) -> String {
+/// A DDS GUID's 16 bytes (prefix and entity id), or its 12-byte prefix, as lowercase hex digits, as
+/// [`gid_hex`] writes them.
+pub fn guid_hex(guid: &[u8]) -> String {
     guid.iter().map(|b| format!("{b:02x}")).collect()
 }
 
